@@ -1,0 +1,123 @@
+"""The tidy flight model: one :class:`Flight` per log, pandas tables in SI units.
+
+Conventions (every table follows them):
+
+* index: ``time_s``, float seconds since autopilot boot, as the log records it
+  (``TimeUS``/``TimeMS``/``time_boot_ms``; GPS-derived for ArduCopter 3.0.x
+  text logs), monotonic non-decreasing within a table;
+* local tangent frame: ``x_m`` north, ``y_m`` east, ``z_m`` up = height above
+  home, metres;
+* angles in radians, rates in rad/s, speeds in m/s;
+* column names carry their unit suffix (``_m``, ``_rad``, ``_rad_s``, ``_m_s``).
+
+This module owns the *contract*; the readers in :mod:`logcheck.logs` produce
+raw per-message tables and :func:`read_flight` turns them into a ``Flight``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+
+@dataclass
+class Flight:
+    """Everything logcheck knows about one log, in tidy tables.
+
+    Attributes
+    ----------
+    path : Path
+        The log file (never modified).
+    format : str
+        ``"dataflash-bin"``, ``"dataflash-text"`` or ``"tlog"``.
+    position : pandas.DataFrame
+        Columns ``x_m, y_m, z_m`` (north, east, up above home).  ``x_m``/``y_m``
+        are NaN when the log has no horizontal position (no GPS fix); ``z_m`` is
+        the best altitude source the log has.
+    position_source : str or None
+        Where position came from, e.g. ``"GPS (x,y) + CTUN.Alt (z)"``.
+    attitude : pandas.DataFrame
+        Columns ``roll_rad, pitch_rad, yaw_rad`` (yaw unwrapped is *not* applied;
+        it is in (-pi, pi]).
+    rates : pandas.DataFrame
+        Body rates ``p_rad_s, q_rad_s, r_rad_s`` (may be empty).
+    velocity : pandas.DataFrame
+        ``vn_m_s, ve_m_s, vu_m_s`` (north, east, up; may be empty).
+    altitude : pandas.DataFrame
+        Every altitude source the log has, one column per source, metres above
+        home/ground, e.g. ``ctun_alt_m``, ``baro_alt_m``, ``gps_rel_alt_m``.
+    throttle : pandas.DataFrame
+        ``throttle`` in 0..1 (CTUN.ThrOut/1000, VFR_HUD.throttle/100, ...; may be empty).
+    modes : pandas.DataFrame
+        Columns ``time_s, mode, mode_num`` (mode names per vehicle type), file order.
+    events : pandas.DataFrame
+        Columns ``time_s, event, id``; ``event`` is one of ARMED, DISARMED,
+        AUTO_ARMED, TAKEOFF, LAND_COMPLETE_MAYBE, LAND_COMPLETE, NOT_LANDED,
+        SET_HOME, ... or ``EV_<id>``.  For tlogs, ARMED/DISARMED come from
+        HEARTBEAT base_mode transitions.
+    armed : pandas.DataFrame
+        Armed state changes: columns ``time_s, armed`` (bool), first row the initial state if known.
+    landed_state : pandas.DataFrame
+        MAVLink EXTENDED_SYS_STATE landed_state changes (``time_s, landed_state``
+        as a name); empty when the log has none.
+    messages : dict[str, pandas.DataFrame]
+        Raw per-message-type tables (DataFlash type name or MAVLink message name),
+        index ``time_s``, format-character scaling applied, field names as logged.
+    message_counts : dict[str, int]
+        Exactly how many messages of each type are in the file.
+    params : dict[str, float]
+        Autopilot parameters (last value wins).
+    firmware, vehicle, frame : str or None
+        Firmware string (``"ArduCopter V3.2.1 (...)"``), vehicle type (``"copter"``...), frame description.
+    warnings : list[str]
+        One line each: recovered corruption, skipped bytes/messages, assumptions.
+    meta : dict
+        Anything else worth recording (board, GPS start time, bytes skipped...).
+    """
+
+    path: Path
+    format: str
+    position: Any
+    position_source: str | None
+    attitude: Any
+    rates: Any
+    velocity: Any
+    altitude: Any
+    throttle: Any
+    modes: Any
+    events: Any
+    armed: Any
+    landed_state: Any
+    messages: dict[str, Any] = field(default_factory=dict)
+    message_counts: dict[str, int] = field(default_factory=dict)
+    params: dict[str, float] = field(default_factory=dict)
+    firmware: str | None = None
+    vehicle: str | None = None
+    frame: str | None = None
+    warnings: list[str] = field(default_factory=list)
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def start_s(self) -> float | None:
+        """First timestamp in the log (seconds since boot), or None."""
+        return self.meta.get("start_s")
+
+    @property
+    def end_s(self) -> float | None:
+        """Last timestamp in the log (seconds since boot), or None."""
+        return self.meta.get("end_s")
+
+    @property
+    def duration_s(self) -> float | None:
+        if self.start_s is None or self.end_s is None:
+            return None
+        return self.end_s - self.start_s
+
+
+def read_flight(path, **kwargs) -> Flight:
+    """Read ``path`` (any supported format, detected from content) into a :class:`Flight`."""
+    from .logs import read_raw  # noqa: F401  (implemented by the readers)
+    from .logs.tidy import build_flight
+
+    return build_flight(Path(path), **kwargs)

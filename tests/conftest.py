@@ -1,0 +1,36 @@
+"""Shared test fixtures.
+
+Real logs live beside the project in ``../shared/real_logs`` and are read in
+place; tests that need them skip, saying why, when that folder is absent.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+REAL_LOGS = ROOT.parent / "shared" / "real_logs"
+SAMPLE_LOGS = ROOT / "sample_logs"
+
+
+def real_log_paths() -> list[Path]:
+    if not REAL_LOGS.is_dir():
+        return []
+    return sorted(p for p in REAL_LOGS.iterdir() if p.is_file() and p.suffix in {".bin", ".log", ".tlog"})
+
+
+def real_log(name: str) -> Path:
+    """Path of one real log, or skip the test when ../shared is absent."""
+    p = REAL_LOGS / name
+    if not p.is_file():
+        pytest.skip(f"real log {name} not available ({REAL_LOGS} is absent on this machine)")
+    return p
+
+
+@pytest.fixture
+def real_logs_dir() -> Path:
+    if not REAL_LOGS.is_dir():
+        pytest.skip(f"{REAL_LOGS} is absent: real-log tests need ../shared beside the checkout")
+    return REAL_LOGS
