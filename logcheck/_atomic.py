@@ -17,6 +17,17 @@ from typing import Iterator
 from .errors import LogcheckError
 
 
+def _umask() -> int:
+    umask = os.umask(0)
+    os.umask(umask)
+    return umask
+
+
+def _default_mode() -> int:
+    """Permissions a plain ``open()`` would give a new file under the current umask."""
+    return 0o666 & ~_umask()
+
+
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
     """Write ``data`` to ``path`` atomically and return the path."""
     path = Path(path)
@@ -27,6 +38,7 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
             fh.write(data)
             fh.flush()
             os.fsync(fh.fileno())
+        os.chmod(tmp, _default_mode())
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
@@ -55,6 +67,7 @@ def atomic_output_dir(final: str | os.PathLike, force: bool = False) -> Iterator
         raise LogcheckError(f"{final}: output directory exists and is not empty (use --force to replace it)")
     final.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".tmp-{final.name}.", dir=final.parent))
+    os.chmod(tmp, _default_mode() | 0o111 & ~_umask())
     try:
         yield tmp
     except BaseException:

@@ -73,7 +73,11 @@ class Flight:
     warnings : list[str]
         One line each: recovered corruption, skipped bytes/messages, assumptions.
     meta : dict
-        Anything else worth recording (board, GPS start time, bytes skipped...).
+        Anything else worth recording (board, GPS start time, bytes skipped,
+        ``home`` and ``home_time_s``, the source of every table, ``units`` per raw
+        message type and column...).
+    errors : pandas.DataFrame or None
+        DataFlash ERR records: columns ``time_s, subsys, ecode`` (empty for tlogs).
     """
 
     path: Path
@@ -97,6 +101,7 @@ class Flight:
     frame: str | None = None
     warnings: list[str] = field(default_factory=list)
     meta: dict[str, Any] = field(default_factory=dict)
+    errors: Any = None
 
     @property
     def start_s(self) -> float | None:
@@ -116,8 +121,12 @@ class Flight:
 
 
 def read_flight(path, **kwargs) -> Flight:
-    """Read ``path`` (any supported format, detected from content) into a :class:`Flight`."""
-    from .logs import read_raw  # noqa: F401  (implemented by the readers)
+    """Read ``path`` (any supported format, detected from content) into a :class:`Flight`.
+
+    Keyword arguments go to :func:`logcheck.logs.tidy.build_flight` (``raw=`` an
+    already-read :class:`~logcheck.logs.RawLog`).  Raises
+    :class:`~logcheck.errors.LogFormatError` for files that are not logs.
+    """
     from .logs.tidy import build_flight
 
     return build_flight(Path(path), **kwargs)

@@ -58,3 +58,18 @@ def test_version_json_lists_dependencies(capsys):
     out = json.loads(capsys.readouterr().out)
     assert out["logcheck"]
     assert out["numpy"] and out["pymavlink"]
+
+
+def test_atomic_outputs_get_ordinary_permissions(tmp_path):
+    import os
+    import stat
+
+    umask = os.umask(0o022)
+    try:
+        p = atomic_write_text(tmp_path / "f.txt", "x")
+        assert stat.S_IMODE(p.stat().st_mode) == 0o644
+        with atomic_output_dir(tmp_path / "d") as d:
+            (d / "a").write_text("y")
+        assert stat.S_IMODE((tmp_path / "d").stat().st_mode) == 0o755
+    finally:
+        os.umask(umask)

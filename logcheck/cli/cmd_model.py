@@ -1,0 +1,170 @@
+"""``logcheck model``: the tethered-UAV model's Lyapunov spectra per phase and cable density (Tang et al. 2024, Tables 2-4)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import List, Optional
+
+import typer
+
+from .app import app, emit_warnings, print_json
+
+
+@app.command("model")
+def model_cmd(
+    preset: Optional[str] = typer.Option(None, "--preset", help="Parameter preset (default f450-tethered; see --list-presets)."),
+    params_path: Optional[Path] = typer.Option(None, "--params", help="Parameter TOML file (may set base = \"<preset>\")."),
+    phase: str = typer.Option("all", "--phase", help="takeoff, hover, landing or all."),
+    density: Optional[List[float]] = typer.Option(None, "--density", help="Cable density in g/cm^3 (repeatable; the first is the baseline). Default: the parameter set's list."),
+    method: str = typer.Option("spectrum", "--method", help="spectrum (full sorted Benettin/QR spectrum) or paper (the paper's procedure)."),
+    variant: str = typer.Option("consistent", "--variant", help="Model variant: consistent (Newton-Euler) or paper (Eq. (23) as printed)."),
+    json_out: bool = typer.Option(False, "--json", help="Print JSON."),
+    plot: Optional[Path] = typer.Option(None, "--plot", help="Write the convergence of the exponents (the paper's Figs. 8-10) to this PNG/PDF/SVG file."),
+    jobs: int = typer.Option(1, "--jobs", min=1, max=64, help="Worker processes."),
+    t_end: Optional[float] = typer.Option(None, "--t-end", help="Override the averaging time in s."),
+    switch: Optional[List[str]] = typer.Option(None, "--switch", help="Model switch KEY=VALUE (repeatable): vertical_cable_sign=physical|printed, horizontal_cable_sign=physical|reversed, gyroscopic=physical|printed, arm_in_torque=true|false, cable=true|false."),
+    set_: Optional[List[str]] = typer.Option(None, "--set", help="Parameter override SECTION.KEY=VALUE in TOML syntax (repeatable), e.g. phase.hover.speed_gain_1_s=0 or cable.anchor_m=[1,0,0]."),
+    list_presets_flag: bool = typer.Option(False, "--list-presets", help="List the bundled presets and exit."),
+    quiet: bool = typer.Option(False, "--quiet", help="No warnings on stderr."),
+) -> None:
+    """Lyapunov spectra of the tethered-UAV model for each phase and cable density.
+
+    The default output is the layout of the paper's Tables 2-4: per channel the
+    exponent of the unsorted Gram-Schmidt column of that state (the paper's
+    Eq. (25) reading), its percentage change from the first density, and the
+    paper's "overall stability" sum.
+    """
+    from logcheck.errors import LogcheckError, ParameterError
+    from logcheck.model import format_table, list_presets, load_params, spectrum_table
+    from logcheck.model.params import PHASES
+
+    if list_presets_flag:
+        for name in list_presets():
+            p = load_params(name)
+            typer.echo(f"{name:24s} {p.description}")
+        return
+    if phase == "all":
+        phases = list(PHASES)
+    elif phase in PHASES:
+        phases = [phase]
+    else:
+        raise ParameterError(f"--phase: unknown phase {phase!r} (known: takeoff, hover, landing, all)")
+    if method not in ("spectrum", "paper"):
+        raise ParameterError(f"--method: unknown method {method!r} (known: spectrum, paper)")
+    if variant not in ("consistent", "paper"):
+        raise ParameterError(f"--variant: unknown variant {variant!r} (known: consistent, paper)")
+    if t_end is not None and not (0 < t_end <= 1e5):
+        raise ParameterError(f"--t-end: must be in (0, 1e5] s, got {t_end:g}")
+    if plot is not None and plot.suffix.lower() not in (".png", ".pdf", ".svg"):
+        raise LogcheckError(f"{plot}: --plot needs a .png, .pdf or .svg file name")
+    overrides = {k: v for k, v in (_parse_assignment(s, "--set") for s in (set_ or []))}
+    switches = {k: v for k, v in (_parse_assignment(s, "--switch") for s in (switch or []))}
+    params = load_params(preset=preset, path=params_path, overrides=overrides or None)
+    dens = list(density) if density else list(params.lyapunov.densities_g_cm3)
+    for d in dens:
+        params.with_density(d)  # validates
+    kwargs = {"variant": variant, "switches": switches or None}
+    if t_end is not None:
+        kwargs["t_end"] = t_end
+    results = spectrum_table(params, phases, dens, method, jobs=jobs, **kwargs)
+    warnings = list(params.warnings)
+    for r in results:
+        warnings.extend(w for w in r.warnings if w not in warnings)
+    emit_warnings(warnings, quiet)
+    if plot is not None:
+        _plot(results, plot, params.name, method, variant)
+    if json_out:
+        first = results[0].parameters
+        out = {
+            "preset": params.name if params.source.startswith("preset:") else None,
+            "parameters": {
+                **params.to_dict(),
+                "model": first["model"],
+                "phase_input": first["phase_input"]["thrust"],
+                "spectrum_method": method,
+                "spectrum_settings": first["spectrum_settings"],
+                "per_channel_definition": results[0].to_dict(parameters=False)["per_channel_definition"],
+            },
+            "results": [
+                {k: v for k, v in r.to_dict(parameters=False).items()
+                 if k in ("phase", "density_g_cm3", "spectrum", "trace_mean", "per_channel", "status",
+                          "exponents_unsorted", "t_final")}
+                for r in results
+            ],
+        }
+        from logcheck._versions import versions
+
+        out["parameters"]["versions"] = versions()
+        print_json(out)
+    else:
+        title = (f"logcheck model: {params.name} ({params.source}), variant {variant}, method {method}, "
+                 f"T = {results[0].parameters['spectrum_settings']['t_end']:g} s")
+        typer.echo(format_table(results, title=title))
+
+
+def _parse_assignment(text: str, option: str):
+    """``KEY=VALUE`` with VALUE in TOML syntax (bare words are strings)."""
+    from logcheck.errors import ParameterError
+
+    try:
+        import tomllib as toml
+    except ModuleNotFoundError:  # pragma: no cover
+        import tomli as toml
+    if "=" not in text:
+        raise ParameterError(f"{option} {text!r}: expected KEY=VALUE")
+    key, raw = (s.strip() for s in text.split("=", 1))
+    if not key or len(text) > 500:
+        raise ParameterError(f"{option} {text[:60]!r}: expected KEY=VALUE")
+    try:
+        value = toml.loads(f"v = {raw}")["v"]
+    except toml.TOMLDecodeError:
+        value = raw
+    return key, value
+
+
+def _plot(results, path: Path, name: str, method: str, variant: str) -> None:
+    import io
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from logcheck._atomic import atomic_write_bytes
+    from logcheck.model.dynamics import STATE_NAMES
+
+    phases = []
+    for r in results:
+        if r.phase not in phases:
+            phases.append(r.phase)
+    dens = []
+    for r in results:
+        if r.density_g_cm3 not in dens:
+            dens.append(r.density_g_cm3)
+    fig, axes = plt.subplots(len(phases), len(dens), figsize=(4.2 * len(dens), 3.2 * len(phases)), squeeze=False,
+                             sharex=True)
+    labels = ["x", "y", "z", "φ", "θ", "ψ", "u", "v", "w", "p", "q", "r"]
+    for r in results:
+        ax = axes[phases.index(r.phase)][dens.index(r.density_g_cm3)]
+        for i in range(r.history.shape[1]):
+            ax.plot(r.history_t, r.history[:, i], lw=1.2 if i < 6 else 0.7, ls="-" if i < 6 else ":",
+                    label=f"λ({labels[i]})" if i < len(STATE_NAMES) else None)
+        ax.axhline(0.0, color="0.6", lw=0.5)
+        # the first re-orthonormalisations swing widely: scale the axis to the settled part
+        if r.history.size:
+            late = r.history[r.history_t >= 0.2 * r.history_t[-1]]
+            if late.size:
+                lo, hi = float(late.min()), float(late.max())
+                pad = 0.15 * max(hi - lo, 1e-3)
+                ax.set_ylim(lo - pad, hi + pad)
+        ax.set_title(f"{r.phase}, ρ = {r.density_g_cm3:g} g/cm³", fontsize=9)
+        ax.set_xlabel("t (s)")
+        ax.set_ylabel("running exponent (1/s)")
+        ax.grid(alpha=0.3)
+    axes[0][-1].legend(fontsize=6, ncol=2, loc="upper right")
+    fig.suptitle(f"{name}: convergence of the Gram-Schmidt columns ({variant} model, {method} method)", fontsize=10)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format=path.suffix.lower().lstrip("."), dpi=110)
+    plt.close(fig)
+    atomic_write_bytes(path, buf.getvalue())

@@ -1,0 +1,52 @@
+"""``logcheck simulate``: fly the tethered model under an ArduCopter-like controller and write a real log."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from .app import app, emit_warnings, print_json
+
+
+@app.command("simulate")
+def simulate_cmd(
+    density: float = typer.Option(..., "--density", help="Cable material density, g/cm^3 (e.g. 0.92, 1.38, 1.84)."),
+    output: Path = typer.Option(..., "-o", "--output", help="Log to write: FILE.bin (DataFlash) or FILE.tlog (MAVLink)."),
+    preset: Optional[str] = typer.Option(None, "--preset", help="Model parameter preset (default f450-tethered)."),
+    params: Optional[Path] = typer.Option(None, "--params", help="Model parameter TOML file (instead of --preset)."),
+    mission: Optional[Path] = typer.Option(None, "--mission", help="Mission TOML (default: the built-in 'hover')."),
+    mission_name: Optional[str] = typer.Option(None, "--builtin-mission", help="A built-in mission by name (hover, sample, multi_altitude)."),
+    seed: int = typer.Option(0, "--seed", help="Seed for sensor noise and gusts (same seed, same bytes)."),
+    variant: str = typer.Option("consistent", "--variant", help="Dynamics variant: consistent or paper."),
+    as_json: bool = typer.Option(False, "--json", help="Print a JSON summary (paths, phases) instead of text."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No warnings on stderr."),
+) -> None:
+    """Simulate a tethered flight and write FILE.bin|FILE.tlog plus FILE.truth.json (true phase boundaries).
+
+    The same arguments always give byte-identical files.
+    """
+    from logcheck.errors import ParameterError
+    from logcheck.model.mission import load_mission
+    from logcheck.model.params import load_params
+    from logcheck.model.simulate import log_format_for, simulate, write_simulation
+
+    log_format_for(output)  # refuse a bad suffix before simulating
+    if mission is not None and mission_name is not None:
+        raise ParameterError("--mission/--builtin-mission: give one or the other")
+    if variant not in ("consistent", "paper"):
+        raise ParameterError(f"--variant: unknown model variant {variant!r} (known: consistent, paper)")
+    p = load_params(preset=preset, path=params)
+    m = load_mission(path=mission, name=mission_name)
+    res = simulate(p, m, density_g_cm3=density, seed=seed, variant=variant)
+    log_path, truth_path = write_simulation(res, output)
+    emit_warnings(list(p.warnings) + list(res.info["warnings"]), quiet=quiet or as_json)
+    if as_json:
+        print_json({"log": str(log_path), "truth": str(truth_path), "seed": seed, "density_g_cm3": density,
+                    "flights": res.truth["flights"]})
+        return
+    typer.echo(f"wrote {log_path} ({log_path.stat().st_size} bytes) and {truth_path}")
+    for f in res.truth["flights"]:
+        parts = ", ".join(f"{ph['phase']} {ph['start_s']:.2f}-{ph['end_s']:.2f} s" for ph in f["phases"])
+        typer.echo(f"flight {f['index']}: {parts}")
