@@ -8,9 +8,11 @@ into contiguous *phases*:
     not a climb: a hold, a level transit or the start of a descent);
 ``hover``
     holding altitude *and* horizontal position: a small climb rate (see
-    step 7) and ``horizontal speed <= hover_speed_max_m_s``, sustained for at
-    least ``min_hover_s``.  Flying along at constant altitude
-    is a transit (``maneuver``), not a hover;
+    step 7) and a horizontal speed, averaged over ``hover_speed_window_s``,
+    of at most ``hover_speed_max_m_s``, sustained for at least
+    ``min_hover_s``; brief gust-driven excursions that stay inside the hold
+    region do not split it (step 7).  Flying along at constant altitude is a
+    transit (``maneuver``), not a hover;
 ``landing``
     the final descent that ends in a touchdown, from the end of the last
     sustained non-descending stretch (hold, transit or climb).  A change of
@@ -74,22 +76,43 @@ Method
    ``hold_noise_factor`` x the flight's median ``|climb|`` clipped to
    ``[hold_climb_min_m_s, hold_climb_max_m_s]`` (quiet sensors tell a slow
    climb from a hold).  Takeoff ends at the first non-climbing stretch of at
-   least ``min_level_s``; the landing starts at the end of the last
-   non-descending stretch of at least ``min_level_s`` (moved back to the
-   descent onset), or at the last LAND-mode entry / MAVLink ``LANDING`` state
-   if no sustained climb follows it.  Hovers are holds with horizontal speed
-   ``<= hover_speed_max_m_s`` lasting ``min_hover_s``; interruptions shorter
-   than ``merge_gap_s`` are bridged.  Samples are labelled (landing over
-   takeoff over hover over maneuver) and merged into contiguous phases; hovers
-   cut below ``min_hover_s`` by the takeoff or landing revert to maneuver.
+   least ``min_level_s``; when the flight's hold threshold is below
+   ``min(half the take-off climb rate, hold_climb_max_m_s)`` (a long quiet
+   hover lowers it) the end moves back to where the climb rate fell through
+   that rate, so the tail of the deceleration is not counted as climb.  The
+   landing starts at the end of the last non-descending stretch of at least
+   ``min_level_s`` (moved back to the descent onset), or at the last LAND-mode
+   entry / MAVLink ``LANDING`` state / DataFlash CMD ``NAV_LAND`` (CId 21) if
+   no sustained climb follows it; such a hint up to ``land_hint_snap_s``
+   *after* the altitude-based onset moves the start forward to it when the
+   vehicle stayed within ``hover_alt_band_m`` of its hold altitude until then
+   (a gust sag just before the LAND command is hover).
+   **Hovers** are holds whose horizontal speed, as a centred running mean
+   over ``hover_speed_window_s``, is ``<= hover_speed_max_m_s`` (a gust's
+   speed spike averages out, a transit does not); interruptions shorter than
+   ``merge_gap_s`` are bridged.  Hover fragments separated by at most
+   ``hover_merge_gap_s`` are then one hover when the excursion, and the start
+   of the next fragment, stay inside the *hold region*: within
+   ``hover_alt_band_m`` of the hold altitude and ``hover_radius_m`` of the
+   hold point, both medians over the last ``hover_ref_s`` of the hover so far.
+   Gusts push the instantaneous climb rate over a quiet flight's hold
+   threshold and the speed over the hover limit for a second or so without
+   moving the aircraft off its spot; a transit to another place or a step to
+   another altitude leaves the region and stays a maneuver, however short.
+   Samples are labelled (landing over takeoff over hover over maneuver) and
+   merged into contiguous phases; hovers cut below ``min_hover_s`` by the
+   takeoff or landing revert to maneuver.
 
 Boundaries are grid samples, i.e. resolved to ``1 / resample_hz``.
 
 Validation: synthetic profiles with known joints (ramps, holds, transits,
 two-rate and stepped LAND descents, crashes, flights cut off in the air, gaps,
 flapping events, glitches, drifting baro, converging estimators; every
-boundary within 1 s, ``tests/test_phases.py``); the simulator's sample logs
-against their ``.truth.json`` (worst boundary error 0.86 s over 18 logs,
+boundary within 1 s, ``tests/test_phases.py``); a simulated 240 s hover in gusty
+wind (one hover, every boundary within 1 s) and a synthetic hover with gust
+spikes of 1.9 m/s and 0.3 m/s climb-rate sags (one hover), next to brief
+transits and altitude steps that stay maneuvers; the simulator's sample logs
+against their ``.truth.json`` (worst boundary error 0.91 s over 12 logs,
 ``tests/test_phases_real.py``); and the real logs of ``../shared/real_logs``
 (five flights in the five-flight tlog, none in the disarmed one, the crashes
 not ``landed``, the brown-out's second flight ending in the air).
@@ -164,6 +187,28 @@ class SegmentParams:
     )
     hover_speed_max_m_s: float = _p(0.8, "largest horizontal speed of a hover; faster level flight is a transit", "m/s")
     min_hover_s: float = _p(3.0, "shortest hover", "s")
+    hover_speed_window_s: float = _p(
+        2.0, "horizontal speed is judged as its running mean over this window (centred), so a gust's brief "
+        "speed spike does not end a hover while a sustained transit still does (0 = instantaneous speed)", "s"
+    )
+    hover_merge_gap_s: float = _p(
+        3.0, "hover fragments separated by an excursion at most this long are one hover, if the excursion "
+        "stays inside the hold region (hover_radius_m, hover_alt_band_m)", "s"
+    )
+    hover_radius_m: float = _p(
+        1.0, "hold region, horizontally: distance from the hold point (median position over the last "
+        "hover_ref_s of the hover so far) that a merged excursion and the next fragment must stay within", "m"
+    )
+    hover_alt_band_m: float = _p(
+        0.5, "hold region, vertically: distance from the hold altitude that a merged excursion and the next "
+        "fragment must stay within", "m"
+    )
+    hover_ref_s: float = _p(5.0, "the hold point and altitude are medians over this long at the end of the hover so far", "s")
+    land_hint_snap_s: float = _p(
+        3.0, "a LAND command / LAND mode / MAVLink LANDING at most this long after the altitude-based landing "
+        "onset starts the landing instead, if the vehicle is still inside the hold band until then "
+        "(a gust sag just before the command is hover)", "s"
+    )
     min_level_s: float = _p(1.5, "shortest non-climbing (non-descending) stretch that ends a takeoff (starts a landing)", "s")
     merge_gap_s: float = _p(0.5, "interruptions shorter than this inside a hold, climb or descent are bridged", "s")
     min_flight_s: float = _p(3.0, "shortest flight; shorter airborne spells are altitude noise", "s")
@@ -247,13 +292,14 @@ class SegmentParams:
             "resample_hz", "smooth_window_s", "gap_split_s", "liftoff_height_m", "touchdown_height_m",
             "ground_ref_window_s", "hold_climb_max_m_s", "hold_climb_min_m_s", "hold_noise_factor", "hover_speed_max_m_s", "min_hover_s", "min_level_s",
             "min_flight_s", "min_ground_s", "crash_descent_m_s", "crash_tilt_deg", "crash_window_s",
-            "hint_max_height_m", "touchdown_search_s",
+            "hint_max_height_m", "touchdown_search_s", "hover_radius_m", "hover_alt_band_m", "hover_ref_s",
         ]
         for name in positive:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ParameterError(f"{where}.{name}: must be a finite number > 0 (got {v!r})")
-        for name in ("climb_start_m_s", "merge_gap_s", "throttle_ground_max", "throttle_air_frac"):
+        for name in ("climb_start_m_s", "merge_gap_s", "throttle_ground_max", "throttle_air_frac",
+                     "hover_speed_window_s", "hover_merge_gap_s", "land_hint_snap_s"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise ParameterError(f"{where}.{name}: must be a finite number >= 0 (got {v!r})")
@@ -482,6 +528,74 @@ def _clean(mask, close_n: int, min_n: int, keep_end: bool = False):
         for s, e in _runs(m):
             if (e - s) < min_n and not (keep_end and e == n):
                 m[s:e] = False
+    return m
+
+
+def _running_mean(x, n: int):
+    """Centred running mean over ``n`` samples (odd-ised), ignoring NaN; ``n <= 1`` returns ``x``.
+
+    Near the ends the window shrinks to the samples available.  Samples with no
+    finite value in their window stay NaN.
+    """
+    import numpy as np
+
+    x = np.asarray(x, dtype=float)
+    if n <= 1 or x.size == 0:
+        return x
+    half = n // 2
+    ok = np.isfinite(x)
+    c = np.concatenate(([0.0], np.cumsum(np.where(ok, x, 0.0))))
+    k = np.concatenate(([0], np.cumsum(ok)))
+    i = np.arange(x.size)
+    lo = np.clip(i - half, 0, x.size)
+    hi = np.clip(i + half + 1, 0, x.size)
+    cnt = k[hi] - k[lo]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out = (c[hi] - c[lo]) / cnt
+    out[cnt == 0] = np.nan
+    return out
+
+
+def _merge_hold_fragments(still, z, x, y, p: "SegmentParams"):
+    """Join hold fragments separated by brief excursions that stay inside the hold region.
+
+    For consecutive True runs of ``still`` separated by at most
+    ``hover_merge_gap_s``, the hold point is the median altitude and horizontal
+    position over the last ``hover_ref_s`` of the earlier run (the hover so far,
+    so a slow drift over a long hover is followed).  The gap is bridged when
+    every sample of the gap, and of the first ``hover_ref_s`` of the later run,
+    is within ``hover_alt_band_m`` of the hold altitude and within
+    ``hover_radius_m`` of the hold point (the horizontal test is skipped where
+    the position is unknown).  A climb to another altitude or a transit to
+    another place leaves the region and is not bridged.
+    """
+    import numpy as np
+
+    m = np.asarray(still, dtype=bool).copy()
+    hz = p.resample_hz
+    gap_n = int(round(p.hover_merge_gap_s * hz))
+    ref_n = max(1, int(round(p.hover_ref_s * hz)))
+    runs = [(int(a), int(b)) for a, b in _runs(m)]
+    if gap_n <= 0 or len(runs) < 2:
+        return m
+    a_cur, b_cur = runs[0]
+    for a, b in runs[1:]:
+        if a - b_cur <= gap_n:
+            r0 = max(a_cur, b_cur - ref_n)
+            z0 = float(np.median(z[r0:b_cur]))
+            seg = slice(b_cur, min(b, a + ref_n))
+            ok = bool(np.all(np.abs(z[seg] - z0) <= p.hover_alt_band_m))
+            xr, yr = x[r0:b_cur], y[r0:b_cur]
+            fin = np.isfinite(xr) & np.isfinite(yr)
+            if ok and fin.any():
+                x0, y0 = float(np.median(xr[fin])), float(np.median(yr[fin]))
+                d = np.hypot(x[seg] - x0, y[seg] - y0)
+                ok = bool(np.all(~np.isfinite(d) | (d <= p.hover_radius_m)))
+            if ok:
+                m[b_cur:a] = True
+                b_cur = b
+                continue
+        a_cur, b_cur = a, b
     return m
 
 
@@ -763,6 +877,15 @@ def _gather(flight, params: SegmentParams) -> _Inputs:
     land_mode = [tm for tm, m in zip(tm_, mv) if str(m).strip().upper() == "LAND"]
     # MAVLink landed_state LANDING marks the start of a landing just like LAND mode
     land_mode += [tm for tm, m in zip(tl, vl) if "LANDING" in str(m).upper() or str(m) == "4"]
+    # a DataFlash CMD record of MAV_CMD_NAV_LAND (CId 21) is logged when an AUTO mission starts its
+    # LAND item: the same hint as LAND mode (only entries inside a flight are used)
+    msgs = getattr(flight, "messages", None) or {}
+    cmd = msgs.get("CMD") if isinstance(msgs, Mapping) else None
+    if cmd is not None and hasattr(cmd, "columns") and "CId" in cmd.columns and len(cmd):
+        tcmd = _table_times(cmd)
+        cid = np.asarray(cmd["CId"].to_numpy(dtype=float, na_value=np.nan))
+        sel = (cid == 21) & np.isfinite(tcmd)
+        land_mode += tcmd[sel].tolist()
     land_mode = np.asarray(sorted(land_mode), dtype=float)
     # ---- ERR crash check (subsystem 12, code != 0 = occurred): Flight.errors
     # (time_s, subsys, ecode), else the raw ERR table (Subsys, ECode)
@@ -1052,16 +1175,35 @@ def _label_flight(ch: _Chunk, i0: int, i1: int, ended: str, p: SegmentParams, la
     # sensor noise (the median |climb| is dominated by the holds)
     thr = _hold_threshold(vz, p)
     level = np.abs(vz) <= thr
-    still = level & (~np.isfinite(vh) | (vh <= p.hover_speed_max_m_s))
-    hover = _clean(still, close_n, hov_n)
+    # holding position: the running mean of the horizontal speed (a gust's spike averages out,
+    # a transit does not), then fragments re-joined across brief excursions inside the hold region
+    vh_m = _running_mean(vh, int(round(p.hover_speed_window_s * hz)))
+    still = level & (~np.isfinite(vh_m) | (vh_m <= p.hover_speed_max_m_s))
+    still = _clean(still, close_n, 0)
+    zs = ch.zs[i0 : i1 + 1]
+    xs = ch.x[i0 : i1 + 1]
+    ys = ch.y[i0 : i1 + 1]
+    still = _merge_hold_fragments(still, zs, xs, ys, p)
+    hover = _clean(still, 0, hov_n)
     labels[hover] = "hover"
     # takeoff: until the first sustained stretch that is not a climb
     noclimb = _clean(vz <= thr, close_n, lvl_n)
     noclimb[0] = False
     r = _runs(noclimb)
-    k_to = int(r[0, 0]) if len(r) else n - 1
+    k_to = k_to0 = int(r[0, 0]) if len(r) else n - 1
+    # with a low, noise-scaled hold threshold (a long quiet hover) the crossing lags the end of a
+    # fast climb by the tail of its deceleration: move back to where the climb rate fell through
+    # min(half the take-off's climb rate, hold_climb_max_m_s), the threshold a noisier flight
+    # would have used.  Slow climbs (half their rate below the threshold) are left alone.
+    if 0 < k_to < n - 1:
+        up = vz[:k_to][vz[:k_to] > thr]
+        ref_rate = min(0.5 * float(np.median(up)), p.hold_climb_max_m_s) if up.size else 0.0
+        if ref_rate > thr:
+            while k_to > 1 and vz[k_to - 1] < ref_rate:
+                k_to -= 1
     # landing: the final descent, after the last sustained non-descending stretch
     k_la = n - 1
+    snapped_from = None
     if ended == "landed":
         nodesc = _clean(vz >= -thr, close_n, lvl_n)
         r2 = [(int(a), int(b)) for a, b in _runs(nodesc)]
@@ -1087,6 +1229,25 @@ def _label_flight(ch: _Chunk, i0: int, i1: int, ended: str, p: SegmentParams, la
             climb = _clean(vz > p.hold_climb_max_m_s, close_n, lvl_n)
             if k_to <= k_mode < k_la and not climb[k_mode:].any():
                 k_la = k_mode
+            elif (k_la < k_mode <= k_la + int(round(p.land_hint_snap_s * hz)) and k_mode < n - 1
+                  and not climb[k_mode:].any()):
+                # the altitude-based onset is a little before the command: if the vehicle stayed in
+                # the hold band until the command, that early descent was hover wobble (a gust sag)
+                ref = zs[max(k_to, k_la - int(round(p.hover_ref_s * hz))) : k_la]
+                if ref.size and np.all(np.abs(zs[k_la:k_mode] - np.median(ref)) <= p.hover_alt_band_m):
+                    snapped_from, z_hold, k_la = k_la, float(np.median(ref)), k_mode
+    if snapped_from is not None:
+        # the maneuver between a hover and the snapped landing start: hover, if it is short
+        # (at most hover_merge_gap_s + land_hint_snap_s) and stayed in the hold band
+        lim = int(round((p.land_hint_snap_s + p.hover_merge_gap_s) * hz))
+        j = k_la
+        while j > k_to and labels[j - 1] == "maneuver" and k_la - j < lim:
+            j -= 1
+        if (j > 0 and labels[j - 1] == "hover"
+                and np.all(np.abs(zs[j:k_la] - z_hold) <= p.hover_alt_band_m)):
+            labels[j:k_la] = "hover"
+    if k_to < k_to0 and labels[k_to0] == "hover":
+        labels[k_to:k_to0] = "hover"  # the hover that ends the climb starts where the climb ended
     labels[:k_to] = "takeoff"
     if k_la < n - 1:
         labels[k_la:] = "landing"

@@ -645,6 +645,82 @@ def test_slow_hop_with_quiet_sensors():
     assert_boundaries(fl, [("takeoff", j[1], j[2]), ("hover", j[2], j[3]), ("landing", j[3], j[4])])
 
 
+# --------------------------------------------------------------------------- gusty hovers
+
+
+def _bumps(t, centres, amp, width):
+    """Out-and-back bumps ``amp * sin^2(pi (t - c) / width)`` for ``|t - c| < width / 2``.
+
+    Peak rate ``amp * pi / width``; the displacement returns to zero after each bump.
+    """
+    out = np.zeros_like(t)
+    for c in centres:
+        sel = np.abs(t - c) < width / 2
+        out[sel] += amp * np.sin(np.pi * (t[sel] - c + width / 2) / width) ** 2
+    return out
+
+
+def test_gusty_long_hover_is_one_hover():
+    # a 200 s hover at 10 m in gusty wind: every 15 s a gust pushes the aircraft 0.6 m
+    # downwind and the loop brings it back within 1 s (peak speed 1.9 m/s, far over
+    # hover_speed_max_m_s), and in between a sag of 0.15 m over 1.5 s (peak climb rate
+    # 0.31 m/s, over any hold threshold).  Neither leaves the hold region (1 m, 0.5 m),
+    # so the hover is one phase, its ends within 1 s of the joints.
+    t, z, x, j = profile([(5, 0, 0), (10, 1.0, 0), (200, 0, 0), (20, -0.5, 0), (5, 0, 0)])
+    gusts = np.arange(j[2] + 8.0, j[3] - 5.0, 15.0)
+    x = x + _bumps(t, gusts, 0.6, 1.0)
+    z = z - _bumps(t, gusts + 7.5, 0.15, 1.5)
+    f = make_flight(t, z, x, armed=[(101.0, True)])
+    # the instantaneous criteria alone would cut this hover: check the profile really is gusty
+    vx = np.gradient(x, t)
+    vz = np.gradient(z, t)
+    hov = (t > j[2] + 1) & (t < j[3] - 1)
+    assert vx[hov].max() > 1.5 and np.abs(vz[hov]).max() > 0.25  # sampled at 10 Hz
+    fl = segment(f).flights[0]
+    assert_boundaries(fl, [("takeoff", j[1], j[2]), ("hover", j[2], j[3]), ("landing", j[3], j[4])])
+    # with fragment merging and speed averaging off, the same profile falls apart
+    frag = segment(f, {"hover_merge_gap_s": 0.0, "hover_speed_window_s": 0.0}).flights[0]
+    assert kinds(frag).count("hover") > 5
+
+
+def test_brief_transit_or_step_between_hovers_is_still_a_maneuver():
+    # two short excursions, each shorter than hover_merge_gap_s, that leave the hold region:
+    # a 2.5 s transit at 1.5 m/s (3.75 m to a new hold point) and a 1 m climb in 2 s.
+    t, z, x, j = profile([(5, 0, 0), (8, 1.0, 0), (30, 0, 0), (2.5, 0, 1.5), (30, 0, 0), (2.0, 0.5, 0),
+                          (30, 0, 0), (18, -0.5, 0), (5, 0, 0)])
+    fl = segment(make_flight(t, z, x, armed=[(101.0, True)])).flights[0]
+    assert_boundaries(fl, [("takeoff", j[1], j[2]), ("hover", j[2], j[3]), ("maneuver", j[3], j[4]),
+                           ("hover", j[4], j[5]), ("maneuver", j[5], j[6]), ("hover", j[6], j[7]),
+                           ("landing", j[7], j[8])])
+
+
+def test_simulated_gusty_long_hover_is_one_hover(tmp_path):
+    """The closed-loop simulator flies a 240 s hover in 2 m/s wind with 0.8 m/s gusts (the
+    benchmark's long-hover mission, shortened, at a 50 Hz controller rate to keep the test
+    short).  The baro and the estimator wobble with the gusts (|climb| up to ~0.17 m/s against a
+    hold threshold of ~0.12 m/s on this quiet flight), which used to cut the hover into six.
+    Both logs give one hover, every boundary within 1 s of the simulator's truth."""
+    from logcheck import read_log
+    from logcheck.model.mission import mission_from_dict
+    from logcheck.model.params import load_params
+    from logcheck.model.simulate import simulate, write_simulation
+
+    doc = {"name": "gusty-hover", "ground_before_s": 5.0, "arm_to_takeoff_s": 2.0, "takeoff_altitude_m": 12.0,
+           "hover_s": 240.0, "climb_rate_m_s": 1.0, "descent_rate_m_s": 0.5, "ground_after_s": 3.0,
+           "imu_log_hz": 10.0,
+           "wind": {"mean_m_s": 2.0, "from_deg": 270.0, "gust_sigma_m_s": 0.8, "gust_tau_s": 2.0}}
+    res = simulate(load_params(), mission_from_dict(doc), density_g_cm3=0.92, seed=3, rate_hz=50.0)
+    want = [(ph["phase"], ph["start_s"], ph["end_s"]) for ph in res.truth["flights"][0]["phases"]
+            if ph["phase"] != "ground"]
+    assert [w[0] for w in want] == ["takeoff", "hover", "landing"]
+    for fmt in ("bin", "tlog"):
+        path, _ = write_simulation(res, tmp_path / f"gusty.{fmt}")
+        fl = segment(read_log(path)).flights
+        assert len(fl) == 1
+        assert_boundaries(fl[0], want)
+        assert fl[0].ended == "landed"
+
+
 # --------------------------------------------------------------------------- numerics
 
 

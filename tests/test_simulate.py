@@ -49,6 +49,8 @@ def short_noisy(params):
     ({"flights": 0}, "flights"),
     ({"takeoff_altitude_m": float("nan")}, "takeoff_altitude_m"),
     ({"descent_rate_m_s": "fast"}, "descent_rate_m_s"),
+    ({"imu_log_hz": 80.0}, "imu_log_hz"),
+    ({"imu_log_hz": 0.0}, "imu_log_hz"),
 ])
 def test_bad_mission_keys_name_the_key(doc, key):
     with pytest.raises(ParameterError) as ei:
@@ -378,6 +380,20 @@ def test_cli_bad_mission_key(tmp_path, capsys):
     assert main(["simulate", "--density", "0.92", "--mission", str(mfile), "-o", str(tmp_path / "o.bin")]) == 2
     err = capsys.readouterr().err
     assert "hover_time: unknown mission key" in err and str(mfile) in err
+
+
+def test_imu_log_rate_follows_the_mission(short_noisy):
+    """``imu_log_hz`` thins the IMU records only; every other message keeps its count."""
+    import dataclasses
+
+    slow = dataclasses.replace(short_noisy, mission=dataclasses.replace(short_noisy.mission, imu_log_hz=10.0))
+    full = {name: rec.size for name, _, rec in to_dataflash(short_noisy)._blocks}
+    thin = {name: rec.size for name, _, rec in to_dataflash(slow)._blocks}
+    dur = short_noisy.t[-1]
+    assert thin["IMU"] == pytest.approx(10 * dur, abs=2) and full["IMU"] == pytest.approx(50 * dur, abs=2)
+    assert {k: v for k, v in thin.items() if k != "IMU"} == {k: v for k, v in full.items() if k != "IMU"}
+    assert short_noisy.mission.imu_log_hz == 50.0  # the default keeps APM 2.8's IMU rate
+    assert load_mission(name="sample").imu_log_hz == 10.0
 
 
 def test_dataflash_rates(short_noisy):

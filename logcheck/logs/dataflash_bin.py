@@ -52,7 +52,7 @@ import numpy as np
 
 from . import RawLog
 from .formats import FORMAT_CHARS, payload_size, old_unit
-from .timebase import drop_time_outliers, fill_forward, make_monotonic
+from .timebase import drop_time_outliers, fill_forward, make_monotonic, time_field
 
 HEAD = 0x95A3  # bytes A3 95 read as little-endian uint16
 FMT_TYPE = 0x80
@@ -220,17 +220,6 @@ def decode_rows(rows: np.ndarray, fmt: _Fmt, columns: list[str]) -> dict[str, np
     return out
 
 
-def _time_field(name: str, cols: list[str]) -> tuple[str, float] | None:
-    """The column holding time since boot, and its scale to seconds."""
-    if "TimeUS" in cols:
-        return "TimeUS", 1e-6
-    if name.startswith("GPS"):
-        return ("T", 1e-3) if "T" in cols else None
-    if "TimeMS" in cols:
-        return "TimeMS", 1e-3
-    return None
-
-
 def read_dataflash_bin(path: Path, data: bytes) -> RawLog:
     """Decode a DataFlash binary log held in ``data`` (see the module docstring)."""
     raw = RawLog(path=Path(path), format="dataflash-bin")
@@ -384,7 +373,7 @@ def read_dataflash_bin(path: Path, data: bytes) -> RawLog:
         else:
             rows = np.zeros((len(idx), 0), np.uint8)
         table = decode_rows(rows, f, cols) if plen > 0 else {}
-        tf = _time_field(f.name, cols)
+        tf = time_field(f.name, cols)
         if tf is not None:
             glob_t[idx] = table[tf[0]].astype(np.float64) * tf[1]
         per_type[t] = (idx, table, cols)

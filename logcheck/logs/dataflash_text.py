@@ -31,7 +31,7 @@ import numpy as np
 
 from . import RawLog
 from .formats import FORMAT_CHARS, old_unit
-from .timebase import fill_forward, make_monotonic
+from .timebase import fill_forward, make_monotonic, time_field
 
 _FMT_RE = re.compile(rb"^FMT,\s*\d+\s*,\s*\d+\s*,\s*[A-Za-z0-9_]+\s*,\s*[A-Za-z]*\s*,", re.M)
 
@@ -179,7 +179,7 @@ def read_dataflash_text(path: Path, data: bytes) -> RawLog:
             idx = idx[keep]
         tables[name] = table
         order[name] = idx
-        tf = _time_field(name, cols)
+        tf = time_field(name, cols)
         if tf is not None:
             glob_t[idx] = table[tf[0]].astype(np.float64) * tf[1]
     if n_bad:
@@ -216,16 +216,6 @@ def read_dataflash_text(path: Path, data: bytes) -> RawLog:
     raw.meta["start_s"] = float(finite.min()) if len(finite) else None
     raw.meta["end_s"] = float(finite.max()) if len(finite) else None
     return raw
-
-
-def _time_field(name: str, cols: list[str]):
-    if "TimeUS" in cols:
-        return "TimeUS", 1e-6
-    if name.startswith("GPS"):
-        return ("T", 1e-3) if "T" in cols else None
-    if "TimeMS" in cols:
-        return "TimeMS", 1e-3
-    return None
 
 
 def _interpolate(glob_t: np.ndarray, alive: np.ndarray) -> np.ndarray:

@@ -96,3 +96,19 @@ def drop_time_outliers(t: np.ndarray, step_s: float = REBOOT_STEP_S) -> tuple[np
         bad = np.concatenate([bad, [ok[-1]]])
     t[bad] = np.nan
     return t, int(len(bad))
+
+
+def time_field(name: str, cols: list[str]) -> tuple[str, float] | None:
+    """The DataFlash column holding time since boot for message type ``name``, and its scale to seconds.
+
+    ``TimeUS`` (4.x) wins; GPS messages of the TimeMS era carry GPS time of week in
+    ``TimeMS`` and boot time in ``T``; other 3.x messages have ``TimeMS``.  None
+    when the type carries no boot timestamp (MODE, EV, ERR before 3.3).
+    """
+    if "TimeUS" in cols:
+        return "TimeUS", 1e-6
+    if name.startswith("GPS"):
+        return ("T", 1e-3) if "T" in cols else None
+    if "TimeMS" in cols:
+        return "TimeMS", 1e-3
+    return None

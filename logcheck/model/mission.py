@@ -15,6 +15,8 @@ A mission file is a flat TOML document plus optional tables::
     vertical_accel_m_s2 = 1.0  # acceleration of the vertical reference ramps
     disarm_delay_s = 2.0       # LAND_COMPLETE -> DISARMED
     ground_after_s = 4.0       # DISARMED -> next flight's ARMED, or log end
+    imu_log_hz = 50.0          # DataFlash IMU logging rate (1..50 Hz; ATT stays at 50 Hz); a lower
+                               # rate keeps long logs small (the analysis does not use IMU)
     heading_deg = 0.0
     position_m = [0.0, 0.0]    # hover position north, east of home (m)
     home_m = [0.0, 0.0]        # take-off point in the model's ground frame (x north, y west; the
@@ -128,6 +130,7 @@ class Mission:
     vertical_accel_m_s2: float = 1.0
     disarm_delay_s: float = 2.0
     ground_after_s: float = 4.0
+    imu_log_hz: float = 50.0
     heading_deg: float = 0.0
     position_m: tuple[float, float] = (0.0, 0.0)
     home_m: tuple[float, float] | None = None
@@ -158,7 +161,7 @@ class Mission:
             "hover": [{"altitude_m": h.altitude_m, "duration_s": h.duration_s} for h in self.hover],
             "climb_rate_m_s": self.climb_rate_m_s, "descent_rate_m_s": self.descent_rate_m_s,
             "vertical_accel_m_s2": self.vertical_accel_m_s2, "disarm_delay_s": self.disarm_delay_s,
-            "ground_after_s": self.ground_after_s, "heading_deg": self.heading_deg,
+            "ground_after_s": self.ground_after_s, "imu_log_hz": self.imu_log_hz, "heading_deg": self.heading_deg,
             "position_m": list(self.position_m),
             "home_m": None if self.home_m is None else list(self.home_m),
             "wind": {f.name: getattr(self.wind, f.name) for f in fields(self.wind)},
@@ -171,10 +174,11 @@ class Mission:
 # key -> (minimum, strictly greater?) for the flat mission keys
 _POSITIVE = {
     "climb_rate_m_s": (0.05, False), "descent_rate_m_s": (0.05, False), "vertical_accel_m_s2": (0.05, False),
+    "imu_log_hz": (1.0, False),
 }
 _NONNEG = ("ground_before_s", "arm_to_takeoff_s", "disarm_delay_s", "ground_after_s")
 _LIMITS = {  # sanity upper bounds, so a typo does not simulate for an hour
-    "climb_rate_m_s": 10.0, "descent_rate_m_s": 5.0, "vertical_accel_m_s2": 10.0,
+    "climb_rate_m_s": 10.0, "descent_rate_m_s": 5.0, "vertical_accel_m_s2": 10.0, "imu_log_hz": 50.0,
     "ground_before_s": 600.0, "arm_to_takeoff_s": 120.0, "disarm_delay_s": 60.0, "ground_after_s": 600.0,
 }
 

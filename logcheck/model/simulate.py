@@ -535,8 +535,11 @@ def _truth(flights, t, X, mission: Mission, t_end_log: float) -> dict:
         for a, b, kind, leg_i in ft["plan"]:
             if kind == "move":
                 alt = mission.hover[leg_i].altitude_m
-                # the true arrival: first time the aircraft is within 2% (>= 0.1 m) of the new altitude
-                tol = max(0.1, 0.02 * abs(alt - z_prev_alt))
+                # the true arrival: first time the aircraft is within 2% of the climb (at least 0.1 m,
+                # at most 0.25 m) of the new altitude.  The cap: the altitude loop trails a steady climb
+                # by about rate / pos_z_p (0.5 m at 0.5 m/s) whatever the height, so 2% of a 36 m climb
+                # (0.72 m) would end the take-off while the aircraft still climbs at the full rate.
+                tol = min(max(0.1, 0.02 * abs(alt - z_prev_alt)), 0.25)
                 j0 = np.searchsorted(t, a)
                 j1 = np.searchsorted(t, b + 30.0)
                 close = np.nonzero(np.abs(X[j0:j1, 2] - alt) <= tol)[0]
@@ -568,7 +571,7 @@ def _truth(flights, t, X, mission: Mission, t_end_log: float) -> dict:
     return {"flights": out, "log_end_s": round(t_end_log, 6),
             "definitions": {
                 "takeoff": "liftoff (thrust first exceeds weight) -> first time the true altitude is within "
-                           "max(0.1 m, 2% of the climb) of the hover altitude",
+                           "2% of the climb (at least 0.1 m, at most 0.25 m) of the hover altitude",
                 "hover": "end of takeoff -> end of the commanded hold (LAND command / LAND mode)",
                 "landing": "LAND command -> touchdown (true altitude reaches 0)",
                 "ground": "flight window start (log start or previous DISARMED) -> liftoff, and touchdown -> "
@@ -649,7 +652,8 @@ def _params_table(res: SimResult) -> list[tuple[str, float]]:
 def to_dataflash(res: SimResult, att_hz: float = 50.0):
     """Render ``res`` as a :class:`~logcheck.logs.dataflash_writer.DataFlashLog` (ArduCopter 3.2, APM 2.8 rates).
 
-    Rates: ATT and IMU 50 Hz (LOG_BITMASK with ATTITUDE_FAST and IMU), CTUN,
+    Rates: ATT 50 Hz and IMU at the mission's ``imu_log_hz`` (default 50 Hz;
+    LOG_BITMASK with ATTITUDE_FAST and IMU), CTUN,
     NTUN and BARO 10 Hz, GPS 5 Hz; PARM and MSG at start, MODE/EV/CMD when
     they happen.
     """
@@ -675,8 +679,10 @@ def to_dataflash(res: SimResult, att_hz: float = 50.0):
     X = res.X
     gy = (X[:, 9:12] + res.sensors["gyro"]) * np.array([1.0, -1.0, -1.0])
     ac = sf + res.sensors["acc"] * np.array([1.0, -1.0, -1.0])
-    log.add("IMU", ta, TimeMS=np.rint(ta * 1000), GyrX=gy[ia, 0], GyrY=gy[ia, 1], GyrZ=gy[ia, 2],
-            AccX=ac[ia, 0], AccY=ac[ia, 1], AccZ=ac[ia, 2])
+    ii = ia if res.mission.imu_log_hz >= att_hz else _decimate(res, res.mission.imu_log_hz)
+    ti = res.t[ii]
+    log.add("IMU", ti, TimeMS=np.rint(ti * 1000), GyrX=gy[ii, 0], GyrY=gy[ii, 1], GyrZ=gy[ii, 2],
+            AccX=ac[ii, 0], AccY=ac[ii, 1], AccZ=ac[ii, 2])
     # CTUN, NTUN, BARO at 10 Hz
     ic = _decimate(res, 10.0)
     tc = res.t[ic]
@@ -881,7 +887,7 @@ def write_simulation(res: SimResult, path) -> tuple[Path, Path]:
 
 # --------------------------------------------------------------------------- sample logs
 SAMPLE_DENSITIES = (0.92, 1.38, 1.84)
-SAMPLE_SEEDS = (1, 2, 3)
+SAMPLE_SEEDS = (1, 2)
 SAMPLE_MISSION = "sample"
 
 
