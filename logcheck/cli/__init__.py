@@ -14,8 +14,11 @@ from .app import app
 
 # One module per command; each registers itself on ``app`` when imported.
 _COMMAND_MODULES = (
+    "cmd_analyze",
+    "cmd_compare",
     "cmd_export",
     "cmd_info",
+    "cmd_lyapunov",
     "cmd_model",
     "cmd_segment",
     "cmd_simulate",

@@ -41,3 +41,45 @@ def _root() -> None:
 
     Add --debug anywhere to see a traceback on errors.
     """
+
+
+class ProgressDisplay:
+    """Rich progress bars on stderr, one per stage; does nothing when disabled.
+
+    Use as a context manager and call ``update(stage, done, total, detail="")``.
+    ``labels`` maps stage keys to the text shown; ``detail`` (escaped, it may come
+    from a file name) is shown after the bar.
+    """
+
+    def __init__(self, enabled: bool, labels: dict[str, str] | None = None, transient: bool = False):
+        self.enabled = enabled
+        self._labels = labels or {}
+        self._transient = transient
+        self._p = None
+        self._tasks: dict[str, int] = {}
+
+    def __enter__(self):
+        if self.enabled:
+            from rich.console import Console
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+            self._p = Progress(TextColumn("{task.fields[label]:<22}"), BarColumn(), MofNCompleteColumn(),
+                               TimeElapsedColumn(), TextColumn("{task.description}"),
+                               console=Console(stderr=True), transient=self._transient)
+            self._p.start()
+        return self
+
+    def update(self, stage: str, done: int, total: int, detail: str = "") -> None:
+        if self._p is None:
+            return
+        from rich.markup import escape
+
+        total = max(int(total), 1)
+        if stage not in self._tasks:
+            self._tasks[stage] = self._p.add_task("", total=total, label=self._labels.get(stage, stage))
+        self._p.update(self._tasks[stage], completed=done, total=total, description=escape(str(detail)[:40]))
+
+    def __exit__(self, *exc):
+        if self._p is not None:
+            self._p.stop()
+        return False

@@ -1,0 +1,146 @@
+"""Benchmark: ``logcheck analyze`` on a simulated 10-minute log, per stage, report included.
+
+Usage::
+
+    .venv/bin/python benchmarks/bench_analyze.py [--jobs N] [--baseline serial|none] [--log FILE]
+
+1. Simulates (once, cached in a temporary folder) a 10-minute tethered flight:
+   ``logcheck simulate --density 0.92`` with a mission of a 12 m hover for 540 s
+   (DataFlash .bin, ATT/IMU at 50 Hz, position at 10 Hz).  ``--log`` analyses
+   another log instead (e.g. a real one).
+2. Times a full analysis with ``--jobs`` workers (default: all cores, 2 on the
+   CI machine; the report's figures use all cores too): read, segment,
+   estimate (per-(phase, channel) exponents + model spectra), report
+   (HTML + PDF + JSON + CSV), and names the slowest stage and tasks.
+3. Baseline, measured in the same run: the same analysis with one worker
+   (``--baseline serial``); the script prints the ratio parallel / serial.
+   The issue's target is a total under 20 s on a 2-core machine.
+
+Measured (2-core shared VM, 2026-12-13, the default simulated log: takeoff, one
+540 s hover, landing): 12.7-12.8 s with ``--jobs 2`` (estimate 8.8 s, report 3.5 s)
+and 18.5 s serially, ratio 0.69; before the neighbour-search, IAAFT,
+surrogate-chunking and parallel-figure changes 16.8 s and 22.4 s (ratio 0.75).
+See ``docs/analysis.md`` (Performance) for the table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+MISSION = """
+name = "ten-minutes"
+mode = "auto"
+flights = 1
+ground_before_s = 8.0
+arm_to_takeoff_s = 3.0
+takeoff_altitude_m = 12.0
+hover_s = 540.0
+climb_rate_m_s = 1.0
+descent_rate_m_s = 0.5
+vertical_accel_m_s2 = 1.0
+disarm_delay_s = 2.0
+ground_after_s = 4.0
+
+[wind]
+mean_m_s = 2.0
+from_deg = 270.0
+gust_sigma_m_s = 0.8
+gust_tau_s = 2.0
+"""
+
+
+def simulated_log(folder: Path) -> Path:
+    from logcheck.cli import main
+
+    log = folder / "ten_minutes_092.bin"
+    if not log.is_file():
+        mission = folder / "ten_minutes.toml"
+        mission.write_text(MISSION)
+        t0 = time.perf_counter()
+        code = main(["simulate", "--density", "0.92", "-o", str(log), "--mission", str(mission), "--quiet"])
+        if code != 0:
+            sys.exit(f"simulation failed (exit {code})")
+        print(f"simulated {log.name} ({log.stat().st_size / 1e6:.1f} MB) in {time.perf_counter() - t0:.1f} s "
+              "(not part of the benchmark)")
+    return log
+
+
+def run(log: Path, jobs: int, outdir: Path) -> dict:
+    from logcheck.analysis import AnalysisOptions, analyze_log, write_report
+
+    import resource
+
+    def cpu() -> float:
+        a = resource.getrusage(resource.RUSAGE_SELF)
+        b = resource.getrusage(resource.RUSAGE_CHILDREN)
+        return a.ru_utime + a.ru_stime + b.ru_utime + b.ru_stime
+
+    c0 = cpu()
+    t0 = time.perf_counter()
+    res = analyze_log(log, AnalysisOptions(jobs=jobs))
+    t1 = time.perf_counter()
+    if outdir.exists():
+        shutil.rmtree(outdir)
+    write_report(res, outdir, ("html", "pdf", "json"))
+    t2 = time.perf_counter()
+    cpu_s = cpu() - c0
+    tim = res.timings
+    stages = {
+        "read": tim.get("read", 0.0),
+        "segment": tim.get("segment", 0.0),
+        "estimate": tim.get("estimate", 0.0),
+        "report": t2 - t1,
+    }
+    stages["other"] = max((t2 - t0) - sum(stages.values()), 0.0)
+    d = res.to_dict()
+    n_est = sum(1 for f in d["flights"] for p in f["phases"] for c in (p.get("channels") or {}).values()
+                if c["lambda_max"] is not None)
+    n_ch = sum(len(p.get("channels") or {}) for f in d["flights"] for p in f["phases"])
+    return {"total": t2 - t0, "cpu": cpu_s, "stages": stages, "tasks": tim.get("tasks_cpu_s", {}),
+            "n_est": n_est, "n_ch": n_ch,
+            "n_phases": sum(1 for f in d["flights"] for p in f["phases"] if p.get("channels")),
+            "duration": d["summary"]["duration_s"]}
+
+
+def report(label: str, r: dict) -> None:
+    print(f"\n{label}: total {r['total']:.1f} s wall, {r['cpu']:.1f} s CPU (this process and its workers) "
+          f"for a {r['duration']:.0f} s log "
+          f"({r['n_phases']} analysed phases, {r['n_est']}/{r['n_ch']} channel estimates)")
+    for k, v in r["stages"].items():
+        print(f"  {k:9s} {v:7.2f} s  {100 * v / r['total']:5.1f} %")
+    slow = max(r["stages"], key=r["stages"].get)
+    print(f"  slowest stage: {slow}")
+    top = sorted(r["tasks"].items(), key=lambda kv: -kv[1])[:5]
+    if top:
+        print("  slowest tasks (seconds inside the worker): " + ", ".join(f"{k} {v:.1f}" for k, v in top))
+        print(f"  sum of task times: {sum(r['tasks'].values()):.1f} s")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
+    ap.add_argument("--baseline", choices=("serial", "none"), default="serial")
+    ap.add_argument("--log", type=Path, default=None)
+    args = ap.parse_args()
+    print(f"cpus: {os.cpu_count()}, load average: {', '.join(f'{x:.1f}' for x in os.getloadavg())}")
+    with tempfile.TemporaryDirectory(prefix="bench_analyze_") as tmp:
+        tmp = Path(tmp)
+        log = args.log or simulated_log(tmp)
+        r = run(log, args.jobs, tmp / "report")
+        report(f"logcheck analyze --jobs {args.jobs}", r)
+        print(f"  target: < 20 s on 2 cores -> ratio to target {r['total'] / 20.0:.2f}")
+        if args.baseline == "serial" and args.jobs != 1:
+            b = run(log, 1, tmp / "report1")
+            report("baseline: logcheck analyze --jobs 1 (serial, same run)", b)
+            print(f"\nratio --jobs {args.jobs} / serial: {r['total'] / b['total']:.2f} "
+                  f"(speed-up {b['total'] / r['total']:.2f}x)")
+
+
+if __name__ == "__main__":
+    main()

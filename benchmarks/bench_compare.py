@@ -1,0 +1,130 @@
+"""Benchmark: ``logcheck compare`` with ``--jobs 2`` against ``--jobs 1``, and a cached re-run against a cold run.
+
+All measured in the same run on the same logs (default: the simulated
+``sample_logs/*.bin``, two cable densities), with a fresh temporary cache
+directory:
+
+1. cold, ``jobs=1``, no cache            (baseline)
+2. cold, ``jobs=2``, writing the cache   -> speed-up of --jobs 2 = t1 / t2
+3. warm, ``jobs=2``, every log cached    -> speed-up of the cache on a re-run = t2 / t3
+4. one log added to a warm cache         -> only that log is analysed (t4, and the count)
+
+The comparisons of runs 1-3 must be identical (checked).  The model
+prediction is off by default (it is per cable, not per log, and cached too);
+``--model`` includes it.  ``--light`` uses analysis options without
+surrogates and without per-estimate bootstrap (faster, for a quick look).
+
+Usage::
+
+    .venv/bin/python benchmarks/bench_compare.py [--logs 'sample_logs/*.bin'] [--n-logs 6] [--light] [--model]
+                                                 [--repeat 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import glob
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--logs", default=str(ROOT / "sample_logs" / "*.bin"), help="glob of logs (truth sidecars give groups)")
+    ap.add_argument("--n-logs", type=int, default=6, help="logs to use (spread over the densities found)")
+    ap.add_argument("--light", action="store_true", help="no surrogates / per-estimate bootstrap in the analysis")
+    ap.add_argument("--model", action="store_true", help="include the model prediction")
+    ap.add_argument("--repeat", type=int, default=1,
+                    help="alternate the cold --jobs 1 / --jobs 2 runs this many times and keep the best of each "
+                         "(on a shared machine other load distorts single runs)")
+    args = ap.parse_args(argv)
+
+    from logcheck.analysis import AnalysisOptions
+    from logcheck.cache import ResultCache
+    from logcheck.compare import Group, LogEntry, compare_groups, truth_density
+
+    paths = sorted(Path(p) for p in glob.glob(args.logs))
+    by: dict[str, list[Path]] = {}
+    for p in paths:
+        d = truth_density(p)
+        by.setdefault("unknown" if d is None else f"{d:g}", []).append(p)
+    if len(by) < 2:
+        # no sidecars: split the logs in two arbitrary groups
+        by = {"A": paths[0::2], "B": paths[1::2]}
+    if "unknown" in by or len(by) > 2 and not all(k.replace(".", "").isdigit() for k in by):
+        by = {"A": paths[0::2], "B": paths[1::2]}
+    # the lightest and the heaviest cable, n_logs / 2 logs each
+    keys = sorted(by, key=lambda k: float(k) if k.replace(".", "").isdigit() else 0.0)
+    labels = [keys[0], keys[-1]]
+    half = max(2, args.n_logs // 2)
+    chosen = {lab: by[lab][:half] for lab in labels}
+    if any(len(v) < 2 for v in chosen.values()):
+        print("need at least two groups of two logs", file=sys.stderr)
+        return 2
+
+    def groups(drop_last: bool = False):
+        out = []
+        for lab, ps in chosen.items():
+            dens = None if lab in ("A", "B", "unknown") else float(lab)
+            use = ps[:-1] if drop_last and lab == labels[-1] else ps
+            out.append(Group(lab, dens, "truth" if dens else "unknown", entries=[LogEntry(p, "bench") for p in use]))
+        return out
+
+    # Pin the code fingerprint for the benchmark's duration: in a checkout that is being edited the cache
+    # key would otherwise change between runs (by design: changed code must not hit old entries).
+    import logcheck.cache as lc
+
+    pinned = lc.code_fingerprint()
+    lc.code_fingerprint = lambda root=None: pinned
+
+    opts = AnalysisOptions(model=False, n_surrogates=0, n_boot=0) if args.light else AnalysisOptions(model=False)
+    n_total = sum(map(len, chosen.values()))
+    print(f"logs: {n_total} ({', '.join(f'{k}: {len(v)}' for k, v in chosen.items())}); cores: {os.cpu_count()}; "
+          f"analysis options: {'light' if args.light else 'default'}; model: {args.model}")
+
+    def run(jobs, cache, grp=None):
+        t0 = time.perf_counter()
+        res = compare_groups(grp or groups(), labels[0], opts, jobs=jobs, cache=cache, model=args.model,
+                             n_boot=500, n_perm=500)
+        return time.perf_counter() - t0, res.to_dict()
+
+    with tempfile.TemporaryDirectory(prefix="bench-compare-") as tmp:
+        t1 = t2 = float("inf")
+        for k in range(max(1, args.repeat)):
+            a, d1 = run(1, None)
+            b, d2 = run(2, ResultCache(Path(tmp) / f"c1-{k}"))
+            t1, t2 = min(t1, a), min(t2, b)
+            if args.repeat > 1:
+                print(f"   round {k + 1}: --jobs 1 {a:.2f} s, --jobs 2 {b:.2f} s")
+        print(f"1. cold, --jobs 1, no cache      : {t1:8.2f} s  ({d1['run']['analysed']} analysed)")
+        print(f"2. cold, --jobs 2, writing cache : {t2:8.2f} s  ({d2['run']['analysed']} analysed)")
+        per = lambda d: ", ".join(f"{x['seconds']:.1f}" for x in d["run"]["logs"])  # noqa: E731
+        print(f"   seconds per log, run 1: {per(d1)}; run 2: {per(d2)}")
+        t3, d3 = run(2, ResultCache(Path(tmp) / f"c1-{max(1, args.repeat) - 1}"))
+        print(f"3. re-run, all cached            : {t3:8.2f} s  ({d3['run']['cached']} cached, "
+              f"{d3['run']['analysed']} analysed)")
+        c2 = ResultCache(Path(tmp) / "c2")
+        run(2, c2, groups(drop_last=True))
+        t4, d4 = run(2, ResultCache(Path(tmp) / "c2"))
+        print(f"4. one log added to a warm cache : {t4:8.2f} s  ({d4['run']['analysed']} analysed, "
+              f"{d4['run']['cached']} cached)")
+    for d in (d1, d2, d3):
+        d.pop("run")
+    same = d1 == d2 == d3
+    print(f"\nspeed-up of --jobs 2 over --jobs 1 : {t1 / t2:5.2f}x   (baseline: run 1)")
+    print(f"speed-up of the cache on a re-run  : {t2 / t3:5.1f}x   (baseline: run 2, cold with --jobs 2)")
+    print(f"adding one log costs               : {t4 / t2:5.2f} of a cold run")
+    print(f"comparisons of runs 1-3 identical  : {same}")
+    print(f"load average at the end            : {', '.join(f'{x:.1f}' for x in os.getloadavg())} "
+          f"(the --jobs ratio needs idle cores)")
+    return 0 if same else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

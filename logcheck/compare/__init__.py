@@ -1,0 +1,23 @@
+"""Batch comparison of cable types over groups of flights (``logcheck compare``).
+
+>>> from logcheck.compare import read_manifest, compare_groups
+>>> groups, baseline = read_manifest("flights.csv")            # doctest: +SKIP
+>>> res = compare_groups(groups, baseline, jobs=2)              # doctest: +SKIP
+>>> res.to_dict()["stats"]["PVC"]["takeoff"]["overall"]         # doctest: +SKIP
+
+Modules: :mod:`.inputs` (manifest and ``--group`` parsing), :mod:`.runner`
+(cache, processes, Dask), :mod:`.stats` (the statistics), :mod:`.core`
+(putting it together; the ``comparison.json`` layout).
+"""
+
+from __future__ import annotations
+
+from .core import COMPARE_SCHEMA, ComparisonResult, compare_groups, model_predictions, summarize
+from .inputs import Group, LogEntry, groups_from_specs, read_manifest, truth_density
+from .runner import DEFAULT_ANALYZER, Task, TaskOutcome, run_tasks
+
+__all__ = [
+    "COMPARE_SCHEMA", "ComparisonResult", "DEFAULT_ANALYZER", "Group", "LogEntry", "Task", "TaskOutcome",
+    "compare_groups", "groups_from_specs", "model_predictions", "read_manifest", "run_tasks", "summarize",
+    "truth_density",
+]

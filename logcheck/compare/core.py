@@ -1,0 +1,552 @@
+"""Groups of logs per cable -> per-flight exponents -> statistics against a baseline cable.
+
+The entry point is :func:`compare_groups`; :func:`summarize` does the
+statistics on result dicts that are already available (it is what
+``compare_groups`` calls after the analyses), so it can be used on
+``results.json`` files produced elsewhere.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable, Sequence
+
+from .._jsonutil import to_jsonable
+from ..cache import ResultCache, cache_key
+from ..errors import LogcheckError
+from .inputs import Group
+from .runner import DEFAULT_ANALYZER, Task, TaskOutcome, analyzer_name, options_dict, run_tasks
+from . import stats as S
+
+__all__ = ["COMPARE_SCHEMA", "ComparisonResult", "compare_groups", "model_predictions", "summarize"]
+
+COMPARE_SCHEMA = "logcheck.compare/1"
+_MAX_TRACE = 2000  # points kept per takeoff displacement trace (the analysis gives <= 500)
+
+TEST_DESCRIPTION = (
+    "Per-channel changes: two-sided Mann-Whitney U test of the group's per-flight exponents against the "
+    "baseline's (exact for small samples without ties), Holm-adjusted over the six channels of each "
+    "group x phase; significant when the adjusted p < alpha. Overall stability change (sum of |% change| "
+    "over channels, Tang et al. 2024): label-permutation test of that statistic (exact when possible, "
+    "otherwise seeded Monte Carlo). Means carry percentile bootstrap CIs over flights (seeded)."
+)
+
+
+@dataclass
+class ComparisonResult:
+    """A finished comparison.  ``to_dict()`` is the ``comparison.json`` content (strict-JSON-able)."""
+
+    data: dict
+    outcomes: list[TaskOutcome] = field(default_factory=list)
+
+    def to_dict(self) -> dict:
+        return self.data
+
+    @property
+    def failed(self) -> list[dict]:
+        return self.data["failed"]
+
+    @property
+    def run(self) -> dict:
+        return self.data["run"]
+
+
+def _with_density(options: Any, density: float | None) -> Any:
+    if density is None:
+        return options
+    if options is None:
+        return {"cable_density_g_cm3": density}
+    if dataclasses.is_dataclass(options) and not isinstance(options, type):
+        return dataclasses.replace(options, cable_density_g_cm3=density)
+    d = dict(options)
+    d["cable_density_g_cm3"] = density
+    return d
+
+
+def _opt(options: Any, name: str, default=None):
+    if options is None:
+        return default
+    if isinstance(options, dict):
+        return options.get(name, default)
+    return getattr(options, name, default)
+
+
+def compare_groups(
+    groups: Sequence[Group],
+    baseline: str | None = None,
+    options: Any = None,
+    *,
+    analyzer: str | Callable = DEFAULT_ANALYZER,
+    cache: ResultCache | bool | None = True,
+    jobs: int | None = None,
+    scheduler: Any = None,
+    progress: Callable[[int, int, str], None] | None = None,
+    seed: int = 0,
+    n_boot: int = 2000,
+    n_perm: int = 2000,
+    alpha: float = 0.05,
+    ci_level: float = 0.95,
+    model: bool = True,
+    model_method: str | None = None,
+) -> ComparisonResult:
+    """Analyse every log of every group (cached, in parallel) and compare the groups with the baseline.
+
+    Parameters
+    ----------
+    groups : sequence of Group
+        At least two cables; labels unique.
+    baseline : str, optional
+        Label of the reference cable; default the first group.
+    options : AnalysisOptions or dict, optional
+        Base analysis options; each group's density replaces
+        ``cable_density_g_cm3`` when known.  Default ``AnalysisOptions(model=False)``:
+        the comparison predicts with the model once per cable, not once per log.
+    analyzer : "module:function" or callable
+        Default :func:`logcheck.analysis.analyze_log`.
+    cache : ResultCache, True (default location) or False/None (no caching)
+    jobs, scheduler, progress
+        See :func:`logcheck.compare.runner.run_tasks`.
+    seed, n_boot, n_perm, alpha, ci_level
+        Statistics settings (see :mod:`logcheck.compare.stats`).
+    model : bool
+        Add the tethered model's prediction per group (needs known densities).
+    model_method : str, optional
+        ``phase_spectrum`` method; default the analysis options' ``model_method``
+        or ``"spectrum"``.
+    """
+    t0 = time.perf_counter()
+    groups = list(groups)
+    _check_groups(groups, baseline)
+    if options is None and analyzer == DEFAULT_ANALYZER:
+        from ..analysis import AnalysisOptions  # the analysis engine's defaults
+
+        # the comparison makes its own model predictions per cable, once, instead of once per log
+        options = AnalysisOptions(model=False)
+    if cache is True:
+        cache = ResultCache()
+    elif cache is False:
+        cache = None
+    tasks = [Task(e.path, g.label, _with_density(options, g.density_g_cm3)) for g in groups for e in g.entries]
+    outcomes = run_tasks(tasks, analyzer=analyzer, cache=cache, jobs=jobs, scheduler=scheduler, progress=progress)
+    elapsed = time.perf_counter() - t0
+    run = {
+        "jobs": jobs,
+        "scheduler": None if scheduler is None else (scheduler if isinstance(scheduler, str) else type(scheduler).__name__),
+        "analyser": analyzer_name(analyzer),
+        "code_fingerprint": _fingerprint(),
+        "analysed": sum(o.status == "analysed" for o in outcomes),
+        "cached": sum(o.status == "cached" for o in outcomes),
+        "failed": sum(o.status == "failed" for o in outcomes),
+        "analysis_seconds": sum(o.seconds for o in outcomes),
+        "elapsed_s": elapsed,
+        # counters only: the cache's folder is a local path that does not belong in a shareable report
+        "cache": {k: v for k, v in cache.stats().items() if k != "directory"} if cache is not None else {"enabled": False},
+        "logs": [{"path": str(o.task.path), "group": o.task.group, "status": o.status, "seconds": o.seconds}
+                 for o in outcomes],
+    }
+    data = summarize(
+        groups, outcomes, baseline=baseline, options=options, seed=seed, n_boot=n_boot, n_perm=n_perm,
+        alpha=alpha, ci_level=ci_level, model=model, model_method=model_method, cache=cache,
+        jobs=1 if scheduler is not None else (jobs or os.cpu_count()),
+    )
+    data["run"] = run
+    data["warnings"].extend(o.extra["warning"] for o in outcomes if o.extra.get("warning"))
+    return ComparisonResult(data=data, outcomes=outcomes)
+
+
+def _fingerprint() -> str:
+    from ..cache import code_fingerprint
+
+    return code_fingerprint()[:16]
+
+
+def _check_groups(groups: Sequence[Group], baseline: str | None) -> None:
+    labels = [g.label for g in groups]
+    if len(set(labels)) != len(labels):
+        dup = sorted({x for x in labels if labels.count(x) > 1})
+        raise LogcheckError(f"groups: duplicate label(s) {', '.join(dup)}")
+    if len(groups) < 2:
+        raise LogcheckError("groups: a comparison needs at least two cable groups "
+                            f"(got {len(groups)}: {', '.join(labels) or 'none'})")
+    for g in groups:
+        if not g.entries:
+            raise LogcheckError(f"group {g.label}: no logs")
+    if baseline is not None and baseline not in labels:
+        raise LogcheckError(f"--baseline {baseline}: no group labelled so (groups: {', '.join(labels)})")
+
+
+def _trace(disp: dict | None) -> dict | None:
+    """A bounded, numeric copy of a takeoff displacement trace (or None)."""
+    if not isinstance(disp, dict):
+        return None
+    out = {}
+    for k in ("t_s", "x_m", "y_m"):
+        v = disp.get(k)
+        if not isinstance(v, list):
+            return None
+        vals = []
+        for x in v[:_MAX_TRACE]:
+            vals.append(float(x) if isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) else None)
+        out[k] = vals
+    n = min(len(out["t_s"]), len(out["x_m"]), len(out["y_m"]))
+    return {k: v[:n] for k, v in out.items()} if n else None
+
+
+def _max_abs(vals: list | None) -> float | None:
+    if not vals:
+        return None
+    fin = [abs(v) for v in vals if v is not None]
+    return max(fin) if fin else None
+
+
+def summarize(
+    groups: Sequence[Group],
+    outcomes: Sequence[TaskOutcome],
+    baseline: str | None = None,
+    options: Any = None,
+    *,
+    seed: int = 0,
+    n_boot: int = 2000,
+    n_perm: int = 2000,
+    alpha: float = 0.05,
+    ci_level: float = 0.95,
+    model: bool = True,
+    model_method: str | None = None,
+    cache: ResultCache | None = None,
+    jobs: int | None = 1,
+) -> dict:
+    """The comparison dict (``comparison.json`` layout) from analysis outcomes.
+
+    Deterministic for given inputs and ``seed`` (one ``numpy`` Generator per
+    group x phase x channel, seeded from ``seed`` and the position).
+    """
+    import numpy as np
+
+    from .._versions import versions
+
+    groups = [dataclasses.replace(g) for g in groups]  # densities may be filled in below: not the caller's objects
+    _check_groups(groups, baseline)
+    labels = [g.label for g in groups]
+    baseline = baseline if baseline is not None else labels[0]
+    by_group: dict[str, list[TaskOutcome]] = {lab: [] for lab in labels}
+    for o in outcomes:
+        by_group.setdefault(o.task.group, []).append(o)
+
+    failed, logs_out, flights_out = [], {lab: [] for lab in labels}, []
+    per_group_matrix: dict[str, dict[str, np.ndarray]] = {}
+    flight_ids: dict[str, list[str]] = {}
+    warnings: list[str] = []
+    for g in groups:
+        rows: dict[str, list[list[float]]] = {p: [] for p in S.PHASES}
+        ids: list[str] = []
+        analysis_densities = set()
+        for o in by_group[g.label]:
+            entry = {"path": str(o.task.path), "name": o.task.path.name,
+                     "status": "failed" if o.status == "failed" else "ok",
+                     "sha256": o.sha256, "error": o.error, "n_flights": 0}
+            if o.status == "failed" or o.result is None:
+                failed.append({"group": g.label, "path": str(o.task.path), "name": o.task.path.name,
+                               "error": o.error or "no result"})
+                logs_out[g.label].append(entry)
+                continue
+            res = o.result
+            cable = ((res.get("summary") or {}).get("cable") or {}) if isinstance(res.get("summary"), dict) else {}
+            if isinstance(cable.get("density_g_cm3"), (int, float)):
+                analysis_densities.add((float(cable["density_g_cm3"]), str(cable.get("source"))))
+            fv = S.flight_values(res)
+            entry["n_flights"] = len(fv)
+            entry["analysis_warnings"] = [str(w)[:300] for w in ((res.get("summary") or {}).get("warnings") or [])][:50]
+            if not fv:
+                entry["note"] = "no flight found in this log"
+            logs_out[g.label].append(entry)
+            for rec in fv:
+                fid = f"{o.task.path.name}#{rec['flight']}"
+                ids.append(fid)
+                for p in S.PHASES:
+                    rows[p].append([np.nan if rec["values"][p][c] is None else rec["values"][p][c] for c in S.CHANNELS])
+                tr = _trace(rec["takeoff_displacement"])
+                flights_out.append({
+                    "group": g.label, "log": o.task.path.name, "path": str(o.task.path), "flight": rec["flight"],
+                    "id": fid, "start_s": rec["start_s"], "phases_present": rec["phases_present"],
+                    "exponents": rec["values"], "reasons": rec["reasons"],
+                    "takeoff_max_abs_x_m": _max_abs(tr["x_m"]) if tr else None,
+                    "takeoff_max_abs_y_m": _max_abs(tr["y_m"]) if tr else None,
+                    "takeoff_displacement": tr,
+                })
+        if g.density_g_cm3 is None and len(analysis_densities) == 1:
+            d, src = analysis_densities.pop()
+            g.density_g_cm3, g.density_source = d, f"analysis ({src})"
+        elif g.density_g_cm3 is None and len(analysis_densities) > 1:
+            warnings.append(f"group {g.label}: its logs were analysed with different cable densities "
+                            f"({', '.join(sorted(f'{d:g}' for d, _ in analysis_densities))}); no model prediction")
+        per_group_matrix[g.label] = {p: (np.array(rows[p], dtype=float).reshape(-1, len(S.CHANNELS))) for p in S.PHASES}
+        flight_ids[g.label] = ids
+
+    # the .bin and .tlog of one simulated flight share a truth sidecar: counting both would count a flight twice
+    from .inputs import sidecar_path
+
+    for g in groups:
+        seen: dict[str, str] = {}
+        for e in g.entries:
+            sc = sidecar_path(e.path)
+            if sc is None:
+                continue
+            key = str(sc.resolve())
+            if key in seen:
+                warnings.append(f"group {g.label}: {seen[key]} and {e.path.name} share the truth sidecar "
+                                f"{sc.name} (one simulated flight in two formats?): its flights count twice")
+            else:
+                seen[key] = e.path.name
+
+    stats_out: dict[str, dict] = {}
+    for gi, g in enumerate(groups):
+        stats_out[g.label] = {}
+        for pi, p in enumerate(S.PHASES):
+            X = per_group_matrix[g.label][p]
+            B = per_group_matrix[baseline][p]
+            chans = {}
+            pvals = []
+            for ci, c in enumerate(S.CHANNELS):
+                rng = np.random.default_rng([seed, gi, pi, ci])
+                col = X[:, ci]
+                fin = col[np.isfinite(col)]
+                n = int(fin.size)
+                mean = float(fin.mean()) if n else None
+                lo, hi = S.bootstrap_mean_ci(fin, rng, n_boot, ci_level)
+                rec = {
+                    "n": n, "n_missing": int(col.size - n), "mean": mean,
+                    "median": float(np.median(fin)) if n else None,
+                    "std": float(fin.std(ddof=1)) if n > 1 else None,
+                    "ci_low": lo, "ci_high": hi,
+                    "values": [None if not math.isfinite(v) else float(v) for v in col],
+                    "note": None if n >= 2 else (
+                        "no flight with an estimate" if n == 0 else "one flight: no CI and no significance claim"),
+                }
+                if g.label != baseline:
+                    bcol = B[:, ci]
+                    bfin = bcol[np.isfinite(bcol)]
+                    bmean = float(bfin.mean()) if bfin.size else None
+                    pct = S.pct_change(mean, bmean, S.PCT_FLOOR)
+                    plo, phi = S.bootstrap_pct_change_ci(fin, bfin, rng, n_boot, ci_level)
+                    mw = S.mann_whitney(fin, bfin)
+                    note = mw["note"]
+                    if pct is None and mean is not None and bmean is not None:
+                        note = f"baseline mean is 0 (|mean| <= {S.PCT_FLOOR:g} 1/s): percentage change undefined"
+                    rec["vs_baseline"] = {
+                        "baseline_mean": bmean, "pct_change": pct, "arrow": S.arrow(pct),
+                        "pct_ci_low": plo, "pct_ci_high": phi, "difference": (mean - bmean) if mean is not None and bmean is not None else None,
+                        "p_value": mw["p_value"], "u": mw["u"], "test_method": mw["method"],
+                        "min_attainable_p": mw["min_attainable_p"],
+                        "n_group": mw["n_group"], "n_baseline": mw["n_baseline"], "note": note,
+                    }
+                    pvals.append(mw["p_value"])
+                chans[c] = rec
+            phase_rec: dict[str, Any] = {"channels": chans, "n_flights": int(X.shape[0])}
+            if g.label != baseline:
+                adj = S.holm(pvals)
+                for c, pa in zip(S.CHANNELS, adj):
+                    vb = chans[c]["vs_baseline"]
+                    vb["p_holm"] = pa
+                    vb["significant"] = None if pa is None else bool(pa < alpha)
+                rng = np.random.default_rng([seed, gi, pi, 99])
+                ov = S.overall_permutation_test(X, B, rng, n_perm)
+                used = [c for c in S.CHANNELS if chans[c]["vs_baseline"]["pct_change"] is not None]
+                total = sum(abs(chans[c]["vs_baseline"]["pct_change"]) for c in used) if used else None
+                signed = sum(chans[c]["vs_baseline"]["pct_change"] for c in used) if used else None
+                phase_rec["overall"] = {
+                    "overall_change_pct": total,
+                    "signed_sum_pct": signed,
+                    "channels_used": used,
+                    "direction": None if signed is None else ("less stable" if signed > 0 else "more stable" if signed < 0 else "unchanged"),
+                    "p_value": ov["p_value"], "n_perm": ov["n_perm"], "exact": ov["exact"],
+                    "significant": None if ov["p_value"] is None else bool(ov["p_value"] < alpha),
+                    "n_group": int(np.isfinite(X).any(axis=1).sum()) if X.size else 0,
+                    "n_baseline": int(np.isfinite(B).any(axis=1).sum()) if B.size else 0,
+                    "note": ov["note"],
+                }
+            stats_out[g.label][p] = phase_rec
+
+    displacement = _displacement_stats(groups, baseline, flights_out, seed, n_boot, ci_level, alpha)
+
+    model_out: dict[str, Any]
+    if model:
+        model_out = model_predictions(groups, baseline, options, method=model_method, cache=cache, jobs=jobs)
+    else:
+        model_out = {"available": False, "reason": "disabled (--no-model)"}
+
+    out = {
+        "schema": COMPARE_SCHEMA,
+        "versions": versions(),
+        "baseline": baseline,
+        "phases": list(S.PHASES),
+        "channels": list(S.CHANNELS),
+        "settings": {
+            "seed": seed, "n_boot": n_boot, "n_perm": n_perm, "alpha": alpha, "ci_level": ci_level,
+            "test": TEST_DESCRIPTION,
+            "pct_change": "100 * (mean_group - mean_baseline) / |mean_baseline| of per-flight exponents "
+                          f"(undefined when |mean_baseline| <= {S.PCT_FLOOR:g} 1/s; same rule for the model)",
+            "pct_floor_1_s": S.PCT_FLOOR,
+            "overall": "sum over channels of |% change| (Tang et al. 2024, Tables 2-4); larger = bigger change",
+            "per_flight": "a flight's exponent per phase and channel is the duration-weighted mean over its "
+                          "segments of that phase; flights without an estimate are missing, not zero",
+            "analysis_options": options_dict(options) if options is not None else None,
+        },
+        "groups": [
+            {**g.to_dict(), "baseline": g.label == baseline, "n_logs": len(g.entries),
+             "n_logs_ok": sum(1 for e in logs_out[g.label] if e["status"] != "failed"),
+             "n_flights": len(flight_ids[g.label]), "flights": flight_ids[g.label], "log_status": logs_out[g.label]}
+            for g in groups
+        ],
+        "failed": failed,
+        "stats": stats_out,
+        "displacement": displacement,
+        "model": model_out,
+        "flights": flights_out,
+        "warnings": warnings,
+    }
+    return to_jsonable(out)
+
+
+def _displacement_stats(groups, baseline, flights, seed, n_boot, ci_level, alpha) -> dict:
+    """Group statistics of the largest |x| and |y| displacement during takeoff (the paper's Fig. 15)."""
+    import numpy as np
+
+    out: dict[str, Any] = {}
+    base = {k: np.array([f[k] for f in flights if f["group"] == baseline and f[k] is not None], dtype=float)
+            for k in ("takeoff_max_abs_x_m", "takeoff_max_abs_y_m")}
+    for gi, g in enumerate(groups):
+        rec = {}
+        for ki, k in enumerate(("takeoff_max_abs_x_m", "takeoff_max_abs_y_m")):
+            vals = np.array([f[k] for f in flights if f["group"] == g.label and f[k] is not None], dtype=float)
+            rng = np.random.default_rng([seed, gi, 7, ki])
+            mean = float(vals.mean()) if vals.size else None
+            lo, hi = S.bootstrap_mean_ci(vals, rng, n_boot, ci_level)
+            r = {"n": int(vals.size), "mean": mean, "ci_low": lo, "ci_high": hi}
+            if g.label != baseline:
+                bmean = float(base[k].mean()) if base[k].size else None
+                pct = S.pct_change(mean, bmean, S.PCT_FLOOR)
+                mw = S.mann_whitney(vals, base[k])
+                r.update(pct_change=pct, arrow=S.arrow(pct), p_value=mw["p_value"], note=mw["note"],
+                         significant=None if mw["p_value"] is None else bool(mw["p_value"] < alpha))
+            rec[k] = r
+        out[g.label] = rec
+    return out
+
+
+def _model_overrides(g: Group) -> dict:
+    """Cable properties of a group that override the model parameter set (``load_params(overrides=...)``)."""
+    ov = {}
+    if g.length_m is not None:
+        ov["cable.length_m"] = g.length_m
+    if g.cross_section_m2 is not None:
+        ov["cable.cross_section_m2"] = g.cross_section_m2
+    return ov
+
+
+def model_task(preset, path, overrides: dict, phase: str, density: float, method: str) -> tuple[str, Any]:
+    """One model prediction: ``phase_spectrum(load_params(preset, path, overrides), phase, density, method).per_channel``.
+
+    Top-level so it can run in a worker process; returns ``("ok", per_channel)`` or ``("error", message)``.
+    """
+    try:
+        from .. import model as M
+
+        params = M.load_params(preset=preset, path=path, overrides=overrides or None)
+        spec = M.phase_spectrum(params, phase, density, method=method)
+        return "ok", {"per_channel": to_jsonable(dict(spec.per_channel)), "status": getattr(spec, "status", None),
+                      "warnings": [str(w)[:300] for w in (getattr(spec, "warnings", None) or [])][:10]}
+    except Exception as exc:  # noqa: BLE001 - reported as a warning, the comparison goes on
+        return "error", " ".join(f"{type(exc).__name__}: {exc}".split())[:300]
+
+
+def model_predictions(groups: Sequence[Group], baseline: str, options: Any = None, *,
+                      method: str | None = None, cache: ResultCache | None = None,
+                      phases: Sequence[str] = S.PHASES, jobs: int | None = 1) -> dict:
+    """The tethered model's per-phase, per-channel exponents for each group's cable.
+
+    For each group with a known density and each phase this is exactly
+    ``logcheck.model.phase_spectrum(load_params(preset, path, overrides), phase, density, method=method).per_channel``
+    with the parameter set named by the analysis options (``params_preset``,
+    ``params_path``) and, as ``overrides``, the group's ``cable.length_m`` /
+    ``cable.cross_section_m2`` when the manifest gives them.  Added: the
+    percentage change against the baseline cable and the overall (sum of |%|)
+    change.  Predictions are cached like analyses; misses run in ``jobs``
+    processes.
+    """
+    preset, ppath = _opt(options, "params_preset"), _opt(options, "params_path")
+    try:
+        from .. import model as M
+
+        base_params = M.load_params(preset=preset, path=ppath)
+    except Exception as exc:  # noqa: BLE001 - the model module may be absent or the preset invalid
+        return {"available": False, "reason": " ".join(f"model unavailable: {type(exc).__name__}: {exc}".split())[:300],
+                "groups": {}, "warnings": []}
+    method = method or _opt(options, "model_method") or "spectrum"
+    from .. import __version__
+    from ..cache import code_fingerprint
+
+    version = f"{__version__}+{code_fingerprint()[:16]}"
+
+    pdict = to_jsonable(base_params.to_dict()) if hasattr(base_params, "to_dict") else repr(base_params)
+    warnings: list[str] = []
+    wanted: list[tuple[str, str, dict, float, str]] = []  # (label, phase, overrides, density, key)
+    per: dict[str, dict[str, dict]] = {}
+    for g in groups:
+        if g.density_g_cm3 is None:
+            warnings.append(f"group {g.label}: cable density unknown, no model prediction")
+            continue
+        per[g.label] = {}
+        ov = _model_overrides(g)
+        for p in phases:
+            key = cache_key("0" * 64, {"params": pdict, "overrides": ov, "phase": p, "density": g.density_g_cm3,
+                                       "method": method}, version, "logcheck.model:phase_spectrum")
+            hit = cache.get(key) if cache is not None else None
+            if hit is not None:
+                per[g.label][p] = hit
+            else:
+                wanted.append((g.label, p, ov, g.density_g_cm3, key))
+    args = [(preset, ppath, ov, p, d, method) for _, p, ov, d, _ in wanted]
+    if len(args) > 1 and jobs and jobs > 1:
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(max_workers=min(jobs, len(args))) as pool:
+            outs = list(pool.map(model_task, *zip(*args)))
+    else:
+        outs = [model_task(*a) for a in args]
+    for (lab, p, ov, d, key), (status, payload) in zip(wanted, outs):
+        if status != "ok":
+            warnings.append(f"model {p} at {d:g} g/cm3 ({lab}): {payload}")
+            continue
+        per[lab][p] = payload
+        if cache is not None:
+            cache.put(key, payload, meta={"phase": p, "density": d, "method": method, "overrides": ov})
+    for lab, phs in per.items():
+        for p, rec in phs.items():
+            for w in rec.get("warnings") or []:
+                warnings.append(f"model {p} ({lab}): {w}")
+    out_groups: dict[str, dict] = {}
+    for lab, phs in per.items():
+        out_groups[lab] = {}
+        for p in phases:
+            if p not in phs:
+                continue
+            rec = {"per_channel": phs[p]["per_channel"], "status": phs[p].get("status")}
+            if lab != baseline and p in per.get(baseline, {}):
+                b = per[baseline][p]["per_channel"]
+                pct = {c: S.pct_change(rec["per_channel"].get(c), b.get(c), S.PCT_FLOOR) for c in S.CHANNELS}
+                rec["pct_change"] = pct
+                rec["arrows"] = {c: S.arrow(v) for c, v in pct.items()}
+                vals = [abs(v) for v in pct.values() if v is not None]
+                rec["overall_change_pct"] = sum(vals) if vals else None
+            out_groups[lab][p] = rec
+    g_by = {g.label: g for g in groups}
+    return {"available": any(out_groups.values()), "method": method, "preset": preset,
+            "params_path": None if ppath is None else str(ppath),
+            "inputs": {lab: {"density_g_cm3": g_by[lab].density_g_cm3, "overrides": _model_overrides(g_by[lab])}
+                       for lab in out_groups},
+            "groups": out_groups, "warnings": list(dict.fromkeys(warnings)),
+            "reason": None if any(out_groups.values()) else "no group has a known cable density"}

@@ -1,0 +1,757 @@
+"""One-call largest-Lyapunov-exponent estimate from a time series, with its uncertainty.
+
+:func:`estimate_lle` runs the whole pipeline: de-mean, choose the delay,
+Theiler window and embedding dimension (each overridable), compute
+Rosenstein's mean log-divergence curve, choose and fit its linear region,
+then a block bootstrap (confidence interval), a surrogate test (p-value) and
+a sensitivity analysis (fit window +-25 %, m +- 1).  Everything needed to
+reproduce the number is in :attr:`LyapunovEstimate.parameters`.
+
+The exponent is reported **per unit time** (``lambda_max = slope / dt``) and
+per sample.  For a closed-loop vehicle it is a finite-time local divergence
+rate, not a proof of chaos; trust it only when ``surrogate_p <= 0.05``.
+
+Accuracy (automatic parameters, natural log, 10 independent segments of one
+long trajectory each; mean +- SD and range of the relative error of
+``lambda_max``; full table in ``docs/lyapunov.md``):
+
+* logistic r = 4 (ln 2), N = 5,000: -0.1 +- 0.2 % (-0.6 .. +0.2 %);
+* Henon 1.4/0.3 (0.41922), N = 5,000: -1.1 +- 0.8 % (-1.9 .. +0.2 %);
+* Lorenz 10/28/8/3 (0.9056), dt = 0.01: N = 5,000 +1.3 +- 20.1 %
+  (-30.8 .. +39.4 %); N = 20,000 -5.2 +- 3.5 % (-10.8 .. -0.5 %);
+  N = 10^6 -4.8 % (the method's known bias, ~ -5 %);
+* Lorenz 16/45.92/4 (1.50), N = 10,000: -5.5 +- 2.7 %;
+* Rossler 0.15/0.2/10 (0.090), dt = 0.1, N = 10,000: -20.2 +- 8.0 %.
+
+The tests in ``tests/test_lyapunov_estimate.py`` set their tolerances from
+these measurements.
+
+References
+----------
+Rosenstein, Collins & De Luca (1993), Physica D 65, 117.
+Theiler et al. (1992), Physica D 58, 77 (surrogate data).
+Kunsch (1989), Ann. Statist. 17, 1217 (block bootstrap).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from . import embedding as _emb
+from . import rosenstein as _ros
+
+__all__ = ["LyapunovEstimate", "estimate_lle", "resample_uniform", "SurrogatePlan", "surrogate_exponents",
+           "finish_surrogate_test"]
+
+#: Default cap on the number of reference points of the divergence curve.
+#: Longer series use every s-th vector as a reference (all vectors remain
+#: neighbour candidates, so neighbour distances are those of the full set).
+MAX_REF = 100_000
+
+#: Default cap on reference points for each surrogate (and the data's test
+#: statistic).  The surrogate exponents are far below a deterministic
+#: signal's, so a few thousand reference points decide the test; this keeps
+#: 19 surrogates at about the cost of four full estimates.
+SURROGATE_MAX_REF = 4_000
+
+
+@dataclass
+class LyapunovEstimate:
+    """Result of :func:`estimate_lle`.
+
+    Attributes
+    ----------
+    lambda_max : float
+        Largest Lyapunov exponent per unit time (NaN when refused; see ``reason``).
+    lambda_per_sample : float
+        The fitted slope per sample (``lambda_max * dt``).
+    ci_low, ci_high : float
+        95 % moving-block-bootstrap percentile interval, per unit time.
+    stderr : float
+        Standard deviation of the bootstrap slopes, per unit time (the OLS
+        standard error of the fit is ``parameters["fit_stderr"]``).
+    lag, embedding_dimension, theiler_window : int
+        Delay, dimension and Theiler window (samples).
+    fit_range : tuple of float
+        Fit window (start, end) in time units (``k * dt``).
+    fit_start, fit_end : int
+        The same as indices into ``times`` / ``divergence`` (inclusive).
+    r_squared : float
+        R^2 of the fit.
+    surrogate_p : float
+        One-sided rank p-value ``(1 + c) / (n_s + 1)`` where ``c`` is the number
+        of surrogates whose exponent is at least the data's (a NaN surrogate
+        counts as at least).  With 19 surrogates the smallest possible value is
+        0.05, reached exactly when no surrogate reaches the data: the exact rank
+        test at level 0.05 (Theiler et al. 1992) rejects when
+        ``surrogate_p <= 0.05``.
+    surrogate_significant : bool or None
+        ``surrogate_p <= 0.05`` (None when not run).
+    surrogate_lambdas : list of float
+        The surrogates' exponents (per unit time), same fit window.
+    n, dt : int, float
+        Samples used and sampling interval.
+    times, divergence, pairs : numpy.ndarray
+        The mean log-divergence curve: ``divergence[k]`` at ``times[k] = k * dt``
+        from ``pairs[k]`` neighbour pairs.
+    sensitivity : dict
+        Exponents (per unit time) with the fit window shifted/narrowed/widened
+        by 25 % and with ``m - 1``, ``m + 1`` (same window), and the largest
+        relative change.
+    lambda_short_term : float
+        Short-term divergence rate per unit time (the "lambda_S" of the gait
+        literature): the least-squares slope over the curve's initial rise,
+        ``short_term_range`` (from k = 0 to 70 % of the rise or the first
+        turning point of an oscillating curve).  Descriptive only: it includes
+        the initial transient and is not surrogate-tested; it is reported
+        even when ``lambda_max`` is refused for lack of a scaling region.
+    reason : str or None
+        Why no estimate was possible (None when ``lambda_max`` is finite).
+    warnings : list of str
+    parameters : dict
+        Everything needed to reproduce the result (including the seed).
+    """
+
+    lambda_max: float = math.nan
+    lambda_per_sample: float = math.nan
+    ci_low: float = math.nan
+    ci_high: float = math.nan
+    stderr: float = math.nan
+    lag: int | None = None
+    embedding_dimension: int | None = None
+    theiler_window: int | None = None
+    fit_range: tuple[float, float] | None = None
+    fit_start: int | None = None
+    fit_end: int | None = None
+    r_squared: float = math.nan
+    surrogate_p: float = math.nan
+    surrogate_significant: bool | None = None
+    surrogate_lambdas: list = field(default_factory=list)
+    n: int = 0
+    dt: float = math.nan
+    times: np.ndarray = field(default_factory=lambda: np.array([]))
+    divergence: np.ndarray = field(default_factory=lambda: np.array([]))
+    pairs: np.ndarray = field(default_factory=lambda: np.array([], dtype=np.int64))
+    sensitivity: dict = field(default_factory=dict)
+    lambda_short_term: float = math.nan
+    short_term_range: tuple[float, float] | None = None
+    reason: str | None = None
+    warnings: list = field(default_factory=list)
+    parameters: dict = field(default_factory=dict)
+    #: With ``estimate_lle(..., defer_surrogates=True)``: the surrogate test still to
+    #: run (:func:`surrogate_exponents`, then :func:`finish_surrogate_test`).
+    surrogate_plan: Any = field(default=None, repr=False, compare=False)
+
+    @property
+    def ok(self) -> bool:
+        """True when an exponent was estimated."""
+        return self.reason is None and math.isfinite(self.lambda_max)
+
+    def to_dict(self, curves: bool = False, versions: bool = True) -> dict[str, Any]:
+        """Plain, strict-JSON-able dict (NaN -> None).
+
+        Parameters
+        ----------
+        curves : bool
+            Include ``times``, ``divergence`` and ``pairs`` (lists).
+        versions : bool
+            Include the versions of logcheck and its dependencies.
+        """
+        from logcheck._jsonutil import to_jsonable
+
+        d: dict[str, Any] = {
+            "lambda_max": self.lambda_max,
+            "lambda_per_sample": self.lambda_per_sample,
+            "ci_low": self.ci_low,
+            "ci_high": self.ci_high,
+            "stderr": self.stderr,
+            "lag": self.lag,
+            "embedding_dimension": self.embedding_dimension,
+            "theiler_window": self.theiler_window,
+            "fit_range": list(self.fit_range) if self.fit_range is not None else None,
+            "fit_start": self.fit_start,
+            "fit_end": self.fit_end,
+            "r_squared": self.r_squared,
+            "surrogate_p": self.surrogate_p,
+            "surrogate_significant": self.surrogate_significant,
+            "surrogate_lambdas": list(self.surrogate_lambdas),
+            "n": self.n,
+            "dt": self.dt,
+            "sensitivity": self.sensitivity,
+            "lambda_short_term": self.lambda_short_term,
+            "short_term_range": list(self.short_term_range) if self.short_term_range is not None else None,
+            "reason": self.reason,
+            "warnings": list(self.warnings),
+            "parameters": self.parameters,
+        }
+        if curves:
+            d["times"] = np.asarray(self.times).tolist()
+            d["divergence"] = np.asarray(self.divergence).tolist()
+            d["pairs"] = np.asarray(self.pairs).tolist()
+        if versions:
+            from logcheck._versions import versions as _v
+
+            d["versions"] = _v()
+        return to_jsonable(d)
+
+
+def resample_uniform(t, x, dt: float | None = None, max_gap: float = 5.0, max_growth: float = 20.0):
+    """Resample an irregularly timed series onto a uniform grid by linear interpolation.
+
+    Never sample-and-hold: held values create zero neighbour distances and
+    fake smoothness.  Duplicate timestamps are merged (their values averaged);
+    unsorted timestamps are sorted (stable).
+
+    Parameters
+    ----------
+    t : array_like, shape (N,)
+        Timestamps (seconds, or any unit; the output uses the same).
+    x : array_like, shape (N,) or (N, d)
+        Values.
+    dt : float, optional
+        Grid step; default the median positive timestamp difference (the native rate).
+    max_gap : float
+        Intervals longer than ``max_gap * dt`` are reported as gaps (they are
+        still interpolated across; split the series there if it matters).
+    max_growth : float
+        Refuse (ValueError) when the grid would have more than
+        ``max_growth * N + 1000`` points (a timestamp glitch or a wrong ``dt``
+        must not make us allocate without bound).
+
+    Returns
+    -------
+    t_uniform : numpy.ndarray
+        ``t[0] + dt * arange(M)``.
+    x_uniform : numpy.ndarray
+    info : dict
+        ``dt, n_in, n_out, n_duplicates, n_unsorted, n_gaps, max_gap_s, n_nonfinite, method, warnings``.
+    """
+    tt = np.asarray(t, dtype=np.float64)
+    xx = np.asarray(x, dtype=np.float64)
+    if tt.ndim != 1 or xx.shape[0] != tt.size:
+        raise ValueError(f"t and x must have the same length (got {tt.shape} and {xx.shape})")
+    warnings: list[str] = []
+    finite = np.isfinite(tt) & (np.isfinite(xx) if xx.ndim == 1 else np.isfinite(xx).all(axis=1))
+    n_nonfinite = int((~finite).sum())
+    if n_nonfinite:
+        warnings.append(f"{n_nonfinite} samples with non-finite time or value dropped")
+        tt = tt[finite]
+        xx = xx[finite]
+    n_unsorted = int(np.sum(np.diff(tt) < 0)) if tt.size > 1 else 0
+    if n_unsorted:
+        order = np.argsort(tt, kind="stable")
+        tt = tt[order]
+        xx = xx[order]
+        warnings.append(f"{n_unsorted} timestamps out of order (sorted)")
+    n_dup = 0
+    if tt.size > 1:
+        uniq, inv, counts = np.unique(tt, return_inverse=True, return_counts=True)
+        n_dup = int(tt.size - uniq.size)
+        if n_dup:
+            if xx.ndim == 1:
+                xx = np.bincount(inv, weights=xx) / counts
+            else:
+                xx = np.column_stack([np.bincount(inv, weights=xx[:, c]) / counts for c in range(xx.shape[1])])
+            tt = uniq
+            warnings.append(f"{n_dup} duplicate timestamps merged (values averaged)")
+    if tt.size < 2:
+        raise ValueError("fewer than 2 distinct finite timestamps")
+    diffs = np.diff(tt)
+    if dt is None:
+        dt = float(np.median(diffs))
+    dt = float(dt)
+    if not dt > 0:
+        raise ValueError(f"dt must be > 0 (got {dt})")
+    span = (tt[-1] - tt[0]) / dt
+    limit = max_growth * tt.size + 1000
+    if not span < limit:
+        raise ValueError(f"a uniform grid at dt={dt:g} over {tt[-1] - tt[0]:g} would need {span:.3g} points "
+                         f"for {tt.size} samples (timestamp glitch or wrong dt?)")
+    m = int(math.floor(span + 1e-9)) + 1
+    grid = tt[0] + dt * np.arange(m)
+    if xx.ndim == 1:
+        out = np.interp(grid, tt, xx)
+    else:
+        out = np.column_stack([np.interp(grid, tt, xx[:, c]) for c in range(xx.shape[1])])
+    gaps = diffs > max_gap * dt
+    n_gaps = int(gaps.sum())
+    if n_gaps:
+        warnings.append(f"{n_gaps} gaps longer than {max_gap:g} x dt (longest {diffs.max():.3g}) interpolated linearly")
+    info = {
+        "dt": dt,
+        "n_in": int(np.asarray(t).size),
+        "n_out": int(m),
+        "n_duplicates": n_dup,
+        "n_unsorted": n_unsorted,
+        "n_gaps": n_gaps,
+        "max_gap_s": float(diffs.max()),
+        "n_nonfinite": n_nonfinite,
+        "method": "linear",
+        "warnings": warnings,
+    }
+    return grid, out, info
+
+
+def _refuse(est: LyapunovEstimate, reason: str) -> LyapunovEstimate:
+    est.reason = reason
+    est.lambda_max = math.nan
+    est.lambda_per_sample = math.nan
+    return est
+
+
+@dataclass
+class SurrogatePlan:
+    """Everything the surrogate test of one estimate needs (picklable, so it can run elsewhere).
+
+    ``src`` is the (end-matched, de-meaned) series the surrogates are made from;
+    each surrogate goes through Rosenstein's curve with the estimate's lag, m,
+    Theiler window, reference stride and horizon, and is fitted over the
+    estimate's window ``[fit_start, fit_end]``.  Surrogate ``i`` is seeded by
+    child ``i`` of ``SeedSequence([seed, 1])``, so any subset of indices can be
+    computed separately (e.g. in several processes) with the same result.
+    """
+
+    src: np.ndarray
+    n: int
+    kind: str
+    seed: int
+    lag: int
+    m: int
+    theiler: int
+    horizon: int
+    ref_stride: int
+    fit_start: int
+    fit_end: int
+    dt: float
+    dtype: str
+    workers: int
+    lambda_data: float
+    warn_pos: int = 0
+
+
+def surrogate_exponents(plan: SurrogatePlan, indices=None) -> list[float]:
+    """Exponents (per unit time) of the surrogates ``indices`` (default all) of ``plan``; NaN where the curve fails."""
+    from .surrogates import make_surrogates
+
+    idx = list(range(plan.n)) if indices is None else [int(i) for i in indices]
+    np_dtype = np.float32 if str(plan.dtype) == "float32" else np.float64
+    lams = []
+    gen = make_surrogates(plan.src, plan.n, kind=plan.kind, seed=np.random.SeedSequence([int(plan.seed), 1]), indices=idx)
+    for s in gen:
+        s = s - s.mean(axis=0)
+        try:
+            c = _ros.divergence_curve(
+                s, lag=plan.lag, m=plan.m, theiler=plan.theiler, max_horizon=plan.horizon, ref_stride=plan.ref_stride,
+                block_len=0, dtype=np_dtype, workers=plan.workers,
+            )
+            f = _ros.fit_fixed(c.mean, plan.fit_start, plan.fit_end)
+            lams.append(f.slope / plan.dt)
+        except ValueError:
+            lams.append(math.nan)
+    return lams
+
+
+def finish_surrogate_test(est: LyapunovEstimate, lams, plan: SurrogatePlan | None = None) -> LyapunovEstimate:
+    """Put the surrogates' exponents (all of them, in index order) into ``est``: p-value, flag, warning."""
+    plan = plan if plan is not None else est.surrogate_plan
+    la = np.asarray(list(lams), dtype=np.float64)
+    lam_data = plan.lambda_data
+    # a NaN surrogate counts against significance (conservative)
+    ge = int(np.sum(~(la < lam_data)))
+    est.surrogate_p = (1.0 + ge) / (la.size + 1)
+    est.parameters["surrogate_n_at_or_above"] = ge
+    # the tiny tolerance keeps 1/20 <= 0.05 true in floating point
+    est.surrogate_significant = bool(est.surrogate_p <= 0.05 + 1e-12)
+    est.surrogate_lambdas = [float(v) for v in la]
+    if la.size < 19:
+        # at the place the warning had when the test was planned (the order does not depend on deferral)
+        est.warnings.insert(min(plan.warn_pos, len(est.warnings)), f"only {la.size} surrogates: p cannot reach 0.05")
+    est.surrogate_plan = None
+    return est
+
+
+def _shifted_windows(a: int, b: int, kmax: int) -> dict[str, tuple[int, int]]:
+    L = b - a
+    q = max(1, int(round(0.25 * L)))
+    h = max(1, int(round(0.125 * L)))
+    wins = {
+        "fit_shift_minus_25pct": (a - q, b - q),
+        "fit_shift_plus_25pct": (a + q, b + q),
+        "fit_narrow_25pct": (a + h, b - h),
+        "fit_wide_25pct": (a - h, b + h),
+    }
+    out = {}
+    for name, (s, e) in wins.items():
+        s = max(0, s)
+        e = min(kmax, e)
+        if e - s >= 2:
+            out[name] = (s, e)
+    return out
+
+
+def estimate_lle(
+    x,
+    dt: float,
+    *,
+    lag: int | None = None,
+    m: int | None = None,
+    theiler: int | None = None,
+    fit_range: tuple[float, float] | None = None,
+    max_horizon: int | None = None,
+    n_surrogates: int = 19,
+    surrogate_kind: str = "iaaft",
+    n_boot: int = 200,
+    block: int | None = None,
+    seed: int = 0,
+    sensitivity: bool = True,
+    min_n: int = 500,
+    max_dim: int = 6,
+    max_ref: int | None = MAX_REF,
+    surrogate_max_ref: int | None = SURROGATE_MAX_REF,
+    surrogate_end_match: bool = True,
+    dtype: str = "float64",
+    workers: int = -1,
+    fixed_pairs: bool = False,
+    defer_surrogates: bool = False,
+) -> LyapunovEstimate:
+    """Largest Lyapunov exponent of a uniformly sampled series (Rosenstein's method).
+
+    Parameters
+    ----------
+    x : array_like, shape (N,) or (N, d)
+        Scalar series (delay-embedded) or state matrix (columns z-scored, used
+        as the embedding; ``lag``/``m`` do not apply).  Must be finite and
+        uniformly sampled (see :func:`resample_uniform`).
+    dt : float
+        Sampling interval (seconds, or the unit the exponent should use; 1 for maps).
+    lag : int, optional
+        Delay in samples; default :func:`~logcheck.lyapunov.embedding.auto_lag`.
+    m : int, optional
+        Embedding dimension; default Cao's method (:func:`~logcheck.lyapunov.embedding.auto_dimension`, capped at ``max_dim``).
+    theiler : int, optional
+        Theiler window in samples; default the mean period (at least 2).
+    fit_range : (float, float), optional
+        Fit window in time units (``k * dt``); default automatic
+        (:func:`~logcheck.lyapunov.rosenstein.fit_linear_region`).
+    max_horizon : int, optional
+        Steps of the divergence curve; default: grow until saturation.
+    n_surrogates : int
+        Surrogates for the rank test (0 = skip; >= 19 for alpha = 0.05).
+    surrogate_kind : {"iaaft", "phase"}
+    n_boot : int
+        Bootstrap replicates (0 = skip).
+    block : int, optional
+        Bootstrap block length in samples (default and minimum: the Theiler window).
+    seed : int
+        Seeds the surrogates and the bootstrap.
+    sensitivity : bool
+        Compute the fit-window and m +- 1 sensitivity.
+    min_n : int
+        Refuse series shorter than this.
+    max_dim : int
+        Cap for the automatic embedding dimension (6: the reference systems
+        need 2-4; noise-dominated series never saturate Cao's E1 and would
+        otherwise pay for 8-10-dimensional neighbour searches).
+    max_ref : int or None
+        Cap on reference points (None = all); see :data:`MAX_REF`.
+    surrogate_max_ref : int or None
+        Cap on reference points in the surrogate test (None = as ``max_ref``).
+        The data's statistic for the test is recomputed with the *same*
+        reference points, so data and surrogates stay exchangeable under the
+        null hypothesis; see :data:`SURROGATE_MAX_REF`.
+    surrogate_end_match : bool
+        Trim up to 10 % at each end so that the first and last values and
+        slopes match (:func:`~logcheck.lyapunov.surrogates.end_match`) before
+        making surrogates; the data's test statistic is computed on the same
+        segment.
+    dtype : {"float64", "float32"}
+        Arithmetic of the divergence loop.
+    workers : int
+        Threads for the KD-tree queries (-1 = all cores).
+    fixed_pairs : bool
+        Use only vectors that can be followed for the whole horizon as
+        reference points and neighbour candidates (nolds/TISEAN convention;
+        needs ``max_horizon`` or ``fit_range``).  Default: every vector, each
+        pair contributing while both trajectories exist.
+    defer_surrogates : bool
+        Do not run the surrogates: leave a :class:`SurrogatePlan` in
+        ``surrogate_plan`` (``surrogate_p`` stays NaN) for
+        :func:`surrogate_exponents` and :func:`finish_surrogate_test`, e.g. to
+        spread the surrogates of one long series over several processes.  The
+        finished estimate is identical to the one computed in one call.
+
+    Returns
+    -------
+    LyapunovEstimate
+        With ``reason`` set (and NaN exponent) when no estimate is possible:
+        too short, non-finite or constant input, Theiler window too long, no
+        linear region.
+    """
+    a = np.asarray(x, dtype=np.float64)
+    est = LyapunovEstimate(dt=float(dt))
+    params: dict[str, Any] = {
+        "method": "rosenstein1993",
+        "seed": int(seed),
+        "min_n": int(min_n),
+        "n_surrogates": int(n_surrogates),
+        "surrogate_kind": surrogate_kind,
+        "surrogate_end_match": bool(surrogate_end_match),
+        "surrogate_max_ref": surrogate_max_ref,
+        "n_boot": int(n_boot),
+        "max_dim": int(max_dim),
+        "max_ref": max_ref,
+        "dtype": dtype,
+        "lag_requested": lag,
+        "m_requested": m,
+        "theiler_requested": theiler,
+        "fit_range_requested": list(fit_range) if fit_range is not None else None,
+        "max_horizon_requested": max_horizon,
+        "block_requested": block,
+        "fixed_pairs": bool(fixed_pairs),
+    }
+    est.parameters = params
+    if not (isinstance(dt, (int, float, np.floating, np.integer)) and math.isfinite(float(dt)) and float(dt) > 0):
+        raise ValueError(f"dt must be a positive finite number (got {dt!r})")
+    dt = float(dt)
+    if a.ndim not in (1, 2) or (a.ndim == 2 and a.shape[1] < 1):
+        raise ValueError(f"x must be 1-D (series) or 2-D (states), got shape {a.shape}")
+    est.n = int(a.shape[0])
+    if a.shape[0] < min_n:
+        return _refuse(est, f"series too short: {a.shape[0]} samples < min_n={min_n}")
+    nonfinite = int((~np.isfinite(a)).sum())
+    if nonfinite:
+        return _refuse(est, f"{nonfinite} non-finite values (clean or resample the series first)")
+    states = a.ndim == 2
+    if states:
+        sd = a.std(axis=0)
+        if np.any(sd <= 1e-12 * np.maximum(np.abs(a).max(axis=0), 1e-300)) or np.any(sd == 0):
+            return _refuse(est, "a state column is constant")
+        a = (a - a.mean(axis=0)) / sd
+        scalar = None
+    else:
+        sd = float(a.std())
+        if not sd > 1e-12 * max(float(np.abs(a).max()), 1e-300):
+            return _refuse(est, "series is constant")
+        a = a - a.mean()
+        scalar = a
+    # ---- embedding parameters ----
+    probe = scalar if scalar is not None else a[:, 0]
+    if theiler is None:
+        if states:
+            w = max(_emb.theiler_window(a[:, c]) for c in range(a.shape[1]))
+        else:
+            w = _emb.theiler_window(probe)
+        params["theiler_method"] = "mean_period"
+    else:
+        w = int(theiler)
+        params["theiler_method"] = "given"
+    w = int(max(w, 0))
+    if states:
+        lag_v, m_v = 1, int(a.shape[1])
+        params["lag_method"] = "states"
+        params["m_method"] = "states"
+    else:
+        if lag is None:
+            lag_v, how = _emb.auto_lag(probe)
+            params["lag_method"] = how
+        else:
+            lag_v = int(lag)
+            params["lag_method"] = "given"
+        if lag_v < 1:
+            raise ValueError(f"lag must be >= 1 (got {lag_v})")
+        if m is None:
+            if a.size - 2 * w - max_dim * lag_v < 50:
+                m_v, info = 2, {"method": "default (too short for Cao)"}
+            else:
+                m_v, info = _emb.auto_dimension(probe, lag_v, max_dim=max_dim, theiler=w, workers=workers)
+            params["m_method"] = info.get("method")
+            params["cao_E1"] = info.get("E1")
+            params["cao_E2"] = info.get("E2")
+            if info.get("method") == "cao" and not info.get("saturated"):
+                est.warnings.append(f"Cao's E1 did not saturate up to m={max_dim}: the series may be noise-dominated")
+        else:
+            m_v = int(m)
+            params["m_method"] = "given"
+        if m_v < 1:
+            raise ValueError(f"m must be >= 1 (got {m_v})")
+    est.lag, est.embedding_dimension, est.theiler_window = int(lag_v), int(m_v), int(w)
+    nv = a.shape[0] - (0 if states else (m_v - 1) * lag_v)
+    params["n_vectors"] = int(nv)
+    if nv < 4 * (2 * w + 1) or nv < 50:
+        return _refuse(est, f"Theiler window too long: {w} samples for {nv} embedded vectors (need at least 8 w + 4)")
+    mp = _emb.mean_period(probe)
+    if math.isfinite(mp) and a.shape[0] < 10 * mp:
+        est.warnings.append(f"series covers only {a.shape[0] / mp:.1f} mean periods (< 10): the estimate is unreliable")
+    # ---- divergence curve ----
+    block_v = int(max(w, 1) if block is None else max(int(block), w, 1))
+    run = 4
+    base = int(max(math.ceil(block_v / run), math.ceil(nv / 4000), 1))
+    run = int(math.ceil(block_v / base))
+    stride = 1 if not max_ref else int(max(1, math.ceil(nv / int(max_ref))))
+    np_dtype = np.float32 if str(dtype) == "float32" else np.float64
+    emb_input = a
+    fit_idx = None
+    if fit_range is not None:
+        s0 = int(round(float(fit_range[0]) / dt))
+        e0 = int(round(float(fit_range[1]) / dt))
+        if e0 - s0 < 1 or s0 < 0:
+            raise ValueError(f"fit_range {fit_range} is empty or negative")
+        fit_idx = (s0, e0)
+    horizon: int | str
+    if max_horizon is not None:
+        horizon = int(max_horizon)
+    elif fit_idx is not None:
+        horizon = int(fit_idx[1] + max(1, (fit_idx[1] - fit_idx[0]) // 2))
+    else:
+        horizon = "auto"
+    if fixed_pairs and horizon == "auto":
+        raise ValueError("fixed_pairs=True needs max_horizon or fit_range")
+    curve = _ros.divergence_curve(
+        emb_input, lag=lag_v, m=m_v, theiler=w, max_horizon=horizon, ref_stride=stride,
+        block_len=base, dtype=np_dtype, workers=workers, followable=bool(fixed_pairs),
+    )
+    params.update(
+        {
+            "horizon": int(curve.k[-1]),
+            "ref_stride": int(stride),
+            "n_ref": curve.n_ref,
+            "n_pairs": curve.n_pairs,
+            "n_unresolved": curve.n_unresolved,
+            "nn_dist_median": curve.nn_dist_median,
+            "block": int(base * run),
+            "block_base": int(base),
+            "block_run": int(run),
+            "states": bool(states),
+        }
+    )
+    if stride > 1:
+        est.warnings.append(f"reference points subsampled: every {stride}th of {nv} vectors (max_ref={max_ref})")
+    if curve.n_unresolved:
+        est.warnings.append(f"{curve.n_unresolved} reference points have no neighbour outside the Theiler window (or only duplicates)")
+    est.times = curve.k * dt
+    est.divergence = curve.mean
+    est.pairs = curve.counts
+    if curve.n_pairs < 10:
+        return _refuse(est, f"only {curve.n_pairs} neighbour pairs found")
+    # ---- short-term rate over the initial rise (descriptive) ----
+    skip = 0 if states else (m_v - 1) * lag_v
+    win = _ros.initial_rise(curve.mean, skip=skip)
+    if win is not None:
+        fs = _ros.fit_fixed(curve.mean, win[0], win[1], method="initial-rise")
+        if fs.ok:
+            est.lambda_short_term = float(fs.slope / dt)
+            est.short_term_range = (win[0] * dt, win[1] * dt)
+    # ---- fit ----
+    if fit_idx is not None:
+        e = min(fit_idx[1], curve.k[-1])
+        fit = _ros.fit_fixed(curve.mean, fit_idx[0], e, method="given")
+    else:
+        fit = _ros.fit_linear_region(curve.mean, skip=skip)
+    params["fit_method"] = fit.method
+    params["fit_stderr"] = fit.stderr / dt if math.isfinite(fit.stderr) else math.nan
+    params["fit_diagnostics"] = fit.diagnostics
+    est.fit_start, est.fit_end = int(fit.start), int(fit.end)
+    est.fit_range = (fit.start * dt, fit.end * dt)
+    if not fit.ok:
+        return _refuse(est, fit.reason or "fit failed")
+    est.lambda_per_sample = float(fit.slope)
+    est.lambda_max = float(fit.slope / dt)
+    est.r_squared = float(fit.r_squared)
+    n_fit = fit.end - fit.start + 1
+    if fit.start == 0 and not (lag_v == 1 and w <= 10):
+        est.warnings.append("the fit window starts at k = 0 (no transient skipped)")
+    if n_fit < 5:
+        est.warnings.append(f"the fit window has only {n_fit} points")
+    if fit.slope * (fit.end - fit.start) < 1.0:
+        est.warnings.append("the fit window covers less than one e-fold of divergence")
+    if math.isfinite(est.r_squared) and est.r_squared < 0.95:
+        est.warnings.append(f"poor linear fit (R^2 = {est.r_squared:.3f})")
+    # ---- bootstrap ----
+    from .bootstrap import block_bootstrap_ci
+
+    if n_boot and n_boot >= 2:
+        bs = block_bootstrap_ci(
+            curve.block_sums, curve.block_counts, fit.start, fit.end, n_boot=int(n_boot), run=run,
+            seed=np.random.default_rng(np.random.SeedSequence([int(seed), 2])),
+        )
+        est.ci_low, est.ci_high, est.stderr = bs.ci_low / dt, bs.ci_high / dt, bs.stderr / dt
+        params["bootstrap_blocks"] = bs.n_blocks
+        if bs.n_blocks < 20:
+            est.warnings.append(f"only {bs.n_blocks} bootstrap blocks: the interval is coarse")
+    # ---- surrogates ----
+    fit_h = int(fit.end)
+    if n_surrogates and n_surrogates > 0:
+        from .surrogates import end_match
+
+        src = a if states else scalar
+        cut = (0, src.shape[0])
+        if surrogate_end_match:
+            c0, c1 = end_match(src)
+            nv_cut = (c1 - c0) - (0 if states else (m_v - 1) * lag_v)
+            if nv_cut - fit_h >= 4 * (2 * w + 1):  # the trimmed segment must still support the curve
+                cut = (c0, c1)
+                src = src[c0:c1]
+                src = src - src.mean(axis=0)
+        params["surrogate_segment"] = [int(cut[0]), int(cut[1])]
+        nv_s = src.shape[0] - (0 if states else (m_v - 1) * lag_v)
+        cap = surrogate_max_ref or max_ref
+        t_stride = stride if not cap else int(max(stride, math.ceil(nv_s / int(cap))))
+        lam_data = est.lambda_max
+        if t_stride != stride or cut != (0, a.shape[0]):
+            known = None
+            if not fixed_pairs:
+                # the data curve's neighbours are exact for the segment wherever they fall inside it
+                known = _ros.subsegment_neighbors(curve, cut[0], nv_s, np.arange(0, nv_s, t_stride))
+                params["surrogate_data_neighbors_reused"] = int(np.sum(known[0] >= 0))
+            c = _ros.divergence_curve(
+                src, lag=lag_v, m=m_v, theiler=w, max_horizon=fit_h, ref_stride=t_stride,
+                block_len=0, dtype=np_dtype, workers=workers, neighbors=known,
+            )
+            lam_data = _ros.fit_fixed(c.mean, fit.start, fit.end).slope / dt
+        params["surrogate_ref_stride"] = int(t_stride)
+        params["surrogate_lambda_data"] = float(lam_data)
+        plan = SurrogatePlan(
+            src=np.ascontiguousarray(src), n=int(n_surrogates), kind=surrogate_kind, seed=int(seed), lag=int(lag_v),
+            m=int(m_v), theiler=int(w), horizon=int(fit_h), ref_stride=int(t_stride), fit_start=int(fit.start),
+            fit_end=int(fit.end), dt=dt, dtype=str(dtype), workers=int(workers), lambda_data=float(lam_data),
+            warn_pos=len(est.warnings),
+        )
+        est.surrogate_plan = plan
+        if not defer_surrogates:
+            finish_surrogate_test(est, surrogate_exponents(plan), plan)
+    # ---- sensitivity ----
+    if sensitivity:
+        sens: dict[str, Any] = {}
+        for name, (s0, e0) in _shifted_windows(fit.start, fit.end, int(curve.k[-1])).items():
+            f = _ros.fit_fixed(curve.mean, s0, e0)
+            sens[name] = f.slope / dt
+        if not states:
+            for name, mm in (("m_minus_1", m_v - 1), ("m_plus_1", m_v + 1)):
+                if mm < 1 or a.shape[0] - (mm - 1) * lag_v < 4 * (2 * w + 1):
+                    sens[name] = None
+                    continue
+                c = _ros.divergence_curve(
+                    scalar, lag=lag_v, m=mm, theiler=w, max_horizon=fit_h, ref_stride=stride,
+                    block_len=0, dtype=np_dtype, workers=workers,
+                )
+                sens[name] = _ros.fit_fixed(c.mean, fit.start, fit.end).slope / dt
+        def _maxrel(keys):
+            vals = [sens[k] for k in keys if sens.get(k) is not None and math.isfinite(sens[k])]
+            if not vals or est.lambda_max == 0:
+                return None
+            return float(max(abs(v / est.lambda_max - 1.0) for v in vals))
+
+        win_keys = [k for k in sens if k.startswith("fit_")]
+        sens["max_rel_change_window"] = _maxrel(win_keys)
+        sens["max_rel_change_m"] = _maxrel(["m_minus_1", "m_plus_1"])
+        sens["max_rel_change"] = _maxrel(win_keys + ["m_minus_1", "m_plus_1"])
+        est.sensitivity = sens
+        # m - 1 below the minimal embedding dimension is expected to differ (it is reported, not warned about)
+        warn_rel = _maxrel(win_keys + ["m_plus_1"])
+        if warn_rel is not None and warn_rel > 0.25:
+            est.warnings.append(f"the estimate moves by {100 * warn_rel:.0f}% when the fit window changes by 25% or m by +1")
+    return est

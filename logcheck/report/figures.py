@@ -1,0 +1,328 @@
+"""Report figures: matplotlib ``Figure`` objects built without pyplot.
+
+Every function returns a :class:`matplotlib.figure.Figure` with an Agg canvas
+attached (no global pyplot state, safe in worker processes and threads);
+wrap it in a report with :meth:`logcheck.report.FigureBlock.from_figure` or
+:meth:`logcheck.report.Report.figure`.  Text that may come from a log (mode
+names, file names, labels) passes through :func:`plain` so that ``$`` cannot
+switch on mathtext and break rendering.
+
+Public API
+----------
+``new_figure(width_in=8.0, height_in=3.0) -> Figure``
+``figure_png(fig, dpi=110) -> bytes``
+``plain(text, limit=120) -> str``
+    Make a string safe for matplotlib text (escapes ``$``, clips length).
+``PHASE_COLORS``
+    ``{"takeoff": ..., "hover": ..., "landing": ..., "maneuver": ..., "ground": ...}``.
+``phase_timeline(t_s, alt_m, phases, flights=(), title=None) -> Figure``
+    Altitude against time with each phase shaded; ``phases`` is an iterable of
+    ``(phase_name, start_s, end_s)``; ``flights`` of ``(index, start_s, end_s)``.
+``displacement(t_s, x_m, y_m, title, phases=()) -> Figure``
+    x and y displacement (m) against time in two stacked panels, with the phases
+    shaded (the paper's Figs. 13-15).
+``divergence_grid(curves, title=None, ncols=3) -> Figure``
+    One panel per curve; each curve is a dict with ``label``, ``times`` (s),
+    ``divergence`` (mean log distance), ``fit_start``/``fit_end`` (s, may be
+    None), ``lambda_max`` (1/s, may be None) and optional ``note`` (shown when
+    there is no curve, e.g. the reason for no estimate).
+``spectrum_convergence(history_t, history, labels, title=None, highlight=None) -> Figure``
+    Running Lyapunov-exponent estimates against integration time (the paper's
+    Figs. 8-10); ``history`` has shape ``(n_times, n_exponents)``; several
+    overlaid runs can be drawn with ``spectrum_convergence_multi``.
+``spectrum_convergence_multi(runs, labels, title=None) -> Figure``
+    ``runs`` is a list of ``(run_label, history_t, history)``; one panel per
+    exponent label, one line per run (e.g. one per cable density).
+``exponent_errorbars(categories, series, title=None, ylabel=...) -> Figure``
+    Grouped point estimates with confidence intervals: ``categories`` are the
+    x-axis groups (e.g. channels); ``series`` is a list of dicts with
+    ``label``, ``values``, ``lo``, ``hi`` (lists aligned with ``categories``,
+    None where missing) and optional ``marker``/``hollow`` (list of bools: drawn
+    hollow, e.g. surrogate test failed).
+"""
+
+from __future__ import annotations
+
+import io
+import math
+from typing import Iterable, Sequence
+
+import numpy as np
+
+__all__ = [
+    "new_figure",
+    "figure_png",
+    "plain",
+    "PHASE_COLORS",
+    "phase_timeline",
+    "displacement",
+    "divergence_grid",
+    "spectrum_convergence",
+    "spectrum_convergence_multi",
+    "exponent_errorbars",
+]
+
+PHASE_COLORS = {
+    "takeoff": "#f4a259",
+    "hover": "#5b8e7d",
+    "landing": "#bc4b51",
+    "maneuver": "#8cb3d9",
+    "ground": "#c8c8c8",
+}
+
+_SERIES_COLORS = ["#2357a5", "#c0392b", "#2e8b57", "#8e44ad", "#d68910", "#17a2b8", "#6c757d", "#e83e8c"]
+
+
+def plain(text, limit: int = 120) -> str:
+    """Return ``text`` as a string that matplotlib draws literally (``$`` escaped, length bounded)."""
+    s = "" if text is None else " ".join(str(text).split())
+    if len(s) > limit:
+        s = s[: limit - 1] + "\u2026"
+    # Outside mathtext only "\$" is special (it becomes "$"); escaping every "$"
+    # means an even number of dollars can never open math mode.
+    return s.replace("$", r"\$")
+
+
+def new_figure(width_in: float = 8.0, height_in: float = 3.0, layout=None):
+    """A fresh Figure with an Agg canvas (no pyplot).
+
+    ``layout`` is passed to :class:`~matplotlib.figure.Figure`; the default
+    ``None`` uses fixed margins (set by each plotting function), which is about
+    four times faster to render than ``"constrained"`` for panel grids.
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(width_in, height_in), layout=layout)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _margins(fig, left=0.75, right=0.2, bottom=0.5, top=0.35, hspace=None, wspace=None):
+    """Fixed margins given in inches (so they do not scale with the figure size)."""
+    w, h = fig.get_size_inches()
+    kw = dict(left=left / w, right=1 - right / w, bottom=bottom / h, top=1 - top / h)
+    if hspace is not None:
+        kw["hspace"] = hspace
+    if wspace is not None:
+        kw["wspace"] = wspace
+    fig.subplots_adjust(**kw)
+
+
+def figure_png(fig, dpi: int = 110) -> bytes:
+    """Render ``fig`` to PNG bytes (metadata stripped so output is reproducible)."""
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi, metadata={"Software": None})
+    return buf.getvalue()
+
+
+def _finite(a) -> np.ndarray:
+    return np.asarray(a, dtype=float) if a is not None else np.array([], dtype=float)
+
+
+def _shade_phases(ax, phases: Iterable, label: bool = True) -> None:
+    seen = set()
+    for name, s, e in phases:
+        if s is None or e is None:
+            continue
+        color = PHASE_COLORS.get(str(name), "#dddddd")
+        lab = None
+        if label and name not in seen:
+            lab = plain(name)
+            seen.add(name)
+        ax.axvspan(float(s), float(e), color=color, alpha=0.28, lw=0, label=lab)
+
+
+def phase_timeline(t_s, alt_m, phases, flights=(), title=None):
+    """Altitude (m) against time (s) with the phases shaded."""
+    fig = new_figure(8.0, 3.0)
+    ax = fig.add_subplot(1, 1, 1)
+    t = _finite(t_s)
+    z = _finite(alt_m)
+    _shade_phases(ax, list(phases))
+    if t.size:
+        ax.plot(t, z, color="#1d2430", lw=1.0, label="altitude")
+    for idx, s, e in flights:
+        ax.axvline(float(s), color="#555", lw=0.8, ls="--")
+        ax.text(float(s), 1.0, plain(f" flight {idx}"), transform=ax.get_xaxis_transform(), va="top", fontsize=8)
+    ax.set_xlabel("time since boot (s)")
+    ax.set_ylabel("altitude above home (m)")
+    if title:
+        ax.set_title(plain(title), fontsize=10)
+    if t.size == 0:
+        ax.text(0.5, 0.5, "no altitude data in this log", transform=ax.transAxes, ha="center", va="center")
+    handles, labels = ax.get_legend_handles_labels()
+    if handles:
+        ax.legend(fontsize=7.5, loc="upper right", ncols=min(len(handles), 6), framealpha=0.85)
+    ax.grid(alpha=0.3)
+    _margins(fig)
+    return fig
+
+
+def displacement(t_s, x_m, y_m, title, phases=()):
+    """x and y displacement (m, from the takeoff point) against time, phases shaded."""
+    fig = new_figure(8.0, 4.2)
+    axes = fig.subplots(2, 1, sharex=True)
+    t = _finite(t_s)
+    for ax, v, name in zip(axes, (_finite(x_m), _finite(y_m)), ("x (north)", "y (east)")):
+        _shade_phases(ax, list(phases), label=(ax is axes[0]))
+        if t.size and np.isfinite(v).any():
+            ax.plot(t, v, color="#2357a5", lw=1.0)
+            ax.axhline(0.0, color="#888", lw=0.6)
+        else:
+            ax.text(0.5, 0.5, "no horizontal position in this log", transform=ax.transAxes, ha="center", va="center")
+        ax.set_ylabel(f"{name} (m)")
+        ax.grid(alpha=0.3)
+    axes[-1].set_xlabel("time since boot (s)")
+    axes[0].set_title(plain(title), fontsize=10)
+    handles, labels = axes[0].get_legend_handles_labels()
+    if handles:
+        axes[0].legend(fontsize=7.5, loc="upper right", ncols=min(len(handles), 5), framealpha=0.85)
+    _margins(fig, hspace=0.12)
+    return fig
+
+
+def divergence_grid(curves: Sequence[dict], title=None, ncols: int = 3):
+    """Mean log divergence against time, one panel per curve, fitted region shaded."""
+    n = max(len(curves), 1)
+    ncols = max(1, min(ncols, n))
+    nrows = math.ceil(n / ncols)
+    fig = new_figure(8.0, 2.25 * nrows + (0.3 if title else 0))
+    axes = np.atleast_1d(fig.subplots(nrows, ncols, squeeze=False)).ravel()
+    for ax, c in zip(axes, curves):
+        t = _finite(c.get("times"))
+        d = _finite(c.get("divergence"))
+        ok = np.isfinite(t) & np.isfinite(d) if t.size == d.size else np.zeros(0, bool)
+        ax.set_title(plain(c.get("label", "")), fontsize=9)
+        if ok.sum() >= 2:
+            ax.plot(t[ok], d[ok], color="#1d2430", lw=1.0, marker=".", ms=2)
+            fs, fe, lam = c.get("fit_start"), c.get("fit_end"), c.get("lambda_max")
+            if fs is not None and fe is not None and math.isfinite(fs) and math.isfinite(fe) and fe > fs:
+                ax.axvspan(fs, fe, color="#f4a259", alpha=0.3, lw=0)
+                sel = ok & (t >= fs) & (t <= fe)
+                if lam is not None and math.isfinite(lam) and sel.sum() >= 2:
+                    # Draw the slope lambda through the mean of the fitted points.
+                    tm, dm = t[sel].mean(), d[sel].mean()
+                    tt = np.array([fs, fe])
+                    ax.plot(tt, dm + lam * (tt - tm), color="#c0392b", lw=1.6, label=plain(f"slope {lam:.3g} /s"))
+                    ax.legend(fontsize=7, loc="lower right")
+        else:
+            note = c.get("note") or "no divergence curve"
+            import textwrap
+
+            ax.text(0.5, 0.5, "\n".join(textwrap.wrap(plain(note, 160), 34)), transform=ax.transAxes,
+                    ha="center", va="center", fontsize=7.5, color="#5b6573")
+            ax.set_xticks([])
+            ax.set_yticks([])
+        ax.tick_params(labelsize=7)
+        ax.grid(alpha=0.3)
+    for ax in axes[len(curves):]:
+        ax.set_visible(False)
+    if nrows and len(curves):
+        for ax in axes[(nrows - 1) * ncols: len(curves)]:
+            ax.set_xlabel("time (s)", fontsize=8)
+        for ax in axes[0: len(curves): ncols]:
+            ax.set_ylabel("<ln distance>", fontsize=8)
+    if title:
+        fig.suptitle(plain(title), fontsize=10, y=1 - 0.08 / fig.get_size_inches()[1])
+    _margins(fig, left=0.65, bottom=0.45, top=0.55 if title else 0.3, hspace=0.55, wspace=0.28)
+    return fig
+
+
+def spectrum_convergence(history_t, history, labels, title=None, highlight=None):
+    """Running exponent estimates against time (one line per exponent)."""
+    fig = new_figure(8.0, 3.4)
+    ax = fig.add_subplot(1, 1, 1)
+    t = _finite(history_t)
+    h = np.asarray(history, dtype=float) if history is not None else np.zeros((0, 0))
+    if h.ndim == 1:
+        h = h[:, None]
+    if t.size and h.size and h.shape[0] == t.size:
+        for k in range(h.shape[1]):
+            lab = labels[k] if k < len(labels) else f"lambda_{k + 1}"
+            strong = highlight is None or lab in highlight
+            ax.plot(t, h[:, k], lw=1.3 if strong else 0.7, alpha=1.0 if strong else 0.45,
+                    color=_SERIES_COLORS[k % len(_SERIES_COLORS)] if strong else "#999999",
+                    label=plain(lab) if strong else None)
+        ax.axhline(0.0, color="#444", lw=0.6)
+        ax.legend(fontsize=7.5, ncols=3, loc="upper right", framealpha=0.85)
+    else:
+        ax.text(0.5, 0.5, "no convergence history", transform=ax.transAxes, ha="center", va="center")
+    ax.set_xlabel("integration time (s)")
+    ax.set_ylabel("exponent estimate (1/s)")
+    if title:
+        ax.set_title(plain(title), fontsize=10)
+    ax.grid(alpha=0.3)
+    _margins(fig)
+    return fig
+
+
+def spectrum_convergence_multi(runs, labels, title=None, ncols: int = 3):
+    """One panel per exponent label; one line per run ``(run_label, history_t, history)``."""
+    n = max(len(labels), 1)
+    ncols = max(1, min(ncols, n))
+    nrows = math.ceil(n / ncols)
+    fig = new_figure(8.0, 2.2 * nrows + (0.3 if title else 0))
+    axes = np.atleast_1d(fig.subplots(nrows, ncols, squeeze=False)).ravel()
+    for k, ax in enumerate(axes):
+        if k >= len(labels):
+            ax.set_visible(False)
+            continue
+        for r, (run_label, ht, h) in enumerate(runs):
+            t = _finite(ht)
+            hh = np.asarray(h, dtype=float)
+            if hh.ndim == 2 and hh.shape[0] == t.size and k < hh.shape[1]:
+                ax.plot(t, hh[:, k], lw=1.0, color=_SERIES_COLORS[r % len(_SERIES_COLORS)],
+                        label=plain(run_label) if k == 0 else None)
+        ax.set_title(plain(labels[k]), fontsize=9)
+        ax.tick_params(labelsize=7)
+        ax.grid(alpha=0.3)
+    if runs:
+        axes[0].legend(fontsize=7)
+    if title:
+        fig.suptitle(plain(title), fontsize=10, y=1 - 0.08 / fig.get_size_inches()[1])
+    _margins(fig, left=0.65, bottom=0.4, top=0.55 if title else 0.3, hspace=0.55, wspace=0.28)
+    return fig
+
+
+def exponent_errorbars(categories, series, title=None, ylabel="exponent (1/s)"):
+    """Grouped estimates with CIs; hollow markers where ``hollow`` is true."""
+    fig = new_figure(8.0, 3.2)
+    ax = fig.add_subplot(1, 1, 1)
+    cats = [plain(c) for c in categories]
+    x = np.arange(len(cats), dtype=float)
+    ns = max(len(series), 1)
+    width = 0.7 / ns
+    for i, s in enumerate(series):
+        off = (i - (ns - 1) / 2) * width
+        vals = np.array([np.nan if v is None else float(v) for v in s.get("values", [])], dtype=float)
+        if vals.size != len(cats):
+            continue
+        lo = np.array([np.nan if v is None else float(v) for v in (s.get("lo") or [None] * len(cats))], dtype=float)
+        hi = np.array([np.nan if v is None else float(v) for v in (s.get("hi") or [None] * len(cats))], dtype=float)
+        hollow = list(s.get("hollow") or [False] * len(cats))
+        color = s.get("color") or _SERIES_COLORS[i % len(_SERIES_COLORS)]
+        marker = s.get("marker", "o")
+        ok = np.isfinite(vals)
+        has_ci = ok & np.isfinite(lo) & np.isfinite(hi)
+        if has_ci.any():
+            err = np.vstack([np.clip(vals - lo, 0, None), np.clip(hi - vals, 0, None)])[:, has_ci]
+            ax.errorbar(x[has_ci] + off, vals[has_ci], yerr=err, fmt="none", ecolor=color, elinewidth=1.2, capsize=3)
+        filled = ok & ~np.array(hollow, dtype=bool)
+        empty = ok & np.array(hollow, dtype=bool)
+        ax.plot(x[filled] + off, vals[filled], ls="none", marker=marker, color=color, label=plain(s.get("label", "")))
+        if empty.any():
+            ax.plot(x[empty] + off, vals[empty], ls="none", marker=marker, mfc="white", color=color,
+                    label=plain(f"{s.get('label', '')} (not significant)"))
+    ax.set_xticks(x, cats)
+    ax.axhline(0.0, color="#444", lw=0.6)
+    ax.set_ylabel(ylabel)
+    if title:
+        fig.suptitle(plain(title), fontsize=10, y=1 - 0.06 / fig.get_size_inches()[1])
+    ax.grid(alpha=0.3, axis="y")
+    if series:
+        # Above the axes, so it never hides a point.
+        ax.legend(fontsize=7.5, loc="lower left", bbox_to_anchor=(0.0, 1.0), ncols=4, frameon=False,
+                  borderaxespad=0.2)
+    _margins(fig, bottom=0.4, top=0.65 if title else 0.4)
+    return fig

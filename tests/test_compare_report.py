@@ -1,0 +1,116 @@
+"""The comparison report: HTML/PDF/JSON/CSV from a comparison of synthetic logs."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import re
+
+import numpy as np
+import pytest
+
+from logcheck.compare import compare_groups, groups_from_specs
+from logcheck.compare.synthetic import write_synthetic_log
+from logcheck.report.compare_report import comparison_csv, flights_csv, write_comparison_report
+
+ANALYZER = "logcheck.compare.synthetic:synthetic_analyzer"
+EVIL = '<script>alert("x")</script>&'
+
+
+@pytest.fixture(scope="module")
+def comparison(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("cmp")
+    rng = np.random.default_rng(3)
+
+    def flight(scale):
+        base = {"x": 0.42, "y": 0.45, "z": 0.37, "roll": 0.025, "pitch": 0.03, "yaw": 0.02}
+        d = {p: {c: v * (scale if c in "xyz" else 1) * (1 + 0.03 * rng.standard_normal()) for c, v in base.items()}
+             for p in ("takeoff", "hover", "landing")}
+        d["displacement"] = {"x_amp_m": 0.2 * scale, "y_amp_m": 0.15 * scale}
+        return d
+
+    for i in range(3):
+        write_synthetic_log(tmp / "light" / f"l{i}.json", [flight(1.0), flight(1.0)])
+        write_synthetic_log(tmp / "heavy" / f"=h{i}.json", [flight(1.25)])
+    write_synthetic_log(tmp / "single" / "s.json", [flight(1.5)])
+    (tmp / "heavy" / "broken.json").write_text(json.dumps({"fail": f"bad block {EVIL}"}))
+    groups = groups_from_specs([f"light={tmp}/light/*.json", f"{EVIL}={tmp}/heavy/*.json", f"solo={tmp}/single/*.json"],
+                               ["light=0.92", f"{EVIL}=1.38", "solo=1.84"])
+    res = compare_groups(groups, "light", {"seed": 0}, analyzer=ANALYZER, jobs=1, cache=False, model=False,
+                         n_boot=300, n_perm=300)
+    return res.to_dict()
+
+
+@pytest.fixture(scope="module")
+def report_dir(comparison, tmp_path_factory):
+    out = tmp_path_factory.mktemp("rep") / "report"
+    written = write_comparison_report(out, comparison, ("html", "pdf", "json"))
+    return out, written
+
+
+def test_html_is_self_contained_and_escapes_log_strings(report_dir):
+    html = (report_dir[0] / "index.html").read_text(encoding="utf-8")
+    assert EVIL not in html and "&lt;script&gt;alert(&quot;x&quot;)&lt;/script&gt;&amp;" in html
+    assert "bad block &lt;script&gt;" in html  # the failed log's error is listed, escaped
+    assert not re.search(r"""(src|href)\s*=\s*["']?(https?:|//)""", html)
+    assert "<script" not in html.lower()
+    # the paper-style table: arrows and percentages; the single-flight group is flagged
+    assert "↑" in html and "overall stability change (Σ|%|)" in html
+    assert "No significance claim for solo (1 flight)" in html
+    assert html.count("data:image/png;base64,") == 4  # 3 strip plots + the displacement overlay
+
+
+def test_report_directory_has_all_formats(comparison, report_dir):
+    out, written = report_dir
+    assert sorted(p.name for p in written) == ["comparison.csv", "comparison.json", "flights.csv", "index.html",
+                                               "report.pdf"]
+    data = json.loads((out / "comparison.json").read_text(encoding="utf-8"), parse_constant=pytest.fail)
+    assert data["stats"] == comparison["stats"]
+    from pypdf import PdfReader
+
+    text = "".join(p.extract_text() for p in PdfReader(out / "report.pdf").pages)
+    assert "Takeoff phase" in text and "Landing phase" in text and "Takeoff displacement" in text
+
+
+def test_existing_directory_needs_force(comparison, tmp_path):
+    from logcheck.errors import LogcheckError
+
+    out = tmp_path / "rep"
+    write_comparison_report(out, comparison, ("json",))
+    (out / "keep.txt").write_text("x")
+    with pytest.raises(LogcheckError, match="--force"):
+        write_comparison_report(out, comparison, ("json",))
+    assert (out / "keep.txt").exists()
+    write_comparison_report(out, comparison, ("json",), force=True)
+    assert sorted(p.name for p in out.iterdir()) == ["comparison.csv", "comparison.json", "flights.csv"]
+
+
+def test_csv_tables_match_the_statistics(comparison):
+    rows = list(csv.DictReader(io.StringIO(comparison_csv(comparison))))
+    # 3 groups x 3 phases x 6 channels + 2 non-baseline groups x 3 phases overall rows
+    assert len(rows) == 3 * 3 * 6 + 2 * 3
+    heavy = [r for r in rows if r["cable"] == EVIL]
+    assert heavy, "labels are kept (as text) in the CSV"
+    r = next(r for r in rows if r["cable"] == "light" and r["phase"] == "hover" and r["channel"] == "z")
+    assert float(r["mean"]) == pytest.approx(comparison["stats"]["light"]["hover"]["channels"]["z"]["mean"])
+    ov = next(r for r in rows if r["cable"] == "solo" and r["phase"] == "takeoff" and r["channel"] == "overall")
+    assert float(ov["pct_change"]) > 40 and ov["p_value"] == "" and ov["significant"] == ""
+    frows = list(csv.DictReader(io.StringIO(flights_csv(comparison))))
+    assert len(frows) == (6 + 3 + 1) * 3 * 6
+    # log names starting with '=' cannot become spreadsheet formulas
+    assert all(not r["log"].startswith("=") for r in frows)
+    assert any(r["log"] == "'=h0.json" for r in frows)
+
+
+def test_takeoff_displacement_overlay_has_one_line_per_flight(comparison):
+    from logcheck.report.compare_report import displacement_figure
+
+    fig = displacement_figure(comparison)
+    ax_x, ax_y = fig.axes[:2]
+    assert len(ax_x.get_lines()) - 1 == len(comparison["flights"]) == 10  # minus the zero line
+    legend = [t.get_text() for t in ax_x.get_legend().get_texts()]
+    assert legend[0].startswith("light (0.92") and len(legend) == 3
+    # the plotted x trace is the flight's takeoff_displacement
+    f0 = comparison["flights"][0]["takeoff_displacement"]
+    np.testing.assert_allclose(ax_x.get_lines()[0].get_ydata(), f0["x_m"])

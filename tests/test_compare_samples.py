@@ -1,0 +1,172 @@
+"""logcheck compare with the real analysis engine and model: model column, sample logs, real logs."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import SAMPLE_LOGS
+from logcheck.cache import ResultCache
+from logcheck.compare import Group, LogEntry, compare_groups, model_predictions, read_manifest, truth_density
+from logcheck.compare.stats import CHANNELS, PHASES
+from logcheck.compare.synthetic import write_synthetic_log
+
+SYNTH = "logcheck.compare.synthetic:synthetic_analyzer"
+
+
+@pytest.fixture(autouse=True)
+def _tmp_cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("LOGCHECK_CACHE_DIR", str(tmp_path / "cache"))
+
+
+def _model():
+    return pytest.importorskip("logcheck.model.spectra", reason="model module not available")
+
+
+def _synthetic_groups(tmp_path):
+    flights = [{p: {c: 0.4 + 0.01 * k for c in CHANNELS} for p in PHASES} for k in range(2)]
+    a = write_synthetic_log(tmp_path / "a.json", flights)
+    b = write_synthetic_log(tmp_path / "b.json", flights)
+    return [Group("PE", 0.92, "manifest", entries=[LogEntry(a, "test")]),
+            Group("PVC", 1.38, "manifest", entries=[LogEntry(b, "test")])]
+
+
+def test_model_column_equals_the_model_modules_output(tmp_path):
+    _model()
+    from logcheck.model import load_params, phase_spectrum
+
+    groups = _synthetic_groups(tmp_path)
+    res = compare_groups(groups, "PE", {"seed": 0}, analyzer=SYNTH, jobs=2, cache=ResultCache(), n_boot=200,
+                         n_perm=200, model=True).to_dict()
+    m = res["model"]
+    assert m["available"] and m["method"] == "spectrum"
+    params = load_params()
+    for g in groups:
+        direct = phase_spectrum(params, "hover", g.density_g_cm3, method="spectrum").per_channel
+        assert m["groups"][g.label]["hover"]["per_channel"] == {c: float(direct[c]) for c in CHANNELS}
+    b, h = (m["groups"][k]["takeoff"]["per_channel"] for k in ("PE", "PVC"))
+    for c in CHANNELS:
+        pct = m["groups"]["PVC"]["takeoff"]["pct_change"][c]
+        if abs(b[c]) > 1e-6:
+            assert pct == pytest.approx(100 * (h[c] - b[c]) / abs(b[c]))
+        else:
+            assert pct is None
+    # a second run takes the predictions from the cache, unchanged
+    again = compare_groups(groups, "PE", {"seed": 0}, analyzer=SYNTH, jobs=1, cache=ResultCache(), n_boot=200,
+                           n_perm=200, model=True).to_dict()
+    assert again["model"]["groups"] == m["groups"]
+
+
+def test_manifest_cable_length_reaches_the_model(tmp_path):
+    _model()
+    from logcheck.model import load_params, phase_spectrum
+
+    groups = _synthetic_groups(tmp_path)
+    groups[1].length_m = 30.0
+    m = model_predictions(groups, "PE", {}, phases=("hover",), cache=None, jobs=1)
+    direct = phase_spectrum(load_params(overrides={"cable.length_m": 30.0}), "hover", 1.38).per_channel
+    assert m["groups"]["PVC"]["hover"]["per_channel"] == {c: float(direct[c]) for c in CHANNELS}
+    assert m["inputs"]["PVC"]["overrides"] == {"cable.length_m": 30.0}
+
+
+def _sample_groups(per_group=2) -> list[Group]:
+    """The lightest and the heaviest cable of the sample logs, ``per_group`` .bin logs each."""
+    by: dict[float, list[Path]] = {}
+    for p in sorted(SAMPLE_LOGS.glob("*.bin")):
+        d = truth_density(p)
+        if d is not None:
+            by.setdefault(d, []).append(p)
+    if len(by) < 2:
+        pytest.skip(f"sample logs with truth sidecars for two densities are not in {SAMPLE_LOGS} yet")
+    chosen = [min(by), max(by)]
+    return [Group(f"{d:g}", d, "truth", entries=[LogEntry(p, "sample") for p in by[d][:per_group]]) for d in chosen]
+
+
+@pytest.mark.slow
+def test_compare_on_sample_logs(tmp_path):
+    _model()
+    from logcheck.model import load_params, phase_spectrum
+    from logcheck.report.compare_report import write_comparison_report
+
+    from logcheck.analysis import AnalysisOptions
+
+    groups = _sample_groups()
+    # light analysis settings (no surrogates, no per-estimate bootstrap) keep the test short
+    opts = AnalysisOptions(model=False, n_surrogates=0, n_boot=0)
+    res = compare_groups(groups, groups[0].label, opts, jobs=2, cache=ResultCache(), n_boot=300, n_perm=300)
+    d = res.to_dict()
+    assert d["failed"] == [], d["failed"]
+    assert d["run"]["analysed"] == sum(len(g.entries) for g in groups)
+    # real results carry the hash of the bytes analysed, equal to ours, so they were cached
+    assert all(o.result["input"]["sha256"] == o.sha256 for o in res.outcomes)
+    assert d["warnings"] == [] or not any("file changed" in w for w in d["warnings"])
+    assert len(list((tmp_path / "cache").glob("results/*/*.json"))) == d["run"]["analysed"] + 3 * len(groups)
+    assert [g["density_source"] for g in d["groups"]] == ["truth", "truth"]
+    # the analysis was told each group's density and used it
+    for o in res.outcomes:
+        grp = next(g for g in groups if g.label == o.task.group)
+        assert o.result["summary"]["cable"]["density_g_cm3"] == grp.density_g_cm3
+    assert [g["label"] for g in d["groups"]] == [g.label for g in groups]
+    for g in d["groups"]:
+        assert g["n_flights"] >= len(g["logs"])  # every sample log has at least one flight
+        for ph in PHASES:
+            chans = d["stats"][g["label"]][ph]["channels"]
+            assert set(chans) == set(CHANNELS)
+            for c in CHANNELS:
+                vals = [v for v in chans[c]["values"] if v is not None]
+                assert chans[c]["n"] == len(vals)
+                if vals:
+                    assert chans[c]["mean"] == pytest.approx(np.mean(vals))
+    # the model column is the model module's own output for each cable's density
+    params = load_params()
+    for g in groups:
+        direct = phase_spectrum(params, "takeoff", g.density_g_cm3, method="spectrum").per_channel
+        assert d["model"]["groups"][g.label]["takeoff"]["per_channel"] == {c: float(direct[c]) for c in CHANNELS}
+    # takeoff displacement traces reach the comparison (the report draws them: test_compare_report.py)
+    traces = [f["takeoff_displacement"] for f in d["flights"]]
+    assert all(t and len(t["t_s"]) == len(t["x_m"]) == len(t["y_m"]) > 10 for t in traces)
+    written = write_comparison_report(tmp_path / "rep", d, ("json",))
+    assert json.loads((tmp_path / "rep" / "comparison.json").read_text(encoding="utf-8"))["stats"] == d["stats"]
+    assert len(written) == 3
+
+
+@pytest.mark.reallogs
+def test_compare_groups_of_real_logs_lists_failures(tmp_path, capsys, real_logs_dir):
+    from logcheck.cli import main
+
+    names_a = ["ac3x_pixhawk_quad_five_flights_2015-07-05.tlog", "ac301_apm2_tradheli_auto_brownout_truncated.log"]
+    names_b = ["ac357_pixhawk_quad_auto_missions_2018-09-17.tlog", "ac313_pixhawk_copter_loiter_circle_rtl_2014-10-18a.bin"]
+    for n in names_a + names_b:
+        if not (real_logs_dir / n).is_file():
+            pytest.skip(f"real log {n} not available")
+    # SOURCES.md is not a log: it must be listed as failed and skipped
+    manifest = tmp_path / "m.csv"
+    rows = ["path,cable,notes"] + [f"{real_logs_dir / n},groupA," for n in names_a] + \
+           [f"{real_logs_dir / n},groupB," for n in names_b] + [f"{real_logs_dir / 'SOURCES.md'},groupB,not a log"]
+    manifest.write_text("\n".join(rows) + "\n")
+    groups, _ = read_manifest(manifest)
+    assert [g.density_g_cm3 for g in groups] == [None, None]
+    out = tmp_path / "rep"
+    code = main(["compare", str(manifest), "-o", str(out), "--jobs", "2", "--no-model", "--format", "json",
+                 "--n-boot", "200", "--n-perm", "200"])
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    assert "SOURCES.md" in captured.err and "skipped" in captured.err
+    d = json.loads((out / "comparison.json").read_text(encoding="utf-8"))
+    assert [f["name"] for f in d["failed"]] == ["SOURCES.md"]
+    by = {g["label"]: g for g in d["groups"]}
+    assert by["groupA"]["n_logs_ok"] == 2 and by["groupB"]["n_logs"] == 3 and by["groupB"]["n_logs_ok"] == 2
+    assert by["groupA"]["n_flights"] >= 5  # the five-flight tlog alone has five
+    # the density the analysis used (its default) is recorded with its source
+    assert by["groupA"]["density_source"].startswith("analysis")
+    for lab in by:
+        for ph in PHASES:
+            assert set(d["stats"][lab][ph]["channels"]) == set(CHANNELS)
+    # every flight's missing estimate carries the analysis' reason
+    f0 = d["flights"][0]
+    for ph in f0["phases_present"]:
+        for c in CHANNELS:
+            assert (f0["exponents"][ph][c] is None) == (c in f0["reasons"].get(ph, {}))
