@@ -596,18 +596,9 @@ def truth_sidecar(path: Path) -> Path | None:
 
 
 def _read_toml(path: str) -> dict:
-    try:
-        import tomllib
-    except ModuleNotFoundError:  # pragma: no cover - Python 3.10
-        import tomli as tomllib
-    p = Path(path)
-    try:
-        with open(p, "rb") as fh:
-            return tomllib.load(fh)
-    except OSError as exc:
-        raise input_error(p, f"cannot read ({exc.strerror or exc})") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise input_error(p, f"not valid TOML ({exc})") from None
+    from ._toml import read_toml
+
+    return read_toml(path, error=LogcheckError)
 
 
 def _default_density(params) -> float | None:

@@ -343,22 +343,9 @@ def _coerce(value, typ, where: str):
 
 
 def _read_toml(path) -> dict:
-    try:
-        import tomllib  # type: ignore[import-not-found]
-    except ModuleNotFoundError:  # pragma: no cover - Python 3.10
-        import tomli as tomllib  # type: ignore[no-redef]
-    p = Path(path)
-    try:
-        with open(p, "rb") as fh:
-            return tomllib.load(fh)
-    except FileNotFoundError:
-        raise input_error(p, "no such file", ParameterError) from None
-    except IsADirectoryError:
-        raise input_error(p, "is a directory, not a TOML file", ParameterError) from None
-    except tomllib.TOMLDecodeError as exc:
-        raise input_error(p, f"invalid TOML: {exc}", ParameterError) from None
-    except UnicodeDecodeError:
-        raise input_error(p, "not a UTF-8 text file", ParameterError) from None
+    from ._toml import read_toml
+
+    return read_toml(path)
 
 
 # --------------------------------------------------------------------------- results

@@ -22,10 +22,6 @@ def _tmp_cache(tmp_path, monkeypatch):
     monkeypatch.setenv("LOGCHECK_CACHE_DIR", str(tmp_path / "cache"))
 
 
-def _model():
-    return pytest.importorskip("logcheck.model.spectra", reason="model module not available")
-
-
 def _synthetic_groups(tmp_path):
     flights = [{p: {c: 0.4 + 0.01 * k for c in CHANNELS} for p in PHASES} for k in range(2)]
     a = write_synthetic_log(tmp_path / "a.json", flights)
@@ -35,7 +31,6 @@ def _synthetic_groups(tmp_path):
 
 
 def test_model_column_equals_the_model_modules_output(tmp_path):
-    _model()
     from logcheck.model import load_params, phase_spectrum
 
     groups = _synthetic_groups(tmp_path)
@@ -61,7 +56,6 @@ def test_model_column_equals_the_model_modules_output(tmp_path):
 
 
 def test_manifest_cable_length_reaches_the_model(tmp_path):
-    _model()
     from logcheck.model import load_params, phase_spectrum
 
     groups = _synthetic_groups(tmp_path)
@@ -79,15 +73,13 @@ def _sample_groups(per_group=2) -> list[Group]:
         d = truth_density(p)
         if d is not None:
             by.setdefault(d, []).append(p)
-    if len(by) < 2:
-        pytest.skip(f"sample logs with truth sidecars for two densities are not in {SAMPLE_LOGS} yet")
+    assert len(by) >= 2, f"the shipped sample logs in {SAMPLE_LOGS} should cover at least two cable densities"
     chosen = [min(by), max(by)]
     return [Group(f"{d:g}", d, "truth", entries=[LogEntry(p, "sample") for p in by[d][:per_group]]) for d in chosen]
 
 
 @pytest.mark.slow
 def test_compare_on_sample_logs(tmp_path):
-    _model()
     from logcheck.model import load_params, phase_spectrum
     from logcheck.report.compare_report import write_comparison_report
 

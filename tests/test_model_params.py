@@ -98,7 +98,7 @@ def test_bad_files_name_the_key(tmp_path, text, key):
 def test_unknown_preset_and_missing_file(tmp_path):
     with pytest.raises(ParameterError, match="unknown preset"):
         load_params("f451")
-    with pytest.raises(ParameterError, match="not found"):
+    with pytest.raises(ParameterError, match="absent.toml: no such file"):
         load_params(path=tmp_path / "absent.toml")
     with pytest.raises(ParameterError, match="not both"):
         load_params("f450-tethered", path=tmp_path / "x.toml")

@@ -106,10 +106,9 @@ def _parse_assignment(text: str, option: str):
     """``KEY=VALUE`` with VALUE in TOML syntax (bare words are strings)."""
     from logcheck.errors import ParameterError
 
-    try:
-        import tomllib as toml
-    except ModuleNotFoundError:  # pragma: no cover
-        import tomli as toml
+    from logcheck._toml import toml_module
+
+    toml = toml_module()
     if "=" not in text:
         raise ParameterError(f"{option} {text!r}: expected KEY=VALUE")
     key, raw = (s.strip() for s in text.split("=", 1))

@@ -149,10 +149,9 @@ def _read_rows(path: Path) -> tuple[list[tuple[str, dict[str, Any]]], str | None
     except UnicodeDecodeError:
         raise LogcheckError(f"{path}: manifest is not UTF-8 text") from None
     if suffix == ".toml":
-        try:
-            import tomllib
-        except ModuleNotFoundError:  # Python 3.10
-            import tomli as tomllib  # type: ignore[no-redef]
+        from logcheck._toml import toml_module
+
+        tomllib = toml_module()
         try:
             doc = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:

@@ -308,17 +308,9 @@ def mission_from_dict(doc: dict, source: str = "mission") -> Mission:
 
 
 def _toml_load(path: Path) -> dict:
-    try:
-        import tomllib
-    except ModuleNotFoundError:  # pragma: no cover - Python 3.10
-        import tomli as tomllib
-    try:
-        with open(path, "rb") as fh:
-            return tomllib.load(fh)
-    except FileNotFoundError:
-        raise ParameterError(f"{path}: mission file not found") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ParameterError(f"{path}: not valid TOML ({exc})") from None
+    from logcheck._toml import read_toml
+
+    return read_toml(path, label=f"{path} (mission)")
 
 
 def builtin_missions() -> list[str]:

@@ -34,10 +34,6 @@ from typing import Any
 
 from logcheck.errors import ParameterError
 
-try:  # Python >= 3.11
-    import tomllib as _toml
-except ModuleNotFoundError:  # pragma: no cover - Python 3.10
-    import tomli as _toml  # type: ignore[no-redef]
 
 __all__ = [
     "ModelParams", "UAVParams", "RotorParams", "CableParams", "EnvironmentParams",
@@ -275,17 +271,9 @@ def list_presets() -> list[str]:
 
 
 def _read_toml(path: Path, label: str) -> dict:
-    try:
-        with open(path, "rb") as fh:
-            return _toml.load(fh)
-    except FileNotFoundError:
-        raise ParameterError(f"{label}: file not found") from None
-    except IsADirectoryError:
-        raise ParameterError(f"{label}: is a directory, not a TOML file") from None
-    except _toml.TOMLDecodeError as exc:
-        raise ParameterError(f"{label}: invalid TOML ({exc})") from None
-    except OSError as exc:
-        raise ParameterError(f"{label}: cannot read ({exc.strerror or exc})") from None
+    from logcheck._toml import read_toml
+
+    return read_toml(path, label=label)
 
 
 def _preset_raw(name: str, _seen: tuple[str, ...] = ()) -> dict:
