@@ -48,16 +48,6 @@ def _quick(x, dt, **kw):
     return estimate_lle(x, dt, **kw)
 
 
-def _ar1(n, phi, seed):
-    rng = np.random.default_rng(seed)
-    e = rng.standard_normal(n)
-    x = np.empty(n)
-    x[0] = e[0]
-    for i in range(1, n):
-        x[i] = phi * x[i - 1] + e[i]
-    return x
-
-
 @pytest.mark.parametrize("name,x0", [("logistic", 0.3141592653), ("logistic", 0.2718281828), ("henon", 0.1), ("henon", -0.2)])
 def test_maps_within_3_percent(name, x0):
     ref = S.REFERENCE[name]
@@ -113,7 +103,7 @@ def test_lorenz_full_pipeline_with_noise_passes_surrogate_test(lorenz_x):
 @pytest.mark.parametrize("kind,seed", [("white", 1), ("white", 2), ("ar0.9", 3), ("ar0.99", 4)])
 def test_noise_does_not_pass_surrogate_test(kind, seed):
     n = 3000
-    x = np.random.default_rng(seed).standard_normal(n) if kind == "white" else _ar1(n, float(kind[2:]), seed)
+    x = np.random.default_rng(seed).standard_normal(n) if kind == "white" else S.ar1(n, float(kind[2:]), seed)
     e = estimate_lle(x, 1.0, n_boot=0, sensitivity=False, seed=seed)
     assert (not e.ok) or (e.surrogate_p > 0.05 and not e.surrogate_significant), (e.lambda_max, e.surrogate_lambdas)
 

@@ -6,21 +6,11 @@ import numpy as np
 import pytest
 
 from logcheck.lyapunov import surrogates as SG
-from logcheck.lyapunov.systems import henon
-
-
-def _ar1(n, phi, seed):
-    rng = np.random.default_rng(seed)
-    e = rng.standard_normal(n)
-    x = np.empty(n)
-    x[0] = e[0]
-    for i in range(1, n):
-        x[i] = phi * x[i - 1] + e[i]
-    return x
+from logcheck.lyapunov.systems import ar1, henon
 
 
 def test_phase_randomized_keeps_periodogram_and_mean():
-    x = _ar1(4096, 0.9, 1) + 3.0
+    x = ar1(4096, 0.9, 1) + 3.0
     s = SG.phase_randomized(x, seed=4)
     assert s.shape == x.shape
     assert s.mean() == pytest.approx(x.mean(), abs=1e-12)
@@ -30,7 +20,7 @@ def test_phase_randomized_keeps_periodogram_and_mean():
 
 def test_phase_randomized_multivariate_keeps_cross_spectrum():
     rng = np.random.default_rng(0)
-    a = _ar1(2048, 0.8, 2)
+    a = ar1(2048, 0.8, 2)
     X = np.column_stack([a, np.roll(a, 3) + 0.1 * rng.standard_normal(2048)])
     S = SG.phase_randomized(X, seed=1)
     Fx = np.fft.rfft(X - X.mean(0), axis=0)
@@ -53,7 +43,7 @@ def test_iaaft_keeps_values_exactly_and_spectrum_closely():
 
 
 def test_surrogates_are_seeded_and_independent():
-    x = _ar1(1000, 0.5, 0)
+    x = ar1(1000, 0.5, 0)
     a = list(SG.make_surrogates(x, 3, "iaaft", seed=7))
     b = list(SG.make_surrogates(x, 3, "iaaft", seed=7))
     c = list(SG.make_surrogates(x, 3, "iaaft", seed=8))
@@ -68,7 +58,7 @@ def test_surrogates_are_seeded_and_independent():
 
 
 def test_end_match_trims_to_matching_ends():
-    x = _ar1(3000, 0.98, 3)
+    x = ar1(3000, 0.98, 3)
     x[:5] += 6.0  # make the raw ends clearly mismatched
     a, b = SG.end_match(x)
     assert 0 <= a < 300 and 2700 < b <= 3000

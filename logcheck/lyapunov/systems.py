@@ -21,7 +21,7 @@ import functools
 
 import numpy as np
 
-__all__ = ["REFERENCE", "logistic", "henon", "lorenz", "rossler", "cached"]
+__all__ = ["REFERENCE", "logistic", "henon", "lorenz", "rossler", "ar1", "cached"]
 
 REFERENCE = {
     "logistic": 0.6931471805599453,
@@ -50,6 +50,22 @@ def henon(n: int, a: float = 1.4, b: float = 0.3, discard: int = 1000, x0: float
         x, y = 1.0 - a * x * x + y, b * x
         out[i] = x
     return out[discard:]
+
+
+def ar1(n: int, phi: float, seed: int = 0) -> np.ndarray:
+    """``n`` samples of the linear Gaussian AR(1) process ``x[i] = phi x[i-1] + e[i]``, ``x[0] = e[0]``.
+
+    A stochastic reference with no positive exponent: what the surrogate test must
+    not call deterministic divergence.  ``e`` is standard normal from
+    ``numpy.random.default_rng(seed)``.
+    """
+    e = np.random.default_rng(seed).standard_normal(int(n))
+    x = np.empty_like(e)
+    acc = 0.0
+    for i, ei in enumerate(e):  # n is a few thousand in every use; clarity over speed
+        acc = phi * acc + ei
+        x[i] = acc
+    return x
 
 
 def _ode(rhs, y0, n, dt, transient, rtol, atol):
