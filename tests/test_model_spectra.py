@@ -163,7 +163,7 @@ def test_table_layout_and_overall_stability():
     assert rows["overall_signed_pct"][1] == pytest.approx(sum(p for p in pcts if p is not None))
     for ch in CHANNELS:
         b, v = res[0].per_channel[ch], res[1].per_channel[ch]
-        if b != 0:
+        if abs(b) > 1e-6:  # below that the baseline is a numerical zero: no percentage (tested below)
             assert rows["rows"][ch][1]["pct"] == pytest.approx(100 * (v - b) / abs(b))
     text = format_table(res)
     assert "λ(x)" in text and "ρ = 1.84" in text and "overall" in text and "hover" in text
@@ -195,3 +195,22 @@ def test_per_channel_values_do_not_depend_on_the_reorthonormalisation_interval()
     b = phase_spectrum(params, "takeoff", 1.38, t_end=20.0, dt_reorth=2.0, rtol=1e-10, atol=1e-12)
     np.testing.assert_allclose(a.exponents_unsorted, b.exponents_unsorted, atol=1e-7)
     assert a.history.shape[0] == 40 and b.history.shape[0] == 10
+
+
+def test_no_percentage_change_against_a_numerically_zero_exponent():
+    from logcheck.model.spectra import ZERO_EXPONENT_1_S, format_table
+    from logcheck.compare.stats import PCT_FLOOR
+
+    assert PCT_FLOOR == ZERO_EXPONENT_1_S
+    params = load_params("f450-tethered")
+    res = spectrum_table(params, phases=["hover"], densities=[0.92, 1.84], t_end=10.0)
+    rows = table_rows(res)[0]
+    for ch in CHANNELS:
+        base = res[0].per_channel[ch]
+        if abs(base) <= ZERO_EXPONENT_1_S:
+            assert rows["rows"][ch][1]["pct"] is None
+        else:
+            assert rows["rows"][ch][1]["pct"] is not None
+    # the yaw column of this open-loop model never leaves zero: its change is not printed as a percentage
+    assert abs(res[0].per_channel["yaw"]) <= ZERO_EXPONENT_1_S
+    assert "n/a: baseline ~0" in format_table(res)

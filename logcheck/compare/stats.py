@@ -60,7 +60,8 @@ def _finite(x) -> np.ndarray:
 
 
 #: Exponents smaller than this in magnitude (1/s) count as zero: no percentage change is computed
-#: against them (the model's yaw exponent, e.g., is integration noise around 0).
+#: against them (the model's yaw exponent, e.g., is integration noise around 0).  The model's own
+#: tables use the same floor (``logcheck.model.spectra.ZERO_EXPONENT_1_S``).
 PCT_FLOOR = 1e-6
 
 

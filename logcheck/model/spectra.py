@@ -436,8 +436,14 @@ def spectrum_table(params: ModelParams, phases: Iterable[str] = PHASES, densitie
         return list(ex.map(_one, tasks))
 
 
+#: Exponents at most this large in magnitude (1/s) are numerical zeros (e.g. the yaw column,
+#: 1e-11...1e-7): no percentage change is computed against them, because its size would only
+#: measure integration noise.  The comparison of cables (``logcheck.compare``) uses the same floor.
+ZERO_EXPONENT_1_S = 1e-6
+
+
 def _pct(base: float, val: float) -> float | None:
-    if not (math.isfinite(base) and math.isfinite(val)) or base == 0.0:
+    if not (math.isfinite(base) and math.isfinite(val)) or abs(base) <= ZERO_EXPONENT_1_S:
         return None
     return 100.0 * (val - base) / abs(base)
 
@@ -451,7 +457,10 @@ def table_rows(results: list[ModelSpectrum]) -> list[dict]:
     (Section 3.3.1: the sum over the six channels of the magnitude of the
     percentage change); ``overall_signed_pct`` is the signed sum, which is what
     reproduces the paper's printed totals (e.g. Table 2 at 1.38 g/cm^3:
-    10.56 + 9.84 + 13.14 + 0 - 0.53 - 0.54 = 32.47 %).
+    10.56 + 9.84 + 13.14 + 0 - 0.53 - 0.54 = 32.47 %).  Channels whose baseline
+    exponent is a numerical zero (``|lambda| <= ZERO_EXPONENT_1_S``) get no
+    percentage and do not enter either sum (the paper's totals include such
+    changes of values near 1e-8).
     """
     out = []
     phases = []
@@ -489,8 +498,10 @@ def _fmt_val(v: float) -> str:
     return f"{v:.5f}"
 
 
-def _fmt_pct(p: float | None) -> str:
+def _fmt_pct(p: float | None, base: float | None = None) -> str:
     if p is None:
+        if base is not None and math.isfinite(base) and abs(base) <= ZERO_EXPONENT_1_S:
+            return " (n/a: baseline ~0)"
         return ""
     if abs(p) < 0.005:
         return " (─)"
@@ -515,7 +526,8 @@ def format_table(results: list[ModelSpectrum], title: str | None = None) -> str:
         hdr = ["Parameter"] + [f"ρ = {d:g}" for d in dens]
         body = []
         for ch in CHANNELS:
-            body.append([_CHANNEL_SYMBOL[ch]] + [_fmt_val(c["value"]) + _fmt_pct(c["pct"]) for c in tab["rows"][ch]])
+            body.append([_CHANNEL_SYMBOL[ch]] + [_fmt_val(c["value"]) + _fmt_pct(c["pct"], tab["rows"][ch][0]["value"] if k else None)
+                                         for k, c in enumerate(tab["rows"][ch])])
         body.append(["overall Σ|Δ%|"] + ["(baseline)"] + [f"{o:.2f}%" for o in tab["overall_pct"][1:]])
         body.append(["overall ΣΔ%"] + ["(baseline)"] + [f"{o:+.2f}%" for o in tab["overall_signed_pct"][1:]])
         body.append(["λ1 (sorted)"] + [_fmt_val(v) for v in tab["max_exponent"]])
