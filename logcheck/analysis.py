@@ -50,6 +50,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
+from ._hashing import file_sha256
 from .errors import LogcheckError, input_error
 
 __all__ = [
@@ -142,7 +143,7 @@ def _file_digest(path: str | None) -> str | None:
     if not path:
         return None
     try:
-        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+        return file_sha256(path)
     except OSError:
         return None
 
@@ -303,14 +304,6 @@ def task_seed(base_seed: int, key: str) -> int:
     """A 32-bit seed from the base seed and a task key; identical in every process."""
     h = hashlib.sha256(f"{int(base_seed)}:{key}".encode()).digest()
     return int.from_bytes(h[:4], "little")
-
-
-def _sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for chunk in iter(lambda: fh.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
 
 
 def _decimate(n: int, limit: int):
@@ -755,7 +748,7 @@ def analyze_log(path, options: AnalysisOptions | dict | None = None, progress: P
     _tick(progress, "read", 0, 1)
     flight = read_log(path)
     _tick(progress, "read", 1, 1)
-    info = {"path": str(path), "name": path.name, "sha256": _sha256(path), "size_bytes": path.stat().st_size,
+    info = {"path": str(path), "name": path.name, "sha256": file_sha256(path), "size_bytes": path.stat().st_size,
             "format": getattr(flight, "format", None)}
     return analyze_flight(flight, opts, progress=progress, input_info=info, _t_read=time.perf_counter() - t0)
 

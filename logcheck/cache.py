@@ -36,13 +36,13 @@ from pathlib import Path
 from typing import Any
 
 from ._atomic import atomic_write_text
+from ._hashing import file_sha256
 from ._jsonutil import dumps, to_jsonable
 
 __all__ = ["CACHE_SCHEMA", "ResultCache", "cache_key", "code_fingerprint", "default_cache_dir", "file_sha256"]
 
 CACHE_SCHEMA = "logcheck.cache/1"
 ENV_VAR = "LOGCHECK_CACHE_DIR"
-_CHUNK = 1 << 20
 
 
 def default_cache_dir() -> Path:
@@ -56,18 +56,6 @@ def default_cache_dir() -> Path:
         base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
         return Path(base) / "logcheck"
     return Path(user_cache_dir("logcheck"))
-
-
-def file_sha256(path: str | os.PathLike) -> str:
-    """SHA-256 of a file's bytes (hex), read in 1 MiB chunks."""
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        while True:
-            chunk = fh.read(_CHUNK)
-            if not chunk:
-                break
-            h.update(chunk)
-    return h.hexdigest()
 
 
 #: Parts of the package that cannot change an analysis' numbers (left out of :func:`code_fingerprint`).
