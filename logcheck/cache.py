@@ -21,8 +21,14 @@ Guarantees
 ----------
 * writes are atomic (temporary file + ``os.replace``), so a crash or a
   concurrent writer never leaves a half-written entry under a valid name;
-* an entry that cannot be parsed, belongs to another key or has the wrong
-  layout is treated as a miss (and removed), never as an error;
+* every entry carries the SHA-256 of its content (``content_sha256``, over
+  the canonical JSON of ``kind`` and ``result``), checked on every load, and
+  callers name the kind of entry they expect (``"analysis"``: the
+  ``results.json`` layout; ``"model"``: one model prediction), whose layout is
+  checked too (:func:`check_entry`);
+* an entry that cannot be parsed, belongs to another key, fails its checksum
+  or has the wrong layout is a miss (removed and counted in ``corrupt``, then
+  recomputed by the caller), never an error and never a served result;
 * nothing outside the cache directory is touched.
 """
 
@@ -36,12 +42,18 @@ from pathlib import Path
 from typing import Any
 
 from ._atomic import atomic_write_text
+from .errors import LogcheckError
 from ._hashing import file_sha256
 from ._jsonutil import dumps, to_jsonable
 
-__all__ = ["CACHE_SCHEMA", "ResultCache", "cache_key", "code_fingerprint", "default_cache_dir", "file_sha256"]
+__all__ = ["CACHE_SCHEMA", "ResultCache", "cache_key", "check_entry", "code_fingerprint", "content_sha256",
+           "default_cache_dir", "file_sha256"]
 
-CACHE_SCHEMA = "logcheck.cache/1"
+CACHE_SCHEMA = "logcheck.cache/2"
+#: Layouts of earlier versions: such entries are plain misses (replaced), not corruption.
+_OLD_SCHEMAS = ("logcheck.cache/1",)
+#: Entries larger than this are not read (a cached results dict is a few MB at most).
+MAX_ENTRY_BYTES = 256 * 1024**2
 ENV_VAR = "LOGCHECK_CACHE_DIR"
 
 
@@ -97,6 +109,79 @@ def cache_key(sha256: str, options: dict[str, Any], version: str, analyzer: str 
     return hashlib.sha256(text.encode("ascii")).hexdigest()
 
 
+def _canonical(obj: Any) -> str:
+    return json.dumps(obj, sort_keys=True, separators=(",", ":"), ensure_ascii=True, allow_nan=True)
+
+
+def content_sha256(kind: str | None, result: Any) -> str:
+    """SHA-256 of the canonical JSON of ``{"kind", "result"}`` (the checksum stored in every entry)."""
+    return hashlib.sha256(_canonical({"kind": kind, "result": result}).encode("ascii")).hexdigest()
+
+
+def _is_num(v: Any) -> bool:
+    return v is None or (isinstance(v, (int, float)) and not isinstance(v, bool))
+
+
+def _check_analysis(r: dict) -> str | None:
+    # the exact schema version is part of the code fingerprint in the key; here only its family
+    if not str(r.get("schema", "")).startswith("logcheck.analysis/"):
+        return f"schema {r.get('schema')!r} is not a logcheck.analysis schema"
+    for k in ("input", "summary", "options"):
+        if not isinstance(r.get(k), dict):
+            return f"{k!r} is not an object"
+    flights = r.get("flights")
+    if not isinstance(flights, list):
+        return "'flights' is not a list"
+    for fl in flights:
+        if not isinstance(fl, dict) or not isinstance(fl.get("phases"), list):
+            return "a flight is not an object with a 'phases' list"
+        for ph in fl["phases"]:
+            if not isinstance(ph, dict) or not isinstance(ph.get("phase"), str):
+                return "a phase is not an object with a 'phase' name"
+            chans = ph.get("channels")
+            if chans is None:
+                continue
+            if not isinstance(chans, dict):
+                return "a phase's 'channels' is not an object"
+            for c in chans.values():
+                if not isinstance(c, dict) or not _is_num(c.get("lambda_max")):
+                    return "a channel has no numeric 'lambda_max'"
+    return None
+
+
+def _check_model(r: dict) -> str | None:
+    pc = r.get("per_channel")
+    if not isinstance(pc, dict) or not pc:
+        return "'per_channel' is not a non-empty object"
+    if not all(isinstance(k, str) and _is_num(v) for k, v in pc.items()):
+        return "'per_channel' holds a non-numeric value"
+    if not isinstance(r.get("warnings", []), list):
+        return "'warnings' is not a list"
+    return None
+
+
+_CHECKS = {"analysis": _check_analysis, "model": _check_model}
+
+
+def check_entry(kind: str | None, result: Any) -> str | None:
+    """Why ``result`` is not a valid cached result of ``kind`` (None: it is).
+
+    ``kind`` is ``"analysis"`` (the ``results.json`` layout of
+    :mod:`logcheck.analysis`: schema name, ``input``/``summary``/``options``
+    objects, ``flights`` -> ``phases`` -> ``channels`` with numeric
+    ``lambda_max``), ``"model"`` (a model prediction: non-empty numeric
+    ``per_channel``) or None (any dict).
+    """
+    if not isinstance(result, dict):
+        return "the result is not an object"
+    if kind is None:
+        return None
+    check = _CHECKS.get(kind)
+    if check is None:
+        raise ValueError(f"unknown cache entry kind {kind!r} (known: {', '.join(_CHECKS)})")
+    return check(result)
+
+
 class ResultCache:
     """A directory of cached result dicts keyed by :func:`cache_key`.
 
@@ -115,6 +200,7 @@ class ResultCache:
         self.hits = 0
         self.misses = 0
         self.corrupt = 0
+        self.corrupt_reasons: list[str] = []
         self.write_errors: list[str] = []
 
     def _entry_path(self, key: str) -> Path:
@@ -122,54 +208,90 @@ class ResultCache:
             raise ValueError(f"not a cache key: {key!r}")
         return self.root / "results" / key[:2] / f"{key}.json"
 
-    def get(self, key: str) -> dict | None:
-        """The cached result dict for ``key``, or None (missing, disabled or corrupt)."""
+    def get(self, key: str, kind: str | None = None) -> dict | None:
+        """The cached result dict for ``key``, or None (missing, disabled or corrupt).
+
+        ``kind`` (``"analysis"``, ``"model"`` or None) is the kind of entry the
+        caller expects; an entry of another kind, with a wrong checksum or a
+        layout :func:`check_entry` rejects is corrupt: removed, counted, None.
+        """
         if not self.enabled:
             self.misses += 1
             return None
         path = self._entry_path(key)
         try:
+            if path.stat().st_size > MAX_ENTRY_BYTES:
+                return self._corrupt(path, "larger than the entry size limit")
             text = path.read_text(encoding="utf-8")
         except (FileNotFoundError, NotADirectoryError):
             self.misses += 1
             return None
         except (OSError, UnicodeDecodeError):
-            return self._corrupt(path)
+            return self._corrupt(path, "unreadable")
         try:
             entry = json.loads(text)
-        except ValueError:
-            return self._corrupt(path)
+        except (ValueError, RecursionError):
+            return self._corrupt(path, "not JSON")
+        if isinstance(entry, dict) and entry.get("cache_schema") in _OLD_SCHEMAS:
+            self.misses += 1
+            with contextlib.suppress(OSError):
+                path.unlink()
+            return None
         if (
             not isinstance(entry, dict)
             or entry.get("cache_schema") != CACHE_SCHEMA
             or entry.get("key") != key
             or not isinstance(entry.get("result"), dict)
         ):
-            return self._corrupt(path)
+            return self._corrupt(path, "not a cache entry of this key")
+        result = entry["result"]
+        if entry.get("kind") != kind:
+            return self._corrupt(path, f"kind {entry.get('kind')!r}, expected {kind!r}")
+        try:
+            digest = content_sha256(kind, result)
+        except (ValueError, TypeError, RecursionError):
+            return self._corrupt(path, "content cannot be checksummed")
+        if entry.get("content_sha256") != digest:
+            return self._corrupt(path, "checksum mismatch")
+        problem = check_entry(kind, result)
+        if problem is not None:
+            return self._corrupt(path, problem)
         self.hits += 1
-        return entry["result"]
+        return result
 
-    def _corrupt(self, path: Path) -> None:
+    def _corrupt(self, path: Path, why: str = "") -> None:
         self.corrupt += 1
+        if len(self.corrupt_reasons) < 20:
+            self.corrupt_reasons.append(f"{path.name}: {why}" if why else path.name)
         self.misses += 1
         with contextlib.suppress(OSError):
             path.unlink()
         return None
 
-    def put(self, key: str, result: dict, meta: dict | None = None) -> Path | None:
-        """Store ``result`` under ``key`` atomically; returns the entry path (None if disabled or unwritable).
+    def put(self, key: str, result: dict, meta: dict | None = None, kind: str | None = None) -> Path | None:
+        """Store ``result`` under ``key`` atomically; returns the entry path (None if disabled, invalid or unwritable).
 
-        A cache that cannot be written (read-only disk, full disk) is not an
-        error for the caller: the failure is recorded in :attr:`write_errors`.
+        ``kind`` is checked with :func:`check_entry` first: a result that
+        would be rejected on load is not stored.  A cache that cannot be
+        written (read-only disk, full disk) is not an error for the caller:
+        the failure is recorded in :attr:`write_errors`.
         """
         if not self.enabled:
             return None
         path = self._entry_path(key)
-        entry = {"cache_schema": CACHE_SCHEMA, "key": key, "meta": meta or {}, "result": result}
+        # the stored form is exactly what a later load parses back (NaN -> null etc.)
+        stored = json.loads(dumps(result, indent=None))
+        problem = check_entry(kind, stored)
+        if problem is not None:
+            self.write_errors.append(f"{path}: not cached, the result is not a valid {kind} entry ({problem})")
+            return None
+        entry = {"cache_schema": CACHE_SCHEMA, "key": key, "kind": kind, "content_sha256": content_sha256(kind, stored),
+                 "meta": meta or {}, "result": stored}
         try:
             return atomic_write_text(path, dumps(entry, indent=None))
-        except OSError as exc:
-            self.write_errors.append(f"{path}: cannot write cache entry ({exc.strerror or exc})")
+        except (OSError, LogcheckError) as exc:
+            why = getattr(exc, "strerror", None) or exc
+            self.write_errors.append(f"{path}: cannot write cache entry ({why})")
             return None
 
     def clear(self) -> int:
@@ -185,6 +307,7 @@ class ResultCache:
         return n
 
     def stats(self) -> dict[str, Any]:
-        """Counters for reports: ``hits``, ``misses``, ``corrupt``, ``enabled``, ``directory``."""
+        """Counters for reports: ``hits``, ``misses``, ``corrupt`` (+ ``corrupt_reasons``), ``enabled``, ``directory``."""
         return {"enabled": self.enabled, "directory": str(self.root), "hits": self.hits,
-                "misses": self.misses, "corrupt": self.corrupt, "write_errors": list(self.write_errors)}
+                "misses": self.misses, "corrupt": self.corrupt, "corrupt_reasons": list(self.corrupt_reasons),
+                "write_errors": list(self.write_errors)}

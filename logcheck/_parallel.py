@@ -1,0 +1,214 @@
+"""Worker processes that end when their parent ends.
+
+Every process pool in logcheck is made by :func:`process_pool` (a
+:class:`ParentBoundPool`, a :class:`concurrent.futures.ProcessPoolExecutor`
+with a guarded worker start-up).  Each worker, before it runs anything:
+
+* asks the Linux kernel to send it ``SIGKILL`` when its parent dies
+  (``prctl(PR_SET_PDEATHSIG)``), so a ``kill -9`` of the ``logcheck`` process
+  leaves no orphan behind;
+* starts a daemon thread that checks ``os.getppid()`` four times a second and
+  ends the worker once it has been re-parented (every other POSIX system, and
+  the pools created outside the main thread, where the kernel's parent-death
+  signal would follow the creating *thread*);
+* ignores ``SIGINT``: a Ctrl-C in the terminal reaches the whole foreground
+  process group, and only the parent handles it; leaving the ``with`` block
+  through an exception (``KeyboardInterrupt`` included) terminates the workers
+  at once instead of waiting for their running tasks.
+
+Usage (the drop-in for ``ProcessPoolExecutor``; ``initializer``,
+``initargs`` and ``mp_context`` are passed on)::
+
+    from logcheck._parallel import process_pool
+
+    with process_pool(jobs, initializer=_worker_init) as pool:
+        futs = [pool.submit(task, x) for x in items]
+        ...
+
+For the command line, :func:`cli_guards` additionally guards every
+process the ``logcheck`` command forks (pools made by any code) and makes
+Ctrl-C stop the children before ``KeyboardInterrupt`` unwinds.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import sys
+import threading
+import time
+from concurrent.futures import ProcessPoolExecutor
+from typing import Any, Callable
+
+__all__ = ["ParentBoundPool", "guard_worker", "cli_guards", "process_pool", "stop_children"]
+
+#: How often (s) a worker checks that its parent is still there.
+PARENT_POLL_S = 0.25
+_PR_SET_PDEATHSIG = 1
+
+_guarded = False  # this process already runs a guard (set in the worker)
+
+
+def _set_pdeathsig(sig: int = signal.SIGKILL) -> bool:
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        return libc.prctl(_PR_SET_PDEATHSIG, int(sig), 0, 0, 0) == 0
+    except (OSError, AttributeError):  # pragma: no cover - no libc prctl
+        return False
+
+
+def _parent_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:
+        return True
+    return True
+
+
+def _watch(ppid: int, parent_pid: int) -> None:
+    while True:
+        time.sleep(PARENT_POLL_S)
+        if os.getppid() != ppid or not _parent_alive(parent_pid):
+            os._exit(1)
+
+
+def guard_worker(parent_pid: int | None = None, pdeathsig: bool = True) -> None:
+    """Make the calling (worker) process end when its parent ends, and ignore Ctrl-C.
+
+    ``parent_pid`` is the process that owns the pool (default: the current
+    parent); with another start method (forkserver) the direct parent may be
+    a server process, so both are watched.  ``pdeathsig`` asks the kernel for
+    ``SIGKILL`` on the parent's death (only correct when the worker was
+    forked by the parent's main thread).  Idempotent.
+    """
+    global _guarded
+    if _guarded:
+        return
+    _guarded = True
+    ppid = os.getppid()
+    parent_pid = ppid if parent_pid is None else int(parent_pid)
+    with contextlib.suppress(ValueError, OSError):  # not the main thread of the worker: leave SIGINT alone
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if pdeathsig:
+        _set_pdeathsig()
+    # the parent may have died before the signal was armed
+    if os.getppid() != ppid or not _parent_alive(parent_pid):
+        os._exit(1)
+    threading.Thread(target=_watch, args=(ppid, parent_pid), name="logcheck-parent-watch", daemon=True).start()
+
+
+def _worker_start(parent_pid: int, pdeathsig: bool, initializer: Callable | None, initargs: tuple) -> None:
+    guard_worker(parent_pid, pdeathsig)
+    if initializer is not None:
+        initializer(*initargs)
+
+
+class ParentBoundPool(ProcessPoolExecutor):
+    """A :class:`~concurrent.futures.ProcessPoolExecutor` whose workers end with their parent.
+
+    Submit from the thread that created the pool (workers are forked by the
+    submitting thread).  Leaving the ``with`` block on an exception
+    terminates the workers instead of waiting for running tasks.
+    """
+
+    def __init__(self, max_workers: int | None = None, mp_context=None, initializer: Callable | None = None,
+                 initargs: tuple = ()):
+        pdeathsig = threading.current_thread() is threading.main_thread()
+        super().__init__(max_workers=max_workers, mp_context=mp_context, initializer=_worker_start,
+                         initargs=(os.getpid(), pdeathsig, initializer, tuple(initargs)))
+
+    def terminate(self) -> None:
+        """Cancel pending tasks and end the workers now (SIGTERM, then SIGKILL after 2 s)."""
+        procs = list((getattr(self, "_processes", None) or {}).values())
+        with contextlib.suppress(Exception):
+            self.shutdown(wait=False, cancel_futures=True)
+        _end(procs)
+
+    def __exit__(self, exc_type, exc, tb):
+        if exc_type is not None:
+            self.terminate()
+            return False
+        return super().__exit__(exc_type, exc, tb)
+
+
+def process_pool(max_workers: int | None = None, *, initializer: Callable | None = None, initargs: tuple = (),
+                 mp_context: Any = None) -> ParentBoundPool:
+    """A :class:`ParentBoundPool` with ``max_workers`` workers (the one pool constructor of logcheck)."""
+    return ParentBoundPool(max_workers=max_workers, mp_context=mp_context, initializer=initializer,
+                           initargs=initargs)
+
+
+def _end(procs) -> None:
+    for p in procs:
+        with contextlib.suppress(Exception):
+            p.terminate()
+    deadline = time.monotonic() + 2.0
+    for p in procs:
+        with contextlib.suppress(Exception):
+            p.join(max(0.0, deadline - time.monotonic()))
+            if p.is_alive():
+                p.kill()
+                p.join(1.0)
+
+
+def stop_children() -> int:
+    """Terminate every live :mod:`multiprocessing` child of this process; returns how many there were."""
+    import multiprocessing
+
+    procs = multiprocessing.active_children()
+    _end(procs)
+    return len(procs)
+
+
+_hooked = False
+_active = 0  # > 0 while a CLI run is in progress in this process
+_fork_from_main = True
+
+
+def _before_fork() -> None:
+    global _fork_from_main
+    _fork_from_main = threading.current_thread() is threading.main_thread()
+
+
+def _after_fork_in_child() -> None:
+    if _active:
+        guard_worker(None, pdeathsig=_fork_from_main)
+
+
+def _on_sigint(signum, frame) -> None:
+    stop_children()
+    raise KeyboardInterrupt
+
+
+@contextlib.contextmanager
+def cli_guards():
+    """For the ``logcheck`` command: guard every child forked meanwhile and make Ctrl-C stop the children first.
+
+    Used by :func:`logcheck.cli.main` around one command (library code does
+    not use it: it sets a process-wide fork hook and the ``SIGINT``
+    handler, both undone on exit, so an in-process caller such as a test
+    keeps its own handler).
+    """
+    global _hooked, _active
+    if not _hooked and hasattr(os, "register_at_fork"):
+        os.register_at_fork(before=_before_fork, after_in_child=_after_fork_in_child)
+        _hooked = True
+    old = None
+    if threading.current_thread() is threading.main_thread():
+        with contextlib.suppress(ValueError, OSError):
+            old = signal.signal(signal.SIGINT, _on_sigint)
+    _active += 1
+    try:
+        yield
+    finally:
+        _active -= 1
+        if old is not None:
+            with contextlib.suppress(ValueError, OSError, TypeError):
+                signal.signal(signal.SIGINT, old)
