@@ -189,10 +189,16 @@ def test_phases_of_and_json_layout():
         seg.phases_of("hovering")
     d = json.loads(json.dumps(seg.to_dict(), allow_nan=False))
     assert set(d) >= {"flights", "parameters"}
-    assert set(d["flights"][0]) == {"index", "start_s", "end_s", "ended", "phases"}
+    assert set(d["flights"][0]) == {"index", "start_s", "end_s", "ended", "phases", "modes"}
     assert set(d["flights"][0]["phases"][0]) == {
-        "phase", "start_s", "end_s", "duration_s", "alt_min_m", "alt_max_m", "mean_climb_m_s"
+        "phase", "start_s", "end_s", "duration_s", "alt_min_m", "alt_max_m", "mean_climb_m_s",
+        "evidence", "episode", "modes",
     }
+    takeoff = d["flights"][0]["phases"][0]
+    assert takeoff["evidence"][0].startswith("start: liftoff") and takeoff["evidence"][1].startswith("end: ")
+    assert takeoff["episode"] is None
+    # the two hovers are separated by a 15 s transit of 45 m: one episode with the default 20 s gap
+    assert [p.episode for _, p in hovers] == [0, 0]
     assert d["parameters"]["liftoff_height_m"] == SegmentParams().liftoff_height_m
     assert d["source"] == "auto"
 

@@ -72,7 +72,8 @@ def test_override_from_cli(fake_log, tmp_path, capsys):
     assert d["flights"][0]["phases"] == [
         {"phase": "hover", "start_s": 120.0, "end_s": 130.0, "duration_s": 10.0,
          "alt_min_m": d["flights"][0]["phases"][0]["alt_min_m"], "alt_max_m": d["flights"][0]["phases"][0]["alt_max_m"],
-         "mean_climb_m_s": d["flights"][0]["phases"][0]["mean_climb_m_s"]}
+         "mean_climb_m_s": d["flights"][0]["phases"][0]["mean_climb_m_s"],
+         "evidence": ["start: manual override", "end: manual override"], "episode": 0, "modes": []}
     ]
     assert 4.8 < d["flights"][0]["phases"][0]["alt_min_m"] < 5.2
     ov.write_text('[[flight]]\n[[flight.phase]]\nphase = "hoover"\nstart_s = 1\nend_s = 2\n')
