@@ -25,14 +25,13 @@ has ``wall_unix_s``, the tlog receive time.
 
 from __future__ import annotations
 
-from array import array
 from pathlib import Path
 
 import numpy as np
 
 from . import RawLog
 from .formats import MAV_TYPE_VEHICLE
-from .timebase import fill_forward, make_monotonic
+from .timebase import drop_time_outliers, fill_forward, make_monotonic
 
 _MIN_TS = 631152000 * 10**6  # 1990-01-01 in us
 _MAX_TS = 4102444800 * 10**6  # 2100-01-01 in us
@@ -83,188 +82,102 @@ def looks_like_tlog(data: bytes) -> bool:
     return False
 
 
-def _to_column(values: list) -> np.ndarray:
-    if not values:
-        return np.zeros(0)
-    v0 = values[0]
-    if isinstance(v0, (bool, int, float)) and not isinstance(v0, str):
-        try:
-            arr = np.asarray(values)
-            if arr.dtype.kind in "biuf":
-                return arr
-        except (ValueError, OverflowError):
-            pass
-    if isinstance(v0, (list, tuple)):
-        try:
-            arr = np.asarray(values)
-            if arr.dtype.kind in "biuf" and arr.ndim == 2:
-                return arr
-        except (ValueError, OverflowError):
-            pass
-    out = np.empty(len(values), dtype=object)
-    out[:] = values
-    return out
-
-
-class _Acc:
-    """Column accumulator for one (system, component, message type); flushes lists into numpy chunks."""
-
-    __slots__ = ("fields", "lists", "chunks", "seq", "wall", "n")
-    FLUSH = 4096
-
-    def __init__(self, fields):
-        self.fields = list(fields)
-        self.lists = {f: [] for f in self.fields}
-        self.chunks = {f: [] for f in self.fields}
-        self.seq = array("q")
-        self.wall = array("q")
-        self.n = 0
-
-    def add(self, m, seq, wall):
-        for f, lst in self.lists.items():
-            lst.append(getattr(m, f))
-        self.seq.append(seq)
-        self.wall.append(wall)
-        self.n += 1
-        if self.n % self.FLUSH == 0:
-            self.flush()
-
-    def flush(self):
-        for f, lst in self.lists.items():
-            if lst:
-                self.chunks[f].append(_to_column(lst))
-                self.lists[f] = []
-
-    def columns(self):
-        self.flush()
-        out = {}
-        for f, ch in self.chunks.items():
-            if not ch:
-                out[f] = np.zeros(0)
-            elif len(ch) == 1:
-                out[f] = ch[0]
-            else:
-                try:
-                    out[f] = np.concatenate(ch)
-                except ValueError:  # chunks of different shapes/kinds
-                    obj = np.empty(sum(len(c) for c in ch), dtype=object)
-                    obj[:] = [x for c in ch for x in list(c)]
-                    out[f] = obj
-        return out
-
-
-def read_tlog(path: Path, data: bytes) -> RawLog:
-    """Decode a tlog held in ``data`` (see the module docstring)."""
-    from pymavlink.dialects.v20 import ardupilotmega as mavlink
+def read_tlog(path: Path, data) -> RawLog:
+    """Decode a tlog held in ``data`` (bytes-like; see the module docstring)."""
+    from .mavlink_decode import crc_extra_of, decode, message_name, msgdef
+    from .mavlink_frame import frame_tlog
 
     raw = RawLog(path=Path(path), format="tlog")
     warnings = raw.warnings
-    mav = mavlink.MAVLink(None)
-    n = len(data)
-    p = 0
-    accs: dict[tuple[int, int, str], _Acc] = {}
-    hb: dict[tuple[int, int], list] = {}  # (sys, comp) -> [count, last type, last autopilot]
-    counts: dict[str, int] = {}
-    seq = 0
-    first_wall = last_wall = None
-    n_bad = 0
-    skipped = 0
-    places = 0
-    bad_by_src: dict[tuple[int, int], int] = {}
-    while p + 9 <= n:
-        ln = _record_ok(data, p)
-        if ln is None or p + ln > n:
-            if ln is not None and p + ln > n:
-                raw.meta["truncated_tail_bytes"] = n - p
-                break
-            q = p + 1
-            while q + 9 <= n:
-                lq = _record_ok(data, q)
-                if lq is not None and (q + lq == n or (q + lq <= n and _record_ok(data, q + lq) is not None)):
-                    break
-                q += 1
-            skipped += min(q, n) - p
-            places += 1
-            p = q
-            continue
-        wall = int.from_bytes(data[p : p + 8], "big")
-        frame = bytearray(data[p + 8 : p + ln])
-        try:
-            m = mav.decode(frame)
-        except Exception:
-            m = None
-        if m is None or m.get_type() == "BAD_DATA":
-            n_bad += 1
-            if len(frame) > 6:
-                key = (frame[3], frame[4]) if frame[0] == 0xFE else (frame[5], frame[6])
-                bad_by_src[key] = bad_by_src.get(key, 0) + 1
-        else:
-            name = m.get_type()
-            counts[name] = counts.get(name, 0) + 1
-            src = (m.get_srcSystem(), m.get_srcComponent())
-            key = (src[0], src[1], name)
-            acc = accs.get(key)
-            if acc is None:
-                acc = accs[key] = _Acc(m.get_fieldnames())
-            acc.add(m, seq, wall)
-            seq += 1
-            if name == "HEARTBEAT":
-                h = hb.setdefault(src, [0, None, None])
-                h[0] += 1
-                h[1], h[2] = int(m.type), int(m.autopilot)
-            if first_wall is None:
-                first_wall = wall
-            last_wall = wall
-        p += ln
-    tail = n - p
-    if tail > 0 and "truncated_tail_bytes" not in raw.meta:
-        raw.meta["truncated_tail_bytes"] = tail
-    if raw.meta.get("truncated_tail_bytes"):
-        warnings.append(f"log ends inside a record: the last {raw.meta['truncated_tail_bytes']} bytes are incomplete")
-    if skipped:
-        warnings.append(f"skipped {skipped} bytes in {places} places (no valid tlog record there)")
+    u8 = np.frombuffer(data, dtype=np.uint8)
+    n = len(u8)
+    fr = frame_tlog(u8, crc_extra_of)
+    good, unknown = fr.ok, fr.unknown
+    bad = ~good & ~unknown
+    n_bad = int(bad.sum())
+    if fr.tail_bytes:
+        raw.meta["truncated_tail_bytes"] = fr.tail_bytes
+        warnings.append(f"log ends inside a record: the last {fr.tail_bytes} bytes are incomplete")
+    if fr.bytes_skipped:
+        warnings.append(f"skipped {fr.bytes_skipped} bytes in {fr.skip_places} places (no valid tlog record there)")
     if n_bad:
-        srcs = ", ".join(f"sys {s} comp {c}: {k}" for (s, c), k in sorted(bad_by_src.items())[:4])
-        warnings.append(f"{n_bad} MAVLink frames failed their CRC or have an id unknown to the ardupilotmega "
-                        f"dialect and were skipped ({srcs})")
-    raw.meta.update(bytes_total=n, bytes_skipped=skipped, skip_places=places, bad_frames=n_bad)
+        bs = np.unique(fr.sysid[bad].astype(np.int64) * 256 + fr.compid[bad], return_counts=True)
+        srcs = ", ".join(f"sys {k // 256} comp {k % 256}: {c}" for k, c in zip(bs[0].tolist()[:4], bs[1].tolist()[:4]))
+        warnings.append(f"{n_bad} MAVLink frames failed their CRC (with the ardupilotmega dialect's CRC_EXTRA) "
+                        f"and were skipped ({srcs})")
+    raw.meta.update(bytes_total=n, bytes_skipped=fr.bytes_skipped, skip_places=fr.skip_places, bad_frames=n_bad)
+
+    # -- counts of every decodable message, all systems ------------------------------
+    counts: dict[str, int] = {}
+    ids, cnt = np.unique(fr.msgid[good | unknown], return_counts=True)
+    for i, c in zip(ids.tolist(), cnt.tolist()):
+        counts[message_name(i)] = counts.get(message_name(i), 0) + c
+    n_unknown = int(unknown.sum())
+    if n_unknown:
+        uid = np.unique(fr.msgid[unknown]).tolist()
+        warnings.append(f"{n_unknown} MAVLink packets of {len(uid)} message id(s) the ardupilotmega dialect does not "
+                        f"define (ids {', '.join(map(str, uid[:6]))}{'...' if len(uid) > 6 else ''}): counted, not decoded")
     raw.counts = counts
 
-    # -- which system is the vehicle --------------------------------------------
+    # -- wall clock of every record: damaged timestamps dropped -----------------------
+    wall = fr.ts_us.astype(np.float64) / 1e6
+    wall[~fr.ts_ok] = np.nan
+    n_ts_bad = int((~fr.ts_ok).sum())
+    wall, n_out = drop_time_outliers(wall)
+    if n_ts_bad + n_out:
+        warnings.append(f"{n_ts_bad + n_out} tlog timestamp(s) damaged ({n_ts_bad} implausible, {n_out} isolated "
+                        "jumps) and ignored; those records take the previous record's receive time")
+        raw.meta["bad_timestamps"] = n_ts_bad + n_out
+    wall, _lead = fill_forward(wall)
+
+    # -- which system is the vehicle --------------------------------------------------
+    sid = fr.sysid.astype(np.int64) * 256 + fr.compid
+    hb = np.flatnonzero(good & (fr.msgid == 0))
     vehicle_key = None
-    best = -1
-    for key, (cnt, mtype, ap) in hb.items():
-        if mtype == 6 or ap == 8:  # GCS, or no autopilot
-            continue
-        score = cnt + (10**9 if ap == 3 else 0) + (10**8 if key[1] == 1 else 0)
-        if score > best:
-            best, vehicle_key = score, key
-    if vehicle_key is None:
-        srcs: dict[tuple[int, int], int] = {}
-        for (s_, c_, _nm), acc in accs.items():
-            srcs[(s_, c_)] = srcs.get((s_, c_), 0) + acc.n
-        if srcs:
-            vehicle_key = max(srcs, key=srcs.get)
-            warnings.append(f"no vehicle HEARTBEAT: using system {vehicle_key[0]} component {vehicle_key[1]}")
+    hb_info: dict[int, tuple[int, int]] = {}
+    if len(hb):
+        md = msgdef(0)
+        cols = decode(u8, fr.payload_start[hb], fr.plen[hb], md, ["type", "autopilot"])
+        hs = sid[hb]
+        best = -1
+        keys, first_rev, hcnt = np.unique(hs[::-1], return_index=True, return_counts=True)
+        for key, fi, c in zip(keys.tolist(), first_rev.tolist(), hcnt.tolist()):
+            last = len(hs) - 1 - fi
+            mtype, ap = int(cols["type"][last]), int(cols["autopilot"][last])
+            hb_info[key] = (mtype, ap)
+            if mtype == 6 or ap == 8:  # GCS, or no autopilot
+                continue
+            score = c + (10**9 if ap == 3 else 0) + (10**8 if key % 256 == 1 else 0)
+            if score > best:
+                best, vehicle_key = score, key
+    decodable = good | unknown
+    if vehicle_key is None and decodable.any():
+        keys, c = np.unique(sid[decodable], return_counts=True)
+        vehicle_key = int(keys[np.argmax(c)])
+        warnings.append(f"no vehicle HEARTBEAT: using system {vehicle_key // 256} component {vehicle_key % 256}")
     if vehicle_key is not None:
-        if vehicle_key in hb:
-            _cnt, mtype, ap = hb[vehicle_key]
+        if vehicle_key in hb_info:
+            mtype, ap = hb_info[vehicle_key]
             raw.meta["mav_type"], raw.meta["mav_autopilot"] = mtype, ap
             raw.meta["vehicle"] = MAV_TYPE_VEHICLE.get(mtype)
-        raw.meta["vehicle_sysid"], raw.meta["vehicle_compid"] = vehicle_key
-    raw.meta["messages_from_other_systems"] = int(sum(
-        a.n for (s_, c_, _nm), a in accs.items() if (s_, c_) != vehicle_key))
+        raw.meta["vehicle_sysid"], raw.meta["vehicle_compid"] = vehicle_key // 256, vehicle_key % 256
+    mine_all = decodable & (sid == vehicle_key) if vehicle_key is not None else np.zeros(len(sid), bool)
+    raw.meta["messages_from_other_systems"] = int(decodable.sum() - mine_all.sum())
+    mine = mine_all & good
+    del sid
 
-    # -- vehicle tables and time base -------------------------------------------
-    mine = {nm: a for (s_, c_, nm), a in accs.items() if (s_, c_) == vehicle_key}
-    tables = {nm: a.columns() for nm, a in mine.items()}
-    seqs = {nm: np.asarray(a.seq, dtype=np.int64) for nm, a in mine.items()}
-    allseq = np.sort(np.concatenate(list(seqs.values()))) if seqs else np.zeros(0, np.int64)
-    glob = np.full(len(allseq), np.nan)
-    pos = {nm: np.searchsorted(allseq, sq) for nm, sq in seqs.items()}
-    for nm, tab in tables.items():
-        if "time_boot_ms" in tab and len(tab["time_boot_ms"]):
-            glob[pos[nm]] = np.asarray(tab["time_boot_ms"], dtype=np.float64) / 1000.0
+    # -- vehicle tables, one decode per message id -------------------------------------
+    vidx = np.flatnonzero(mine_all)  # vehicle messages in file order: the time base runs over them
+    glob = np.full(len(vidx), np.nan)
+    tables: dict[str, dict[str, np.ndarray]] = {}
+    rows_of: dict[str, np.ndarray] = {}
+    for mid, idx, tab in _decode_groups(u8, fr, np.flatnonzero(mine)):
+        md = msgdef(mid)
+        tables[md.name] = tab
+        rows_of[md.name] = idx
+        raw.units[md.name] = {"time_s": "s", "wall_unix_s": "s", **md.units}
+        if "time_boot_ms" in tab and len(idx):
+            glob[np.searchsorted(vidx, idx)] = tab["time_boot_ms"].astype(np.float64) / 1000.0
     has_clock = bool(np.isfinite(glob).any())
     filled, _lead = fill_forward(glob)
     filled, jumps = make_monotonic(filled)
@@ -272,29 +185,59 @@ def read_tlog(path: Path, data: bytes) -> RawLog:
         warnings.append(f"the autopilot rebooted {len(jumps)} time(s) in this log (time_boot_ms went back); "
                         "later boot segments shifted forward to keep time monotonic")
         raw.meta["time_jumps"] = [{"message_index": i, "shift_s": s} for i, s in jumps]
-    for nm, tab in tables.items():
-        tt = filled[pos[nm]]
+    for name, tab in tables.items():
+        idx = rows_of[name]
+        tt = filled[np.searchsorted(vidx, idx)]
         tab["time_s"] = np.maximum.accumulate(tt) if len(tt) and np.isfinite(tt).all() else tt
-        tab["wall_unix_s"] = np.asarray(mine[nm].wall, dtype=np.float64) / 1e6
-        raw.tables[nm] = tab
-        raw.units[nm] = {"time_s": "s", "wall_unix_s": "s", **_field_units(mavlink, nm)}
+        tab["wall_unix_s"] = wall[idx]
+        raw.tables[name] = tab
     raw.meta["clock"] = "time_boot_ms" if has_clock else "none"
     if not has_clock and len(glob):
         warnings.append("no vehicle message carries time_boot_ms: time_s is undefined (NaN); see wall_unix_s")
-    if first_wall is not None:
-        raw.meta["wall_start_unix"] = first_wall / 1e6
-        raw.meta["wall_end_unix"] = last_wall / 1e6
+    dec = np.flatnonzero(decodable)
+    if len(dec):
+        raw.meta["wall_start_unix"] = float(wall[dec[0]])
+        raw.meta["wall_end_unix"] = float(wall[dec[-1]])
     fin = filled[np.isfinite(filled)]
     raw.meta["start_s"] = float(fin.min()) if len(fin) else None
     raw.meta["end_s"] = float(fin.max()) if len(fin) else None
     return raw
 
 
-def _field_units(mavlink, name: str) -> dict[str, str]:
-    """Units of a MAVLink message's fields from the dialect's definitions ('' where none)."""
-    cls = getattr(mavlink, f"MAVLink_{name.lower()}_message", None)
-    if cls is None:
-        return {}
-    names = getattr(cls, "fieldnames", [])
-    units = getattr(cls, "fieldunits_by_name", {}) or {}
-    return {f: units.get(f, "") or "" for f in names}
+def _decode_groups(u8: np.ndarray, fr, sel: np.ndarray):
+    """Yield ``(msgid, record indices, columns)`` for the records ``sel`` (valid packets), one decode per id."""
+    from .mavlink_decode import decode, msgdef
+
+    ids = fr.msgid[sel]
+    order = np.argsort(ids, kind="stable")
+    sorted_ids = ids[order]
+    bounds = np.flatnonzero(sorted_ids[1:] != sorted_ids[:-1]) + 1
+    starts = [0] + bounds.tolist()
+    ends = bounds.tolist() + [len(sorted_ids)]
+    pstart = fr.payload_start
+    for a, b in zip(starts, ends):
+        if a == b:
+            continue
+        mid = int(sorted_ids[a])
+        idx = sel[order[a:b]]
+        yield mid, idx, decode(u8, pstart[idx], fr.plen[idx], msgdef(mid))
+
+
+def decode_messages(data) -> tuple:
+    """Frame a tlog and decode every valid packet of every system (no time base, no vehicle filter).
+
+    Returns
+    -------
+    frames : :class:`logcheck.logs.mavlink_frame.Frames`
+        Every accepted record in file order (``frames.ok`` marks the valid packets).
+    messages : dict
+        ``{msgid: (record indices into frames, {field: column})}``, fields in
+        pymavlink's order.  This is what the benchmark sets against pymavlink's
+        ``recv_match`` and what the tests compare with it field by field.
+    """
+    from .mavlink_decode import crc_extra_of
+    from .mavlink_frame import frame_tlog
+
+    u8 = np.frombuffer(data, dtype=np.uint8)
+    fr = frame_tlog(u8, crc_extra_of)
+    return fr, {mid: (idx, cols) for mid, idx, cols in _decode_groups(u8, fr, np.flatnonzero(fr.ok))}

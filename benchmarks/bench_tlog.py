@@ -1,0 +1,219 @@
+"""Benchmark: logcheck's vectorised tlog reader against pymavlink's ``recv_match``, same run, same files.
+
+For each real ``.tlog`` in ``../shared/real_logs`` and for a large tlog built
+here (>= 100 MB: the real tlogs' records, cut at their last whole record,
+written one after the other again and again with their timestamps shifted so
+that wall time keeps increasing, in a temporary directory), it measures
+
+* pymavlink: ``mavutil.mavlink_connection(path, dialect="ardupilotmega")``
+  and a ``recv_match()`` loop over every message (pymavlink decodes every
+  field of every packet when it parses it);
+* logcheck ``decode``: :func:`logcheck.logs.tlog.decode_messages` on the
+  file's bytes - framing, CRC with CRC_EXTRA and every field of every valid
+  packet of every system decoded into columns: the same work as the loop;
+* logcheck ``read_raw``: the whole reader (vehicle filter, time base, tables);
+* logcheck ``Flight``: ``read_raw`` + the tidy ``Flight``;
+
+and prints seconds, the ratios against pymavlink, and whether the message
+counts per type agree with pymavlink's.  Imports are done before timing, for
+both.  Then the peak resident memory of reading each file into a ``Flight``
+is measured in a fresh child process (``ru_maxrss``), next to the child's
+resident size after its imports, and both are given as multiples of the file
+size.
+
+Usage::
+
+    .venv/bin/python benchmarks/bench_tlog.py [--size-mb 100] [--repeat 3]
+    .venv/bin/python benchmarks/bench_tlog.py --pymavlink-seconds 60   # cap pymavlink on the big file
+
+With ``--pymavlink-seconds`` pymavlink's loop on the big file stops after that
+many seconds and its speed is taken over the bytes it consumed (said so in the output).
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import json
+import math
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+REAL = ROOT.parent / "shared" / "real_logs"
+
+
+def build_big(sources: list[Path], out: Path, size_mb: float) -> int:
+    """Write ``out``: the sources' whole records again and again, timestamps shifted to keep increasing."""
+    import numpy as np
+
+    from logcheck.logs.mavlink_decode import crc_extra_of
+    from logcheck.logs.mavlink_frame import frame_tlog
+
+    parts = []
+    for src in sources:
+        data = src.read_bytes()
+        u8 = np.frombuffer(data, np.uint8)
+        fr = frame_tlog(u8, crc_extra_of)
+        plen = fr.plen.astype(np.int64)
+        ends = fr.pos + 8 + np.where(fr.v2, plen + 12 + 13 * (u8[fr.pos + 10] & 1), plen + 8)
+        last = int(ends[-1])
+        ts = fr.ts_us.astype(np.int64)
+        parts.append((bytearray(data[:last]), fr.pos[fr.ts_ok], ts[fr.ts_ok]))
+    target = int(size_mb * 1e6)
+    written = 0
+    t0 = int(parts[0][2][0])  # every copy starts where the previous one ended, plus a minute
+    with open(out, "wb") as fh:
+        while written < target:
+            for buf, pos, ts in parts:
+                b = np.frombuffer(buf, np.uint8).copy()
+                new = ts - int(ts[0]) + t0
+                b[pos[:, None] + np.arange(8)] = new.astype(">u8").view(np.uint8).reshape(-1, 8)
+                fh.write(b.tobytes())
+                written += len(b)
+                t0 = int(new[-1]) + 60 * 10**6
+    return out.stat().st_size
+
+
+def time_pymavlink(path: Path, limit_s: float | None):
+    from pymavlink import mavutil
+
+    t0 = time.perf_counter()
+    conn = mavutil.mavlink_connection(str(path), dialect="ardupilotmega")
+    counts: dict[str, int] = {}
+    n = 0
+    while True:
+        m = conn.recv_match()
+        if m is None:
+            break
+        t = m.get_type()
+        counts[t] = counts.get(t, 0) + 1
+        n += 1
+        if limit_s is not None and (n & 1023) == 0 and time.perf_counter() - t0 > limit_s:
+            break
+    dt = time.perf_counter() - t0
+    consumed = conn.f.tell() if limit_s is not None else path.stat().st_size
+    conn.close()
+    return dt, counts, consumed
+
+
+def _best(fn, repeat):
+    best, out = math.inf, None
+    for _ in range(repeat):
+        out = None
+        gc.collect()
+        t0 = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t0)
+    return best, out
+
+
+def time_logcheck(path: Path, repeat: int):
+    from logcheck.logs import read_raw
+    from logcheck.logs.mavlink_decode import message_name
+    from logcheck.logs.tidy import flight_from_raw
+    from logcheck.logs.tlog import decode_messages
+
+    t_dec, (fr, msgs) = _best(lambda: decode_messages(path.read_bytes()), repeat)
+    counts = {message_name(k): len(v[0]) for k, v in msgs.items()}
+    n_bad = int((~fr.ok & ~fr.unknown).sum())
+    if n_bad:
+        counts["BAD_DATA"] = n_bad
+    fr = msgs = None
+    t_raw, raw = _best(lambda: read_raw(path), repeat)
+    t_fl, _f = _best(lambda: flight_from_raw(read_raw(path)), max(1, repeat - 1))
+    return t_dec, t_raw, t_fl, counts, raw.n_messages
+
+
+_CHILD = r"""
+import json, resource, sys
+from pathlib import Path
+from logcheck.logs import read_raw
+from logcheck.logs.tidy import build_flight
+import numpy, pandas, pymavlink.dialects.v20.ardupilotmega
+base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+f = build_flight(Path(sys.argv[1]))
+peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+print(json.dumps({"base_kb": base, "peak_kb": peak, "n": sum(f.message_counts.values())}))
+"""
+
+
+def child_rss(path: Path) -> dict:
+    out = subprocess.run([sys.executable, "-c", _CHILD, str(path)], capture_output=True, text=True, check=True,
+                         cwd=str(ROOT))
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--size-mb", type=float, default=100.0, help="size of the built tlog (default 100)")
+    ap.add_argument("--repeat", type=int, default=3, help="logcheck runs per file, best taken (default 3)")
+    ap.add_argument("--pymavlink-seconds", type=float, default=None,
+                    help="cap pymavlink's loop on the big file (speed from the bytes it consumed)")
+    ap.add_argument("--no-rss", action="store_true", help="skip the child-process memory measurements")
+    args = ap.parse_args(argv)
+
+    import numpy
+    import pymavlink
+    from pymavlink import mavutil  # noqa: F401  (import before timing)
+    from pymavlink.dialects.v10 import ardupilotmega as _a1  # noqa: F401
+    from pymavlink.dialects.v20 import ardupilotmega as _a2  # noqa: F401
+
+    import pandas  # noqa: F401  (the Flight needs it; imported before timing)
+
+    import logcheck.logs.tidy  # noqa: F401
+    from logcheck import __version__
+
+    print(f"logcheck {__version__}, pymavlink {getattr(pymavlink, '__version__', '?')}, numpy {numpy.__version__}, "
+          f"python {sys.version.split()[0]}, {os.cpu_count()} cpu")
+    files = sorted(REAL.glob("*.tlog")) if REAL.is_dir() else []
+    if not files:
+        print(f"no real tlogs in {REAL}; nothing to do")
+        return 1
+    rows = []
+    ok_counts = True
+    with tempfile.TemporaryDirectory(prefix="logcheck-bench-") as tmp:
+        big = Path(tmp) / "big.tlog"
+        size = build_big(files, big, args.size_mb)
+        print(f"built {big.name}: {size / 1e6:.1f} MB from {', '.join(f.name for f in files)}")
+        print(f"{'file':40s} {'MB':>6s} {'msgs':>8s} {'pymavlink s':>11s} {'decode s':>9s} {'ratio':>6s} "
+              f"{'read_raw s':>10s} {'ratio':>6s} {'Flight s':>9s} {'ratio':>6s} counts")
+        for path in files + [big]:
+            mb = path.stat().st_size / 1e6
+            reps = args.repeat * (10 if mb < 0.5 else 1)  # small files: more runs, the minimum is steadier
+            t_dec, t_raw, t_fl, counts, n_raw = time_logcheck(path, reps)
+            limit = args.pymavlink_seconds if path == big else None
+            t_pm, pm_counts, consumed = time_pymavlink(path, limit)
+            frac = consumed / path.stat().st_size  # 1.0 unless capped
+            t_pm_full = t_pm / frac
+            same = "same" if (limit is None and pm_counts == counts) else ("n/a (capped)" if limit else "DIFFER")
+            if limit is None and pm_counts != counts:
+                ok_counts = False
+            r = (path.name, mb, sum(counts.values()), t_pm_full, t_dec, t_pm_full / t_dec, t_raw, t_pm_full / t_raw,
+                 t_fl, t_pm_full / t_fl, same, " (pymavlink capped: time scaled from the bytes it read)" if limit else "")
+            rows.append(r)
+            print(f"{r[0][:40]:40s} {mb:6.1f} {r[2]:8d} {r[3]:11.2f} {t_dec:9.3f} {r[5]:5.1f}x {t_raw:10.3f} "
+                  f"{r[7]:5.1f}x {t_fl:9.3f} {r[9]:5.1f}x {same}{r[11]}", flush=True)
+            gc.collect()
+        if not args.no_rss:
+            print("\npeak RSS of reading into a Flight (child process; 'after imports' = its RSS before reading)")
+            for path in files + [big]:
+                mb = path.stat().st_size / 1e6
+                m = child_rss(path)
+                base, peak = m["base_kb"] / 1e3, m["peak_kb"] / 1e3
+                print(f"{path.name[:40]:40s} {mb:6.1f} MB  after imports {base:7.1f} MB  peak {peak:7.1f} MB  "
+                      f"peak/file {peak / mb:6.2f}  (peak - imports)/file {(peak - base) / mb:6.2f}", flush=True)
+    worst = min(r[5] for r in rows)
+    worst_raw = min(r[7] for r in rows)
+    print(f"\nminimum ratio: decode {worst:.1f}x, read_raw {worst_raw:.1f}x (target >= 30x); "
+          f"message counts {'agree with pymavlink' if ok_counts else 'DIFFER from pymavlink'}")
+    return 0 if ok_counts else 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,175 @@
+"""Decode MAVLink payloads of one message id at once into numpy columns.
+
+The message definitions come from pymavlink's generated ``ardupilotmega``
+dialect (MAVLink 2 build, a superset of the MAVLink 1 one): every
+``MAVLink_*_message`` class carries its id, name, CRC_EXTRA, the wire order of
+its fields (``ordered_fieldnames``), their declaration order (``fieldnames``,
+the order pymavlink reports them in), their C types and array lengths, and a
+``struct`` format (``unpacker``) whose tokens map one-to-one onto the wire
+fields.  :func:`msgdef` turns that format into a packed numpy structured
+dtype, so a stack of payloads is viewed as records without a Python loop per
+message.  Nothing about a message is written here by hand.
+
+Decoding follows pymavlink's ``MAVLink.decode`` exactly:
+
+* a payload shorter than the message's full size (MAVLink 2 trailing-zero
+  truncation, or a MAVLink 1 packet without the extension fields) is padded
+  with zero bytes, a longer one is cut to the full size;
+* array fields are ``(n, length)`` arrays (pymavlink: lists); an array of
+  length 1 is a scalar, as pymavlink returns it;
+* ``char[n]`` fields are cut at the first NUL and decoded as ASCII with
+  U+FFFD for other bytes (pymavlink's generated constructors do this), giving
+  object arrays of ``str``;
+* numbers keep their wire type (``float`` fields are float32 arrays: the same
+  values pymavlink gives as Python floats, at half the memory).
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+_NP = {"f": "<f4", "d": "<f8", "B": "u1", "b": "i1", "H": "<u2", "h": "<i2", "I": "<u4", "i": "<i4",
+       "Q": "<u8", "q": "<i8", "c": "S1"}
+_TOKEN = re.compile(r"(\d*)([a-zA-Z?])")
+
+
+@lru_cache(maxsize=1)
+def dialect():
+    """pymavlink's MAVLink 2 ``ardupilotmega`` dialect module (imported on first use)."""
+    from pymavlink.dialects.v20 import ardupilotmega
+
+    return ardupilotmega
+
+
+@dataclass(frozen=True)
+class MsgDef:
+    """How to decode one message id (built from the dialect's class by :func:`msgdef`)."""
+
+    msgid: int
+    name: str
+    crc_extra: int
+    size: int
+    dtype: np.dtype
+    fields: tuple  # (name, kind, array length) in declaration order; kind "num", "str"
+    units: dict
+
+
+@lru_cache(maxsize=1)
+def _id_table():
+    mav = dialect()
+    ids = np.array(sorted(mav.mavlink_map), dtype=np.int64)
+    extra = np.array([mav.mavlink_map[i].crc_extra for i in ids.tolist()], dtype=np.uint8)
+    return ids, extra
+
+
+def crc_extra_of(msgid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """CRC_EXTRA of every message id in ``msgid`` and whether the dialect knows the id."""
+    ids, extra = _id_table()
+    msgid = np.asarray(msgid, dtype=np.int64)
+    i = np.minimum(np.searchsorted(ids, msgid), len(ids) - 1)
+    known = ids[i] == msgid
+    return np.where(known, extra[i], 0).astype(np.uint8), known
+
+
+def message_name(msgid: int) -> str:
+    """The dialect's name of ``msgid``; ``UNKNOWN_<id>`` (pymavlink's spelling) when it has none."""
+    cls = dialect().mavlink_map.get(int(msgid))
+    return cls.msgname if cls is not None else f"UNKNOWN_{int(msgid)}"
+
+
+@lru_cache(maxsize=None)
+def msgdef(msgid: int) -> MsgDef | None:
+    """The decoding of ``msgid`` from the dialect, or None when the dialect does not define it.
+
+    Raises
+    ------
+    ValueError
+        When the class's ``struct`` format does not map onto its fields (a
+        dialect this module was not written for); the reader turns that into
+        a warning for that message id.
+    """
+    cls = dialect().mavlink_map.get(int(msgid))
+    if cls is None:
+        return None
+    fmt = cls.unpacker.format
+    fmt = fmt.decode() if isinstance(fmt, bytes) else fmt
+    if not fmt.startswith("<"):
+        raise ValueError(f"{cls.msgname}: unsupported struct format {fmt!r}")
+    toks = _TOKEN.findall(fmt[1:])
+    wire = list(cls.ordered_fieldnames)
+    if len(toks) != len(wire) or len(cls.array_lengths) != len(wire):
+        raise ValueError(f"{cls.msgname}: struct format {fmt!r} does not match its {len(wire)} fields")
+    names, formats, offsets = [], [], []
+    kinds: dict[str, tuple[str, int]] = {}
+    off = 0
+    for (count, ch), fname, alen in zip(toks, wire, cls.array_lengths):
+        c = int(count) if count else 1
+        if ch == "s":
+            dt: object = f"S{c}"
+            kind, ln = "str", c
+        elif ch in _NP and ch != "c":
+            if c != max(alen, 1):
+                raise ValueError(f"{cls.msgname}.{fname}: count {c} does not match array length {alen}")
+            dt = _NP[ch] if c == 1 else (_NP[ch], (c,))
+            kind, ln = "num", c
+        else:
+            raise ValueError(f"{cls.msgname}.{fname}: unsupported struct code {ch!r}")
+        names.append(fname)
+        formats.append(dt)
+        offsets.append(off)
+        off += np.dtype(dt).itemsize
+        kinds[fname] = (kind, ln)
+    if off != cls.unpacker.size:
+        raise ValueError(f"{cls.msgname}: field sizes add up to {off}, struct size is {cls.unpacker.size}")
+    dtype = np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": off})
+    fields = tuple((f, *kinds[f]) for f in cls.fieldnames)
+    units = getattr(cls, "fieldunits_by_name", {}) or {}
+    return MsgDef(int(msgid), cls.msgname, int(cls.crc_extra), off, dtype, fields,
+                  {f: units.get(f, "") or "" for f in cls.fieldnames})
+
+
+def payload_rows(u8: np.ndarray, start: np.ndarray, plen: np.ndarray, size: int) -> np.ndarray:
+    """``(m, size)`` uint8: each payload from ``start``, zero-padded after its ``plen`` bytes (pymavlink's rule)."""
+    from .mavlink_frame import rows_at
+
+    rows = rows_at(u8, start, size)
+    plen = np.asarray(plen, dtype=np.int64)
+    short = plen < size
+    if short.any():
+        for ln in np.unique(plen[short]).tolist():
+            rows[plen == ln, ln:] = 0
+    return rows
+
+
+def _decode_strings(col: np.ndarray) -> np.ndarray:
+    """``S<n>`` column -> object array of str: cut at the first NUL, ASCII with U+FFFD (pymavlink's rule)."""
+    out = np.empty(len(col), dtype=object)
+    if len(col) == 0:
+        return out
+    uniq, inv = np.unique(col, return_inverse=True)
+    dec = np.empty(len(uniq), dtype=object)
+    dec[:] = [b.split(b"\x00", 1)[0].decode("ascii", errors="replace") for b in uniq.tolist()]
+    out[:] = dec[inv.reshape(-1)]
+    return out
+
+
+def decode_rows(rows: np.ndarray, md: MsgDef, fields: list[str] | None = None) -> dict[str, np.ndarray]:
+    """Columns (declaration order) of ``(m, md.size)`` payload rows; ``fields`` limits which."""
+    rec = rows.view(md.dtype).reshape(-1) if len(rows) else np.zeros(0, dtype=md.dtype)
+    out: dict[str, np.ndarray] = {}
+    for name, kind, _ln in md.fields:
+        if fields is not None and name not in fields:
+            continue
+        v = rec[name]
+        out[name] = _decode_strings(v) if kind == "str" else np.ascontiguousarray(v)
+    return out
+
+
+def decode(u8: np.ndarray, start: np.ndarray, plen: np.ndarray, md: MsgDef,
+           fields: list[str] | None = None) -> dict[str, np.ndarray]:
+    """Decode the payloads at ``start`` (lengths ``plen``) of message ``md`` into columns."""
+    return decode_rows(payload_rows(u8, start, plen, md.size), md, fields)

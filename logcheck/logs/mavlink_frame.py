@@ -1,0 +1,387 @@
+"""Vectorised framing of a MAVLink telemetry log (``.tlog``) and the MAVLink CRC.
+
+A tlog is a sequence of records: an 8-byte big-endian timestamp (microseconds
+since the Unix epoch, when the ground station received the packet) followed by
+one MAVLink packet::
+
+    v1:  FE len seq sys comp msgid payload[len] crc[2]
+    v2:  FD len incompat compat seq sys comp msgid[3] payload[len] crc[2] (signature[13] if incompat & 1)
+
+:func:`frame_tlog` finds every record with numpy, without a Python loop per
+record: candidate records are the bytes 8 before a packet marker whose
+timestamp is plausible (years 1990-2100); each candidate's length says where
+its successor must start; the CRC (X.25 with the message's CRC_EXTRA) of every
+candidate is checked at once by :func:`crc_x25`.  The accepted records are the
+chain that starts at offset 0 (or at the first resynchronisation point) and
+follows the lengths.  Where the chain breaks, reading resumes at the first
+later candidate that has a valid CRC, a plausible timestamp and a successor
+(or the end of the file) where its length says - the same rule the DataFlash
+reader uses.  Three refinements make damaged files lose only what is damaged:
+
+* a packet whose CRC fails is counted as bad; if nothing starts where its
+  length points (the length byte itself may be the damaged byte), reading
+  resumes at the first good candidate after its *first* byte, so the intact
+  packet that follows is found even when the bad length pointed past it;
+* a record exactly where the previous one ended, whose packet has a valid
+  CRC but whose timestamp is implausible (a flipped byte in the timestamp),
+  is kept with its timestamp marked bad (``ts_ok`` False);
+* a record cut by the end of the file is reported as an incomplete tail.
+
+The Python loop runs once per chain *break* (damage, or a false candidate
+inside a payload), never per record, so a file of garbage or of zeros is
+framed at numpy speed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+#: Plausible tlog timestamps: 1990-01-01 .. 2100-01-01 in microseconds since the epoch.
+MIN_TS = 631152000 * 10**6
+MAX_TS = 4102444800 * 10**6
+
+#: Bytes scanned per block when looking for packet markers (bounds the temporaries).
+_BLOCK = 1 << 22
+
+
+def _crc_tables() -> tuple[np.ndarray, np.ndarray]:
+    """Tables of the MAVLink X.25 (CRC-16/MCRF4XX) update: one byte (256 entries) and two bytes (65536)."""
+    x = np.arange(256, dtype=np.uint16)
+    tmp = (x ^ (x << 4)) & 0xFF
+    t8 = ((tmp << 8) ^ (tmp << 3) ^ (tmp >> 4)).astype(np.uint16)
+    # two updates in one: with y = crc ^ (b0 | b1 << 8) the register after b0, b1 depends on y alone
+    y = np.arange(65536, dtype=np.uint32)
+    x0 = y & 0xFF
+    x1 = ((y >> 8) ^ t8[x0]) & 0xFF
+    t16 = ((t8[x0] >> 8) ^ t8[x1]).astype(np.uint16)
+    return t8, t16
+
+
+_T8, _T16 = _crc_tables()
+
+
+def rows_at(u8: np.ndarray, start: np.ndarray, width: int) -> np.ndarray:
+    """``(m, width)`` uint8 copy of the bytes from each ``start``; bytes past the end of ``u8`` are zero."""
+    m, n = len(start), len(u8)
+    if width == 0 or m == 0:
+        return np.zeros((m, width), dtype=np.uint8)
+    start = np.asarray(start, dtype=np.int64)
+    fits = start + width <= n
+    if n >= width:
+        win = np.ndarray((n - width + 1, width), dtype=np.uint8, buffer=u8, strides=(1, 1))
+        rows = win[np.where(fits, start, 0)]
+    else:
+        rows = np.zeros((m, width), dtype=np.uint8)
+    for i in np.flatnonzero(~fits).tolist():  # only rows that start within `width` bytes of the end
+        s = int(start[i])
+        chunk = u8[s : min(n, s + width)]
+        rows[i] = 0
+        rows[i, : len(chunk)] = chunk
+    return rows
+
+
+def crc_x25(u8: np.ndarray, start: np.ndarray, length: np.ndarray, extra: np.ndarray,
+            chunk: int = 1 << 16) -> np.ndarray:
+    """MAVLink CRC of many packets at once.
+
+    Parameters
+    ----------
+    u8 : ndarray of uint8
+        The whole buffer.
+    start, length : ndarray of int
+        First covered byte (the packet's length byte) and number of covered
+        bytes (header without the marker, plus the payload) of every packet.
+    extra : ndarray of uint8
+        The CRC_EXTRA byte of every packet's message id, appended to its bytes.
+    chunk : int
+        Packets per pass (bounds the byte matrix to ``chunk * 266`` bytes).
+
+    Returns
+    -------
+    ndarray of uint16
+        The CRC of every packet, to compare with its two little-endian CRC bytes.
+
+    Notes
+    -----
+    The byte update is the one of the MAVLink C library's ``crc_accumulate``
+    (CRC-16/MCRF4XX, initial value 0xFFFF), table driven two bytes at a time.
+    Packets are sorted by length, so step ``k`` updates a prefix of them: one
+    numpy pass per pair of byte positions, not per packet.  Checked
+    bit-for-bit against pymavlink's ``x25crc`` (tests/test_logs_tlog_decode.py)
+    and, through the packets it accepts, on every packet of the real tlogs.
+    """
+    m = len(start)
+    out = np.full(m, 0xFFFF, dtype=np.uint16)
+    if m == 0:
+        return out
+    ln_all = np.asarray(length, dtype=np.int64)
+    order = np.argsort(-ln_all, kind="stable")
+    ln_all = ln_all[order]
+    st_all = np.asarray(start, dtype=np.int64)[order]
+    ex_all = np.asarray(extra, dtype=np.uint8)[order]
+    res = np.empty(m, dtype=np.uint16)
+    for c0 in range(0, m, chunk):
+        c1 = min(m, c0 + chunk)
+        res[c0:c1] = _crc_sorted(u8, st_all[c0:c1], ln_all[c0:c1], ex_all[c0:c1])
+    out[order] = res
+    return out
+
+
+def _crc_sorted(u8, st, ln, ex) -> np.ndarray:
+    """CRC of packets sorted by decreasing length (see :func:`crc_x25`)."""
+    k = len(st)
+    tot = ln + 1  # covered bytes plus CRC_EXTRA
+    width = int(tot[0]) + (int(tot[0]) & 1)
+    mat = rows_at(u8, st, width)
+    mat[np.arange(k), ln] = ex
+    pairs = mat.view("<u2")
+    neg = -tot
+    steps = np.arange(width // 2)
+    n_pair = np.searchsorted(neg, -(2 * steps + 2), side="right")  # tot >= 2s + 2: a whole pair at step s
+    n_odd = np.searchsorted(neg, -(2 * steps + 1), side="right")  # tot == 2s + 1: one last byte at step s
+    crc = np.full(k, 0xFFFF, dtype=np.uint16)
+    for s_, a, b in zip(steps.tolist(), n_pair.tolist(), n_odd.tolist()):
+        if a:
+            c = crc[:a]
+            np.bitwise_xor(c, pairs[:a, s_], out=c)
+            crc[:a] = _T16[c]
+        if b > a:
+            c = crc[a:b]
+            x = (c ^ mat[a:b, 2 * s_]) & 0xFF
+            np.right_shift(c, 8, out=c)
+            np.bitwise_xor(c, _T8[x], out=c)
+        if b == 0:
+            break
+    return crc
+
+
+@dataclass
+class Frames:
+    """The records of a tlog found by :func:`frame_tlog`, in file order.
+
+    Attributes
+    ----------
+    pos : ndarray of int64
+        Offset of each accepted record (its timestamp).
+    v2 : ndarray of bool
+        MAVLink 2 packet.
+    plen, sysid, compid : ndarray of uint8
+        Payload length (as sent: MAVLink 2 truncates trailing zero bytes), source system and component.
+    msgid : ndarray of int32
+    ts_us : ndarray of uint64
+        The record's timestamp (meaningful where ``ts_ok``).
+    ts_ok : ndarray of bool
+        False where the timestamp is outside 1990-2100 but the packet's CRC is valid.
+    ok : ndarray of bool
+        The packet's CRC (with CRC_EXTRA) is valid, its id is in the dialect and its
+        MAVLink 2 incompatibility flags are known.
+    unknown : ndarray of bool
+        A well-formed packet of an id the dialect does not define (pymavlink's
+        ``UNKNOWN_<id>``: it checks no CRC for those).
+    bytes_skipped, skip_places, tail_bytes : int
+        Bytes outside every accepted record (in how many stretches), and the
+        length of a record cut by the end of the file (0 if none).
+    """
+
+    pos: np.ndarray
+    v2: np.ndarray
+    plen: np.ndarray
+    sysid: np.ndarray
+    compid: np.ndarray
+    msgid: np.ndarray
+    ts_us: np.ndarray
+    ts_ok: np.ndarray
+    ok: np.ndarray
+    unknown: np.ndarray
+    bytes_skipped: int = 0
+    skip_places: int = 0
+    tail_bytes: int = 0
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def payload_start(self) -> np.ndarray:
+        return self.pos + np.where(self.v2, 18, 14)
+
+
+def _marker_positions(u8: np.ndarray) -> np.ndarray:
+    """Record starts r (marker at r + 8) with a plausible timestamp, scanned block by block."""
+    n = len(u8)
+    if n < 10:
+        return np.zeros(0, dtype=np.int64)
+    win8 = np.lib.stride_tricks.sliding_window_view(u8, 8)
+    out = []
+    for a in range(8, n - 1, _BLOCK):  # a marker needs its length byte after it
+        b = min(a + _BLOCK, n - 1)
+        blk = u8[a:b]
+        m = np.flatnonzero((blk == 0xFE) | (blk == 0xFD))
+        if not len(m):
+            continue
+        r = m.astype(np.int64) + (a - 8)
+        ts = np.ascontiguousarray(win8[r]).view(">u8").reshape(-1)
+        keep = (ts >= MIN_TS) & (ts <= MAX_TS)
+        out.append(r[keep])
+    return np.concatenate(out) if out else np.zeros(0, dtype=np.int64)
+
+
+def _record_len(u8: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """Total record length (timestamp + packet) of candidates at ``r`` (marker at r+8, length at r+9)."""
+    n = len(u8)
+    v2 = u8[r + 8] == 0xFD
+    plen = u8[r + 9].astype(np.int64)
+    flags = u8[np.minimum(r + 10, n - 1)]
+    return 8 + np.where(v2, plen + 12 + 13 * (flags & 1), plen + 8)
+
+
+def _headers(u8: np.ndarray, r: np.ndarray):
+    """(v2, plen, msgid, sysid, compid, incompat) of complete candidates at ``r``."""
+    v2 = u8[r + 8] == 0xFD
+    plen = u8[r + 9]
+    h1 = r + 10  # v1: seq sys comp msgid ; v2: incompat compat seq sys comp id0 id1 id2
+    o = np.where(v2, 3, 1)
+    sysid = u8[h1 + o]
+    compid = u8[h1 + o + 1]
+    msgid = np.where(v2, u8[np.minimum(h1 + 5, len(u8) - 1)].astype(np.int32)
+                     | (u8[np.minimum(h1 + 6, len(u8) - 1)].astype(np.int32) << 8)
+                     | (u8[np.minimum(h1 + 7, len(u8) - 1)].astype(np.int32) << 16),
+                     u8[h1 + 3].astype(np.int32))
+    incompat = np.where(v2, u8[h1], 0)
+    return v2, plen, msgid, sysid, compid, incompat
+
+
+def frame_tlog(u8: np.ndarray, crc_extra_of) -> Frames:
+    """Find and CRC-check every record of a tlog buffer (see the module docstring).
+
+    Parameters
+    ----------
+    u8 : ndarray of uint8
+        The file's bytes.
+    crc_extra_of : callable
+        ``crc_extra_of(ids) -> (extra uint8 array, known bool array)`` for an array of message ids.
+    """
+    n = len(u8)
+    r = _marker_positions(u8)
+    ts_ok = np.ones(len(r), dtype=bool)
+    # rescue records whose timestamp is damaged: a packet marker exactly where a record ends
+    for _ in range(4):
+        if not len(r):
+            break
+        end = r + _record_len(u8, r)
+        cand = end[np.append(end[:-1] != r[1:], True)]  # ends that are not simply the next candidate
+        cand = cand[cand + 9 < n]
+        at = np.minimum(np.searchsorted(r, cand), len(r) - 1)
+        cand = np.unique(cand[r[at] != cand])
+        cand = cand[(u8[cand + 8] == 0xFE) | (u8[cand + 8] == 0xFD)]
+        if not len(cand):
+            break
+        ok_c = _crc_ok(u8, cand, crc_extra_of)
+        cand = cand[ok_c]
+        if not len(cand):
+            break
+        r = np.concatenate([r, cand])
+        ts_ok = np.concatenate([ts_ok, np.zeros(len(cand), bool)])
+        o = np.argsort(r, kind="stable")
+        r, ts_ok = r[o], ts_ok[o]
+    N = len(r)
+    empty = Frames(pos=np.zeros(0, np.int64), v2=np.zeros(0, bool), plen=np.zeros(0, np.uint8),
+                   sysid=np.zeros(0, np.uint8), compid=np.zeros(0, np.uint8), msgid=np.zeros(0, np.int32),
+                   ts_us=np.zeros(0, np.uint64), ts_ok=np.zeros(0, bool), ok=np.zeros(0, bool),
+                   unknown=np.zeros(0, bool), bytes_skipped=n, skip_places=1 if n else 0)
+    if N == 0:
+        return empty
+    rlen = _record_len(u8, r)
+    end = r + rlen
+    complete = end <= n
+    crc_ok = np.zeros(N, dtype=bool)
+    unknown = np.zeros(N, dtype=bool)
+    crc_ok[complete], unknown[complete] = _crc_ok(u8, r[complete], crc_extra_of, with_unknown=True)
+
+    # successor of every candidate: in a clean stretch simply the next candidate
+    j = np.arange(1, N + 1, dtype=np.int64)
+    rest = np.flatnonzero(r[1:] != end[:-1])
+    rest = np.append(rest, N - 1)
+    j[rest] = np.searchsorted(r, end[rest])
+    jc = np.minimum(j, N - 1)
+    is_node = (j < N) & (r[jc] == end)
+    del jc, rest
+    # status: 0 successor is a candidate, 1 ends at EOF, 3 dead end, 4 cut by EOF
+    status = np.full(N, 3, dtype=np.int8)
+    status[is_node] = 0
+    status[end == n] = 1
+    status[~complete] = 4
+    good = np.flatnonzero(crc_ok & ts_ok & ((status == 0) | (status == 1)))
+    brk_idx = np.flatnonzero(~(is_node & (j == np.arange(1, N + 1))))  # never empty: the last one breaks
+    del is_node
+
+    def resync(p: int) -> int:
+        i = int(np.searchsorted(r, p))
+        g = int(np.searchsorted(good, i))
+        return int(good[g]) if g < len(good) else N
+
+    ranges: list[tuple[int, int]] = []
+    tail = 0
+    k = 0 if (r[0] == 0 and (ts_ok[0] or crc_ok[0])) else resync(0)
+    while k < N:
+        m = int(brk_idx[np.searchsorted(brk_idx, k)])
+        s = int(status[m])
+        if s == 4:
+            if m > k:
+                ranges.append((k, m - 1))
+            tail = n - int(r[m])
+            break
+        ranges.append((k, m))
+        if s == 0:
+            k = int(j[m])
+        elif s == 1:
+            break
+        else:  # dead end: resume after this record, or inside it when its own CRC failed
+            k = resync(int(end[m]) if crc_ok[m] or unknown[m] else int(r[m]) + 1)
+    del j, status, good, brk_idx
+    acc = np.zeros(N + 1, dtype=np.int32)
+    if ranges:
+        a = np.asarray(ranges, dtype=np.int64)
+        np.add.at(acc, a[:, 0], 1)
+        np.add.at(acc, a[:, 1] + 1, -1)
+    sel = np.flatnonzero(np.cumsum(acc[:-1]) > 0)
+    del acc
+    pos = r[sel]
+    pend = np.minimum(end[sel], n)
+    if len(pos) > 1:  # a bad packet whose length pointed past the next accepted record covers up to it
+        pend[:-1] = np.minimum(pend[:-1], pos[1:])
+    covered = int((pend - pos).sum())
+    gaps = (pos[1:] > pend[:-1]).sum() + (1 if len(pos) and pos[0] > 0 else 0)
+    last = int(pend[-1]) if len(pos) else 0
+    trailing = n - last - tail
+    if trailing > 0:
+        gaps += 1
+    if not len(pos):
+        gaps = 1 if n - tail > 0 else 0
+    skipped = n - covered - tail
+    v2, plen, msgid, sysid, compid, _inc = _headers(u8, pos)
+    ts = np.ascontiguousarray(np.lib.stride_tricks.sliding_window_view(u8, 8)[pos]).view(">u8").reshape(-1)
+    return Frames(pos=pos, v2=v2, plen=plen, sysid=sysid, compid=compid, msgid=msgid,
+                  ts_us=ts.astype(np.uint64), ts_ok=ts_ok[sel], ok=crc_ok[sel], unknown=unknown[sel],
+                  bytes_skipped=int(skipped), skip_places=int(gaps), tail_bytes=int(tail))
+
+
+def _crc_ok(u8: np.ndarray, r: np.ndarray, crc_extra_of, with_unknown: bool = False):
+    """CRC check (plus known id and MAVLink 2 flags) of complete candidates at ``r``; optionally which are unknown ids."""
+    n = len(u8)
+    keep = r + _record_len(u8, r) <= n
+    ok = np.zeros(len(r), dtype=bool)
+    kn = np.zeros(len(r), dtype=bool)
+    rr = r[keep]
+    if len(rr):
+        v2, plen, msgid, _s, _c, incompat = _headers(u8, rr)
+        extra, known = crc_extra_of(msgid)
+        hdr = np.where(v2, 9, 5)
+        length = hdr + plen.astype(np.int64)
+        start = rr + 9
+        crc = crc_x25(u8, start, length, extra)
+        cpos = start + length
+        sent = u8[cpos].astype(np.uint16) | (u8[cpos + 1].astype(np.uint16) << 8)
+        flags_ok = (incompat & 0xFE) == 0
+        ok[keep] = known & (crc == sent) & flags_ok
+        kn[keep] = ~known & flags_ok
+    return (ok, kn) if with_unknown else ok
