@@ -1,0 +1,517 @@
+"""Lyapunov spectrum from a measured multivariate state: local linear maps and QR.
+
+When a log records (nearly) the whole state of a system, the spectrum can
+be estimated in that state space directly, with no delay embedding
+(Eckmann & Ruelle 1985, *Rev. Mod. Phys.* 57, 617; Sano & Sawada 1985,
+*Phys. Rev. Lett.* 55, 1082; Eckmann, Kamphorst, Ruelle & Ciliberto 1986,
+*Phys. Rev. A* 34, 4971):
+
+1. every state column is centred and scaled by its standard deviation
+   (pooled over the segments), so that distances weigh the states alike
+   (exponents do not depend on a linear change of coordinates);
+2. at every reference point ``x_i`` the ``k`` nearest neighbours ``x_j`` are
+   found (KD-tree) among the points of *any* segment whose image ``x_{j+m}``
+   lies in the same segment, excluding points of the reference's own segment
+   closer than the Theiler window ``w`` in time;
+3. an affine map ``x_{j+m} ~ c + A (x_j - x_i)`` is fitted by least squares;
+   ``A`` is the local Jacobian of the ``m``-step flow;
+4. the maps are multiplied along the reference trajectory ``i, i+m,
+   i+2m, ...`` (within its segment, one chain per start offset ``0..m-1``)
+   with QR re-orthonormalisation at every map; the exponents are the means of
+   ``ln |R_ii|`` divided by ``m dt``, sorted, largest first.  The orthonormal
+   frame is carried from one chain to the next;
+5. confidence intervals: the per-map ``ln |R_ii|`` are grouped by segment (when
+   there are at least 10 segments) or by contiguous blocks (at least 10 in
+   all), the groups are resampled with replacement and the means recomputed
+   (percentile intervals).
+
+Automatic choices (all reported)
+--------------------------------
+* ``w``: the largest over the columns of the first lag where the pooled
+  autocorrelation falls below 1/e (at least 1 sample);
+* ``k`` and ``m``: on a grid (``k`` in 2, 3, 5, 8, 13, ..., 144 times ``d + 1``,
+  at most 1000 and a third of the points; ``m`` in 1, 2, 4, 8, 16 samples,
+  bounded by the segments' length) the local affine maps predict the
+  ``m``-step change ``x_{i+m} - x_i`` of 300 held-out reference points; the
+  error is taken relative to the change's size.  ``m`` is the shortest step
+  whose best maps predict the change better than persistence (relative
+  error < 1), ``k`` the count with the smallest error at that step.  Too
+  few neighbours over-fit the noise, too many average over curvature: a
+  chaotic map picks few (Henon: 6), a noisy linear system many (all it is
+  allowed).  Longer steps were tried and rejected as a default: on every
+  reference system they made the contracting exponents worse.
+
+Validation (``tests/test_statespace.py``; numbers measured there)
+-----------------------------------------------------------------
+* Henon map (a = 1.4, b = 0.3) from (x, y), 5000 iterates: 0.419, -1.624
+  per iteration (Sprott 2003) recovered to 0.02 and 0.03, sum ln 0.3 to 0.02;
+* Lorenz (10, 28, 8/3) from (x, y, z) at dt = 0.01, 20 000 samples:
+  0.906, 0, -14.57 recovered to 0.1, 0.1 and 1.5 (the contracting exponent
+  is the hard one for local maps: at the chosen step it is a contraction by
+  e^-1.5 per map, fitted over neighbourhoods where the flow is curved);
+* a noise-driven linear stable system (4 states, dt = 0.1 s, 6000 samples):
+  the real parts of its eigenvalues to 0.05 1/s;
+* the sum of the exponents equals the mean trace of the Jacobian (for the
+  linear system, the trace of its matrix) to the same tolerances.
+
+Limits: the state must be (close to) the whole state (hidden controller
+states make a measured state non-Markov; the estimator then measures the
+spectrum of the best local linear predictor on the measured coordinates);
+exponents much more negative than ``-ln(noise-to-signal) / (m dt)`` are lost
+in the noise; with measurement noise the fitted maps are biased towards
+contraction (errors in the regressors).  ``docs/lyapunov.md`` gives the
+lengths and noise levels measured.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any, Sequence
+
+import numpy as np
+
+from logcheck.errors import LogcheckError
+
+__all__ = ["StateSpaceSpectrum", "statespace_spectrum", "MAX_DIM", "MAX_POINTS"]
+
+MAX_DIM = 24
+MAX_POINTS = 2_000_000
+K_FACTORS = (2, 3, 5, 8, 13, 21, 34, 55, 89, 144)
+MAX_NEIGHBOURS = 1000
+M_CANDIDATES = (1, 2, 4, 8, 16)
+
+
+@dataclass
+class StateSpaceSpectrum:
+    """The spectrum measured in a state space, with its choices and CIs.
+
+    Attributes
+    ----------
+    exponents : ndarray (d,)
+        Sorted, largest first, in 1 / (time unit of ``dt``).
+    ci_low, ci_high : ndarray (d,)
+        Percentile bootstrap interval at level ``ci_level``.
+    n : int
+        Points used (all segments).
+    n_segments, n_reference_points : int
+        Segments pooled; local maps fitted and multiplied.
+    neighbours, step : int
+        ``k`` and ``m`` (samples); ``step_time = m dt``.
+    theiler : int
+        Temporal exclusion window (samples).
+    radius : float
+        Median distance to the k-th neighbour, in scaled units (standard deviations).
+    columns : list of str
+    scale : list of float
+        Standard deviation of each column (the scaling used).
+    ci_method : str
+        ``"segments"`` or ``"blocks"`` (see the module docstring).
+    selection : list of dict
+        The (k, m) grid with the relative prediction errors.
+    history_t, history : ndarray
+        Running exponents (sorted) against elapsed map time.
+    """
+
+    exponents: np.ndarray
+    ci_low: np.ndarray
+    ci_high: np.ndarray
+    n: int
+    n_segments: int
+    n_reference_points: int
+    neighbours: int
+    step: int
+    dt: float
+    theiler: int
+    radius: float
+    columns: list
+    scale: list
+    ci_level: float
+    ci_method: str
+    n_boot: int
+    selection: list = field(default_factory=list)
+    history_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    history: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    warnings: list = field(default_factory=list)
+    elapsed_s: float = 0.0
+
+    @property
+    def sum(self) -> float:
+        return float(np.sum(self.exponents))
+
+    @property
+    def step_time(self) -> float:
+        return self.step * self.dt
+
+    def to_dict(self, history: bool = False) -> dict[str, Any]:
+        """The ``logcheck lyapunov --spectrum --json`` layout plus the details."""
+        d = {
+            "exponents": self.exponents.tolist(), "ci_low": self.ci_low.tolist(), "ci_high": self.ci_high.tolist(),
+            "n": self.n, "neighbours": self.neighbours, "step": self.step, "sum": self.sum,
+            "step_time": self.step_time, "dt": self.dt, "n_segments": self.n_segments,
+            "n_reference_points": self.n_reference_points, "theiler": self.theiler, "radius": self.radius,
+            "columns": list(self.columns), "scale": list(self.scale), "ci_level": self.ci_level,
+            "ci_method": self.ci_method, "n_boot": self.n_boot, "selection": self.selection,
+            "warnings": list(self.warnings),
+            "method": "local linear maps on nearest neighbours + QR (Eckmann & Ruelle 1985; Sano & Sawada 1985)",
+        }
+        if history:
+            d["history_t"] = self.history_t.tolist()
+            d["history"] = self.history.tolist()
+        return d
+
+
+def _as_segments(segments, names) -> tuple[list[np.ndarray], list[str]]:
+    if isinstance(segments, np.ndarray):
+        segments = [segments]
+    elif not isinstance(segments, (list, tuple)):
+        raise LogcheckError("state-space spectrum: expected an array (samples x states) or a list of them")
+    segs = []
+    d = None
+    for s in segments:
+        a = np.asarray(s, dtype=float)
+        if a.ndim == 1:
+            a = a[:, None]
+        if a.ndim != 2:
+            raise LogcheckError("state-space spectrum: every segment must be a 2-D array (samples x states)")
+        if d is None:
+            d = a.shape[1]
+        elif a.shape[1] != d:
+            raise LogcheckError(f"state-space spectrum: segments have {d} and {a.shape[1]} columns")
+        # a non-finite row splits the segment (a gap)
+        bad = ~np.all(np.isfinite(a), axis=1)
+        if bad.any():
+            cuts = np.flatnonzero(bad)
+            start = 0
+            for c in list(cuts) + [a.shape[0]]:
+                if c > start:
+                    segs.append(a[start:c])
+                start = c + 1
+        else:
+            segs.append(a)
+    if d is None or not segs:
+        raise LogcheckError("state-space spectrum: no finite samples")
+    if not 1 <= d <= MAX_DIM:
+        raise LogcheckError(f"state-space spectrum: {d} state columns; at most {MAX_DIM} are supported")
+    names = list(names) if names is not None else [f"s{i}" for i in range(d)]
+    if len(names) != d:
+        raise LogcheckError(f"state-space spectrum: {len(names)} names for {d} columns")
+    return segs, names
+
+
+def _decorrelation(segs: list[np.ndarray], max_lag: int) -> int:
+    """Largest over the columns of the first lag where the pooled autocorrelation drops below 1/e."""
+    worst = 1
+    for j in range(segs[0].shape[1]):
+        num = np.zeros(max_lag + 1)
+        den = 0.0
+        for s in segs:
+            x = s[:, j] - s[:, j].mean()
+            den += float(x @ x)
+            L = min(max_lag, x.size - 1)
+            for lag in range(1, L + 1):
+                num[lag] += float(x[:-lag] @ x[lag:])
+        if den <= 0:
+            continue
+        ac = num / den
+        below = np.flatnonzero(ac[1:] < math.exp(-1.0))
+        lag = int(below[0]) + 1 if below.size else max_lag
+        worst = max(worst, lag)
+    return worst
+
+
+class _Pool:
+    """All points of all segments, with the bookkeeping for neighbours and images."""
+
+    def __init__(self, segs: list[np.ndarray]):
+        self.X = np.concatenate(segs)
+        self.seg = np.concatenate([np.full(len(s), i) for i, s in enumerate(segs)])
+        self.pos = np.concatenate([np.arange(len(s)) for s in segs])
+        self.start = np.cumsum([0] + [len(s) for s in segs])[:-1]
+        self.length = np.array([len(s) for s in segs])
+
+    def valid(self, m: int) -> np.ndarray:
+        """Global indices of points whose m-step image lies in the same segment."""
+        return np.flatnonzero(self.pos + m < self.length[self.seg])
+
+
+def _neighbours(pool: _Pool, tree, cand: np.ndarray, refs: np.ndarray, k: int, w: int):
+    """k nearest valid neighbours of each reference (global indices), Theiler-excluded; -1 where missing."""
+    kq = min(cand.size, k + 2 * w + 1)
+    out = np.full((refs.size, k), -1, dtype=np.int64 if pool.X.shape[0] > 2**31 - 1 else np.int32)
+    chunk = max(1, 200_000 // max(kq, 1))
+    for a in range(0, refs.size, chunk):
+        r = refs[a:a + chunk]
+        _, idx = tree.query(pool.X[r], k=kq)
+        idx = np.asarray(idx).reshape(r.size, kq)
+        g = cand[np.minimum(idx, cand.size - 1)]
+        ok = idx < cand.size
+        same = pool.seg[g] == pool.seg[r][:, None]
+        near = np.abs(pool.pos[g] - pool.pos[r][:, None]) <= w
+        ok &= ~(same & near)
+        # keep the first k admissible (the query returns them nearest first)
+        rank = np.cumsum(ok, axis=1)
+        keep = ok & (rank <= k)
+        rows, cols = np.nonzero(keep)
+        out_r = out[a:a + r.size]
+        out_r[rows, rank[rows, cols] - 1] = g[rows, cols]
+    return out
+
+
+def _fit_maps(pool: _Pool, refs: np.ndarray, nb: np.ndarray, m: int):
+    """Affine local fits: returns A (N, d, d), ok mask (N,), and the fitted offsets c (N, d)."""
+    X = pool.X
+    N, k = nb.shape
+    d = X.shape[1]
+    A = np.zeros((N, d, d))
+    C = np.zeros((N, d))
+    okm = np.all(nb >= 0, axis=1)
+    chunk = max(1, 4_000_000 // max(k * (d + 1), 1))
+    idx_all = np.flatnonzero(okm)
+    for a in range(0, idx_all.size, chunk):
+        ii = idx_all[a:a + chunk]
+        J = nb[ii]
+        Y = X[J] - X[refs[ii]][:, None, :]
+        G = np.concatenate([np.ones(Y.shape[:2] + (1,)), Y], axis=2)
+        Z = X[J + m]
+        GtG = np.einsum("nki,nkj->nij", G, G)
+        GtZ = np.einsum("nki,nkj->nij", G, Z)
+        lam = 1e-10 * np.trace(GtG, axis1=1, axis2=2)[:, None, None]
+        beta = np.linalg.solve(GtG + lam * np.eye(d + 1), GtZ)
+        C[ii] = beta[:, 0, :]
+        A[ii] = np.transpose(beta[:, 1:, :], (0, 2, 1))
+    return A, okm, C
+
+
+def _select(pool: _Pool, tree_cache, d: int, w: int, m_list, k_list, rng, n_test: int = 300):
+    """Grid search of (k, m) by held-out relative prediction error of the m-step change."""
+    rows = []
+    best_m: dict[int, tuple] = {}
+    for m in m_list:
+        cand = pool.valid(m)
+        if cand.size < max(k_list) + 2 * w + 2:
+            continue
+        tree = tree_cache(m, cand)
+        refs = rng.choice(cand, size=min(n_test, cand.size), replace=False)
+        for k in k_list:
+            if k + 2 * w + 1 > cand.size:
+                continue
+            # fit on the neighbours, predict the reference's own image (the reference is not a neighbour of itself
+            # because of the Theiler exclusion)
+            nb = _neighbours(pool, tree, cand, refs, k, w)
+            A, ok, C = _fit_maps(pool, refs, nb, m)
+            if ok.sum() < 10:
+                continue
+            pred = C[ok]  # the map at y = 0 is the prediction of x_{i+m}
+            actual = pool.X[refs[ok] + m]
+            change = actual - pool.X[refs[ok]]
+            err = float(np.median(np.linalg.norm(pred - actual, axis=1)) /
+                        max(np.median(np.linalg.norm(change, axis=1)), 1e-300))
+            rows.append({"neighbours": int(k), "step": int(m), "relative_error": err})
+            if m not in best_m or err < best_m[m][0]:
+                best_m[m] = (err, k, m)
+    if not best_m:
+        return None, rows
+    # the shortest step whose maps predict the change better than persistence (relative error < 1);
+    # else the step with the smallest error
+    for m in sorted(best_m):
+        if best_m[m][0] < 1.0:
+            return best_m[m], rows
+    return min(best_m.values()), rows
+
+
+def statespace_spectrum(segments, dt: float, *, names: Sequence[str] | None = None, neighbours: int | None = None,
+                        step: int | None = None, theiler: int | None = None, max_reference: int = 20_000,
+                        n_boot: int = 500, ci_level: float = 0.95, seed: int = 0,
+                        history_points: int = 200) -> StateSpaceSpectrum:
+    """Lyapunov spectrum of a measured state (see the module docstring for the method and its validation).
+
+    Parameters
+    ----------
+    segments : array (n, d) or list of arrays (n_s, d)
+        Uniformly sampled states; several segments (flights, phases) are pooled.  A non-finite row splits its
+        segment.
+    dt : float
+        Sampling interval (exponents come out in 1 / unit of ``dt``).
+    names : list of str, optional
+        Column names (recorded).
+    neighbours, step, theiler : int, optional
+        Override the automatic ``k``, ``m`` (samples) and Theiler window (samples).
+    max_reference : int
+        At most this many local maps (chains are subsampled by start offset beyond it); 100..1e6.
+    n_boot : int
+        Bootstrap resamples for the CIs (0..10000; 0: no CI).
+    ci_level : float
+    seed : int
+        Seeds the bootstrap and the held-out points of the (k, m) selection.
+
+    Returns
+    -------
+    StateSpaceSpectrum
+
+    Raises
+    ------
+    LogcheckError
+        Bad shapes, too few points for the dimension, a constant column, out-of-range options.
+    """
+    from scipy.spatial import cKDTree
+
+    wall = time.perf_counter()
+    if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
+        raise LogcheckError(f"state-space spectrum: dt must be a positive number, got {dt!r}")
+    if not 100 <= int(max_reference) <= 1_000_000:
+        raise LogcheckError(f"state-space spectrum: max_reference must be in [100, 1e6], got {max_reference}")
+    if not 0 <= int(n_boot) <= 10_000:
+        raise LogcheckError(f"state-space spectrum: n_boot must be in [0, 10000], got {n_boot}")
+    if not 0.5 <= ci_level < 1.0:
+        raise LogcheckError(f"state-space spectrum: ci_level must be in [0.5, 1), got {ci_level}")
+    segs, names = _as_segments(segments, names)
+    d = segs[0].shape[1]
+    total = sum(len(s) for s in segs)
+    if total > MAX_POINTS:
+        raise LogcheckError(f"state-space spectrum: {total} points; at most {MAX_POINTS} are supported")
+    need = 20 * (d + 1)
+    segs = [s for s in segs if len(s) >= 4]
+    total = sum(len(s) for s in segs)
+    if total < need:
+        raise LogcheckError(f"state-space spectrum: {total} usable points for {d} states; at least {need} needed "
+                            f"(20 per fitted parameter of a local map)")
+    pooled = np.concatenate(segs)
+    mu = pooled.mean(axis=0)
+    sd = pooled.std(axis=0)
+    if np.any(~(sd > 0)):
+        bad = [names[i] for i in np.flatnonzero(~(sd > 0))]
+        raise LogcheckError(f"state-space spectrum: column(s) {', '.join(bad)} constant; drop them")
+    segs_s = [(s - mu) / sd for s in segs]
+    pool = _Pool(segs_s)
+    warnings: list[str] = []
+    rng = np.random.default_rng(seed)
+    max_len = int(pool.length.max())
+    if theiler is None:
+        w = _decorrelation(segs_s, max_lag=max(1, min(500, max_len // 4)))
+        w = min(w, max(1, total // (20 * len(segs_s) + 1)))
+    else:
+        w = int(theiler)
+        if not 0 <= w <= total // 4:
+            raise LogcheckError(f"state-space spectrum: theiler must be in [0, {total // 4}] samples, got {theiler}")
+    trees: dict[int, Any] = {}
+
+    def tree_cache(m, cand):
+        if m not in trees:
+            trees[m] = cKDTree(pool.X[cand])
+        return trees[m]
+
+    m_list = [step] if step is not None else [m for m in M_CANDIDATES if m <= max(1, max_len // 8)]
+    k_list = [neighbours] if neighbours is not None else sorted({f * (d + 1) for f in K_FACTORS})
+    if step is not None and not 1 <= int(step) <= max(1, max_len // 4):
+        raise LogcheckError(f"state-space spectrum: step must be in [1, {max(1, max_len // 4)}] samples, got {step}")
+    if neighbours is not None and not d + 2 <= int(neighbours) <= 2000:
+        raise LogcheckError(f"state-space spectrum: neighbours must be in [{d + 2}, 2000], got {neighbours}")
+    k_list = [k for k in k_list if k <= MAX_NEIGHBOURS and k + 2 * w + 1 <= total // 3] or [d + 2]
+    best, selection = _select(pool, tree_cache, d, w, m_list, k_list, rng)
+    if best is None:
+        raise LogcheckError(f"state-space spectrum: too few points ({total}) for {d} states with a Theiler window "
+                            f"of {w} samples")
+    _, k, m = best
+    cand = pool.valid(m)
+    tree = tree_cache(m, cand)
+    # reference chains: per segment and start offset, i, i+m, ... while i+m stays in the segment
+    chains = []
+    for s in range(len(segs_s)):
+        L = int(pool.length[s])
+        for o in range(min(m, max(L - m, 0))):
+            loc = np.arange(o, L - m, m)
+            if loc.size:
+                chains.append((s, pool.start[s] + loc))
+    n_maps = sum(c[1].size for c in chains)
+    if n_maps > max_reference:
+        # keep whole chains, spread over segments and offsets
+        keep = rng.permutation(len(chains))
+        acc, chosen = 0, []
+        for i in keep:
+            if acc >= max_reference:
+                break
+            chosen.append(i)
+            acc += chains[i][1].size
+        chains = [chains[i] for i in sorted(chosen)]
+        warnings.append(f"{n_maps} local maps available; {acc} used (max_reference = {max_reference})")
+    refs = np.concatenate([c[1] for c in chains])
+    chain_seg = np.concatenate([np.full(c[1].size, c[0]) for c in chains])
+    chain_id = np.concatenate([np.full(c[1].size, j) for j, c in enumerate(chains)])
+    nb = _neighbours(pool, tree, cand, refs, k, w)
+    A, ok, _ = _fit_maps(pool, refs, nb, m)
+    radius_rows = nb[ok, -1]
+    radius = float(np.median(np.linalg.norm(pool.X[radius_rows] - pool.X[refs[ok]], axis=1))) if ok.any() else math.nan
+    if (~ok).any():
+        warnings.append(f"{int((~ok).sum())} reference points had fewer than {k} admissible neighbours and were skipped")
+    # QR accumulation along the chains, frame carried across chains
+    Q = np.eye(d)
+    contrib = np.zeros((refs.size, d))
+    used = np.zeros(refs.size, dtype=bool)
+    for t in range(refs.size):
+        if not ok[t]:
+            continue
+        Qn, R = np.linalg.qr(A[t] @ Q)
+        diag = np.diag(R)
+        if not np.all(np.isfinite(diag)) or np.any(diag == 0):
+            continue
+        sgn = np.where(diag < 0, -1.0, 1.0)
+        Q = Qn * sgn
+        contrib[t] = np.log(np.abs(diag))
+        used[t] = True
+    if used.sum() < 10:
+        raise LogcheckError("state-space spectrum: fewer than 10 usable local maps")
+    tau = m * dt
+    cu = contrib[used]
+    mean = cu.mean(axis=0) / tau
+    order = np.argsort(-mean, kind="stable")
+    exps = mean[order]
+    # running (sorted) estimates
+    csum = np.cumsum(cu, axis=0)
+    nh = min(history_points, cu.shape[0])
+    hi = np.unique(np.linspace(0, cu.shape[0] - 1, nh).astype(int))
+    hist = -np.sort(-(csum[hi] / (hi + 1)[:, None] / tau), axis=1)
+    hist_t = (hi + 1) * tau
+    # bootstrap by segment or block
+    seg_used = chain_seg[used]
+    n_seg = len(set(int(s) for s in seg_used))
+    if n_seg >= 10:
+        units = seg_used
+        ci_method = "segments"
+    else:
+        cid = chain_id[used]
+        units = np.zeros(cu.shape[0], dtype=np.int64)
+        per = max(1, int(math.ceil(10 / max(n_seg, 1))))
+        uid = 0
+        for s in np.unique(seg_used):
+            idx = np.flatnonzero(seg_used == s)
+            # blocks in time order within the segment: sort its maps by reference position
+            idx = idx[np.argsort(refs[used][idx], kind="stable")]
+            for part in np.array_split(idx, per):
+                units[part] = uid
+                uid += 1
+        del cid
+        ci_method = "blocks"
+    uniq, inv = np.unique(units, return_inverse=True)
+    U = len(uniq)
+    sums = np.zeros((U, d))
+    np.add.at(sums, inv, cu)
+    counts = np.bincount(inv, minlength=U).astype(float)
+    lo = np.full(d, np.nan)
+    hi_ci = np.full(d, np.nan)
+    if n_boot > 0 and U >= 2:
+        draws = rng.integers(0, U, size=(int(n_boot), U))
+        bs = sums[draws].sum(axis=1) / counts[draws].sum(axis=1)[:, None] / tau
+        bs = -np.sort(-bs, axis=1)
+        a = (1.0 - ci_level) / 2.0
+        lo = np.quantile(bs, a, axis=0)
+        hi_ci = np.quantile(bs, 1.0 - a, axis=0)
+    if U < 10:
+        warnings.append(f"only {U} resampling units: the CI is rough")
+    return StateSpaceSpectrum(
+        exponents=exps, ci_low=lo, ci_high=hi_ci, n=int(total), n_segments=len(segs_s),
+        n_reference_points=int(used.sum()), neighbours=int(k), step=int(m), dt=float(dt), theiler=int(w),
+        radius=radius, columns=names, scale=sd.tolist(), ci_level=float(ci_level), ci_method=ci_method,
+        n_boot=int(n_boot), selection=selection, history_t=hist_t, history=hist, warnings=warnings,
+        elapsed_s=time.perf_counter() - wall)
