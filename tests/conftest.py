@@ -6,9 +6,25 @@ place; tests that need them skip, saying why, when that folder is absent.
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
+
+try:  # hypothesis is a test extra; property tests import it themselves
+    from hypothesis import HealthCheck, settings
+except ImportError:  # pragma: no cover
+    settings = None
+
+if settings is not None:
+    # CI runs every property test on the same fixed examples (derandomized, a modest number of
+    # them) so a red build is reproducible; local runs stay random and explore new examples.
+    settings.register_profile(
+        "ci", derandomize=True, max_examples=40, deadline=None, print_blob=True,
+        suppress_health_check=[HealthCheck.too_slow],
+    )
+    settings.register_profile("dev", deadline=None)
+    settings.load_profile("ci" if os.environ.get("CI", "").lower() == "true" else "dev")
 
 ROOT = Path(__file__).resolve().parents[1]
 REAL_LOGS = ROOT.parent / "shared" / "real_logs"

@@ -770,41 +770,7 @@ def test_docs_list_every_parameter_with_its_default():
 
 
 # --------------------------------------------------------------------------- robustness
-
-
-from hypothesis import HealthCheck, given, settings  # noqa: E402
-from hypothesis import strategies as st  # noqa: E402
-
-_segment_st = st.tuples(st.floats(0.5, 20.0), st.floats(-3.0, 3.0), st.floats(-4.0, 4.0))
-
-
-@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(
-    segs=st.lists(_segment_st, min_size=1, max_size=8),
-    noise=st.floats(0.0, 0.3),
-    armed=st.sampled_from(["none", "all", "late"]),
-    flap=st.integers(0, 40),
-    seed=st.integers(0, 1000),
-)
-def test_any_profile_gives_a_consistent_segmentation(segs, noise, armed, flap, seed):
-    """Whatever the profile, hints and noise: valid kinds and endings, flights in
-    order, phases tiling each flight, ground spells outside the flights."""
-    t, z, x, _ = profile(segs)
-    arm = {"none": None, "all": [(t[0], True)], "late": [(t[0] + 1.0, True), (t[-1] - 1.0, False)]}[armed]
-    rng = np.random.default_rng(seed)
-    events = [(float(rng.uniform(t[0], t[-1])), "LAND_COMPLETE" if k % 2 else "NOT_LANDED") for k in range(flap)]
-    seg = segment(make_flight(t, z, x, armed=arm, events=sorted(events), z_noise=noise, seed=seed))
-    assert_tiles(seg)
-    for fl in seg.flights:
-        assert fl.ended in ("landed", "crashed", "log_end")
-        assert {p.phase for p in fl.phases} <= {"takeoff", "hover", "landing", "maneuver"}
-        assert fl.phases[0].phase == "takeoff"
-        if fl.ended != "landed":
-            assert "landing" not in kinds(fl)
-        assert t[0] - 1e-6 <= fl.start_s < fl.end_s <= t[-1] + 1e-6
-    for g in seg.ground:
-        assert not any(f.start_s + 1e-6 < g.end_s and g.start_s < f.end_s - 1e-6 for f in seg.flights)
-    json.dumps(seg.to_dict(), allow_nan=False)
+# (property tests over random profiles: tests/test_phases_property.py)
 
 
 def test_docs_override_example_is_valid(tmp_path):

@@ -88,6 +88,9 @@ def _hover_mask(vz, vh, zs, xs, ys, thr, grid, hints: _Hints, p: SegmentParams):
     Inside a hover mission item (NAV_LOITER_TIME, ...) fragments are joined
     across the whole item when the excursions stay in the hold region: the
     autopilot was holding there, so a longer gust does not split the hover.
+    A stretch that climbs or descends by more than ``hover_alt_band_m`` at
+    more than half the hold threshold on average is a slow climb or descent,
+    not a hold.
     """
     import numpy as np
 
@@ -103,6 +106,11 @@ def _hover_mask(vz, vh, zs, xs, ys, thr, grid, hints: _Hints, p: SegmentParams):
         if b - a > 2:
             wide = dataclasses.replace(p, hover_merge_gap_s=(b - a) / hz)
             still[a:b] = _merge_hold_fragments(still[a:b], zs[a:b], xs[a:b], ys[a:b], wide)
+    for a, b in _runs(still):
+        # a slow steady climb or descent under the hold threshold is not holding altitude
+        dz = abs(float(zs[b - 1] - zs[a]))
+        if dz > p.hover_alt_band_m and dz > 0.5 * thr * (b - a) / hz:
+            still[a:b] = False
     return still
 
 
