@@ -85,7 +85,8 @@ def test_100_flipped_bytes_lose_at_most_2_percent(seed):
     raw = read_dataflash_bin(p, bad)
     lost = full.n_messages - raw.n_messages
     assert 0 <= lost <= 0.02 * full.n_messages
-    assert any(w.startswith("skipped") and "messages lost" in w for w in raw.warnings)
+    # the damage is reported: bytes skipped, or headers / FMT records repaired
+    assert any(w.startswith("skipped") or "recovered" in w or "repaired" in w for w in raw.warnings)
     # every kept message sits at an offset where the clean log has a message of the same type
     for k, offs in raw.meta["offsets"].items():
         assert np.isin(offs, full.meta["offsets"][k]).all(), k

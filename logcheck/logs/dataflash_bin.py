@@ -64,7 +64,7 @@ _COL_CHARS = set(range(0x20, 0x7F))
 
 
 class _Fmt:
-    __slots__ = ("type", "name", "length", "format", "columns", "declared_length")
+    __slots__ = ("type", "name", "length", "format", "columns", "declared_length", "note")
 
     def __init__(self, type_, name, length, fmt, columns, declared_length):
         self.type = type_
@@ -73,6 +73,7 @@ class _Fmt:
         self.format = fmt
         self.columns = columns
         self.declared_length = declared_length
+        self.note = None  # what was repaired, when the definition comes from a damaged record
 
     def key(self):
         return (self.name, self.format, tuple(self.columns))
@@ -122,19 +123,176 @@ def parse_fmt_body(body: bytes) -> tuple[_Fmt | None, str | None]:
     return _Fmt(mtype, name, length, fmt_s, cols, declared), note
 
 
-def _find_headers(buf: np.ndarray) -> np.ndarray:
-    """Offsets of every ``A3 95`` pair in ``buf`` (sorted, int64)."""
-    n = len(buf)
-    if n < 2:
-        return np.zeros(0, np.int64)
-    even = buf[: (n // 2) * 2].view("<u2")
-    pos_even = np.flatnonzero(even == HEAD) * 2
-    m = (n - 1) // 2
-    odd = buf[1 : 1 + m * 2].view("<u2")
-    pos_odd = np.flatnonzero(odd == HEAD) * 2 + 1
-    out = np.concatenate([pos_even, pos_odd]).astype(np.int64)
-    out.sort(kind="stable")
+_CHUNK = 1 << 23  # bytes scanned per step: bounds the temporaries of the header search
+
+
+def _hamming(a: str, b: str) -> int:
+    """Characters that differ between ``a`` and ``b`` (a length difference counts per missing char)."""
+    return sum(x != y for x, y in zip(a, b)) + abs(len(a) - len(b))
+
+
+def _closest(value: str, options, limit: int):
+    """The unique option within ``limit`` differences of ``value`` that is closest, else None."""
+    best, best_d, tie = None, limit + 1, False
+    for o in options:
+        d = _hamming(value, o)
+        if d < best_d:
+            best, best_d, tie = o, d, False
+        elif d == best_d and o != best:
+            tie = True
+    return None if (best is None or tie) else best
+
+
+def _printable_or_none(b: bytes) -> str | None:
+    return b.decode("ascii") if all(c in _COL_CHARS for c in b) else None
+
+
+def repair_fmt_body(body: bytes) -> tuple[list[_Fmt], list[str]]:
+    """Candidate definitions for a possibly damaged 86-byte FMT body, most likely first.
+
+    An intact body of a known layout gives exactly what :func:`parse_fmt_body`
+    gives.  Otherwise the body is cross-checked against
+    :data:`~logcheck.logs.formats.KNOWN_LAYOUTS` (every layout ArduPilot wrote in
+    the logs this project was checked on) and several readings are offered,
+    each with a ``note`` saying what was repaired:
+
+    * a name cut at its first invalid character, or one character from a known
+      name, whose format and columns are (nearly) that name's known layout,
+      takes the known name (``BAT\\x1f`` -> ``BAT``, ``EKF4`` with EKF3's layout
+      -> ``EKF3``);
+    * a format or columns up to 3 characters from a known layout of the name
+      take the known ones (so ``Lng`` stays ``Lng``), whatever length the
+      format then packs into;
+    * the reading as found, and the known layouts of the name that pack into
+      the declared length.
+
+    The caller keeps the reading whose length the spacing of the messages
+    confirms best.  Returns ``(candidates, reasons)``; no candidate when the
+    body cannot be made into a valid definition.
+    """
+    from .formats import KNOWN_LAYOUTS
+
+    if len(body) < FMT_LEN - 3:
+        return [], ["truncated"]
+    mtype, declared = body[0], body[1]
+    if mtype == FMT_TYPE:
+        return [], ["type 128 is reserved for FMT"]
+    name_b, fmt_b, cols_b = _cstr(body[2:6]), _cstr(body[6:22]), _cstr(body[22:86])
+    name = name_b.decode("ascii", "replace") if name_b else ""
+    name_ok = bool(name_b) and all(c in _NAME_CHARS for c in name_b)
+    fmt_s = fmt_b.decode("ascii", "replace")
+    size = payload_size(fmt_s)
+    fmt_ok = size is not None and size + 3 <= 255
+    cols = _printable_or_none(cols_b)
+    cols_text = cols if cols is not None else cols_b.decode("ascii", "replace")
+    known = KNOWN_LAYOUTS.get(name) if name_ok else None
+    if name_ok and fmt_ok and cols is not None and known is not None and (fmt_s, cols) in known:
+        f = _make_fmt(mtype, name, fmt_s, cols, declared)
+        return [f] + _alt_lengths(f, declared), []
+
+    def dist(f, c):
+        return _hamming(f, fmt_s) + min(_hamming(c, cols_text), 9)
+
+    # names this record may really have: as found, cut at its first invalid character, one character off
+    cut = ""
+    for ch in name_b:
+        if ch not in _NAME_CHARS:
+            break
+        cut += chr(ch)
+    # a record that is valid as found may be a layout this table does not know: repair it only when it is
+    # within 3 characters of a known one; a record that is not valid as found may be further off
+    limit = 3 if (name_ok and fmt_ok and cols is not None) else 8
+    options = []  # (distance + name penalty, name penalty, name, format, columns)
+    for cand, layouts in KNOWN_LAYOUTS.items():
+        if cand == name and name_ok:
+            pen = 0
+        elif cand == cut and cut != name:
+            pen = 1
+        elif len(cand) == len(name) and _hamming(cand, name) == 1:
+            pen = 2
+        else:
+            continue
+        for f, c in layouts:
+            d = dist(f, c)
+            if d <= limit:
+                options.append((d + pen, pen, cand, f, c))
+    options.sort(key=lambda x: (x[0], x[1]))
+    out: list[_Fmt] = []
+    if options:
+        best_d = options[0][0]
+        tied = {(o[2], o[3], o[4]) for o in options if o[0] == best_d}
+        if len(tied) == 1:
+            _d, _pen, nm, f, c = options[0]
+            what = []
+            if nm != name:
+                what.append(f"name {name!r} -> {nm!r}")
+            if f != fmt_s:
+                what.append(f"format {fmt_s!r} -> {f!r}")
+            if c != cols_text:
+                what.append("columns")
+            fx = _make_fmt(mtype, nm, f, c, declared)
+            fx.note = (f"damaged FMT for {nm} (type {mtype}) repaired from the known ArduPilot layout "
+                       f"({', '.join(what)})")
+            out.append(fx)
+    if name_ok and fmt_ok:
+        cols_s = cols if cols is not None else "".join(chr(c) if c in _COL_CHARS else "_" for c in cols_b)
+        f = _make_fmt(mtype, name, fmt_s, cols_s, declared)
+        if cols is None:
+            f.note = f"FMT for {name} (type {mtype}): unprintable column names replaced by '_'"
+        out.append(f)
+        out.extend(_alt_lengths(f, declared))
+    if not out:
+        return [], ["not a valid FMT and no known layout matches"]
+    return out, []
+
+
+def _make_fmt(mtype: int, name: str, fmt_s: str, cols: str, declared: int) -> _Fmt:
+    columns = cols.split(",") if cols else []
+    return _Fmt(mtype, name, payload_size(fmt_s) + 3, fmt_s, columns, declared)
+
+
+def _alt_lengths(f: _Fmt, declared: int) -> list[_Fmt]:
+    """When ``declared`` disagrees with the packed length, the known layouts of the name that pack to it."""
+    from .formats import KNOWN_LAYOUTS
+
+    if declared == f.length:
+        return []
+    out = []
+    for fmt_s, cols in KNOWN_LAYOUTS.get(f.name, ()):
+        if payload_size(fmt_s) + 3 == declared:
+            g = _make_fmt(f.type, f.name, fmt_s, cols, declared)
+            g.note = f"damaged format of FMT {f.name} (type {f.type}) replaced by the known one of its declared length"
+            out.append(g)
     return out
+
+
+def _find_headers(buf: np.ndarray) -> np.ndarray:
+    """Offsets of every ``A3 95`` pair in ``buf`` (sorted; int32 when the file allows, else int64).
+
+    The scan goes chunk by chunk so that its temporaries stay a few MB whatever the file size.
+    """
+    n = len(buf)
+    dt = np.int32 if n < (1 << 31) - 1 else np.int64
+    if n < 2:
+        return np.zeros(0, dt)
+    parts = []
+    for a in range(0, n - 1, _CHUNK):
+        b = min(n, a + _CHUNK + 1)
+        seg = buf[a:b]
+        hit = (seg[:-1] == 0xA3) & (seg[1:] == 0x95)
+        parts.append((np.flatnonzero(hit) + a).astype(dt))
+    return np.concatenate(parts) if parts else np.zeros(0, dt)
+
+
+def _find_byte_positions(buf: np.ndarray, value: int, offset: int) -> np.ndarray:
+    """Offsets ``p`` with ``buf[p + offset] == value`` (chunked like :func:`_find_headers`)."""
+    n = len(buf)
+    parts = []
+    for a in range(0, n, _CHUNK):
+        seg = buf[a : a + _CHUNK]
+        parts.append(np.flatnonzero(seg == value).astype(np.int64) + a - offset)
+    out = np.concatenate(parts) if parts else np.zeros(0, np.int64)
+    return out[out >= 0]
 
 
 def looks_like_dataflash_bin(data: bytes) -> bool:
@@ -220,6 +378,329 @@ def decode_rows(rows: np.ndarray, fmt: _Fmt, columns: list[str]) -> dict[str, np
     return out
 
 
+_MAX_FMT_BODIES = 8192  # distinct FMT bodies examined (a real log has a few hundred)
+_FMT_FIRST = np.zeros(256, dtype=bool)
+_FMT_FIRST[list(b"ABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789")] = True
+_FMT_CHAR_OK = np.zeros(256, dtype=bool)
+_FMT_CHAR_OK[[ord(c) for c in "abBhHiIqQfdgnNZcCeELM"]] = True
+
+
+def _type_groups(hdr: np.ndarray, htype: np.ndarray):
+    """(order, starts): ``hdr[order[starts[t]:starts[t+1]]]`` are the headers of type ``t``, sorted."""
+    order = np.argsort(htype, kind="stable")
+    starts = np.concatenate([[0], np.cumsum(np.bincount(htype, minlength=256))])
+    return order, starts
+
+
+def _chain_count(hdr, order, starts, t: int, length: int) -> int:
+    """How many headers of type ``t`` have the *next* header exactly ``length`` bytes on.
+
+    Requiring the very next header (not just any header) keeps a length that
+    spans two messages (37 + 22 = 59 when BAT is always followed by POWR) from
+    scoring like the true one.
+    """
+    ii = order[starts[t] : starts[t + 1]]
+    ii = ii[ii + 1 < len(hdr)]
+    if len(ii) == 0:
+        return 0
+    return int((hdr[ii + 1].astype(np.int64) - hdr[ii] == length).sum())
+
+
+def _fmt_table(buf: np.ndarray, data: bytes, hdr: np.ndarray, htype: np.ndarray, warnings: list[str],
+               fmt_notes: list[str]):
+    """The FMT table of a log: type -> :class:`_Fmt`, cross-checked against the spacing of the messages.
+
+    Candidates are every ``A3 95 80`` header, every position whose type byte is
+    ``0x80`` with one of the two sync bytes damaged, and every header 89 bytes
+    before or after another candidate (an FMT whose own type byte was hit).
+    Each body is read with :func:`repair_fmt_body`; per message type the
+    definition whose length is confirmed by the most messages (a header of
+    the type followed, that many bytes on, by another header) wins, ties going
+    to the first intact one.  A definition no message of its type confirms is
+    moved to a type that has messages but no definition when its length chains
+    them there (an FMT whose Type byte was hit).  Returns ``(fmts, n_bad)``.
+    """
+    n = len(buf)
+    order, starts = _type_groups(hdr, htype)
+    cand = hdr[htype == FMT_TYPE].astype(np.int64)
+    # type byte 0x80 intact, exactly one sync byte damaged
+    p80 = _find_byte_positions(buf, FMT_TYPE, 2)
+    p80 = p80[(p80 + FMT_LEN <= n)]
+    one = (buf[p80] == 0xA3) ^ (buf[p80 + 1] == 0x95)
+    cand = np.union1d(cand, p80[one])
+    # cheap vectorised look at the body: first name char and first format char must be plausible
+    cand = cand[cand + FMT_LEN <= n]
+    if len(cand):
+        cand = cand[_FMT_FIRST[buf[cand + 5]] | _FMT_CHAR_OK[buf[cand + 9]]]
+    # neighbours of candidates whose type byte was hit
+    if len(cand) and len(cand) < 4 * _MAX_FMT_BODIES:
+        nb = np.concatenate([cand - FMT_LEN, cand + FMT_LEN])
+        nb = nb[(nb >= 0) & (nb + FMT_LEN <= n)]
+        nb = nb[((buf[nb] == 0xA3).astype(np.int8) + (buf[nb + 1] == 0x95) + (buf[nb + 2] == FMT_TYPE)) == 2]
+        if len(nb):
+            nb = nb[_FMT_FIRST[buf[nb + 5]] | _FMT_CHAR_OK[buf[nb + 9]]]
+        cand = np.union1d(cand, nb)
+    by_body: dict[bytes, tuple[list[_Fmt], list[str]]] = {}
+    seen_order: list[tuple[int, _Fmt, bool, list[str]]] = []  # (position, definition, intact, notes)
+    n_bad = 0
+    capped = False
+    for p in cand.tolist():
+        body = data[p + 3 : p + FMT_LEN]
+        got = by_body.get(body)
+        if got is None:
+            if len(by_body) >= _MAX_FMT_BODIES:
+                capped = True
+                continue
+            got = repair_fmt_body(body)
+            by_body[body] = got
+        defs, _why = got
+        if not defs:
+            n_bad += 1
+            continue
+        hdr_ok = data[p : p + 3] == b"\xa3\x95\x80"
+        for rank, d in enumerate(defs):  # rank 0: the most likely reading of this record
+            seen_order.append((p, d, (-rank, int(hdr_ok)), [d.note] if d.note else []))
+    if capped:
+        warnings.append(f"more than {_MAX_FMT_BODIES} distinct FMT records; the rest were not examined")
+
+    # per type, the candidate definitions and the spacing score of each
+    score_cache: dict[tuple[int, int], int] = {}
+
+    def score(t, length):
+        key = (t, length)
+        if key not in score_cache:
+            score_cache[key] = _chain_count(hdr, order, starts, t, length)
+        return score_cache[key]
+
+    counts_all = np.diff(starts)
+    per_type: dict[int, list] = {}
+    for k, (p, d, intact, notes) in enumerate(seen_order):
+        per_type.setdefault(d.type, []).append((score(d.type, d.length), intact, -k, d, notes))
+    fmts: dict[int, _Fmt] = {FMT_TYPE: _FMT_OF_FMT}
+    loose: list[tuple[_Fmt, list[str]]] = []
+    conflicts = 0
+    notes_out: list[str] = []
+    for t, opts in per_type.items():
+        opts.sort(key=lambda x: (x[0], x[1], x[2]), reverse=True)
+        best = opts[0]
+        fmts[t] = best[3]
+        notes_out.extend(best[4])
+        if best[3].declared_length != best[3].length:
+            notes_out.append(f"FMT for {best[3].name} (type {t}) declares length {best[3].declared_length} but "
+                             f"its format '{best[3].format}' packs into {best[3].length} bytes; using {best[3].length}")
+        keys = {o[3].key() for o in opts}
+        if len(keys) > 1:
+            conflicts += 1
+            for o in opts[1:]:
+                if o[0] == 0 and o[3].key() != best[3].key():
+                    loose.append((o[3], o[4]))
+        if best[0] == 0 and counts_all[t] > 0:
+            # its type has messages, none of which its length chains: the Type byte may be damaged.  (A
+            # definition of a type with no message at all is normal - logs define types they never use -
+            # and is never moved: that would serve another type's data under its name.)
+            loose.append((best[3], best[4]))
+    # orphan types: messages that chain among themselves but no definition; adopt a loose definition
+    counts = np.diff(starts)
+    used_names = {f.name for t, f in fmts.items() if not any(f is lf for lf, _ in loose)}
+    best_score = {t: opts[0][0] for t, opts in per_type.items()}
+    orphans = [t for t in np.flatnonzero(counts >= 10).tolist()
+               if t not in fmts or (t != FMT_TYPE and best_score.get(t, 0) < 0.3 * counts[t])]
+    adopted = 0
+    for o in orphans:
+        best = None
+        for f, nts in loose:
+            sc = score(o, f.length)
+            # a real type has many messages that chain; stray headers made by flipped type bytes do not
+            if counts[o] >= 10 and sc >= 0.7 * counts[o] and (best is None or sc > best[0]):
+                best = (sc, f)
+        if best is not None and best[1].name not in used_names:
+            f = best[1]
+            old_t = f.type
+            if fmts.get(old_t) is f:
+                del fmts[old_t]
+            prev = fmts.get(o)
+            if prev is not None and not any(prev is lf for lf, _ in loose):
+                loose.append((prev, []))
+            nf = _Fmt(o, f.name, f.length, f.format, f.columns, f.declared_length)
+            fmts[o] = nf
+            used_names.add(f.name)
+            loose = [(lf, x) for lf, x in loose if lf is not f]
+            adopted += 1
+            notes_out.append(f"FMT for {f.name} declares type {old_t} but its messages are type {o} "
+                             "(damaged Type byte; the spacing of the messages shows it)")
+    notes_out = list(dict.fromkeys(notes_out))
+    if len(notes_out) > 3:
+        repaired = sorted({w.split("FMT for ")[-1].split(" ")[0] for w in notes_out if "FMT for " in w})
+        shown = ", ".join(repaired[:12]) + (", ..." if len(repaired) > 12 else "")
+        warnings.append(f"{len(notes_out)} damaged FMT record(s) repaired (known ArduPilot layouts and the "
+                        f"spacing of the messages): {shown}")
+    else:
+        warnings.extend(notes_out)
+    fmt_notes[:] = notes_out
+    if conflicts:
+        warnings.append(f"{conflicts} message type(s) with conflicting FMT definitions; kept the one the spacing "
+                        "of the messages confirms")
+    return fmts, n_bad
+
+
+def _walk(buf: np.ndarray, hdr: np.ndarray, htype: np.ndarray, lens: np.ndarray, n: int):
+    """Follow the chain of messages; returns (positions, types, n_repaired) of the accepted messages.
+
+    A message is accepted when the byte after it starts another message.  At a
+    break (the next bytes are not the header of a known type) three repairs are
+    tried before resynchronising: (1) a damaged sync byte (``A3``/``95``) with a
+    type whose length leads to another header; (2) a damaged type byte with a
+    sync byte intact, the type taken from the lengths that lead to another
+    header (the one that most often follows the previous type); (3) the
+    message itself re-typed the same way.  Otherwise the walk resumes at the
+    next header whose own successor is valid, which is the next intact message.
+    """
+    known = lens[htype] > 0
+    npos = hdr[known].astype(np.int64)
+    ntyp = htype[known]
+    N = len(npos)
+    empty = np.zeros(0, np.int64)
+    if N == 0:
+        return empty, np.zeros(0, np.uint8), 0
+    nend = npos + lens[ntyp]
+    j = np.searchsorted(npos, nend)
+    jc = np.minimum(j, N - 1)
+    succ_ok = (j < N) & (npos[jc] == nend)
+    del jc
+    at_end = (nend <= n) & (nend > n - 3)
+    adjacent = succ_ok & (j == np.arange(1, N + 1))
+    brk_idx = np.flatnonzero(~adjacent)
+    starts_ok = np.flatnonzero(succ_ok | at_end)
+    # which type usually follows which (for guessing a damaged type byte)
+    a = np.flatnonzero(adjacent)
+    follow = np.bincount(ntyp[a].astype(np.int64) * 256 + ntyp[a + 1], minlength=65536).reshape(256, 256)
+    del a
+    # a type byte without definition that is common in the file is an undefined type (its FMT lost), not
+    # damage: its messages are never re-typed as some other type
+    common_undefined = (np.bincount(htype, minlength=256) >= 10) & (lens == 0)
+    type_len = np.flatnonzero(lens > 0)
+    dist_lens = np.unique(lens[type_len])
+    max_repairs = 1000 + N // 20
+    repairs = 0
+
+    def node_at(p: int) -> int:
+        i = int(np.searchsorted(npos, p))
+        return i if i < N and npos[i] == p else -1
+
+    def guess_type(p: int, prev_t: int):
+        """(type, next position) for a message at ``p`` whose type byte is doubtful."""
+        nxt = p + dist_lens
+        jj = np.minimum(np.searchsorted(npos, nxt), N - 1)
+        okl = dist_lens[npos[jj] == nxt]
+        if len(okl) != 1:
+            return None
+        cands = type_len[lens[type_len] == okl[0]]
+        if len(cands) > 1:
+            f = follow[prev_t, cands]
+            if f.max() == 0 or (f == f.max()).sum() > 1:
+                return None
+            t = int(cands[int(np.argmax(f))])
+        else:
+            t = int(cands[0])
+        return t, int(p + okl[0])
+
+    ranges: list[tuple[int, int]] = []
+    extra_p: list[int] = []
+    extra_t: list[int] = []
+    k = int(starts_ok[0]) if len(starts_ok) else N
+    while k < N:
+        m = int(brk_idx[np.searchsorted(brk_idx, k)])
+        if succ_ok[m]:
+            ranges.append((k, m))
+            k = int(j[m])
+            continue
+        e = int(nend[m])
+        if e > n:  # the last message is cut
+            if m > k:
+                ranges.append((k, m - 1))
+            break
+        if at_end[m]:
+            ranges.append((k, m))
+            break
+        fixed = None
+        hdr_at_e = e + 3 <= n and buf[e] == 0xA3 and buf[e + 1] == 0x95
+        if hdr_at_e and common_undefined[buf[e + 2]]:
+            # followed by a message of a type the log does not define: keep this one, skip the undefined ones
+            ranges.append((k, m))
+            i = int(np.searchsorted(starts_ok, m + 1))
+            k = int(starts_ok[i]) if i < len(starts_ok) else N
+            continue
+        if repairs < max_repairs and e + 3 <= n:
+            prev_t = int(ntyp[m])
+            t = int(buf[e + 2])
+            sync = int(buf[e] == 0xA3) + int(buf[e + 1] == 0x95)
+            chain = []  # damaged messages recovered one after another
+            pos, pt = e, prev_t
+            for _ in range(4):
+                if pos + 3 > n:
+                    break
+                t = int(buf[pos + 2])
+                sync = int(buf[pos] == 0xA3) + int(buf[pos + 1] == 0x95)
+                got = None
+                if lens[t] > 0 and sync < 2:
+                    nx = pos + int(lens[t])
+                    if nx <= n and (n - nx < 3 or node_at(nx) >= 0):
+                        got = (t, nx)
+                if got is None and sync >= 1 and not common_undefined[t]:
+                    got = guess_type(pos, pt)
+                if got is None:
+                    break
+                chain.append((pos, got[0]))
+                pos, pt = got[1], got[0]
+                if n - pos < 3 or node_at(pos) >= 0:
+                    fixed = pos
+                    break
+            if fixed is not None:
+                repairs += len(chain)
+                ranges.append((k, m))
+                for cp, ct in chain:
+                    extra_p.append(cp)
+                    extra_t.append(ct)
+            elif m > 0 and repairs < max_repairs:
+                # the message itself may carry a damaged type byte
+                got = guess_type(int(npos[m]), int(ntyp[m - 1]) if m > k else prev_t)
+                if got is not None and got[0] != int(ntyp[m]):
+                    repairs += 1
+                    if m > k:
+                        ranges.append((k, m - 1))
+                    extra_p.append(int(npos[m]))
+                    extra_t.append(got[0])
+                    fixed = got[1]
+        if fixed is not None:
+            if n - fixed < 3:
+                break
+            k = node_at(fixed)
+            continue
+        if hdr_at_e:
+            ranges.append((k, m))  # the next header is intact but of no defined type: this message is whole
+        elif m > k:
+            ranges.append((k, m - 1))
+        i = int(np.searchsorted(starts_ok, m + 1))
+        k = int(starts_ok[i]) if i < len(starts_ok) else N
+    accepted = np.zeros(N + 1, dtype=np.int32)
+    if ranges:
+        r = np.array(ranges, dtype=np.int64)
+        np.add.at(accepted, r[:, 0], 1)
+        np.add.at(accepted, r[:, 1] + 1, -1)
+    acc = np.cumsum(accepted[:-1]) > 0
+    del accepted, nend, j, succ_ok, at_end, adjacent, brk_idx, starts_ok
+    apos = npos[acc]
+    atyp = ntyp[acc]
+    if extra_p:
+        apos = np.concatenate([apos, np.asarray(extra_p, np.int64)])
+        atyp = np.concatenate([atyp, np.asarray(extra_t, np.uint8)])
+        o = np.argsort(apos, kind="stable")
+        apos, atyp = apos[o], atyp[o]
+        keep = np.concatenate([[True], apos[1:] != apos[:-1]])
+        apos, atyp = apos[keep], atyp[keep]
+    return apos, atyp, len(extra_p)
+
+
 def read_dataflash_bin(path: Path, data: bytes) -> RawLog:
     """Decode a DataFlash binary log held in ``data`` (see the module docstring)."""
     raw = RawLog(path=Path(path), format="dataflash-bin")
@@ -231,94 +712,22 @@ def read_dataflash_bin(path: Path, data: bytes) -> RawLog:
     hdr = hdr[hdr + 2 < n]
     htype = buf[hdr + 2]
 
-    # -- FMT table -------------------------------------------------------
-    fmts: dict[int, _Fmt] = {FMT_TYPE: _FMT_OF_FMT}
+    # -- FMT table, cross-checked against the spacing of the messages ----
     fmt_notes: list[str] = []
-    n_bad_fmt = 0
-    conflicts = 0
-    for p in hdr[htype == FMT_TYPE].tolist():
-        if p + FMT_LEN > n:
-            continue
-        f, note = parse_fmt_body(data[p + 3 : p + FMT_LEN])
-        if f is None:
-            n_bad_fmt += 1
-            continue
-        old = fmts.get(f.type)
-        if f.type == FMT_TYPE:
-            continue
-        if old is None:
-            fmts[f.type] = f
-            if note:
-                fmt_notes.append(note)
-        elif old.key() != f.key():
-            conflicts += 1
-    warnings.extend(fmt_notes)
-    if conflicts:
-        warnings.append(f"{conflicts} FMT redefinition(s) with a different layout ignored (first definition kept)")
-
+    fmts, n_bad_fmt = _fmt_table(buf, data, hdr, htype, warnings, fmt_notes)
+    if fmt_notes:
+        raw.meta["fmt_repairs"] = fmt_notes
     lens = np.zeros(256, dtype=np.int64)
     for t, f in fmts.items():
         lens[t] = f.length
 
-    # -- chain of accepted messages ---------------------------------------
-    known = lens[htype] > 0
-    npos = hdr[known]
-    ntyp = htype[known]
-    N = len(npos)
-    accepted = np.zeros(N, dtype=bool)
-    if N:
-        nend = npos + lens[ntyp]
-        # successor index: in a clean stretch it is simply the next header, so binary-search only the rest
-        j = np.arange(1, N + 1, dtype=np.int64)
-        rest = np.flatnonzero(npos[1:] != nend[:-1])
-        rest = np.append(rest, N - 1)
-        j[rest] = np.searchsorted(npos, nend[rest])
-        jc = np.minimum(j, N - 1)
-        is_node = (j < N) & (npos[jc] == nend)
-        # status: 0 successor is a known header, 1 end of file, 2 unknown-type header, 3 dead, 4 truncated
-        status = np.full(N, 3, dtype=np.int8)
-        status[is_node] = 0
-        odd = np.flatnonzero(~is_node)
-        hj = np.minimum(np.searchsorted(hdr, nend[odd]), len(hdr) - 1)
-        is_hdr = np.zeros(N, dtype=bool)
-        is_hdr[odd] = hdr[hj] == nend[odd]
-        status[is_hdr] = 2
-        eof = (nend <= n) & (nend > n - 3) & (status == 3)
-        status[eof] = 1
-        status[nend > n] = 4
-        brk = ~((status == 0) & (j == np.arange(1, N + 1)))
-        brk_idx = np.flatnonzero(brk)  # never empty: the last node always breaks
-
-        ranges: list[tuple[int, int]] = []
-        k = 0
-
-        while k < N:
-            m = int(brk_idx[np.searchsorted(brk_idx, k)])
-            s = int(status[m])
-            if s == 0:
-                ranges.append((k, m))
-                k = int(j[m])
-            elif s == 1:
-                ranges.append((k, m))
-                break
-            elif s == 2:
-                ranges.append((k, m))
-                k = int(np.searchsorted(npos, nend[m]))
-            else:
-                if m > k:
-                    ranges.append((k, m - 1))
-                k = int(np.searchsorted(npos, npos[m] + 1))
-        if ranges:
-            d = np.zeros(N + 1, dtype=np.int32)
-            a = np.array(ranges, dtype=np.int64)
-            np.add.at(d, a[:, 0], 1)
-            np.add.at(d, a[:, 1] + 1, -1)
-            accepted = np.cumsum(d[:-1]) > 0
-        del j, jc, is_node, status, hj, is_hdr, eof, brk, brk_idx, nend, known, rest, odd  # bound peak memory
-    apos = npos[accepted]
-    atyp = ntyp[accepted]
+    # -- chain of accepted messages, with repairs of damaged headers ------
+    apos, atyp, n_repaired = _walk(buf, hdr, htype, lens, n)
+    if n_repaired:
+        warnings.append(f"{n_repaired} message(s) with a damaged header recovered (sync or type byte repaired "
+                        "from the spacing of the messages)")
     aend = apos + lens[atyp]
-    del npos, ntyp, accepted
+    raw.meta["headers_repaired"] = n_repaired
 
     # -- skipped bytes -----------------------------------------------------
     if len(apos):
@@ -334,10 +743,10 @@ def read_dataflash_bin(path: Path, data: bytes) -> RawLog:
     skipped = int(gap_len[gi].sum()) if len(gi) else 0
     places = len(gi)
     lost = 0
-    for g in gi.tolist():
-        a, b = int(gap_starts[g]), int(apos[g])
-        lo, hi = np.searchsorted(hdr, [a, b])
-        lost += max(1, int(hi - lo))
+    if len(gi):
+        lo = np.searchsorted(hdr, gap_starts[gi])
+        hi = np.searchsorted(hdr, apos[gi])
+        lost = int(np.maximum(1, hi - lo).sum())
     tail_len = len(tail)
     tail_is_pad = tail_len == 0 or tail.count(b"\xff") == tail_len or tail.count(b"\x00") == tail_len
     head2 = tail[:2]
