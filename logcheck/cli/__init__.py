@@ -22,6 +22,7 @@ _COMMAND_MODULES = (
     "cmd_model",
     "cmd_segment",
     "cmd_simulate",
+    "cmd_spectrum",
     "cmd_version",
 )
 

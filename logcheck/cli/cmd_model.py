@@ -7,7 +7,12 @@ from typing import List, Optional
 
 import typer
 
+from ._checks import bounded_float, check_input_file, check_output_file
 from .app import app, emit_warnings, print_json
+
+
+#: most densities one run computes (each is a full spectrum per phase)
+MAX_DENSITIES = 20
 
 
 @app.command("model")
@@ -15,7 +20,8 @@ def model_cmd(
     preset: Optional[str] = typer.Option(None, "--preset", help="Parameter preset (default f450-tethered; see --list-presets)."),
     params_path: Optional[Path] = typer.Option(None, "--params", help="Parameter TOML file (may set base = \"<preset>\")."),
     phase: str = typer.Option("all", "--phase", help="takeoff, hover, landing or all."),
-    density: Optional[List[float]] = typer.Option(None, "--density", help="Cable density in g/cm^3 (repeatable; the first is the baseline). Default: the parameter set's list."),
+    density: Optional[List[float]] = typer.Option(None, "--density", help="Cable density in g/cm^3 (repeatable; the first is the baseline). Default: the parameter set's list.",
+                                                  callback=bounded_float("--density", 0.0, 30.0)),
     method: str = typer.Option("spectrum", "--method", help="spectrum (full sorted Benettin/QR spectrum) or paper (the paper's procedure)."),
     variant: str = typer.Option("consistent", "--variant", help="Model variant: consistent (Newton-Euler) or paper (Eq. (23) as printed)."),
     json_out: bool = typer.Option(False, "--json", help="Print JSON."),
@@ -26,6 +32,7 @@ def model_cmd(
     set_: Optional[List[str]] = typer.Option(None, "--set", help="Parameter override SECTION.KEY=VALUE in TOML syntax (repeatable), e.g. phase.hover.speed_gain_1_s=0 or cable.anchor_m=[1,0,0]."),
     list_presets_flag: bool = typer.Option(False, "--list-presets", help="List the bundled presets and exit."),
     quiet: bool = typer.Option(False, "--quiet", help="No warnings on stderr."),
+    closed_loop: bool = typer.Option(False, "--closed-loop", help="Also the closed loop's spectrum (airframe + ArduCopter-like cascade, 23 states, Benettin/QR; 10-30 s per phase and density)."),
 ) -> None:
     """Lyapunov spectra of the tethered-UAV model for each phase and cable density.
 
@@ -57,6 +64,12 @@ def model_cmd(
         raise ParameterError(f"--t-end: must be in (0, 1e5] s, got {t_end:g}")
     if plot is not None and plot.suffix.lower() not in (".png", ".pdf", ".svg"):
         raise LogcheckError(f"{plot}: --plot needs a .png, .pdf or .svg file name")
+    check_output_file(plot, option="--plot")
+    check_input_file(params_path, "TOML file")
+    if density and len(density) > MAX_DENSITIES:
+        raise ParameterError(f"--density: at most {MAX_DENSITIES} densities, got {len(density)}")
+    if len(set_ or []) + len(switch or []) > 200:
+        raise ParameterError("--set/--switch: at most 200 overrides")
     overrides = {k: v for k, v in (_parse_assignment(s, "--set") for s in (set_ or []))}
     switches = {k: v for k, v in (_parse_assignment(s, "--switch") for s in (switch or []))}
     params = load_params(preset=preset, path=params_path, overrides=overrides or None)
@@ -70,6 +83,13 @@ def model_cmd(
     warnings = list(params.warnings)
     for r in results:
         warnings.extend(w for w in r.warnings if w not in warnings)
+    cl = []
+    if closed_loop:
+        from logcheck.model.closed_loop import closed_loop_spectrum
+
+        cl = [closed_loop_spectrum(params, r.phase, r.density_g_cm3, variant=variant) for r in results]
+        for c in cl:
+            warnings.extend(w for w in c.warnings if w not in warnings)
     emit_warnings(warnings, quiet)
     if plot is not None:
         _plot(results, plot, params.name, method, variant)
@@ -92,6 +112,10 @@ def model_cmd(
                 for r in results
             ],
         }
+        for row, c in zip(out["results"], cl):
+            row["closed_loop"] = {k: v for k, v in c.to_dict().items()
+                                  if k in ("spectrum", "states", "sum", "trace_mean", "eigen_real_parts", "status",
+                                           "operating_point", "definition")}
         from logcheck._versions import versions
 
         out["parameters"]["versions"] = versions()
@@ -100,6 +124,26 @@ def model_cmd(
         title = (f"logcheck model: {params.name} ({params.source}), variant {variant}, method {method}, "
                  f"T = {results[0].parameters['spectrum_settings']['t_end']:g} s")
         typer.echo(format_table(results, title=title))
+        if cl:
+            typer.echo(_closed_loop_text(results, cl))
+
+
+def _closed_loop_text(results, cl) -> str:
+    """Sorted open-loop spectrum beside the closed loop's, per phase and density."""
+    lines = ["", "Sorted spectra (1/s): open loop (the paper's model: 12 states, fixed thrust law, no attitude "
+             "control) beside the closed loop (airframe + ArduCopter-like cascade: 23 states)"]
+    for r, c in zip(results, cl):
+        lines.append("")
+        lines.append(f"{r.phase}, ρ = {r.density_g_cm3:g} g/cm³" + ("" if c.status == "ok" else f"  (closed loop: {c.status})"))
+        lines.append(f"  {'#':>3}  {'open loop':>12}  {'closed loop':>12}")
+        for i in range(max(len(r.spectrum), len(c.spectrum))):
+            o = f"{r.spectrum[i]:12.5g}" if i < len(r.spectrum) else " " * 12
+            k = f"{c.spectrum[i]:12.5g}" if i < len(c.spectrum) else " " * 12
+            lines.append(f"  {i + 1:>3}  {o}  {k}")
+        lines.append(f"  sum  {float(sum(r.spectrum)):12.5g}  {c.sum:12.5g}")
+    lines.append("")
+    lines.append("closed-loop states: " + ", ".join(cl[0].states))
+    return "\n".join(lines)
 
 
 def _parse_assignment(text: str, option: str):
