@@ -170,6 +170,20 @@ def decode_rows(rows: np.ndarray, md: MsgDef, fields: list[str] | None = None) -
 
 
 def decode(u8: np.ndarray, start: np.ndarray, plen: np.ndarray, md: MsgDef,
-           fields: list[str] | None = None) -> dict[str, np.ndarray]:
-    """Decode the payloads at ``start`` (lengths ``plen``) of message ``md`` into columns."""
-    return decode_rows(payload_rows(u8, start, plen, md.size), md, fields)
+           fields: list[str] | None = None, chunk: int = 1 << 13) -> dict[str, np.ndarray]:
+    """Decode the payloads at ``start`` (lengths ``plen``) of message ``md`` into columns.
+
+    Payloads are gathered ``chunk`` at a time into preallocated columns, so
+    the temporaries stay at ``chunk`` payloads whatever the number of messages.
+    """
+    m = len(start)
+    if m <= chunk:
+        return decode_rows(payload_rows(u8, start, plen, md.size), md, fields)
+    want = [(f, k) for f, k, _n in md.fields if fields is None or f in fields]
+    cols = {f: np.empty((m,) + md.dtype[f].shape, dtype=md.dtype[f].base) for f, _k in want}
+    for a in range(0, m, chunk):
+        b = min(m, a + chunk)
+        rec = payload_rows(u8, start[a:b], plen[a:b], md.size).view(md.dtype).reshape(-1)
+        for f, _k in want:
+            cols[f][a:b] = rec[f]
+    return {f: (_decode_strings(cols[f]) if k == "str" else cols[f]) for f, k in want}

@@ -42,9 +42,6 @@ import numpy as np
 MIN_TS = 631152000 * 10**6
 MAX_TS = 4102444800 * 10**6
 
-#: Bytes scanned per block when looking for packet markers (bounds the temporaries).
-_BLOCK = 1 << 22
-
 
 def _crc_tables() -> tuple[np.ndarray, np.ndarray]:
     """Tables of the MAVLink X.25 (CRC-16/MCRF4XX) update: one byte (256 entries) and two bytes (65536)."""
@@ -205,24 +202,20 @@ class Frames:
         return self.pos + np.where(self.v2, 18, 14)
 
 
-def _marker_positions(u8: np.ndarray) -> np.ndarray:
-    """Record starts r (marker at r + 8) with a plausible timestamp, scanned block by block."""
+def _marker_positions(u8: np.ndarray, lo: int = 0, hi: int | None = None) -> np.ndarray:
+    """Record starts r in [lo, hi) (marker at r + 8) with a plausible timestamp."""
     n = len(u8)
-    if n < 10:
+    hi = n if hi is None else min(hi, n)
+    a, b = lo + 8, min(hi + 8, n - 1)  # a marker needs its length byte after it
+    if b <= a:
         return np.zeros(0, dtype=np.int64)
-    win8 = np.lib.stride_tricks.sliding_window_view(u8, 8)
-    out = []
-    for a in range(8, n - 1, _BLOCK):  # a marker needs its length byte after it
-        b = min(a + _BLOCK, n - 1)
-        blk = u8[a:b]
-        m = np.flatnonzero((blk == 0xFE) | (blk == 0xFD))
-        if not len(m):
-            continue
-        r = m.astype(np.int64) + (a - 8)
-        ts = np.ascontiguousarray(win8[r]).view(">u8").reshape(-1)
-        keep = (ts >= MIN_TS) & (ts <= MAX_TS)
-        out.append(r[keep])
-    return np.concatenate(out) if out else np.zeros(0, dtype=np.int64)
+    blk = u8[a:b]
+    m = np.flatnonzero((blk == 0xFE) | (blk == 0xFD))
+    if not len(m):
+        return np.zeros(0, dtype=np.int64)
+    r = m.astype(np.int64) + lo
+    ts = rows_at(u8, r, 8).view(">u8").reshape(-1)
+    return r[(ts >= MIN_TS) & (ts <= MAX_TS)]
 
 
 def _record_len(u8: np.ndarray, r: np.ndarray) -> np.ndarray:
@@ -250,7 +243,56 @@ def _headers(u8: np.ndarray, r: np.ndarray):
     return v2, plen, msgid, sysid, compid, incompat
 
 
-def frame_tlog(u8: np.ndarray, crc_extra_of) -> Frames:
+#: Longest record: timestamp + MAVLink 2 header, 255 payload bytes, CRC and signature.
+_MAX_RECORD = 8 + 10 + 255 + 2 + 13
+
+
+def _window(u8: np.ndarray, lo: int, hi: int, crc_extra_of):
+    """Candidates with start in [lo, hi) and everything the walk needs about them."""
+    n = len(u8)
+    r = _marker_positions(u8, lo, hi)
+    ts_ok = np.ones(len(r), dtype=bool)
+    # rescue records whose timestamp is damaged: a packet marker exactly where a record ends
+    for _ in range(4):
+        if not len(r):
+            break
+        end = r + _record_len(u8, r)
+        cand = end[np.append(end[:-1] != r[1:], True)]  # ends that are not simply the next candidate
+        cand = cand[(cand + 9 < n) & (cand < hi)]
+        at = np.minimum(np.searchsorted(r, cand), len(r) - 1)
+        cand = np.unique(cand[r[at] != cand])
+        cand = cand[(u8[cand + 8] == 0xFE) | (u8[cand + 8] == 0xFD)]
+        if not len(cand):
+            break
+        cand = cand[_crc_ok(u8, cand, crc_extra_of)]
+        if not len(cand):
+            break
+        r = np.concatenate([r, cand])
+        ts_ok = np.concatenate([ts_ok, np.zeros(len(cand), bool)])
+        o = np.argsort(r, kind="stable")
+        r, ts_ok = r[o], ts_ok[o]
+    N = len(r)
+    end = r + _record_len(u8, r) if N else np.zeros(0, np.int64)
+    complete = end <= n
+    crc_ok = np.zeros(N, dtype=bool)
+    unknown = np.zeros(N, dtype=bool)
+    if complete.any():
+        crc_ok[complete], unknown[complete] = _crc_ok(u8, r[complete], crc_extra_of, with_unknown=True)
+    # successor of every candidate: in a clean stretch simply the next candidate
+    j = np.arange(1, N + 1, dtype=np.int64)
+    if N:
+        rest = np.append(np.flatnonzero(r[1:] != end[:-1]), N - 1)
+        j[rest] = np.searchsorted(r, end[rest])
+    is_node = (j < N) & (r[np.minimum(j, max(N - 1, 0))] == end)
+    # status: 0 successor is a candidate, 1 ends at EOF, 3 dead end, 4 cut by EOF
+    status = np.full(N, 3, dtype=np.int8)
+    status[is_node] = 0
+    status[end == n] = 1
+    status[~complete] = 4
+    return r, end, ts_ok, crc_ok, unknown, j, status, is_node
+
+
+def frame_tlog(u8: np.ndarray, crc_extra_of, window: int = 1 << 20) -> Frames:
     """Find and CRC-check every record of a tlog buffer (see the module docstring).
 
     Parameters
@@ -259,110 +301,100 @@ def frame_tlog(u8: np.ndarray, crc_extra_of) -> Frames:
         The file's bytes.
     crc_extra_of : callable
         ``crc_extra_of(ids) -> (extra uint8 array, known bool array)`` for an array of message ids.
+    window : int
+        Bytes of record starts framed per pass: the temporaries are bounded by
+        a fixed multiple of the window, whatever the content (a file dense
+        with plausible-looking records costs no more than one window at a time).
     """
     n = len(u8)
-    r = _marker_positions(u8)
-    ts_ok = np.ones(len(r), dtype=bool)
-    # rescue records whose timestamp is damaged: a packet marker exactly where a record ends
-    for _ in range(4):
-        if not len(r):
-            break
-        end = r + _record_len(u8, r)
-        cand = end[np.append(end[:-1] != r[1:], True)]  # ends that are not simply the next candidate
-        cand = cand[cand + 9 < n]
-        at = np.minimum(np.searchsorted(r, cand), len(r) - 1)
-        cand = np.unique(cand[r[at] != cand])
-        cand = cand[(u8[cand + 8] == 0xFE) | (u8[cand + 8] == 0xFD)]
-        if not len(cand):
-            break
-        ok_c = _crc_ok(u8, cand, crc_extra_of)
-        cand = cand[ok_c]
-        if not len(cand):
-            break
-        r = np.concatenate([r, cand])
-        ts_ok = np.concatenate([ts_ok, np.zeros(len(cand), bool)])
-        o = np.argsort(r, kind="stable")
-        r, ts_ok = r[o], ts_ok[o]
-    N = len(r)
-    empty = Frames(pos=np.zeros(0, np.int64), v2=np.zeros(0, bool), plen=np.zeros(0, np.uint8),
-                   sysid=np.zeros(0, np.uint8), compid=np.zeros(0, np.uint8), msgid=np.zeros(0, np.int32),
-                   ts_us=np.zeros(0, np.uint64), ts_ok=np.zeros(0, bool), ok=np.zeros(0, bool),
-                   unknown=np.zeros(0, bool), bytes_skipped=n, skip_places=1 if n else 0)
-    if N == 0:
-        return empty
-    rlen = _record_len(u8, r)
-    end = r + rlen
-    complete = end <= n
-    crc_ok = np.zeros(N, dtype=bool)
-    unknown = np.zeros(N, dtype=bool)
-    crc_ok[complete], unknown[complete] = _crc_ok(u8, r[complete], crc_extra_of, with_unknown=True)
-
-    # successor of every candidate: in a clean stretch simply the next candidate
-    j = np.arange(1, N + 1, dtype=np.int64)
-    rest = np.flatnonzero(r[1:] != end[:-1])
-    rest = np.append(rest, N - 1)
-    j[rest] = np.searchsorted(r, end[rest])
-    jc = np.minimum(j, N - 1)
-    is_node = (j < N) & (r[jc] == end)
-    del jc, rest
-    # status: 0 successor is a candidate, 1 ends at EOF, 3 dead end, 4 cut by EOF
-    status = np.full(N, 3, dtype=np.int8)
-    status[is_node] = 0
-    status[end == n] = 1
-    status[~complete] = 4
-    good = np.flatnonzero(crc_ok & ts_ok & ((status == 0) | (status == 1)))
-    brk_idx = np.flatnonzero(~(is_node & (j == np.arange(1, N + 1))))  # never empty: the last one breaks
-    del is_node
-
-    def resync(p: int) -> int:
-        i = int(np.searchsorted(r, p))
-        g = int(np.searchsorted(good, i))
-        return int(good[g]) if g < len(good) else N
-
-    ranges: list[tuple[int, int]] = []
+    out = {k: [] for k in ("r", "end", "ts_ok", "crc_ok", "unknown")}
     tail = 0
-    k = 0 if (r[0] == 0 and (ts_ok[0] or crc_ok[0])) else resync(0)
-    while k < N:
-        m = int(brk_idx[np.searchsorted(brk_idx, k)])
-        s = int(status[m])
-        if s == 4:
-            if m > k:
-                ranges.append((k, m - 1))
-            tail = n - int(r[m])
+    mode, p = "start", 0  # "sync": a record starts exactly at p; "resync": look for one from p
+    lo = 0
+    while lo < n and mode != "done":
+        hi = lo + window
+        # candidates up to two records past the window, so that the status of those before hi is exact
+        r, end, ts_ok, crc_ok, unknown, j, status, is_node = _window(u8, lo, hi + 2 * _MAX_RECORD, crc_extra_of)
+        N = len(r)
+        nb = int(np.searchsorted(r, hi))  # candidates accepted in this pass start before hi
+        trusted = nb if hi + _MAX_RECORD >= n else int(np.searchsorted(r, hi + _MAX_RECORD))
+        good = np.flatnonzero(crc_ok[:trusted] & ts_ok[:trusted] & ((status[:trusted] == 0) | (status[:trusted] == 1)))
+        brk = ~(is_node & (j == np.arange(1, N + 1)))
+        if nb:
+            brk[nb - 1] = True  # stop at the window's edge
+        brk_idx = np.flatnonzero(brk)
+
+        def resync(q: int) -> int:
+            g = int(np.searchsorted(good, int(np.searchsorted(r, q))))
+            return int(good[g]) if g < len(good) else N
+
+        if mode == "start":
+            k = 0 if (N and r[0] == 0) else resync(0)
+        elif mode == "sync":
+            k = int(np.searchsorted(r, p))
+            if k >= N or r[k] != p:
+                k = resync(p)
+        else:
+            k = resync(p)
+        ranges: list[tuple[int, int]] = []
+        mode, p = "resync", hi
+        while k < nb:
+            m = int(brk_idx[np.searchsorted(brk_idx, k)])
+            s_ = int(status[m])
+            if s_ == 4:
+                if m > k:
+                    ranges.append((k, m - 1))
+                tail = n - int(r[m])
+                mode = "done"
+                break
+            ranges.append((k, m))
+            if s_ == 0:
+                k = int(j[m])
+                if k >= nb:
+                    mode, p = "sync", int(r[k])
+            elif s_ == 1:
+                mode = "done"
+                break
+            elif n - int(end[m]) < 10 and (crc_ok[m] or unknown[m]):  # too few bytes left for a record
+                tail = n - int(end[m])
+                mode = "done"
+                break
+            else:  # dead end: resume after this record, or inside it when its own CRC failed
+                q = int(end[m]) if crc_ok[m] or unknown[m] else int(r[m]) + 1
+                k = resync(q)
+                if k >= nb:
+                    mode, p = "resync", max(q, hi)
+        if ranges:
+            acc = np.zeros(N + 1, dtype=np.int32)
+            a = np.asarray(ranges, dtype=np.int64)
+            np.add.at(acc, a[:, 0], 1)
+            np.add.at(acc, a[:, 1] + 1, -1)
+            sel = np.flatnonzero(np.cumsum(acc[:-1]) > 0)
+            for key, arr in (("r", r), ("end", end), ("ts_ok", ts_ok), ("crc_ok", crc_ok), ("unknown", unknown)):
+                out[key].append(arr[sel])
+        if mode == "resync" and p >= n:
             break
-        ranges.append((k, m))
-        if s == 0:
-            k = int(j[m])
-        elif s == 1:
-            break
-        else:  # dead end: resume after this record, or inside it when its own CRC failed
-            k = resync(int(end[m]) if crc_ok[m] or unknown[m] else int(r[m]) + 1)
-    del j, status, good, brk_idx
-    acc = np.zeros(N + 1, dtype=np.int32)
-    if ranges:
-        a = np.asarray(ranges, dtype=np.int64)
-        np.add.at(acc, a[:, 0], 1)
-        np.add.at(acc, a[:, 1] + 1, -1)
-    sel = np.flatnonzero(np.cumsum(acc[:-1]) > 0)
-    del acc
-    pos = r[sel]
-    pend = np.minimum(end[sel], n)
+        lo = hi
+    cat = {k: (np.concatenate(v) if v else None) for k, v in out.items()}
+    if cat["r"] is None or not len(cat["r"]):
+        return Frames(pos=np.zeros(0, np.int64), v2=np.zeros(0, bool), plen=np.zeros(0, np.uint8),
+                      sysid=np.zeros(0, np.uint8), compid=np.zeros(0, np.uint8), msgid=np.zeros(0, np.int32),
+                      ts_us=np.zeros(0, np.uint64), ts_ok=np.zeros(0, bool), ok=np.zeros(0, bool),
+                      unknown=np.zeros(0, bool), bytes_skipped=n - tail,
+                      skip_places=1 if n - tail > 0 else 0, tail_bytes=tail)
+    pos = cat["r"]
+    pend = np.minimum(cat["end"], n)
     if len(pos) > 1:  # a bad packet whose length pointed past the next accepted record covers up to it
         pend[:-1] = np.minimum(pend[:-1], pos[1:])
     covered = int((pend - pos).sum())
-    gaps = (pos[1:] > pend[:-1]).sum() + (1 if len(pos) and pos[0] > 0 else 0)
-    last = int(pend[-1]) if len(pos) else 0
-    trailing = n - last - tail
-    if trailing > 0:
+    gaps = int((pos[1:] > pend[:-1]).sum()) + (1 if pos[0] > 0 else 0)
+    if n - int(pend[-1]) - tail > 0:
         gaps += 1
-    if not len(pos):
-        gaps = 1 if n - tail > 0 else 0
-    skipped = n - covered - tail
     v2, plen, msgid, sysid, compid, _inc = _headers(u8, pos)
-    ts = np.ascontiguousarray(np.lib.stride_tricks.sliding_window_view(u8, 8)[pos]).view(">u8").reshape(-1)
+    ts = rows_at(u8, pos, 8).view(">u8").reshape(-1)
     return Frames(pos=pos, v2=v2, plen=plen, sysid=sysid, compid=compid, msgid=msgid,
-                  ts_us=ts.astype(np.uint64), ts_ok=ts_ok[sel], ok=crc_ok[sel], unknown=unknown[sel],
-                  bytes_skipped=int(skipped), skip_places=int(gaps), tail_bytes=int(tail))
+                  ts_us=ts.astype(np.uint64), ts_ok=cat["ts_ok"], ok=cat["crc_ok"], unknown=cat["unknown"],
+                  bytes_skipped=int(n - covered - tail), skip_places=gaps, tail_bytes=int(tail))
 
 
 def _crc_ok(u8: np.ndarray, r: np.ndarray, crc_extra_of, with_unknown: bool = False):
