@@ -763,9 +763,11 @@ def test_despike_is_a_running_median():
 
 def test_docs_list_every_parameter_with_its_default():
     doc = (Path(__file__).resolve().parents[1] / "docs" / "phases.md").read_text()
+    ranges = SegmentParams.ranges()
     for name, default, unit, text in SegmentParams.describe():
         shown = str(default).lower() if isinstance(default, bool) else str(default)
-        row = f"| `{name}` | {shown} | {unit} | " + text.replace("|", "\\|") + " |"
+        rng = f"{ranges[name][0]} .. {ranges[name][1]}" if name in ranges else "true / false"
+        row = f"| `{name}` | {shown} | {unit} | {rng} | " + text.replace("|", "\\|") + " |"
         assert row in doc, row
 
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import functools
 import json
+import math
 
 import numpy as np
 import pytest
@@ -126,6 +127,137 @@ def test_five_flight_tlog_hovers_where_the_pilot_held_position():
                 longest = max(longest, ts[k - 1] - start)
                 start = None
         assert longest < p.min_hover_s, f"flight {i} holds still for {longest:.1f} s"
+
+
+# --------------------------------------------------------------------------- takeoff to the end of the climb
+
+AUTO_MISSIONS = "ac357_pixhawk_quad_auto_missions_2018-09-17.tlog"
+
+
+def _raw_altitude(f):
+    z = f.position["z_m"]
+    return np.asarray(z.index, dtype=float), z.to_numpy(dtype=float)
+
+
+def _initial_climb_top(t, z, t_lift, drop_m=1.5, hold_s=10.0, band_m=1.0):
+    """Highest raw altitude of the climb from ``t_lift`` until it has certainly ended:
+    the first drop of ``drop_m`` below the running maximum, or the first ``hold_s``
+    window whose altitude stays within ``band_m`` (a hold), whichever comes first.
+    Computed on the raw trace, independently of the segmentation."""
+    sel = t >= t_lift
+    ts, zs = t[sel], z[sel]
+    run_max = np.maximum.accumulate(zs)
+    end = ts.size
+    dropped = np.flatnonzero(run_max - zs >= drop_m)
+    if dropped.size:
+        end = int(dropped[0])
+    j = 0
+    for i in range(ts.size):
+        while ts[i] - ts[j] > hold_s:
+            j += 1
+        if ts[i] - ts[j] >= hold_s - 0.5 and np.ptp(zs[j : i + 1]) <= band_m and zs[j] - zs[0] > 1.0:
+            end = min(end, j + 1)
+            break
+    return float(np.max(zs[: max(end, 1)]))
+
+
+def assert_takeoff_ends_at_the_end_of_the_climb(f, fl, frac=0.7, after_s=10.0, more_m=1.5):
+    """At the takeoff's end the vehicle has reached ``frac`` of the initial climb's height
+    above the ground, and in the next ``after_s`` it climbs at most ``more_m`` higher."""
+    t, z = _raw_altitude(f)
+    to = fl.phases[0]
+    assert to.phase == "takeoff"
+    z_ground = float(np.median(z[(t >= fl.start_s - 3.0) & (t <= fl.start_s)]))
+    z_end = float(np.median(z[np.abs(t - to.end_s) <= 0.5]))
+    top = _initial_climb_top(t, z, fl.start_s)
+    assert z_end - z_ground >= frac * (top - z_ground), (fl.index, to.end_s, z_end, top)
+    later = z[(t > to.end_s) & (t <= to.end_s + after_s)]
+    assert later.size == 0 or later.max() <= z_end + more_m, (fl.index, to.end_s, z_end, later.max())
+
+
+def test_five_flight_tlog_takeoffs_end_at_the_end_of_the_climb():
+    """Flight 0 lifts to 0.5 m, wobbles there for ~4 s and climbs in steps to 10.6 m by
+    523 s before coming down to a LOITER hold at 5 m: one takeoff to 10.6 m (it used to
+    end at 0.5 m).  The others climb straight to 7.2, 8.2, 5.0 and ~4 m."""
+    f, seg = flight_and_seg(FIVE)
+    for fl in seg.flights:
+        assert_takeoff_ends_at_the_end_of_the_climb(f, fl)
+    assert seg.flights[0].phases[0].alt_max_m > 10.0
+
+
+def test_loiter_log_takeoff_runs_from_the_ground_to_the_loiter_altitude():
+    """TAKEOFF event at 321.6 s, a climb to ~6.6 m by 329.6 s that creeps on to 7.0 m in
+    LOITER: the takeoff ends at the end of the climb, and its evidence names the event."""
+    f, seg = flight_and_seg(LOITER)
+    fl = seg.flights[0]
+    assert_takeoff_ends_at_the_end_of_the_climb(f, fl)
+    to = fl.phases[0]
+    assert 6.0 < to.alt_max_m < 7.5
+    assert "TAKEOFF event" in to.evidence[0]
+    assert [m for m, _, _ in fl.modes] == ["STABILIZE", "LOITER", "CIRCLE", "RTL"]
+    assert all("LOITER" in h.modes for h in fl.phases_of("hover"))
+    assert {"ARMED", "TAKEOFF", "LAND_COMPLETE", "DISARMED"} <= {n for _, n in seg.events}
+    # the low LOITER hovers before the long transits are one episode, the later ones others
+    eps = [h.episode for h in fl.phases_of("hover")]
+    assert eps == sorted(eps) and eps[0] == eps[1] and len(set(eps)) >= 2
+
+
+def test_auto_missions_takeoffs_climb_to_the_mission_altitude():
+    """Five AUTO missions, each climbing to ~19 m before flying on: one takeoff to ~19 m each,
+    the mission items decoded from MISSION_CURRENT while in AUTO."""
+    f, seg = flight_and_seg(AUTO_MISSIONS)
+    assert len(seg.flights) == 5
+    for fl in seg.flights:
+        assert_takeoff_ends_at_the_end_of_the_climb(f, fl)
+        assert fl.phases[0].alt_max_m > 17.0
+        assert "AUTO" in fl.phases[0].modes
+    from logcheck.logs.events import autopilot_evidence
+
+    ev = autopilot_evidence(f)
+    assert ev.mission and all(i.source == "MISSION_CURRENT" for i in ev.mission)
+    assert all(ev.mode_at(i.start_s) == "AUTO" for i in ev.mission)
+
+
+def test_brownout_log_auto_takeoff_is_bounded_by_the_altitude_not_the_item():
+    """AUTO NAV_TAKEOFF at 22.0 s (CMD CId 22), the next item at 27.4 s while the vehicle is
+    still climbing to 9.5 m at 31 s; LAND mode at 31.9 s is followed by a re-takeoff in
+    STABILIZE.  The altitude decides both, and the evidence says so."""
+    f, seg = flight_and_seg(BROWNOUT)
+    fl = seg.flights[0]
+    to = fl.phases[0]
+    assert "NAV_TAKEOFF item at 22.0 s" in to.evidence[0]
+    assert "not used (the altitude disagrees)" in to.evidence[1]
+    assert to.alt_max_m > 9.0
+    assert "LAND mode at 31.9 s not used" in fl.phases[-1].evidence[0]
+
+
+@pytest.mark.parametrize("name", [FIVE, LOITER, AUTO_MISSIONS, EKF_CRASH, BROWNOUT, HOP])
+def test_no_transit_at_constant_altitude_is_a_hover(name):
+    """Every hover of the real logs holds its spot: the median ground speed from the log's own
+    velocities is within the hover limit, and so is its net displacement per second."""
+    f, seg = flight_and_seg(name)
+    v = f.velocity
+    if v is None or len(v) == 0 or "vn_m_s" not in v.columns:
+        pytest.skip(f"{name}: no velocity table")
+    t = np.asarray(v.index, dtype=float)
+    speed = np.hypot(v["vn_m_s"].to_numpy(float), v["ve_m_s"].to_numpy(float))
+    pos = f.position
+    tp = np.asarray(pos.index, dtype=float)
+    limit = SegmentParams().hover_speed_max_m_s
+    n = 0
+    for fl in seg.flights:
+        for h in fl.phases_of("hover"):
+            sel = (t >= h.start_s) & (t <= h.end_s)
+            if sel.sum() >= 3:
+                assert np.median(speed[sel]) <= limit, (h.start_s, h.end_s, float(np.median(speed[sel])))
+            a = np.abs(tp - h.start_s).argmin()
+            b = np.abs(tp - h.end_s).argmin()
+            d = math.hypot(pos["x_m"].iloc[b] - pos["x_m"].iloc[a], pos["y_m"].iloc[b] - pos["y_m"].iloc[a])
+            assert not d / h.duration_s > limit, (h.start_s, h.end_s, d)
+            n += 1
+    # the AUTO missions fly their level legs at ~5 m/s and the brownout log never holds:
+    # no hover there is right; the others have position holds
+    assert n or name in (BROWNOUT, AUTO_MISSIONS), f"{name}: no hover at all"
 
 
 # --------------------------------------------------------------------------- no flight

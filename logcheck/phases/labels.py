@@ -39,7 +39,7 @@ def _hold_threshold(vz, p: SegmentParams) -> float:
     return float(np.clip(p.hold_noise_factor * med, p.hold_climb_min_m_s, p.hold_climb_max_m_s))
 
 
-def _merge_hold_fragments(still, z, x, y, p: SegmentParams):
+def _merge_hold_fragments(still, z, x, y, p: SegmentParams, gap_xy: bool = True):
     """Join hold fragments separated by brief excursions that stay inside the hold region.
 
     For consecutive True runs of ``still`` separated by at most
@@ -50,7 +50,10 @@ def _merge_hold_fragments(still, z, x, y, p: SegmentParams):
     is within ``hover_alt_band_m`` of the hold altitude and within
     ``hover_radius_m`` of the hold point (the horizontal test is skipped where
     the position is unknown).  A climb to another altitude or a transit to
-    another place leaves the region and is not bridged.
+    another place leaves the region and is not bridged.  With ``gap_xy`` False
+    only the later run must be back at the hold point, and fragments off the
+    spot are passed over (inside a hover mission item the autopilot holds the
+    spot, so a gust may push the vehicle off it and back).
     """
     import numpy as np
 
@@ -72,12 +75,15 @@ def _merge_hold_fragments(still, z, x, y, p: SegmentParams):
             fin = np.isfinite(xr) & np.isfinite(yr)
             if ok and fin.any():
                 x0, y0 = float(np.median(xr[fin])), float(np.median(yr[fin]))
-                d = np.hypot(x[seg] - x0, y[seg] - y0)
+                seg_xy = seg if gap_xy else slice(a, min(b, a + ref_n))
+                d = np.hypot(x[seg_xy] - x0, y[seg_xy] - y0)
                 ok = bool(np.all(~np.isfinite(d) | (d <= p.hover_radius_m)))
             if ok:
                 m[b_cur:a] = True
                 b_cur = b
                 continue
+            if not gap_xy:
+                continue  # a fragment off the spot: later ones may still come back to it
         a_cur, b_cur = a, b
     return m
 
@@ -89,7 +95,7 @@ def _hover_mask(vz, vh, zs, xs, ys, thr, grid, hints: _Hints, p: SegmentParams):
     across the whole item when the excursions stay in the hold region: the
     autopilot was holding there, so a longer gust does not split the hover.
     A stretch that climbs or descends by more than ``hover_alt_band_m`` at
-    more than half the hold threshold on average is a slow climb or descent,
+    more than 0.7 x the hold threshold on average is a slow climb or descent,
     not a hold.
     """
     import numpy as np
@@ -101,15 +107,15 @@ def _hover_mask(vz, vh, zs, xs, ys, thr, grid, hints: _Hints, p: SegmentParams):
     still = level & (~np.isfinite(vh_m) | (vh_m <= p.hover_speed_max_m_s))
     still = _clean(still, close_n, 0)
     still = _merge_hold_fragments(still, zs, xs, ys, p)
-    for t0, t1, _ in hints.hover_spans:
+    for t0, t1, _ in (hints.hover_spans if p.use_hints else ()):
         a, b = (int(v) for v in np.searchsorted(grid, [t0, t1]))
         if b - a > 2:
             wide = dataclasses.replace(p, hover_merge_gap_s=(b - a) / hz)
-            still[a:b] = _merge_hold_fragments(still[a:b], zs[a:b], xs[a:b], ys[a:b], wide)
+            still[a:b] = _merge_hold_fragments(still[a:b], zs[a:b], xs[a:b], ys[a:b], wide, gap_xy=False)
     for a, b in _runs(still):
         # a slow steady climb or descent under the hold threshold is not holding altitude
         dz = abs(float(zs[b - 1] - zs[a]))
-        if dz > p.hover_alt_band_m and dz > 0.5 * thr * (b - a) / hz:
+        if dz > p.hover_alt_band_m and dz > 0.7 * thr * (b - a) / hz:
             still[a:b] = False
     return still
 
