@@ -73,8 +73,10 @@ def test_info_warns_on_stderr_for_corrupt_log(capsys, tmp_path):
     code, out, err = _run(capsys, "info", str(f), "--json")
     assert code == 0
     d = json.loads(out)
-    assert any(w.startswith("skipped") for w in d["warnings"])
-    assert "logcheck: warning: skipped" in err
+    # the ten damaged sync bytes are repaired from the spacing of the messages: nothing lost, and said so
+    assert d["messages"]["IMU"] == read_raw(src).counts["IMU"]
+    assert any("10 message(s) with a damaged header recovered" in w for w in d["warnings"])
+    assert "logcheck: warning: 10 message(s) with a damaged header recovered" in err
 
 
 @pytest.mark.parametrize("content,what", [
@@ -106,7 +108,7 @@ def test_export_csv_files_and_units(capsys, tmp_path):
     code, out, err = _run(capsys, "export", str(real_log(AC313)), "-o", str(out_dir), "--types", "CTUN,GPS",
                           "--types", "ATT")
     assert code == 0, err
-    names = sorted(p.name for p in out_dir.iterdir())
+    names = sorted(p.name for p in out_dir.iterdir() if not p.name.startswith(".logcheck"))  # ownership marker
     assert names == ["ATT.csv", "CTUN.csv", "GPS.csv", "attitude.csv", "events.csv", "modes.csv", "position.csv"]
     with open(out_dir / "position.csv") as fh:
         rows = list(csv.reader(fh))
@@ -128,7 +130,7 @@ def test_export_csv_files_and_units(capsys, tmp_path):
     code, out, err = _run(capsys, "export", str(real_log(AC313)), "-o", str(out_dir))
     assert code == 2 and "--force" in err
     code, out, err = _run(capsys, "export", str(real_log(AC313)), "-o", str(out_dir), "--force")
-    assert code == 0 and sorted(p.name for p in out_dir.iterdir())[0] == "attitude.csv"
+    assert code == 0 and sorted(p.name for p in out_dir.iterdir() if p.name[0] != ".")[0] == "attitude.csv"
     assert not (out_dir / "GPS.csv").exists()
 
 

@@ -74,18 +74,36 @@ class RawLog:
         return int(sum(self.counts.values()))
 
 
+#: Largest log read (bytes).  Real DataFlash logs reach a few GB on big SD cards; beyond this the file
+#: is refused before any memory is allocated for it.
+MAX_LOG_BYTES = 16 * 1024**3
+
+
 def _read_bytes(path: Path) -> bytes:
+    """The content of a regular file; devices, pipes, sockets and directories are refused unopened."""
+    import stat
+
     try:
-        if path.is_dir():
+        st = os.stat(path)
+        if stat.S_ISDIR(st.st_mode):
             raise input_error(path, "is a directory, not a log file", LogFormatError)
+        if not stat.S_ISREG(st.st_mode):
+            # /dev/zero would be read for ever, a FIFO would block: refuse before opening
+            raise input_error(path, "is not a regular file (a device, pipe or socket), not a log file",
+                              LogFormatError)
+        if st.st_size > MAX_LOG_BYTES:
+            raise input_error(path, f"is {st.st_size / 1e9:.1f} GB, larger than the {MAX_LOG_BYTES / 1e9:.0f} GB "
+                              "logcheck reads", LogFormatError)
         with open(path, "rb") as fh:
-            return fh.read()
+            return fh.read(MAX_LOG_BYTES + 1)
     except FileNotFoundError:
         raise input_error(path, "no such file", LogFormatError) from None
     except PermissionError:
         raise input_error(path, "permission denied", LogFormatError) from None
     except IsADirectoryError:
         raise input_error(path, "is a directory, not a log file", LogFormatError) from None
+    except NotADirectoryError:
+        raise input_error(path, "no such file (a part of the path is not a directory)", LogFormatError) from None
     except OSError as exc:
         raise input_error(path, f"cannot read ({exc.strerror or exc})", LogFormatError) from None
 

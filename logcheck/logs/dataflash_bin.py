@@ -52,7 +52,7 @@ import numpy as np
 
 from . import RawLog
 from .formats import FORMAT_CHARS, payload_size, old_unit
-from .timebase import drop_time_outliers, fill_forward, make_monotonic, time_field
+from .timebase import drop_time_outliers, drop_type_spikes, fill_forward, make_monotonic, time_field
 
 HEAD = 0x95A3  # bytes A3 95 read as little-endian uint16
 FMT_TYPE = 0x80
@@ -791,10 +791,18 @@ def read_dataflash_bin(path: Path, data: bytes) -> RawLog:
     clock = "boot"
     if len(apos) and np.isnan(glob_t).all():
         clock = _fallback_clock(per_type, fmts, glob_t, warnings)
-    glob_t, n_out = drop_time_outliers(glob_t)
+    n_out = 0
+    if clock in ("boot", "gps"):
+        if clock == "boot":  # GPS time of week is carried by GPS rows only: the per-type check below suffices
+            glob_t, n_out = drop_time_outliers(glob_t)
+        for t, (idx, _table, _cols) in per_type.items():
+            if len(idx) >= 3:
+                glob_t[idx], k = drop_type_spikes(glob_t[idx])
+                n_out += k
     if n_out:
-        warnings.append(f"{n_out} corrupt timestamp(s) ignored (isolated jumps); those messages take "
-                        "the nearest earlier time")
+        warnings.append(f"{n_out} corrupt timestamp(s) dropped (off the time base of their neighbours and of their "
+                        "message type); those messages take the nearest earlier time")
+        raw.meta["timestamps_dropped"] = n_out
     filled, n_lead = fill_forward(glob_t)
     if n_lead and clock == "boot" and n_lead < len(filled):
         raw.meta["messages_before_first_timestamp"] = n_lead

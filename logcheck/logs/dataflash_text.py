@@ -31,7 +31,7 @@ import numpy as np
 
 from . import RawLog
 from .formats import FORMAT_CHARS, old_unit
-from .timebase import fill_forward, make_monotonic, time_field
+from .timebase import drop_time_outliers, drop_type_spikes, fill_forward, make_monotonic, time_field
 
 _FMT_RE = re.compile(rb"^FMT,\s*\d+\s*,\s*\d+\s*,\s*[A-Za-z0-9_]+\s*,\s*[A-Za-z]*\s*,", re.M)
 
@@ -193,8 +193,21 @@ def read_dataflash_text(path: Path, data: bytes) -> RawLog:
     if not np.isfinite(glob_t).any():
         clock = _fallback_clock(tables, order, glob_t, warnings)
     if clock == "boot":
+        glob_t, n_out = drop_time_outliers(glob_t)
+        for idx in order.values():
+            if len(idx) >= 3:
+                glob_t[idx], k = drop_type_spikes(glob_t[idx])
+                n_out += k
+        if n_out:
+            warnings.append(f"{n_out} corrupt timestamp(s) dropped (off the time base of their neighbours and of "
+                            "their message type); those messages take the nearest earlier time")
+            raw.meta["timestamps_dropped"] = n_out
         filled, n_lead = fill_forward(glob_t)
     else:
+        if clock == "gps":
+            glob_t, n_out = drop_type_spikes(glob_t)  # only GPS rows carry times here
+            if n_out:
+                warnings.append(f"{n_out} corrupt GPS time(s) dropped (off the GPS clock of their neighbours)")
         filled = _interpolate(glob_t, alive)
     filled, jumps = make_monotonic(filled)
     if jumps:

@@ -68,13 +68,39 @@ def make_monotonic(t: np.ndarray, step_s: float = REBOOT_STEP_S) -> tuple[np.nda
     return out, jumps
 
 
-def drop_time_outliers(t: np.ndarray, step_s: float = REBOOT_STEP_S) -> tuple[np.ndarray, int]:
-    """Blank isolated corrupt timestamps (file order) so they do not look like reboots.
+def _rolling_median(v: np.ndarray, half: int, chunk: int = 1 << 16) -> np.ndarray:
+    """Centred running median of ``v`` over ``2*half+1`` samples, mirrored at both ends (chunked)."""
+    n = len(v)
+    if n == 0:
+        return v.copy()
+    if n <= 2 * half:
+        return np.full(n, np.median(v))
+    padded = np.concatenate([v[half:0:-1], v, v[-2 : -half - 2 : -1]])
+    out = np.empty(n)
+    w = 2 * half + 1
+    for a in range(0, n, chunk):
+        b = min(n, a + chunk)
+        win = np.lib.stride_tricks.sliding_window_view(padded[a : b + 2 * half], w)
+        out[a:b] = np.partition(win, half, axis=1)[:, half]
+    return out
 
-    A timestamp is an outlier when it differs by more than ``step_s`` from both
-    the previous and the next timestamp while those two agree within
-    ``step_s`` (a flipped byte in one message's ``TimeUS``).  Outliers become
-    NaN, i.e. they are then treated like untimestamped messages.
+
+def drop_time_outliers(t: np.ndarray, step_s: float = REBOOT_STEP_S, half: int = 7) -> tuple[np.ndarray, int]:
+    """Blank corrupt timestamps (file order) so they neither stretch the time base nor look like reboots.
+
+    Messages are written in time order, so the timestamps of a stretch of the
+    file agree to well under ``step_s`` whatever their types.  A timestamp more
+    than ``step_s`` from the running median of the ``2*half+1`` timestamps
+    around it (mirrored at the ends of the file) is corrupt: a flipped byte in
+    one message's ``TimeUS``/``TimeMS``, or up to ``half`` such messages in a
+    row (two neighbouring flips would otherwise look like a reboot, shifting
+    the rest of the log).  A real reboot or logging gap is a step, which a
+    running median follows, so it is kept.  Corrupt timestamps become NaN,
+    i.e. the messages are kept and take the nearest earlier time like
+    untimestamped ones.
+
+    Checked on the real logs: no timestamp of an intact log is blanked, and
+    with 1 % of bytes flipped no table's time span grows (tests/test_logs_corruption.py).
 
     Returns
     -------
@@ -86,16 +112,37 @@ def drop_time_outliers(t: np.ndarray, step_s: float = REBOOT_STEP_S) -> tuple[np
     if len(ok) < 3:
         return t, 0
     v = t[ok]
-    prev_, cur, next_ = v[:-2], v[1:-1], v[2:]
-    out = (np.abs(cur - prev_) > step_s) & (np.abs(cur - next_) > step_s) & (np.abs(next_ - prev_) <= step_s)
-    bad = ok[1:-1][out]
-    # first and last timestamp: compare with their two neighbours on one side
-    if abs(v[0] - v[1]) > step_s and abs(v[1] - v[2]) <= step_s:
-        bad = np.concatenate([[ok[0]], bad])
-    if abs(v[-1] - v[-2]) > step_s and abs(v[-2] - v[-3]) <= step_s and v[-1] > v[-2] + 3600:
-        bad = np.concatenate([bad, [ok[-1]]])
+    med = _rolling_median(v, half)
+    bad = ok[np.abs(v - med) > step_s]
     t[bad] = np.nan
     return t, int(len(bad))
+
+
+def drop_type_spikes(t: np.ndarray, step_s: float = REBOOT_STEP_S) -> tuple[np.ndarray, int]:
+    """Blank the timestamps of one message type that break its own monotone order (type order).
+
+    A sample more than ``step_s`` above the next one while the next is not
+    below the previous one (an up-spike), or more than ``step_s`` below the
+    previous one while the next is back at the previous level (a down-spike),
+    is blanked; a reboot (every later sample lower) is left alone.  Two passes
+    catch two corrupt samples in a row.
+    """
+    t = np.asarray(t, dtype=np.float64).copy()
+    total = 0
+    for _ in range(2):
+        ok = np.flatnonzero(np.isfinite(t))
+        if len(ok) < 3:
+            break
+        v = t[ok]
+        prev_, cur, next_ = v[:-2], v[1:-1], v[2:]
+        up = (cur > next_ + step_s) & (next_ >= prev_ - step_s)
+        down = (cur < prev_ - step_s) & (next_ >= prev_ - step_s)
+        bad = ok[1:-1][up | down]
+        if len(bad) == 0:
+            break
+        t[bad] = np.nan
+        total += len(bad)
+    return t, total
 
 
 def time_field(name: str, cols: list[str]) -> tuple[str, float] | None:
