@@ -114,14 +114,18 @@ def crc_x25(u8: np.ndarray, start: np.ndarray, length: np.ndarray, extra: np.nda
     if m == 0:
         return out
     ln_all = np.asarray(length, dtype=np.int64)
-    order = np.argsort(-ln_all, kind="stable")
+    order = np.argsort((1023 - np.minimum(ln_all, 1023)).astype(np.uint16), kind="stable")  # longest first
     ln_all = ln_all[order]
     st_all = np.asarray(start, dtype=np.int64)[order]
     ex_all = np.asarray(extra, dtype=np.uint8)[order]
     res = np.empty(m, dtype=np.uint16)
-    for c0 in range(0, m, chunk):
-        c1 = min(m, c0 + chunk)
+    # passes of at most `chunk` packets whose lengths are within a factor 2 (the byte matrix is the longest's width)
+    halves = np.searchsorted(-ln_all, -(ln_all // 2), side="right")
+    c0 = 0
+    while c0 < m:
+        c1 = int(min(m, c0 + chunk, max(int(halves[c0]), c0 + 1)))
         res[c0:c1] = _crc_sorted(u8, st_all[c0:c1], ln_all[c0:c1], ex_all[c0:c1])
+        c0 = c1
     out[order] = res
     return out
 
@@ -202,45 +206,41 @@ class Frames:
         return self.pos + np.where(self.v2, 18, 14)
 
 
-def _marker_positions(u8: np.ndarray, lo: int = 0, hi: int | None = None) -> np.ndarray:
-    """Record starts r in [lo, hi) (marker at r + 8) with a plausible timestamp."""
+def _marker_positions(u8: np.ndarray, lo: int = 0, hi: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Record starts r in [lo, hi) (marker at r + 8) with a plausible timestamp, and those timestamps."""
     n = len(u8)
     hi = n if hi is None else min(hi, n)
     a, b = lo + 8, min(hi + 8, n - 1)  # a marker needs its length byte after it
     if b <= a:
-        return np.zeros(0, dtype=np.int64)
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.uint64)
     blk = u8[a:b]
     m = np.flatnonzero((blk == 0xFE) | (blk == 0xFD))
     if not len(m):
-        return np.zeros(0, dtype=np.int64)
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.uint64)
     r = m.astype(np.int64) + lo
     ts = rows_at(u8, r, 8).view(">u8").reshape(-1)
-    return r[(ts >= MIN_TS) & (ts <= MAX_TS)]
+    keep = (ts >= MIN_TS) & (ts <= MAX_TS)
+    return r[keep], ts[keep].astype(np.uint64)
 
 
-def _record_len(u8: np.ndarray, r: np.ndarray) -> np.ndarray:
-    """Total record length (timestamp + packet) of candidates at ``r`` (marker at r+8, length at r+9)."""
-    n = len(u8)
-    v2 = u8[r + 8] == 0xFD
-    plen = u8[r + 9].astype(np.int64)
-    flags = u8[np.minimum(r + 10, n - 1)]
-    return 8 + np.where(v2, plen + 12 + 13 * (flags & 1), plen + 8)
+def _headers(u8: np.ndarray, r: np.ndarray) -> dict[str, np.ndarray]:
+    """Header fields of the candidates at ``r`` (marker at r + 8), from one gather of 10 bytes each.
 
-
-def _headers(u8: np.ndarray, r: np.ndarray):
-    """(v2, plen, msgid, sysid, compid, incompat) of complete candidates at ``r``."""
-    v2 = u8[r + 8] == 0xFD
-    plen = u8[r + 9]
-    h1 = r + 10  # v1: seq sys comp msgid ; v2: incompat compat seq sys comp id0 id1 id2
-    o = np.where(v2, 3, 1)
-    sysid = u8[h1 + o]
-    compid = u8[h1 + o + 1]
-    msgid = np.where(v2, u8[np.minimum(h1 + 5, len(u8) - 1)].astype(np.int32)
-                     | (u8[np.minimum(h1 + 6, len(u8) - 1)].astype(np.int32) << 8)
-                     | (u8[np.minimum(h1 + 7, len(u8) - 1)].astype(np.int32) << 16),
-                     u8[h1 + 3].astype(np.int32))
-    incompat = np.where(v2, u8[h1], 0)
-    return v2, plen, msgid, sysid, compid, incompat
+    Bytes past the end of the buffer read as zero; ``rlen`` is the record's
+    total length (timestamp + packet) as its header declares it.
+    """
+    h = rows_at(u8, r + 8, 10)
+    v2 = h[:, 0] == 0xFD
+    plen = h[:, 1]
+    inc = h[:, 2]
+    sysid = np.where(v2, h[:, 5], h[:, 3])
+    compid = np.where(v2, h[:, 6], h[:, 4])
+    msgid = np.where(v2, h[:, 7].astype(np.int32) | (h[:, 8].astype(np.int32) << 8)
+                     | (h[:, 9].astype(np.int32) << 16), h[:, 5].astype(np.int32))
+    p = plen.astype(np.int64)
+    rlen = 8 + np.where(v2, p + 12 + 13 * (inc & 1), p + 8)
+    return {"v2": v2, "plen": plen, "sysid": sysid, "compid": compid, "msgid": msgid,
+            "incompat": np.where(v2, inc, 0).astype(np.uint8), "rlen": rlen}
 
 
 #: Longest record: timestamp + MAVLink 2 header, 255 payload bytes, CRC and signature.
@@ -250,13 +250,14 @@ _MAX_RECORD = 8 + 10 + 255 + 2 + 13
 def _window(u8: np.ndarray, lo: int, hi: int, crc_extra_of):
     """Candidates with start in [lo, hi) and everything the walk needs about them."""
     n = len(u8)
-    r = _marker_positions(u8, lo, hi)
+    r, ts = _marker_positions(u8, lo, hi)
     ts_ok = np.ones(len(r), dtype=bool)
+    hd = _headers(u8, r)
     # rescue records whose timestamp is damaged: a packet marker exactly where a record ends
     for _ in range(4):
         if not len(r):
             break
-        end = r + _record_len(u8, r)
+        end = r + hd["rlen"]
         cand = end[np.append(end[:-1] != r[1:], True)]  # ends that are not simply the next candidate
         cand = cand[(cand + 9 < n) & (cand < hi)]
         at = np.minimum(np.searchsorted(r, cand), len(r) - 1)
@@ -264,20 +265,20 @@ def _window(u8: np.ndarray, lo: int, hi: int, crc_extra_of):
         cand = cand[(u8[cand + 8] == 0xFE) | (u8[cand + 8] == 0xFD)]
         if not len(cand):
             break
-        cand = cand[_crc_ok(u8, cand, crc_extra_of)]
-        if not len(cand):
+        hc = _headers(u8, cand)
+        keep = _crc_ok(u8, cand, hc, crc_extra_of)[0]
+        if not keep.any():
             break
+        cand = cand[keep]
         r = np.concatenate([r, cand])
+        ts = np.concatenate([ts, rows_at(u8, cand, 8).view(">u8").reshape(-1).astype(np.uint64)])
         ts_ok = np.concatenate([ts_ok, np.zeros(len(cand), bool)])
         o = np.argsort(r, kind="stable")
-        r, ts_ok = r[o], ts_ok[o]
+        r, ts, ts_ok = r[o], ts[o], ts_ok[o]
+        hd = {k: np.concatenate([v, hc[k][keep]])[o] for k, v in hd.items()}
     N = len(r)
-    end = r + _record_len(u8, r) if N else np.zeros(0, np.int64)
-    complete = end <= n
-    crc_ok = np.zeros(N, dtype=bool)
-    unknown = np.zeros(N, dtype=bool)
-    if complete.any():
-        crc_ok[complete], unknown[complete] = _crc_ok(u8, r[complete], crc_extra_of, with_unknown=True)
+    end = r + hd["rlen"]
+    crc_ok, unknown = _crc_ok(u8, r, hd, crc_extra_of)
     # successor of every candidate: in a clean stretch simply the next candidate
     j = np.arange(1, N + 1, dtype=np.int64)
     if N:
@@ -288,8 +289,10 @@ def _window(u8: np.ndarray, lo: int, hi: int, crc_extra_of):
     status = np.full(N, 3, dtype=np.int8)
     status[is_node] = 0
     status[end == n] = 1
-    status[~complete] = 4
-    return r, end, ts_ok, crc_ok, unknown, j, status, is_node
+    status[end > n] = 4
+    cols = {"r": r, "end": end, "ts": ts, "ts_ok": ts_ok, "crc_ok": crc_ok, "unknown": unknown,
+            **{k: hd[k] for k in ("v2", "plen", "sysid", "compid", "msgid")}}
+    return cols, j, status, is_node
 
 
 def frame_tlog(u8: np.ndarray, crc_extra_of, window: int = 1 << 20) -> Frames:
@@ -307,14 +310,15 @@ def frame_tlog(u8: np.ndarray, crc_extra_of, window: int = 1 << 20) -> Frames:
         with plausible-looking records costs no more than one window at a time).
     """
     n = len(u8)
-    out = {k: [] for k in ("r", "end", "ts_ok", "crc_ok", "unknown")}
+    out: dict[str, list] = {}
     tail = 0
     mode, p = "start", 0  # "sync": a record starts exactly at p; "resync": look for one from p
     lo = 0
     while lo < n and mode != "done":
         hi = lo + window
         # candidates up to two records past the window, so that the status of those before hi is exact
-        r, end, ts_ok, crc_ok, unknown, j, status, is_node = _window(u8, lo, hi + 2 * _MAX_RECORD, crc_extra_of)
+        cols, j, status, is_node = _window(u8, lo, hi + 2 * _MAX_RECORD, crc_extra_of)
+        r, end, ts_ok, crc_ok, unknown = cols["r"], cols["end"], cols["ts_ok"], cols["crc_ok"], cols["unknown"]
         N = len(r)
         nb = int(np.searchsorted(r, hi))  # candidates accepted in this pass start before hi
         trusted = nb if hi + _MAX_RECORD >= n else int(np.searchsorted(r, hi + _MAX_RECORD))
@@ -370,13 +374,13 @@ def frame_tlog(u8: np.ndarray, crc_extra_of, window: int = 1 << 20) -> Frames:
             np.add.at(acc, a[:, 0], 1)
             np.add.at(acc, a[:, 1] + 1, -1)
             sel = np.flatnonzero(np.cumsum(acc[:-1]) > 0)
-            for key, arr in (("r", r), ("end", end), ("ts_ok", ts_ok), ("crc_ok", crc_ok), ("unknown", unknown)):
-                out[key].append(arr[sel])
+            for key, arr in cols.items():
+                out.setdefault(key, []).append(arr[sel])
         if mode == "resync" and p >= n:
             break
         lo = hi
-    cat = {k: (np.concatenate(v) if v else None) for k, v in out.items()}
-    if cat["r"] is None or not len(cat["r"]):
+    cat = {k: np.concatenate(v) for k, v in out.items()}
+    if not cat or not len(cat["r"]):
         return Frames(pos=np.zeros(0, np.int64), v2=np.zeros(0, bool), plen=np.zeros(0, np.uint8),
                       sysid=np.zeros(0, np.uint8), compid=np.zeros(0, np.uint8), msgid=np.zeros(0, np.int32),
                       ts_us=np.zeros(0, np.uint64), ts_ok=np.zeros(0, bool), ok=np.zeros(0, bool),
@@ -390,30 +394,31 @@ def frame_tlog(u8: np.ndarray, crc_extra_of, window: int = 1 << 20) -> Frames:
     gaps = int((pos[1:] > pend[:-1]).sum()) + (1 if pos[0] > 0 else 0)
     if n - int(pend[-1]) - tail > 0:
         gaps += 1
-    v2, plen, msgid, sysid, compid, _inc = _headers(u8, pos)
-    ts = rows_at(u8, pos, 8).view(">u8").reshape(-1)
-    return Frames(pos=pos, v2=v2, plen=plen, sysid=sysid, compid=compid, msgid=msgid,
-                  ts_us=ts.astype(np.uint64), ts_ok=cat["ts_ok"], ok=cat["crc_ok"], unknown=cat["unknown"],
+    return Frames(pos=pos, v2=cat["v2"], plen=cat["plen"], sysid=cat["sysid"], compid=cat["compid"],
+                  msgid=cat["msgid"], ts_us=cat["ts"], ts_ok=cat["ts_ok"], ok=cat["crc_ok"], unknown=cat["unknown"],
                   bytes_skipped=int(n - covered - tail), skip_places=gaps, tail_bytes=int(tail))
 
 
-def _crc_ok(u8: np.ndarray, r: np.ndarray, crc_extra_of, with_unknown: bool = False):
-    """CRC check (plus known id and MAVLink 2 flags) of complete candidates at ``r``; optionally which are unknown ids."""
+def _crc_ok(u8: np.ndarray, r: np.ndarray, hd: dict, crc_extra_of) -> tuple[np.ndarray, np.ndarray]:
+    """(valid, unknown) of the candidates at ``r`` with headers ``hd``.
+
+    Valid: complete, id in the dialect, CRC with CRC_EXTRA right and no unknown
+    MAVLink 2 incompatibility flag.  Unknown: complete, flags fine, id not in
+    the dialect (pymavlink's ``UNKNOWN_<id>``, for which it checks no CRC).
+    """
     n = len(u8)
-    keep = r + _record_len(u8, r) <= n
     ok = np.zeros(len(r), dtype=bool)
     kn = np.zeros(len(r), dtype=bool)
-    rr = r[keep]
-    if len(rr):
-        v2, plen, msgid, _s, _c, incompat = _headers(u8, rr)
-        extra, known = crc_extra_of(msgid)
-        hdr = np.where(v2, 9, 5)
-        length = hdr + plen.astype(np.int64)
+    keep = np.flatnonzero(r + hd["rlen"] <= n)
+    if len(keep):
+        rr = r[keep]
+        extra, known = crc_extra_of(hd["msgid"][keep])
+        length = np.where(hd["v2"][keep], 9, 5) + hd["plen"][keep].astype(np.int64)
         start = rr + 9
         crc = crc_x25(u8, start, length, extra)
         cpos = start + length
         sent = u8[cpos].astype(np.uint16) | (u8[cpos + 1].astype(np.uint16) << 8)
-        flags_ok = (incompat & 0xFE) == 0
+        flags_ok = (hd["incompat"][keep] & 0xFE) == 0
         ok[keep] = known & (crc == sent) & flags_ok
         kn[keep] = ~known & flags_ok
-    return (ok, kn) if with_unknown else ok
+    return ok, kn

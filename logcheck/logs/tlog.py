@@ -209,7 +209,8 @@ def _decode_groups(u8: np.ndarray, fr, sel: np.ndarray):
     from .mavlink_decode import decode, msgdef
 
     ids = fr.msgid[sel]
-    order = np.argsort(ids, kind="stable")
+    key = ids.astype(np.uint16) if len(ids) and int(ids.max()) < 65536 else ids  # small keys: radix sort
+    order = np.argsort(key, kind="stable")
     sorted_ids = ids[order]
     bounds = np.flatnonzero(sorted_ids[1:] != sorted_ids[:-1]) + 1
     starts = [0] + bounds.tolist()
