@@ -68,3 +68,23 @@ def test_bad_input_exits_2_with_one_line(capsys, args, needle):
     assert code == 2
     lines = [ln for ln in err.splitlines() if ln.startswith("logcheck: error:")]
     assert len(lines) == 1 and needle in lines[0]
+
+
+def test_closed_loop_json_and_text(capsys):
+    """``--closed-loop`` adds the closed loop's 23-state spectrum to each result; the text shows both sorted spectra."""
+    code = main(["model", "--closed-loop", "--phase", "hover", "--density", "0.92", "--t-end", "3", "--json", "--quiet"])
+    d = json.loads(capsys.readouterr().out)
+    assert code == 0
+    r = d["results"][0]
+    cl = r["closed_loop"]
+    s = np.array(cl["spectrum"])
+    assert len(cl["states"]) == 23 and s.shape == (23,) and np.all(np.diff(s) <= 0)
+    assert cl["states"][:12] == ["x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r"]
+    # the autopilot makes the hover asymptotically stable: every exponent negative, unlike the open loop
+    assert s[0] < -0.05 and max(r["spectrum"]) > s[0]
+    # the paper's per-channel quantity is still there, labelled as the paper's
+    assert set(r["per_channel"]) == {"x", "y", "z", "roll", "pitch", "yaw"}
+    assert "paper" in d["parameters"]["per_channel_definition"]
+    code = main(["model", "--closed-loop", "--phase", "hover", "--density", "0.92", "--t-end", "2", "--quiet"])
+    out = capsys.readouterr().out
+    assert code == 0 and "closed loop" in out and "open loop" in out and "i_vx" in out

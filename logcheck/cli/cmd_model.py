@@ -87,7 +87,7 @@ def model_cmd(
     if closed_loop:
         from logcheck.model.closed_loop import closed_loop_spectrum
 
-        cl = [closed_loop_spectrum(params, r.phase, r.density_g_cm3, variant=variant) for r in results]
+        cl = [closed_loop_spectrum(params, r.phase, r.density_g_cm3, variant=variant, t_end=t_end) for r in results]
         for c in cl:
             warnings.extend(w for w in c.warnings if w not in warnings)
     emit_warnings(warnings, quiet)

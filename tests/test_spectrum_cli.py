@@ -1,0 +1,106 @@
+"""Contracts of ``logcheck lyapunov --columns --spectrum`` and ``logcheck spectrum LOG``, and the simulator check."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from logcheck.cli import main
+
+SAMPLES = Path(__file__).resolve().parents[1] / "sample_logs"
+
+
+@pytest.fixture(scope="module")
+def henon_csv(tmp_path_factory):
+    from test_statespace import henon_xy
+
+    p = tmp_path_factory.mktemp("csv") / "henon.csv"
+    np.savetxt(p, henon_xy(3000), delimiter=",", header="x,y", comments="")
+    return p
+
+
+def test_lyapunov_spectrum_json_contract(henon_csv, capsys):
+    code = main(["lyapunov", str(henon_csv), "--columns", "x,y", "--dt", "1", "--spectrum", "--json", "--quiet"])
+    d = json.loads(capsys.readouterr().out)
+    assert code == 0
+    for key in ("exponents", "ci_low", "ci_high", "n", "neighbours", "step", "sum"):
+        assert key in d
+    e = np.array(d["exponents"])
+    assert e.shape == (2,) and e[0] > e[1]
+    assert d["n"] == 3000 and d["sum"] == pytest.approx(e.sum())
+    assert e[0] == pytest.approx(0.419, abs=0.03)
+    assert all(lo <= x <= hi for lo, x, hi in zip(d["ci_low"], e, d["ci_high"]))
+    # --dt sets the time unit: per 0.5 s the exponents double
+    main(["lyapunov", str(henon_csv), "--columns", "x,y", "--dt", "0.5", "--spectrum", "--json", "--quiet"])
+    d2 = json.loads(capsys.readouterr().out)
+    np.testing.assert_allclose(d2["exponents"], 2 * e, rtol=1e-12)
+
+
+def test_lyapunov_spectrum_errors(henon_csv, capsys):
+    assert main(["lyapunov", str(henon_csv), "--columns", "x,nope", "--dt", "1", "--spectrum"]) == 2
+    assert "nope" in capsys.readouterr().err
+    assert main(["lyapunov", str(henon_csv), "--columns", "x,y", "--dt", "1"]) == 2
+    assert main(["lyapunov", str(henon_csv), "--columns", "x,x", "--dt", "1", "--spectrum"]) == 2
+    assert main(["lyapunov", str(henon_csv), "--dt", "1"]) == 2
+
+
+@pytest.fixture(scope="module")
+def sample_hover():
+    """``logcheck spectrum`` on a sample log's hover (truth sidecar: 0.92 g/cm^3)."""
+    import contextlib
+    import io
+
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        code = main(["spectrum", str(SAMPLES / "sim_d092_s1.bin"), "--phase", "hover", "--json", "--quiet",
+                     "--boot", "200"])
+    assert code == 0
+    return json.loads(buf.getvalue())
+
+
+def test_spectrum_log_json_contract(sample_hover):
+    d = sample_hover
+    assert set(d) >= {"phases"}
+    (p,) = d["phases"]
+    for key in ("phase", "states", "exponents", "ci_low", "ci_high", "n_segments", "n_reference_points",
+                "model_closed_loop", "density_g_cm3"):
+        assert key in p
+    assert p["phase"] == "hover" and p["density_g_cm3"] == 0.92
+    assert p["states"] == ["x", "y", "z", "vx", "vy", "vz", "roll", "pitch", "yaw", "p", "q", "r"]
+    e = np.array(p["exponents"])
+    assert e.shape == (12,) and np.all(np.diff(e) <= 0)
+    assert p["n_segments"] == 1 and p["n_reference_points"] > 1000
+    m = np.array(p["model_closed_loop"])
+    assert m.shape == (23,) and np.all(np.diff(m) <= 0)
+
+
+def test_simulated_hover_against_closed_loop_model(sample_hover):
+    """The simulator check (docs/lyapunov.md, "State-space spectrum"): what agrees and what does not.
+
+    Both say the hover is stable: every measured exponent and its CI is negative, as is every model exponent.
+    They do NOT agree exponent by exponent: the model's five slowest modes (-0.12 .. -0.40 1/s) are integrator
+    modes (yaw-rate, velocity and rate integrators) that live in controller states the log does not record; the
+    measured leading exponents sit next to the model's first modes that move the logged state (position and
+    velocity loops, -0.7 .. -1.0 1/s).  Measured on this log: -0.62, -0.70, -0.77, -0.92 against the model's
+    6th-10th: -0.72, -0.77, -0.91, -0.92, -1.00.
+    """
+    p = sample_hover["phases"][0]
+    e, hi = np.array(p["exponents"]), np.array(p["ci_high"])
+    m = np.array(p["model_closed_loop"])
+    assert np.all(hi < 0) and np.all(m < 0)
+    # the slowest model mode is slower than anything the log resolves (it is a hidden integrator mode)
+    assert m[0] > hi[0]
+    # the measured leading four lie within 0.25 1/s of the model's leading modes that excite the logged state
+    np.testing.assert_allclose(e[:4], m[5:9], atol=0.25)
+    # the fastest model modes (filters, rate loop, -100 .. -190 1/s) are far beyond what 10 Hz samples can show
+    assert e[-1] > -20 and m[-1] < -100
+
+
+def test_spectrum_cli_errors(capsys, tmp_path):
+    assert main(["spectrum", str(tmp_path / "missing.bin")]) == 2
+    assert main(["spectrum", str(SAMPLES / "sim_d092_s1.bin"), "--phase", "cruise"]) == 2
+    assert main(["spectrum", str(SAMPLES / "sim_d092_s1.bin"), "--states", "x,bogus", "--no-model"]) == 2
+    assert "bogus" in capsys.readouterr().err
