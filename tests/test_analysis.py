@@ -351,7 +351,7 @@ def report_dir(analysed, tmp_path_factory):
 
 
 def test_report_files(report_dir):
-    names = sorted(p.name for p in report_dir.iterdir())
+    names = sorted(p.name for p in report_dir.iterdir() if p.name != ".logcheck-output.json")
     assert names == ["exponents.csv", "flight_vs_model.csv", "index.html", "phases.csv", "report.pdf", "results.json"]
     d = json.loads((report_dir / "results.json").read_text())
     AnalysisResult.from_dict(d)

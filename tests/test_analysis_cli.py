@@ -55,7 +55,7 @@ def default_report(sim_log, tmp_path_factory):
 
 
 def test_default_analysis_writes_every_file(default_report):
-    names = sorted(p.name for p in default_report.iterdir())
+    names = sorted(p.name for p in default_report.iterdir() if p.name != ".logcheck-output.json")
     assert names == ["exponents.csv", "flight_vs_model.csv", "index.html", "phases.csv", "report.pdf", "results.json"]
     d = json.loads((default_report / "results.json").read_text())
     assert d["options"]["n_surrogates"] == 19 and d["options"]["n_boot"] == 200
@@ -87,21 +87,23 @@ def test_default_report_pdf_and_html(default_report):
 
 
 def test_existing_report_needs_force(sim_log, default_report, capsys):
-    before = sorted(p.name for p in default_report.iterdir())
+    before = sorted(p.name for p in default_report.iterdir() if p.name != ".logcheck-output.json")
     code = main(["analyze", str(sim_log), "-o", str(default_report), *FAST])
     assert code == 2
     assert "--force" in capsys.readouterr().err
-    assert sorted(p.name for p in default_report.iterdir()) == before
+    assert sorted(p.name for p in default_report.iterdir() if p.name != ".logcheck-output.json") == before
 
 
 def test_format_selection_and_force(sim_log, tmp_path, capsys):
+    from logcheck._atomic import atomic_output_dir
+
     out = tmp_path / "r"
-    out.mkdir()
-    (out / "stale.txt").write_text("old")
+    with atomic_output_dir(out) as d:  # an earlier logcheck output: --force may replace what it wrote
+        (d / "stale.txt").write_text("old")
     code = main(["analyze", str(sim_log), "-o", str(out), "--format", "json", "--force", "--no-model",
                  "--cable-density", "1.38", "--surrogates", "4", "--boot", "10"])
     assert code == 0
-    assert sorted(p.name for p in out.iterdir()) == ["exponents.csv", "flight_vs_model.csv", "phases.csv",
+    assert sorted(p.name for p in out.iterdir() if p.name != ".logcheck-output.json") == ["exponents.csv", "flight_vs_model.csv", "phases.csv",
                                                      "results.json"]
     cap = capsys.readouterr()
     assert "report written to" in cap.out

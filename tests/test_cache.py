@@ -7,7 +7,8 @@ import json
 
 import pytest
 
-from logcheck.cache import CACHE_SCHEMA, ResultCache, cache_key, code_fingerprint, default_cache_dir, file_sha256
+from logcheck.cache import (CACHE_SCHEMA, ResultCache, cache_key, check_entry, code_fingerprint, content_sha256,
+                            default_cache_dir, file_sha256)
 
 
 @pytest.fixture(autouse=True)
@@ -49,14 +50,15 @@ def test_roundtrip_and_layout(tmp_path):
     assert path == tmp_path / "cache-root" / "results" / key[:2] / f"{key}.json"
     entry = json.loads(path.read_text(encoding="utf-8"))
     assert entry["cache_schema"] == CACHE_SCHEMA and entry["key"] == key
+    assert entry["content_sha256"] == content_sha256(None, result)
     assert c.get(key) == result and c.hits == 1
     # no temporary files left behind
     assert [p.name for p in path.parent.iterdir()] == [path.name]
 
 
 @pytest.mark.parametrize("garbage", [b"{not json", b"\xff\xfe\x00", b"[1, 2]",
-                                     b'{"cache_schema": "logcheck.cache/1", "key": "wrong", "result": {}}',
-                                     b'{"cache_schema": "logcheck.cache/1", "result": 3}'])
+                                     b'{"cache_schema": "logcheck.cache/2", "key": "wrong", "result": {}}',
+                                     b'{"cache_schema": "logcheck.cache/2", "result": 3}', b"[" * 100000])
 def test_corrupt_entries_are_misses_and_removed(garbage):
     c = ResultCache()
     key = cache_key("d" * 64, {}, "0.1.0")
@@ -66,6 +68,116 @@ def test_corrupt_entries_are_misses_and_removed(garbage):
     assert c.corrupt == 1 and not path.exists()
     c.put(key, {"ok": True})
     assert c.get(key) == {"ok": True}
+
+
+def _analysis_result() -> dict:
+    """A results dict in the layout of logcheck.analysis (the committed sample report's, when present)."""
+    from pathlib import Path
+
+    p = Path(__file__).resolve().parents[1] / "reports" / "sim_d092_s1" / "results.json"
+    return json.loads(p.read_text(encoding="utf-8"))
+
+
+def _rewrite(path, change):
+    """Edit an entry's result in place, keeping it well-formed JSON (and, optionally, a matching checksum)."""
+    entry = json.loads(path.read_text(encoding="utf-8"))
+    change(entry)
+    path.write_text(json.dumps(entry), encoding="utf-8")
+    return entry
+
+
+def _first_channel(r):
+    for fl in r["flights"]:
+        for ph in fl["phases"]:
+            for c in (ph.get("channels") or {}).values():
+                if c.get("lambda_max") is not None:
+                    return c
+    raise AssertionError("no estimate in the sample result")
+
+
+# Well-formed JSON, wrong content: each is caught by the checksum (edited by hand) and, when the
+# checksum is recomputed too (a buggy writer), by the layout check of the expected kind.
+_WRONG = {
+    "empty result": lambda r: r.clear(),
+    "flights not a list": lambda r: r.__setitem__("flights", {"0": r["flights"][0]}),
+    "flight without phases": lambda r: r["flights"][0].pop("phases"),
+    "phase not an object": lambda r: r["flights"][0]["phases"].__setitem__(0, "hover"),
+    "lambda as text": lambda r: _first_channel(r).__setitem__("lambda_max", "0.5"),
+    "summary dropped": lambda r: r.pop("summary"),
+    "other schema": lambda r: r.__setitem__("schema", "something/1"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(_WRONG))
+@pytest.mark.parametrize("recompute_checksum", [False, True])
+def test_wrong_analysis_entries_are_never_served(case, recompute_checksum):
+    result = _analysis_result()
+    assert check_entry("analysis", result) is None
+    c = ResultCache()
+    key = cache_key("a" * 64, {"seed": 0}, "0.1.0")
+    path = c.put(key, result, kind="analysis")
+    assert c.get(key, kind="analysis") == json.loads(json.dumps(result))
+
+    def change(entry):
+        _WRONG[case](entry["result"])
+        if recompute_checksum:
+            entry["content_sha256"] = content_sha256(entry["kind"], entry["result"])
+
+    _rewrite(path, change)
+    assert c.get(key, kind="analysis") is None
+    assert c.corrupt == 1 and not path.exists()
+    assert c.stats()["corrupt_reasons"] and c.stats()["corrupt"] == 1
+
+
+def test_changed_number_fails_the_checksum():
+    result = _analysis_result()
+    c = ResultCache()
+    key = cache_key("b" * 64, {}, "0.1.0")
+    path = c.put(key, result, kind="analysis")
+
+    def change(entry):
+        ch = _first_channel(entry["result"])
+        ch["lambda_max"] = ch["lambda_max"] + 1.0  # still a perfectly valid layout
+
+    _rewrite(path, change)
+    assert c.get(key, kind="analysis") is None and c.corrupt == 1
+    assert "checksum" in c.corrupt_reasons[0]
+
+
+@pytest.mark.parametrize("entry_result", [{}, {"per_channel": {}}, {"per_channel": {"x": "big"}},
+                                          {"per_channel": [1, 2]}, {"per_channel": {"x": 0.1}, "warnings": 3}])
+def test_wrong_model_entries_are_misses(entry_result):
+    c = ResultCache()
+    key = cache_key("0" * 64, {"phase": "hover"}, "0.1.0", "logcheck.model:phase_spectrum")
+    good = {"per_channel": {"x": -0.5, "roll": None}, "status": "ok", "warnings": []}
+    path = c.put(key, good, kind="model")
+    assert c.get(key, kind="model") == good
+
+    def change(entry):
+        entry["result"] = entry_result
+        entry["content_sha256"] = content_sha256("model", entry_result)
+
+    _rewrite(path, change)
+    assert c.get(key, kind="model") is None and c.corrupt == 1 and not path.exists()
+
+
+def test_kind_mismatch_and_refused_puts():
+    c = ResultCache()
+    key = cache_key("9" * 64, {}, "0.1.0")
+    c.put(key, {"per_channel": {"x": 1.0}}, kind="model")
+    assert c.get(key, kind="analysis") is None and c.corrupt == 1
+    # a result that would be rejected on load is not written at all
+    assert c.put(key, {"flights": "none"}, kind="analysis") is None
+    assert c.write_errors and "not a valid analysis entry" in c.write_errors[0]
+    assert c.get(key, kind="analysis") is None and c.corrupt == 1  # a plain miss now
+
+
+def test_entries_of_the_previous_layout_are_plain_misses():
+    c = ResultCache()
+    key = cache_key("8" * 64, {}, "0.1.0")
+    path = c.put(key, {"v": 1})
+    path.write_text(json.dumps({"cache_schema": "logcheck.cache/1", "key": key, "result": {"v": 1}}))
+    assert c.get(key) is None and c.corrupt == 0 and c.misses == 1 and not path.exists()
 
 
 def test_disabled_cache_never_reads_or_writes(tmp_path):

@@ -311,7 +311,7 @@ def test_cli_end_to_end_on_synthetic_logs(tmp_path, capsys, monkeypatch):
     out = capsys.readouterr().out
     assert "6 analysed, 0 from cache" in out and "1.84: overall stability change takeoff" in out
     rep = tmp_path / "reports" / "compare-0.92-1.84"
-    assert sorted(p.name for p in rep.iterdir()) == ["comparison.csv", "comparison.json", "flights.csv"]
+    assert sorted(p.name for p in rep.iterdir() if p.name != ".logcheck-output.json") == ["comparison.csv", "comparison.json", "flights.csv"]
     data = json.loads((rep / "comparison.json").read_text(encoding="utf-8"))
     assert data["schema"] == "logcheck.compare/1" and data["baseline"] == "0.92"
     # existing output without --force: exit 2; with --force the re-run is served from the cache

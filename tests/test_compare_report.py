@@ -83,7 +83,9 @@ def test_existing_directory_needs_force(comparison, tmp_path):
         write_comparison_report(out, comparison, ("json",))
     assert (out / "keep.txt").exists()
     write_comparison_report(out, comparison, ("json",), force=True)
-    assert sorted(p.name for p in out.iterdir()) == ["comparison.csv", "comparison.json", "flights.csv"]
+    # --force replaces what logcheck wrote; the file the user added stays
+    assert sorted(p.name for p in out.iterdir() if p.name != ".logcheck-output.json") == [
+        "comparison.csv", "comparison.json", "flights.csv", "keep.txt"]
 
 
 def test_csv_tables_match_the_statistics(comparison):

@@ -165,11 +165,11 @@ def test_write_report_dir_is_atomic_and_guarded(tmp_path):
     out = tmp_path / "rep"
     paths = write_report_dir(out, evil_report(), ("html",), {"results.json": "{}", "t.csv": b"a\n"})
     assert sorted(p.name for p in paths) == ["index.html", "results.json", "t.csv"]
-    assert sorted(p.name for p in out.iterdir()) == ["index.html", "results.json", "t.csv"]
+    assert sorted(p.name for p in out.iterdir() if p.name != ".logcheck-output.json") == ["index.html", "results.json", "t.csv"]
     with pytest.raises(LogcheckError, match="--force"):
         write_report_dir(out, evil_report(), ("html",))
     write_report_dir(out, None, ("json",), {"results.json": "[]"}, force=True)
-    assert sorted(p.name for p in out.iterdir()) == ["results.json"]
+    assert sorted(p.name for p in out.iterdir() if p.name != ".logcheck-output.json") == ["results.json"]
     with pytest.raises(ValueError):
         write_report_dir(tmp_path / "x", None, (), {"../escape.txt": "no"})
     assert not (tmp_path / "escape.txt").exists() and not (tmp_path / "x").exists()

@@ -339,7 +339,11 @@ def test_cli_simulate_writes_log_and_truth(tmp_path, capsys):
     assert main(["simulate", "--density", "0.92", "--mission", str(mfile), "--seed", "4", "-o", str(out)]) == 0
     assert out.is_file() and (tmp_path / "o.truth.json").is_file()
     first = out.read_bytes()
-    assert main(["simulate", "--density", "0.92", "--mission", str(mfile), "--seed", "4", "-o", str(out)]) == 0
+    # an existing log (it might be a real flight) is not overwritten without --force
+    assert main(["simulate", "--density", "0.92", "--mission", str(mfile), "--seed", "5", "-o", str(out)]) == 2
+    assert out.read_bytes() == first and "--force" in capsys.readouterr().err
+    assert main(["simulate", "--density", "0.92", "--mission", str(mfile), "--seed", "4", "-o", str(out),
+                 "--force"]) == 0
     assert out.read_bytes() == first
     assert "flight 0: ground" in capsys.readouterr().out
 

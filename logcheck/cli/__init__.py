@@ -41,12 +41,14 @@ def _click_exception_types() -> tuple[tuple, tuple, tuple]:
         mods.append(vendored)
     except ImportError:  # pragma: no cover - older Typer
         pass
-    try:
-        from click import exceptions as plain
+    # plain click only when something loaded it (or Typer is older and uses it): importing it costs start-up time
+    if not mods or "click" in sys.modules:
+        try:
+            from click import exceptions as plain
 
-        mods.append(plain)
-    except ImportError:  # pragma: no cover
-        pass
+            mods.append(plain)
+        except ImportError:  # pragma: no cover
+            pass
     aborts = [getattr(m, "Abort", None) for m in mods]
     try:
         from typer.exceptions import Abort as typer_abort
@@ -96,6 +98,8 @@ def main(argv: list[str] | None = None) -> int:
         with cli_guards():
             rv = app(args=args, prog_name="logcheck", standalone_mode=False)
         code = rv if isinstance(rv, int) else 0
+        if code == 130:  # Typer turns KeyboardInterrupt into Exit(130)
+            print("logcheck: interrupted", file=sys.stderr)
     except SystemExit as exc:
         code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
     except usage_errors as exc:

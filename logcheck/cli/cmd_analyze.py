@@ -13,6 +13,7 @@ from typing import Optional
 
 import typer
 
+from ._checks import MAX_SEED, bounded_float, check_input_file, check_output_dir
 from .app import ProgressDisplay, app, emit_warnings, print_json
 
 
@@ -23,7 +24,8 @@ _STAGES = {"read": "reading log", "segment": "segmenting", "estimate": "estimati
 @app.command("analyze")
 def analyze_cmd(
     log: Path = typer.Argument(..., help="Flight log (DataFlash .bin/.log or MAVLink .tlog)."),
-    cable_density: Optional[float] = typer.Option(None, "--cable-density", help="Cable density in g/cm^3."),
+    cable_density: Optional[float] = typer.Option(None, "--cable-density", help="Cable density in g/cm^3.",
+                                                  callback=bounded_float("--cable-density", 0.0, 30.0)),
     cable: Optional[Path] = typer.Option(
         None, "--cable", help="Cable TOML: density_g_cm3 at top level or in its cable table."),
     params: Optional[Path] = typer.Option(None, "--params", help="Model parameter TOML (default: the built-in preset)."),
@@ -33,7 +35,7 @@ def analyze_cmd(
     phases: Optional[Path] = typer.Option(None, "--phases", help="TOML with manual phase boundaries."),
     jobs: int = typer.Option(0, "--jobs", "-j", min=0, max=64,
                              help="Worker processes (0 = all cores; results do not depend on it)."),
-    seed: int = typer.Option(0, "--seed", help="Base random seed."),
+    seed: int = typer.Option(0, "--seed", min=0, max=MAX_SEED, help="Base random seed."),
     surrogates: int = typer.Option(19, "--surrogates", min=0, max=999, help="Surrogates per estimate."),
     boot: int = typer.Option(200, "--boot", min=0, max=10000, help="Bootstrap resamples per estimate."),
     no_model: bool = typer.Option(False, "--no-model", help="Skip the model prediction."),
@@ -43,21 +45,14 @@ def analyze_cmd(
 ) -> None:
     """Analyse one flight log: phases, per-channel Lyapunov exponents, model prediction, HTML/PDF/JSON report."""
     from logcheck.analysis import AnalysisOptions, analyze_log, write_report
-    from logcheck.errors import input_error
     from logcheck.report import parse_formats
 
     fmts = parse_formats(formats)
     for p in (cable, params, phases):
-        if p is not None and not p.is_file():
-            raise input_error(p, "no such file")
-    if not log.is_file():
-        raise input_error(log, "no such file")
+        check_input_file(p, "TOML file")
+    check_input_file(log, "log")
     outdir = output if output is not None else Path("reports") / log.stem
-    if outdir.exists() and not outdir.is_dir():
-        raise input_error(outdir, "exists and is not a directory")
-    if outdir.is_dir() and any(outdir.iterdir()) and not force:
-        # Fail before the (long) analysis, not after it.
-        raise input_error(outdir, "output directory exists and is not empty (use --force to replace it)")
+    check_output_dir(outdir, force)  # before the (long) analysis, not after it
     opts = AnalysisOptions(
         cable_density_g_cm3=cable_density, cable_path=str(cable) if cable else None,
         params_preset=preset, params_path=str(params) if params else None,

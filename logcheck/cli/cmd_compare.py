@@ -10,6 +10,7 @@ from typing import List, Optional
 
 import typer
 
+from ._checks import MAX_SEED, check_input_file, check_output_dir
 from .app import ProgressDisplay, app, emit_warnings, print_json
 
 
@@ -32,14 +33,14 @@ def compare_cmd(
                                                                        "(default reports/compare-<labels>/)."),
     force: bool = typer.Option(False, "--force", help="Replace a non-empty output directory."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar, warnings or summary."),
-    jobs: Optional[int] = typer.Option(None, "--jobs", "-j", min=1, help="Parallel analyses (default: all cores)."),
+    jobs: Optional[int] = typer.Option(None, "--jobs", "-j", min=1, max=64, help="Parallel analyses (default: all cores)."),
     no_cache: bool = typer.Option(False, "--no-cache", help="Neither read nor write the per-log result cache."),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", metavar="ADDRESS",
                                             help="Run the analyses on a Dask distributed scheduler (tcp://host:8786)."),
     formats: str = typer.Option("html,pdf,json", "--format", help="Report formats: html,pdf,json (CSV always)."),
     preset: Optional[str] = typer.Option(None, "--preset", help="Model parameter preset for the analyses."),
     params: Optional[Path] = typer.Option(None, "--params", help="Model parameter TOML for the analyses."),
-    seed: int = typer.Option(0, "--seed", help="Seed of the analyses and of the comparison's bootstrap/permutations."),
+    seed: int = typer.Option(0, "--seed", min=0, max=MAX_SEED, help="Seed of the analyses and of the comparison's bootstrap/permutations."),
     n_boot: int = typer.Option(2000, "--n-boot", min=100, max=100000, help="Bootstrap resamples for CIs."),
     n_perm: int = typer.Option(2000, "--n-perm", min=100, max=100000, help="Relabellings of the permutation test."),
     alpha: float = typer.Option(0.05, "--alpha", min=1e-6, max=0.5, help="Significance level."),
@@ -59,6 +60,10 @@ def compare_cmd(
     fmts = parse_formats(formats)
     if manifest is not None and group:
         raise LogcheckError("compare: give either a manifest or --group options, not both")
+    check_input_file(manifest, "manifest")
+    check_input_file(params, "TOML file")
+    if output is not None:
+        check_output_dir(output, force)  # before reading a single log
     if manifest is not None:
         if density:
             raise LogcheckError("--density: densities of a manifest come from its density_g_cm3 column")
@@ -71,8 +76,7 @@ def compare_cmd(
 
     labels = [g.label for g in groups]
     outdir = output if output is not None else _default_outdir(labels)
-    if outdir.exists() and (not outdir.is_dir() or any(outdir.iterdir())) and not force:
-        raise LogcheckError(f"{outdir}: output directory exists and is not empty (use --force to replace it)")
+    check_output_dir(outdir, force)  # before any analysis
 
     name = analyzer or DEFAULT_ANALYZER
     if name == DEFAULT_ANALYZER:

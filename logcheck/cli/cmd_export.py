@@ -7,6 +7,7 @@ from typing import List, Optional
 
 import typer
 
+from ._checks import check_input_file, check_output_dir
 from .app import app, emit_warnings
 
 
@@ -34,9 +35,28 @@ def _raw_frame(flight, name: str):
     return pd.DataFrame(cols)
 
 
+def _csv_safe(df):
+    """``df`` with every text cell and column name made safe (log strings are untrusted).
+
+    Control characters are shown escaped (``\\x1b``) and cells a spreadsheet
+    would evaluate (``=HYPERLINK(...)``) get a leading ``'``: the rule of the
+    report's CSVs (:mod:`logcheck._textsafe`).
+    """
+    from logcheck._textsafe import safe_cell
+
+    import pandas as pd
+
+    out = df.copy(deep=False)
+    for c in out.columns:
+        if out[c].dtype == object or pd.api.types.is_string_dtype(out[c].dtype):
+            out[c] = out[c].map(lambda x: safe_cell(x) if isinstance(x, str) else x)
+    out.columns = [safe_cell(str(c)) for c in out.columns]
+    return out
+
+
 def _write(df, path: Path, fmt: str) -> Path:
     if fmt == "csv":
-        df.to_csv(path.with_suffix(".csv"), index=False, float_format="%.9g")
+        _csv_safe(df).to_csv(path.with_suffix(".csv"), index=False, float_format="%.9g")
         return path.with_suffix(".csv")
     try:
         df.to_parquet(path.with_suffix(".parquet"), index=False)
@@ -108,8 +128,12 @@ def export_cmd(
     """Export position.csv, attitude.csv, modes.csv, events.csv and raw message tables."""
     from logcheck import read_log
 
+    check_input_file(log, "log")
+    check_output_dir(out, force)
     flight = read_log(log)
     paths = export_flight(flight, out, fmt=fmt, types=types, force=force)
+    from logcheck._textsafe import escape_control
+
     for p in paths:
-        typer.echo(str(p))
-    emit_warnings(flight.warnings, quiet=quiet)
+        typer.echo(escape_control(str(p)))
+    emit_warnings([escape_control(w) for w in flight.warnings], quiet=quiet)

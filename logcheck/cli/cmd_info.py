@@ -6,6 +6,9 @@ from pathlib import Path
 
 import typer
 
+from ._checks import check_input_file
+from logcheck._textsafe import escape_control
+
 from .app import app, emit_warnings, print_json
 
 
@@ -56,29 +59,31 @@ def info_cmd(
     """Show a log's format, firmware, duration, message counts, modes and events."""
     from logcheck import read_log
 
+    check_input_file(log, "log")
     flight = read_log(log)
     d = info_dict(flight)
     if json_out:
         print_json(d)
-        emit_warnings(d["warnings"], quiet=quiet)
+        emit_warnings([escape_control(w) for w in d["warnings"]], quiet=quiet)
         return
-    typer.echo(f"{d['path']}")
+    e = escape_control  # every string below may come from the log (or a hostile file name)
+    typer.echo(f"{e(d['path'])}")
     typer.echo(f"  format          {d['format']}")
-    typer.echo(f"  firmware        {d['firmware'] or '-'}")
-    typer.echo(f"  vehicle         {d['vehicle'] or '-'}  frame {d['frame'] or '-'}  board {d['board'] or '-'}")
+    typer.echo(f"  firmware        {e(d['firmware'] or '-')}")
+    typer.echo(f"  vehicle         {e(d['vehicle'] or '-')}  frame {e(d['frame'] or '-')}  board {e(d['board'] or '-')}")
     typer.echo(f"  time            {_fmt_s(d['start_s'])} .. {_fmt_s(d['end_s'])} "
                f"(duration {_fmt_s(d['duration_s'])}, clock {d['clock']})")
     if d["gps_start_utc"]:
         typer.echo(f"  GPS start (UTC) {d['gps_start_utc']}")
-    typer.echo(f"  position        {d['position_source'] or '-'}")
+    typer.echo(f"  position        {e(d['position_source'] or '-')}")
     typer.echo(f"  messages        {d['n_messages']} in {len(d['messages'])} types")
     top = sorted(d["messages"].items(), key=lambda kv: (-kv[1], kv[0]))
     for name, n in top:
-        typer.echo(f"    {name:24s} {n}")
+        typer.echo(f"    {e(name):24s} {n}")
     typer.echo(f"  modes           {len(d['modes'])}")
     for m in d["modes"]:
-        typer.echo(f"    {m['time_s']:10.2f} s  {m['mode']}")
+        typer.echo(f"    {m['time_s']:10.2f} s  {e(m['mode'])}")
     typer.echo(f"  events          {len(d['events'])}")
-    for e in d["events"]:
-        typer.echo(f"    {e['time_s']:10.2f} s  {e['event']}")
-    emit_warnings(d["warnings"], quiet=quiet)
+    for ev in d["events"]:
+        typer.echo(f"    {ev['time_s']:10.2f} s  {e(ev['event'])}")
+    emit_warnings([escape_control(w) for w in d["warnings"]], quiet=quiet)

@@ -7,6 +7,7 @@ from typing import Optional
 
 import typer
 
+from ._checks import MAX_SEED, bounded_float, check_input_file, check_output_file
 from .app import app, emit_warnings, print_json
 
 #: refuse CSV files larger than this (bytes) instead of trying to load them
@@ -120,28 +121,47 @@ def _plot(est, path: Path, title: str) -> None:
 @app.command("lyapunov")
 def lyapunov_cmd(
     series: Path = typer.Argument(..., help="CSV file with a header row."),
-    column: str = typer.Option(..., "--column", "-c", help="Column holding the series."),
+    column: Optional[str] = typer.Option(None, "--column", "-c", help="Column holding the series."),
+    columns: Optional[str] = typer.Option(None, "--columns", help="Comma-separated state columns for --spectrum (a,b,c)."),
+    spectrum: bool = typer.Option(False, "--spectrum", help="Lyapunov spectrum of the multivariate state in --columns (local linear maps + QR; no embedding)."),
     time_column: Optional[str] = typer.Option(None, "--time-column", "-t", help="Time column (resampled onto a uniform grid at its median rate)."),
-    dt: Optional[float] = typer.Option(None, "--dt", help="Sampling interval (use 1 for per-sample exponents)."),
+    dt: Optional[float] = typer.Option(None, "--dt", help="Sampling interval (use 1 for per-sample exponents).",
+                                     callback=bounded_float("--dt", 1e-12, 1e12)),
     json_out: bool = typer.Option(False, "--json", help="Print JSON."),
     plot: Optional[Path] = typer.Option(None, "--plot", help="Write the divergence curve with its fit window (PNG/SVG/PDF)."),
-    lag: Optional[int] = typer.Option(None, "--lag", min=1, help="Delay in samples (default: first AMI minimum)."),
-    m: Optional[int] = typer.Option(None, "--m", min=1, help="Embedding dimension (default: Cao)."),
-    theiler: Optional[int] = typer.Option(None, "--theiler", min=0, help="Theiler window in samples (default: mean period)."),
-    fit_start: Optional[float] = typer.Option(None, "--fit-start", help="Fit window start (time units; with --fit-end)."),
-    fit_end: Optional[float] = typer.Option(None, "--fit-end", help="Fit window end (time units)."),
-    surrogates: int = typer.Option(19, "--surrogates", min=0, help="IAAFT surrogates for the noise test."),
-    boot: int = typer.Option(200, "--boot", min=0, help="Block-bootstrap replicates."),
-    seed: int = typer.Option(0, "--seed", help="Random seed."),
+    lag: Optional[int] = typer.Option(None, "--lag", min=1, max=100_000, help="Delay in samples (default: first AMI minimum)."),
+    m: Optional[int] = typer.Option(None, "--m", min=1, max=50, help="Embedding dimension (default: Cao)."),
+    theiler: Optional[int] = typer.Option(None, "--theiler", min=0, max=10_000_000, help="Theiler window in samples (default: mean period)."),
+    fit_start: Optional[float] = typer.Option(None, "--fit-start", help="Fit window start (time units; with --fit-end).",
+                                            callback=bounded_float("--fit-start", 0.0, 1e12)),
+    fit_end: Optional[float] = typer.Option(None, "--fit-end", help="Fit window end (time units).",
+                                          callback=bounded_float("--fit-end", 0.0, 1e12, low_open=True)),
+    surrogates: int = typer.Option(19, "--surrogates", min=0, max=999, help="IAAFT surrogates for the noise test."),
+    boot: int = typer.Option(200, "--boot", min=0, max=10_000, help="Block-bootstrap replicates."),
+    seed: int = typer.Option(0, "--seed", min=0, max=MAX_SEED, help="Random seed."),
     curves: bool = typer.Option(False, "--curves", help="Include the divergence curve in the JSON."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No warnings on stderr."),
 ) -> None:
-    """Largest Lyapunov exponent (Rosenstein) with bootstrap CI and surrogate test."""
+    """Largest Lyapunov exponent (Rosenstein) with bootstrap CI and surrogate test; --spectrum: the whole spectrum of a state."""
     from logcheck.errors import input_error
     from logcheck.lyapunov import estimate_lle
 
+    if spectrum or columns is not None:
+        from .cmd_spectrum import csv_spectrum
+
+        csv_spectrum(series, columns, column, time_column, dt, spectrum, json_out, boot, seed, quiet)
+        return
+    if column is None:
+        raise input_error(series, "give --column NAME (or --columns a,b,c --spectrum)")
+
     if (fit_start is None) != (fit_end is None):
         raise input_error(series, "give both --fit-start and --fit-end, or neither")
+    if fit_start is not None and not fit_start < fit_end:
+        raise input_error(series, f"--fit-start {fit_start:g} must be below --fit-end {fit_end:g}")
+    check_input_file(series, "CSV file")
+    if plot is not None and plot.suffix.lower() not in (".png", ".svg", ".pdf"):
+        raise input_error(plot, "--plot needs a .png, .svg or .pdf file name")
+    check_output_file(plot, option="--plot")
     x, dt_v, info, warns = _load_series(series, column, time_column, dt)
     fit_range = (fit_start, fit_end) if fit_start is not None else None
     try:
@@ -149,9 +169,8 @@ def lyapunov_cmd(
                            n_surrogates=surrogates, n_boot=boot, seed=seed)
     except ValueError as exc:
         raise input_error(series, str(exc)) from None
-    if est.reason and (est.reason.startswith("series too short") or "constant" in est.reason
-                       or "non-finite" in est.reason):
-        raise input_error(series, f"column {column!r}: {est.reason}")
+    # a refusal (too short, constant, no linear region, ...) is a result, printed with its reason
+    # (lambda_max null in the JSON) and exit 0; exit 2 is for bad input only (file, column, options)
     emit_warnings(warns + list(est.warnings), quiet=quiet)
     if plot is not None:
         _plot(est, plot, f"{series.name}: {column}")
@@ -163,7 +182,7 @@ def lyapunov_cmd(
     if not est.ok:
         typer.echo(f"no estimate: {est.reason}")
     else:
-        typer.echo(f"lambda_max   {est.lambda_max:.6g} per time unit  (95% CI {est.ci_low:.4g} .. {est.ci_high:.4g}, stderr {est.stderr:.3g})")
+        typer.echo(f"lambda_max   {est.lambda_max:.6g} per time unit  (interval {est.ci_low:.4g} .. {est.ci_high:.4g}, bootstrap stderr {est.stderr:.3g})")
         typer.echo(f"per sample   {est.lambda_per_sample:.6g}")
         sig = "significant" if est.surrogate_significant else "NOT significant"
         if est.surrogate_significant is not None:

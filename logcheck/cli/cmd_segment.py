@@ -7,6 +7,7 @@ from typing import List, Optional
 
 import typer
 
+from ._checks import check_input_file, check_output_file
 from .app import app, emit_warnings, print_json
 
 
@@ -24,13 +25,12 @@ def segment_cmd(
 ) -> None:
     """Find every flight in LOG and label takeoff, hover, landing, maneuver and ground phases."""
     from logcheck import read_log
-    from logcheck.errors import input_error
     from logcheck.phases import SegmentParams, format_table, load_override, parse_set_options, plot_segmentation, segment
 
-    if not log.exists():
-        raise input_error(log, "no such file")
-    if log.is_dir():
-        raise input_error(log, "is a directory, not a log")
+    check_input_file(log, "log")
+    for p in (config, phases):
+        check_input_file(p, "TOML file")
+    check_output_file(plot, option="--plot")
     params = SegmentParams.from_toml(config) if config is not None else SegmentParams()
     changes = parse_set_options(set_ or [])
     if changes:

@@ -7,6 +7,7 @@ from typing import Optional
 
 import typer
 
+from ._checks import check_input_file, check_output_file
 from .app import app, emit_warnings, print_json
 
 
@@ -22,10 +23,13 @@ def simulate_cmd(
     variant: str = typer.Option("consistent", "--variant", help="Dynamics variant: consistent or paper."),
     as_json: bool = typer.Option(False, "--json", help="Print a JSON summary (paths, phases) instead of text."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No warnings on stderr."),
+    force: bool = typer.Option(False, "--force", help="Overwrite an existing output file (it may be a real flight log)."),
 ) -> None:
     """Simulate a tethered flight and write FILE.bin|FILE.tlog plus FILE.truth.json (true phase boundaries).
 
-    The same arguments always give byte-identical files.
+    The same arguments always give byte-identical files.  An existing
+    FILE is never overwritten without --force (it may be a real flight log);
+    the truth sidecar, logcheck's own file, is replaced.
     """
     from logcheck.errors import ParameterError
     from logcheck.model.mission import load_mission
@@ -33,6 +37,9 @@ def simulate_cmd(
     from logcheck.model.simulate import log_format_for, simulate, write_simulation
 
     log_format_for(output)  # refuse a bad suffix before simulating
+    check_output_file(output, force=force, option="-o")
+    for f in (params, mission):
+        check_input_file(f, "TOML file")
     if mission is not None and mission_name is not None:
         raise ParameterError("--mission/--builtin-mission: give one or the other")
     if variant not in ("consistent", "paper"):

@@ -504,16 +504,16 @@ def model_predictions(groups: Sequence[Group], baseline: str, options: Any = Non
         for p in phases:
             key = cache_key("0" * 64, {"params": pdict, "overrides": ov, "phase": p, "density": g.density_g_cm3,
                                        "method": method}, version, "logcheck.model:phase_spectrum")
-            hit = cache.get(key) if cache is not None else None
+            hit = cache.get(key, kind="model") if cache is not None else None
             if hit is not None:
                 per[g.label][p] = hit
             else:
                 wanted.append((g.label, p, ov, g.density_g_cm3, key))
     args = [(preset, ppath, ov, p, d, method) for _, p, ov, d, _ in wanted]
     if len(args) > 1 and jobs and jobs > 1:
-        from concurrent.futures import ProcessPoolExecutor
+        from .._parallel import process_pool
 
-        with ProcessPoolExecutor(max_workers=min(jobs, len(args))) as pool:
+        with process_pool(min(jobs, len(args))) as pool:
             outs = list(pool.map(model_task, *zip(*args)))
     else:
         outs = [model_task(*a) for a in args]
@@ -523,7 +523,7 @@ def model_predictions(groups: Sequence[Group], baseline: str, options: Any = Non
             continue
         per[lab][p] = payload
         if cache is not None:
-            cache.put(key, payload, meta={"phase": p, "density": d, "method": method, "overrides": ov})
+            cache.put(key, payload, meta={"phase": p, "density": d, "method": method, "overrides": ov}, kind="model")
     for lab, phs in per.items():
         for p, rec in phs.items():
             for w in rec.get("warnings") or []:

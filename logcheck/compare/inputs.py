@@ -210,9 +210,14 @@ def read_manifest(path: str | os.PathLike) -> tuple[list[Group], str | None]:
         if unknown:
             raise LogcheckError(f"{where}: unknown column(s) {', '.join(unknown)} (known: {', '.join(_COLUMNS)})")
         p = row.get("path")
-        if p is None or not str(p).strip():
+        if p is None or (isinstance(p, str) and not p.strip()):
             raise LogcheckError(f"{where}: missing path")
-        label = _check_label(row.get("cable") if row.get("cable") is not None else "", where)
+        if not isinstance(p, str):
+            raise LogcheckError(f"{where}: path must be a string (a file name), got {type(p).__name__} {p!r}")
+        cab = row.get("cable")
+        if isinstance(cab, bool) or (cab is not None and not isinstance(cab, (str, int, float))):
+            raise LogcheckError(f"{where}: cable must be a string or a number, got {type(cab).__name__} {cab!r}")
+        label = _check_label(cab if cab is not None else "", where)
         values = {k: _positive_number(row.get(k), k, where) for k in _NUMERIC}
         notes = row.get("notes")
         notes = str(notes)[:_MAX_NOTES] if notes not in (None, "") else None

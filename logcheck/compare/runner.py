@@ -5,7 +5,8 @@ hashes every file (SHA-256), looks the result up in the
 :class:`~logcheck.cache.ResultCache`, and sends only the misses to
 
 * the calling process (``jobs=1``),
-* a :class:`concurrent.futures.ProcessPoolExecutor` with ``jobs`` workers, or
+* a process pool with ``jobs`` workers (:func:`logcheck._parallel.process_pool`:
+  the workers end when this process ends), or
 * a Dask distributed scheduler (``scheduler="tcp://host:8786"`` or a
   ``distributed.Client``): the same task function is submitted with
   ``client.map``.  Workers must see the log files under the same paths
@@ -141,6 +142,8 @@ def run_tasks(
     jobs = int(jobs) if jobs else (os.cpu_count() or 1)
     jobs = max(1, jobs)
     aname = analyzer_name(analyzer)
+    # every analyzer returns the results.json layout; cached entries are checked against it when read back
+    kind = "analysis"
     outcomes: list[TaskOutcome | None] = [None] * len(tasks)
     keys: list[str | None] = [None] * len(tasks)
     total = len(tasks)
@@ -162,7 +165,7 @@ def run_tasks(
             continue
         key = cache_key(sha, options_dict(t.options), version, aname)
         keys[i] = key
-        hit = cache.get(key) if cache is not None else None
+        hit = cache.get(key, kind=kind) if cache is not None else None
         if hit is not None:
             outcomes[i] = TaskOutcome(t, "cached", result=hit, sha256=sha)
             tick(i)
@@ -180,7 +183,8 @@ def run_tasks(
                 # the file changed between hashing and analysis: the result is not that of the hashed bytes
                 o.extra["warning"] = f"{tasks[i].path}: file changed during the analysis; result not cached"
             elif cache is not None and keys[i] is not None:
-                cache.put(keys[i], payload, meta={"path": str(tasks[i].path), "sha256": o.sha256, "analyzer": aname})
+                cache.put(keys[i], payload, meta={"path": str(tasks[i].path), "sha256": o.sha256, "analyzer": aname},
+                          kind=kind)
         else:
             o.status, o.error = "failed", payload
         tick(i)
@@ -197,10 +201,12 @@ def run_tasks(
 
 
 def _run_processes(workers: int, analyzer, tasks, pending, finish) -> None:
-    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from concurrent.futures import as_completed
     from concurrent.futures.process import BrokenProcessPool
 
-    with ProcessPoolExecutor(max_workers=workers) as pool:
+    from .._parallel import process_pool
+
+    with process_pool(workers) as pool:
         futs = {pool.submit(execute_task, analyzer, str(tasks[i].path), tasks[i].options): i for i in pending}
         for fut in as_completed(futs):
             i = futs[fut]

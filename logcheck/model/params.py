@@ -298,9 +298,11 @@ def _resolve_base(raw: dict, label: str, seen: tuple[str, ...] = ()) -> dict:
     if base is None:
         return raw
     if not isinstance(base, str):
-        raise ParameterError(f"base: expected a preset name, got {base!r}")
+        raise ParameterError(f"{label}: base: expected a preset name, got {base!r}")
     if base in seen:
-        raise ParameterError(f"base: preset {base!r} inherits from itself")
+        raise ParameterError(f"{label}: base: preset {base!r} inherits from itself")
+    if base not in list_presets():
+        raise ParameterError(f"{label}: base: unknown preset {base!r} (known: {', '.join(list_presets())})")
     merged = _deep_merge(_preset_raw(base, seen), {k: v for k, v in raw.items() if k != "base"})
     merged.pop("base", None)
     return merged

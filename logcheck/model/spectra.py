@@ -428,11 +428,12 @@ def spectrum_table(params: ModelParams, phases: Iterable[str] = PHASES, densitie
     jobs = max(1, min(int(jobs), len(tasks), os.cpu_count() or 1))
     if jobs == 1:
         return [_one(t) for t in tasks]
-    from concurrent.futures import ProcessPoolExecutor
     import multiprocessing as mp
 
+    from logcheck._parallel import process_pool
+
     ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as ex:
+    with process_pool(jobs, mp_context=ctx) as ex:
         return list(ex.map(_one, tasks))
 
 
