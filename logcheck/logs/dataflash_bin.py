@@ -444,6 +444,7 @@ def _fmt_table(buf: np.ndarray, data: bytes, hdr: np.ndarray, htype: np.ndarray,
     seen_order: list[tuple[int, _Fmt, bool, list[str]]] = []  # (position, definition, intact, notes)
     n_bad = 0
     capped = False
+    declared_types: set[int] = set()  # Type byte of every FMT record examined, valid or not
     for p in cand.tolist():
         body = data[p + 3 : p + FMT_LEN]
         got = by_body.get(body)
@@ -453,6 +454,7 @@ def _fmt_table(buf: np.ndarray, data: bytes, hdr: np.ndarray, htype: np.ndarray,
                 continue
             got = repair_fmt_body(body)
             by_body[body] = got
+        declared_types.add(body[0])
         defs, _why = got
         if not defs:
             n_bad += 1
@@ -494,11 +496,11 @@ def _fmt_table(buf: np.ndarray, data: bytes, hdr: np.ndarray, htype: np.ndarray,
             for o in opts[1:]:
                 if o[0] == 0 and o[3].key() != best[3].key():
                     loose.append((o[3], o[4]))
-        if best[0] == 0 and counts_all[t] > 0:
-            # its type has messages, none of which its length chains: the Type byte may be damaged.  (A
-            # definition of a type with no message at all is normal - logs define types they never use -
-            # and is never moved: that would serve another type's data under its name.)
-            loose.append((best[3], best[4]))
+        if best[0] == 0:
+            # no message of its type confirms it: its Type byte may be damaged (a definition of a type
+            # with no messages at all is also normal; such a one only moves to a type whose own FMT
+            # record is nowhere in the file, see below)
+            loose.append((best[3], best[4] + ([] if counts_all[t] > 0 else ["unused"])))
     # orphan types: messages that chain among themselves but no definition; adopt a loose definition
     counts = np.diff(starts)
     used_names = {f.name for t, f in fmts.items() if not any(f is lf for lf, _ in loose)}
@@ -509,10 +511,12 @@ def _fmt_table(buf: np.ndarray, data: bytes, hdr: np.ndarray, htype: np.ndarray,
     for o in orphans:
         best = None
         for f, nts in loose:
+            if "unused" in nts and o in declared_types:
+                continue  # the orphan's own record is there (damaged beyond repair): do not guess
             sc = score(o, f.length)
             # a real type has many messages that chain; stray headers made by flipped type bytes do not
             if counts[o] >= 10 and sc >= 0.7 * counts[o] and (best is None or sc > best[0]):
-                best = (sc, f)
+                best = (sc, f, nts)
         if best is not None and best[1].name not in used_names:
             f = best[1]
             old_t = f.type
@@ -526,6 +530,7 @@ def _fmt_table(buf: np.ndarray, data: bytes, hdr: np.ndarray, htype: np.ndarray,
             used_names.add(f.name)
             loose = [(lf, x) for lf, x in loose if lf is not f]
             adopted += 1
+            notes_out.extend(x for x in best[2] if x != "unused")
             notes_out.append(f"FMT for {f.name} declares type {old_t} but its messages are type {o} "
                              "(damaged Type byte; the spacing of the messages shows it)")
     notes_out = list(dict.fromkeys(notes_out))

@@ -112,6 +112,8 @@ def _messages_frames(raw: RawLog) -> dict[str, Any]:
 
 
 def _wrap_pi(a: np.ndarray) -> np.ndarray:
+    """Angles wrapped into (-pi, pi]; an angle beyond +-1000 rad is a damaged value and becomes NaN."""
+    a = np.where(np.abs(a) > 1e3, np.nan, a)
     w = np.mod(a + np.pi, 2 * np.pi) - np.pi
     w[w == -np.pi] = np.pi
     return w
@@ -213,7 +215,10 @@ def _board(texts: list[str]) -> str | None:
     return None
 
 
-def _params(raw: RawLog) -> dict[str, float]:
+def _params(raw: RawLog, bad_params: list[str] | None = None) -> dict[str, float]:
+    """Autopilot parameters by name (last value wins); names whose value is NaN/inf go to ``bad_params``."""
+    if bad_params is None:
+        bad_params = []
     out: dict[str, float] = {}
     if raw.format == "tlog":
         ids, vals = _col(raw, "PARAM_VALUE", "param_id"), _col(raw, "PARAM_VALUE", "param_value")
@@ -224,7 +229,14 @@ def _params(raw: RawLog) -> dict[str, float]:
     for k, v in zip(ids, vals):
         k = str(k).strip("\x00").strip()
         if k and len(k) <= 32:
-            out[k] = float(v)
+            try:
+                fv = float(v)
+            except (TypeError, ValueError):
+                fv = float("nan")
+            if math.isfinite(fv):
+                out[k] = fv
+            else:  # erased flash (FF FF FF FF) or a damaged record: flagged, never used as a number
+                bad_params.append(k)
     return out
 
 
@@ -235,10 +247,14 @@ def _gps_start_utc(raw: RawLog) -> str | None:
         st = t.get("Status")
         for wk, ms in (("GWk", "GMS"), ("Week", "TimeMS")):
             if wk in t and ms in t and len(t[wk]):
-                good = np.flatnonzero((np.asarray(t[wk]) > 0) & ((st >= 3) if st is not None else True))
+                wks = np.asarray(t[wk], dtype=np.float64)
+                mss = np.asarray(t[ms], dtype=np.float64)
+                # plausible weeks only (1995-2079; 65535 is "no week") and a time of week inside the week
+                good = np.flatnonzero((wks >= 800) & (wks <= 5200) & (mss >= 0) & (mss < 604800000)
+                                      & ((st >= 3) if st is not None else True))
                 if len(good):
                     i = good[0]
-                    unix = 315964800 + int(t[wk][i]) * 604800 + float(t[ms][i]) / 1000.0
+                    unix = 315964800 + int(wks[i]) * 604800 + float(mss[i]) / 1000.0
                     break
         if unix is not None:
             leap = 0
@@ -255,9 +271,12 @@ def _gps_start_utc(raw: RawLog) -> str | None:
                 unix = v[0] / 1e6
         if unix is None and raw.meta.get("wall_start_unix"):
             unix = raw.meta["wall_start_unix"]
-    if unix is None:
+    if unix is None or not math.isfinite(unix):
         return None
-    return datetime.fromtimestamp(unix, tz=timezone.utc).isoformat(timespec="seconds")
+    try:
+        return datetime.fromtimestamp(unix, tz=timezone.utc).isoformat(timespec="seconds")
+    except (OverflowError, OSError, ValueError):  # a damaged clock: no start time rather than a crash
+        return None
 
 
 # --------------------------------------------------------------------------- modes, events
@@ -626,23 +645,61 @@ def _ground_reference_time(events, th, home_t: float):
 
 
 
+# Physical bounds of the tidy channels: a sample beyond them (a damaged or garbage value, e.g. a CTUN
+# field of 1e38 in a text log) is blanked to NaN and counted in the warnings; nothing else changes.
+_LIMITS = {"position": 1e6, "altitude": 1e5, "attitude": 1e3, "rates": 100.0, "velocity": 1e3, "throttle": 10.0}
+
+
+def _blank_absurd(v: np.ndarray, limit: float, what: str, counts: dict[str, int]) -> np.ndarray:
+    v = np.asarray(v, dtype=np.float64)
+    bad = np.abs(v) > limit  # NaN compares False: already missing, not counted
+    if bad.any():
+        v = v.copy()
+        v[bad] = np.nan
+        counts[what] = counts.get(what, 0) + int(bad.sum())
+    return v
+
+
+def _guarded(fn, default, what: str, warnings: list[str]):
+    """``fn()``, or ``default()`` with a warning when the log's tables lack what ``fn`` needs.
+
+    A damaged FMT record that could not be repaired renames or drops the
+    columns of its type; that costs the tidy layer at most what it built from
+    that type (e.g. no GPS position), never the read.
+    """
+    try:
+        return fn()
+    except (KeyError, IndexError, ValueError, TypeError, OverflowError) as exc:
+        detail = f"missing field {exc}" if isinstance(exc, KeyError) else f"{type(exc).__name__}: {exc}"
+        warnings.append(f"{what} not available: {' '.join(detail.split())[:120]} (damaged message layout?)")
+        return default()
+
+
 def flight_from_raw(raw: RawLog) -> Flight:
     """Build the tidy :class:`Flight` from an already-read :class:`RawLog`."""
     pd = _pd()
     warnings = list(raw.warnings)
-    params = _params(raw)
-    firmware, texts = _firmware_and_strings(raw)
-    vehicle = _vehicle(raw, firmware, params)
-    frame = _frame_text(texts, params)
+    bare = RawLog(path=raw.path, format=raw.format)  # no tables: what each step gives for a log without them
+    bad_params: list[str] = []
+    params = _guarded(lambda: _params(raw, bad_params), dict, "parameters", warnings)
+    if bad_params:
+        shown = ", ".join(sorted(set(bad_params))[:8]) + (", ..." if len(set(bad_params)) > 8 else "")
+        warnings.append(f"{len(bad_params)} parameter value(s) not finite (NaN/inf, e.g. erased flash) ignored: {shown}")
+    firmware, texts = _guarded(lambda: _firmware_and_strings(raw), lambda: (None, []), "firmware strings", warnings)
+    vehicle = _guarded(lambda: _vehicle(raw, firmware, params), lambda: None, "vehicle type", warnings)
+    frame = _guarded(lambda: _frame_text(texts, params), lambda: None, "frame", warnings)
     meta: dict[str, Any] = {k: v for k, v in raw.meta.items() if k not in ("formats", "offsets")}
     meta["board"] = _board(texts)
-    meta["gps_start_utc"] = _gps_start_utc(raw)
+    meta["gps_start_utc"] = _guarded(lambda: _gps_start_utc(raw), lambda: None, "GPS start time", warnings)
     meta["units"] = raw.units
+    if bad_params:
+        meta["non_finite_params"] = sorted(set(bad_params))
 
-    modes = _modes(raw, vehicle)
-    events, armed = _armed_and_events(raw)
-    errors = _errors(raw)
-    landed = _landed(raw)
+    modes = _guarded(lambda: _modes(raw, vehicle), lambda: _modes(bare, vehicle), "flight modes", warnings)
+    events, armed = _guarded(lambda: _armed_and_events(raw), lambda: _armed_and_events(bare), "events", warnings)
+    errors = _guarded(lambda: _errors(raw), lambda: _errors(bare), "ERR records", warnings)
+    landed = _guarded(lambda: _landed(raw), lambda: _landed(bare), "landed state", warnings)
+    blanked: dict[str, int] = {}
 
     first_arm = events.loc[events["event"] == "ARMED", "time_s"]
     start_s = raw.meta.get("start_s")
@@ -650,7 +707,7 @@ def flight_from_raw(raw: RawLog) -> Flight:
     meta["home_time_s"] = home_t
     meta["home_rule"] = "first ARMED" if len(first_arm) else "log start (never armed)"
 
-    gps = _gps_fix(raw)
+    gps = _guarded(lambda: _gps_fix(raw), lambda: None, "GPS position", warnings)
     has_fix = gps is not None
     if gps is not None:
         gt, glat, glon, galt = gps
@@ -661,10 +718,16 @@ def flight_from_raw(raw: RawLog) -> Flight:
     else:
         meta["home"] = None
 
-    alts = _altitudes(raw)
+    alts = _guarded(lambda: _altitudes(raw), list, "altitude", warnings)
+    alts = [(c, t, _blank_absurd(v, _LIMITS["altitude"], label, blanked), label) for c, t, v, label in alts]
     zsrc = _z_choice(alts, raw)
-    xy = _xy_source(raw, home_t, gps)
-    th = _throttle(raw)
+    xy = _guarded(lambda: _xy_source(raw, home_t, gps), lambda: None, "horizontal position", warnings)
+    if xy is not None:
+        xy = (xy[0], _blank_absurd(xy[1], _LIMITS["position"], xy[3], blanked),
+              _blank_absurd(xy[2], _LIMITS["position"], xy[3], blanked), xy[3])
+    th = _guarded(lambda: _throttle(raw), lambda: None, "throttle", warnings)
+    if th is not None:
+        th = (th[0], _blank_absurd(th[1], _LIMITS["throttle"], th[2], blanked), th[2])
     if zsrc is not None:
         zt, zv = zsrc[1], zsrc[2]
         t_ref, rule = _ground_reference_time(events, th, home_t)
@@ -695,15 +758,27 @@ def flight_from_raw(raw: RawLog) -> Flight:
         src = None
         warnings.append("no position or altitude messages in the log")
 
-    att = _attitude(raw)
+    att = _guarded(lambda: _attitude(raw), lambda: None, "attitude", warnings)
+    if att is not None:
+        n_bad = int(sum(np.isnan(a).sum() for a in att[1:4]))
+        if n_bad:
+            blanked[att[4]] = n_bad
     attitude = (_frame({"roll_rad": att[1], "pitch_rad": att[2], "yaw_rad": att[3]}, att[0]) if att
                 else _empty(["roll_rad", "pitch_rad", "yaw_rad"]))
     meta["attitude_source"] = att[4] if att else None
-    rt = _rates(raw)
+    rt = _guarded(lambda: _rates(raw), lambda: None, "body rates", warnings)
+    if rt is not None:
+        rt = (rt[0],) + tuple(_blank_absurd(a, _LIMITS["rates"], rt[4], blanked) for a in rt[1:4]) + (rt[4],)
     rates = (_frame({"p_rad_s": rt[1], "q_rad_s": rt[2], "r_rad_s": rt[3]}, rt[0]) if rt
              else _empty(["p_rad_s", "q_rad_s", "r_rad_s"]))
     meta["rates_source"] = rt[4] if rt else None
-    vel = _velocity(raw, has_fix)
+    vel = _guarded(lambda: _velocity(raw, has_fix), lambda: None, "velocity", warnings)
+    if vel is not None:
+        vel = (vel[0],) + tuple(_blank_absurd(a, _LIMITS["velocity"], vel[4], blanked) for a in vel[1:4]) + (vel[4],)
+    if blanked:
+        warnings.append("samples out of physical range (or not finite) blanked: "
+                        + ", ".join(f"{k} {v}" for k, v in sorted(blanked.items())))
+        meta["samples_blanked"] = dict(blanked)
     velocity = (_frame({"vn_m_s": vel[1], "ve_m_s": vel[2], "vu_m_s": vel[3]}, vel[0]) if vel
                 else _empty(["vn_m_s", "ve_m_s", "vu_m_s"]))
     meta["velocity_source"] = vel[4] if vel else None

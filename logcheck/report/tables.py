@@ -25,6 +25,8 @@ import io
 import math
 from typing import Any, Iterable, Sequence
 
+from logcheck._textsafe import safe_cell
+
 __all__ = [
     "csv_text",
     "EXPONENT_COLUMNS",
@@ -61,13 +63,7 @@ def _cell(v: Any) -> str:
         return repr(v) if math.isfinite(v) else ""
     if isinstance(v, int):
         return str(v)
-    s = " ".join(str(v).split())
-    if s[:1] in ("=", "+", "-", "@"):
-        try:
-            float(s)
-        except ValueError:
-            s = "'" + s
-    return s
+    return safe_cell(" ".join(str(v).split()))
 
 
 def csv_text(columns: Sequence[str], rows: Iterable[Sequence[Any]]) -> str:
