@@ -58,7 +58,7 @@ def test_time_column_gives_per_second_and_plot(henon_csv, tmp_path, capsys):
     # per second: the per-iterate exponent divided by the 0.1 s step
     assert d["lambda_max"] == pytest.approx(REFERENCE["henon"] / 0.1, rel=0.05)
     assert d["fit_range"][1] == pytest.approx(d["fit_end"] * 0.1)
-    assert d["input"]["resampling"]["method"] == "linear"
+    assert d["input"]["resampling"]["method"] == "uniform (no interpolation)"  # already on a grid: samples kept
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert not list(png.parent.glob(".tmp-*"))  # atomic write left nothing behind
 
@@ -76,7 +76,7 @@ def test_human_output(henon_csv, capsys):
         (["--column", "label", "--dt", "1"], "no numeric values"),
         (["--column", "x"], "exactly one of"),
         (["--column", "x", "--dt", "1", "--time-column", "time_s"], "exactly one of"),
-        (["--column", "x", "--dt", "-2"], "positive"),
+        (["--column", "x", "--dt", "-2"], "--dt"),
         (["--column", "x", "--dt", "1", "--fit-start", "1"], "both --fit-start"),
     ],
 )
@@ -96,11 +96,44 @@ def test_bad_files_exit_2(tmp_path, capsys):
     binary.write_bytes(bytes(range(256)) * 20)
     code, _, err = _run(capsys, binary, "--column", "x", "--dt", "1")
     assert code == 2 and err.count("\n") == 1
-    short = tmp_path / "short.csv"
-    short.write_text("x\n" + "\n".join(str(v) for v in henon(100)) + "\n")
-    code, _, err = _run(capsys, short, "--column", "x", "--dt", "1")
-    assert code == 2 and "too short" in err and err.count("\n") == 1
     holes = tmp_path / "holes.csv"
     holes.write_text("x\n" + "\n".join(str(v) for v in henon(1000)) + "\n\nnan\n")
     code, _, err = _run(capsys, holes, "--column", "x", "--dt", "1")
     assert code == 2 and "missing" in err
+
+
+@pytest.mark.parametrize("values,needle", [(henon(100), "too short"), (np.ones(2000), "constant"),
+                                           (np.sin(2 * np.pi * np.arange(3000) / 1500.0), "Theiler window")])
+def test_refusal_is_a_result_exit_0(tmp_path, capsys, values, needle):
+    p = tmp_path / "refused.csv"
+    p.write_text("x\n" + "\n".join(repr(float(v)) for v in values) + "\n")
+    code, out, err = _run(capsys, p, "--column", "x", "--dt", "1", "--json", "--surrogates", "0", "--boot", "0")
+    assert code == 0, err
+    d = json.loads(out)
+    assert d["lambda_max"] is None and needle in d["reason"]
+    assert d["input"]["column"] == "x"
+    code, out, err = _run(capsys, p, "--column", "x", "--dt", "1", "--surrogates", "0", "--boot", "0")
+    assert code == 0 and out.startswith("no estimate:") and needle in out
+
+
+def test_time_column_of_step_1_equals_dt_1_for_a_map(tmp_path, capsys):
+    from logcheck.lyapunov.catalogue import lozi
+
+    x = lozi(4000)
+    p = tmp_path / "lozi.csv"
+    with open(p, "w") as fh:
+        fh.write("t,x\n")
+        for i, v in enumerate(x):
+            fh.write(f"{i + 100},{float(v)!r}\n")
+    args = ("--column", "x", "--json", "--surrogates", "0", "--boot", "50")
+    code, out, err = _run(capsys, p, *args, "--dt", "1")
+    assert code == 0, err
+    a = json.loads(out)
+    code, out, err = _run(capsys, p, *args, "--time-column", "t")
+    assert code == 0, err
+    b = json.loads(out)
+    assert b["input"]["resampling"]["method"].startswith("uniform")
+    for key in ("lag", "embedding_dimension", "theiler_window", "lambda_max", "ci_low", "ci_high", "fit_range"):
+        assert a[key] == b[key], key
+    assert a["lag"] == 1 and a["embedding_dimension"] == 2
+    assert a["lambda_max"] == pytest.approx(0.4703, rel=0.05)  # Lozi 1.7/0.5, Sprott (2003)

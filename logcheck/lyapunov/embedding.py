@@ -169,9 +169,12 @@ def auto_lag(x, max_lag: int | None = None, map_threshold: float = 1.0 / math.e)
 
     Rules, in order:
 
-    1. *Map detector*: if the de-meaned autocorrelation at lag 1 is already
-       below ``map_threshold`` in magnitude (the series decorrelates within one
-       sample, as maps and white noise do), return 1.
+    1. *Map detector*: if the de-meaned autocorrelation at lag 1 is below
+       ``map_threshold`` (signed: the series decorrelates or alternates within
+       one sample, as maps and white noise do; a negative ``r(1)``, as of the
+       piecewise-linear Lozi map, -0.50, counts as a map), return 1.  Only the
+       samples are looked at, never the time unit, so ``dt = 1`` and a time
+       column of step 1 give the same lag.
     2. The first local minimum of the average mutual information
        (Fraser & Swinney 1986) within ``max_lag``.
     3. Fallback: the first lag at which the autocorrelation falls below
@@ -191,8 +194,9 @@ def auto_lag(x, max_lag: int | None = None, map_threshold: float = 1.0 / math.e)
 
     Notes
     -----
-    Checked on: logistic r = 4 and Henon x (lag 1, rule 1); Lorenz x at
-    dt = 0.01 (first AMI minimum at 15-18 samples).
+    Checked on: logistic r = 4, Henon x and Lozi x (lag 1, rule 1; Lozi got
+    lag 17 from the AMI before the rule was signed); Lorenz x at dt = 0.01
+    (first AMI minimum at 15-18 samples).
     """
     a = _as_1d(x)
     n = a.size
@@ -200,7 +204,9 @@ def auto_lag(x, max_lag: int | None = None, map_threshold: float = 1.0 / math.e)
         max_lag = max(1, min(n // 20, 500))
     max_lag = int(max(1, min(max_lag, n - 2)))
     r = acf(a[:SELECTION_MAX_N], max_lag)
-    if not np.isfinite(r[1]) or abs(r[1]) < map_threshold:
+    # signed: a flow sampled at >= 3 points per period has r(1) well above 1/e, while a map
+    # that alternates (Lozi: r(1) = -0.50) is as far from smooth as one that decorrelates
+    if not np.isfinite(r[1]) or r[1] < map_threshold:
         return 1, "acf-map"
     ami = mutual_information(a, max_lag)
     # first local minimum of the 3-point smoothed curve (the estimator wiggles

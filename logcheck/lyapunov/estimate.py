@@ -141,6 +141,8 @@ class LyapunovEstimate:
     short_term_range: tuple[float, float] | None = None
     reason: str | None = None
     warnings: list = field(default_factory=list)
+    ci_boot_low: float = math.nan
+    ci_boot_high: float = math.nan
     parameters: dict = field(default_factory=dict)
     #: With ``estimate_lle(..., defer_surrogates=True)``: the surrogate test still to
     #: run (:func:`surrogate_exponents`, then :func:`finish_surrogate_test`).
@@ -184,6 +186,8 @@ class LyapunovEstimate:
             "sensitivity": self.sensitivity,
             "lambda_short_term": self.lambda_short_term,
             "short_term_range": list(self.short_term_range) if self.short_term_range is not None else None,
+            "ci_boot_low": self.ci_boot_low,
+            "ci_boot_high": self.ci_boot_high,
             "reason": self.reason,
             "warnings": list(self.warnings),
             "parameters": self.parameters,
@@ -266,6 +270,13 @@ def resample_uniform(t, x, dt: float | None = None, max_gap: float = 5.0, max_gr
     dt = float(dt)
     if not dt > 0:
         raise ValueError(f"dt must be > 0 (got {dt})")
+    # already uniform (to rounding of the written timestamps): keep the samples as they are,
+    # so a time column of step 1 gives exactly the series that --dt 1 gives
+    if np.all(np.abs(diffs - dt) <= 1e-6 * dt):
+        info = {"dt": dt, "n_in": int(np.asarray(t).size), "n_out": int(tt.size), "n_duplicates": n_dup,
+                "n_unsorted": n_unsorted, "n_gaps": 0, "max_gap_s": float(diffs.max()), "n_nonfinite": n_nonfinite,
+                "method": "uniform (no interpolation)", "warnings": warnings}
+        return tt[0] + dt * np.arange(tt.size), xx.copy(), info
     span = (tt[-1] - tt[0]) / dt
     limit = max_growth * tt.size + 1000
     if not span < limit:
@@ -393,6 +404,96 @@ def _shifted_windows(a: int, b: int, kmax: int) -> dict[str, tuple[int, int]]:
     return out
 
 
+#: Relative noise level (noise SD / series SD) above which the series is smoothed.
+NOISE_MIN = 0.02
+#: Above this relative noise level the series counts as noise-dominated: no smoothing.
+NOISE_MAX = 0.3
+#: Bias allowance (below, above) added to the interval as fractions of the estimate, plus
+#: ``METHOD_NOISE_UNCERTAINTY`` times the relative noise level (see ``docs/lyapunov.md``,
+#: "Intervals").  The spread of the method's variants and the bootstrap do not measure the
+#: bias common to all variants; the catalogue benchmark does: Rosenstein's slope falls
+#: short of the Benettin truth by a median 10-12 % on clean flows at N = 5,000 (up to
+#: -30 %) and by 20 % with 5 % noise, and rarely exceeds it by more than 15 %.
+METHOD_REL_UNCERTAINTY = (0.10, 0.25)
+METHOD_NOISE_UNCERTAINTY = (1.0, 2.0)
+#: Share of the divergence curve's rise eligible for the fit when the series was smoothed
+#: for noise (0.7 otherwise): the noise-dominated start leaves fewer e-folds, and the slope
+#: bends down earlier.  On the catalogue dozen at N = 5,000 (two noise seeds), median |error|
+#: 19-22 % -> 12-17 % at 5 % noise and 24 % -> 17 % at 10 % (0.5: 15-18 %, 27 %); on clean
+#: series 0.7 stays better (12 % against 14 %).
+NOISY_SAT_FRAC = 0.4
+#: The finite-time warning fires when the fit window ends before this fraction of the
+#: slowest time scale (:func:`_slowest_time_scale`).  Measured at N = 5,000, 30 samples per
+#: period: DequanLi (truth 0.050 per time unit, estimate 3.8: a local rate) ends its fit at
+#: 0.009 of it; Arneodo (estimate +13 %) at 0.017 (a false alarm); every other flow of the
+#: dozen above 0.1 (Lorenz 0.20, Thomas 0.15).
+FINITE_TIME_FACTOR = 0.05
+
+
+def _noise_treatment(est, params, scalar, lag: int, noise) -> float:
+    """Estimate the noise level and return the Gaussian smoothing width (samples; 0 = none).
+
+    The width is ``lag / 6 * clip(eta / 0.05, 1, 2)`` samples for a relative
+    noise level ``eta``: a linear smoothing filter is a smooth change of the
+    embedding coordinates and leaves the exponents unchanged (Broomhead, Huke
+    & Muldoon 1992), while it removes the noise above the signal's band.
+    Chosen on the catalogue flows (30 samples per period, N = 5,000): at 5 %
+    noise Lorenz went from 0.65 to 0.90 (truth 0.905), Chen from 1.27 to 1.38
+    (2.00), Rossler from refused to 0.046 (0.072); Schreiber's simple noise
+    reduction (:func:`~logcheck.lyapunov.noise.reduce_noise`) did no better
+    (see that module).
+    """
+    from .noise import noise_level
+
+    if noise == "none" or noise is None or lag <= 1:
+        params["noise_method"] = "none" if lag > 1 else "none (map: lag 1)"
+        return 0.0
+    sd = float(scalar.std())
+    if noise == "auto":
+        eta = noise_level(scalar) / sd
+        params["noise_method"] = "auto (high-order differences)"
+    else:
+        eta = float(noise)
+        if not (math.isfinite(eta) and eta >= 0):
+            raise ValueError(f"noise must be 'auto', 'none' or a relative level >= 0 (got {noise!r})")
+        params["noise_method"] = "given"
+    params["noise_level_rel"] = float(eta)
+    if eta <= NOISE_MIN:
+        return 0.0
+    if eta > NOISE_MAX:
+        est.warnings.append(f"observational noise estimated at {100 * eta:.0f}% of the standard deviation: "
+                            "the series is noise-dominated (not smoothed)")
+        return 0.0
+    width = float(lag / 6.0 * min(max(eta / 0.05, 1.0), 2.0))
+    params["noise_smoothing_sigma_samples"] = width
+    est.warnings.append(f"observational noise estimated at {100 * eta:.1f}% of the standard deviation: "
+                        f"series smoothed (Gaussian, sigma {width:.2g} samples) before embedding")
+    return width
+
+
+def _smooth(x, width: float):
+    from scipy.ndimage import gaussian_filter1d
+
+    y = gaussian_filter1d(np.asarray(x, dtype=np.float64), float(width), mode="nearest")
+    return y - y.mean()
+
+
+def _slowest_time_scale(x, power_share: float = 0.10) -> float:
+    """Slowest time scale of a series in samples: ``1 / f`` where ``f`` is the frequency below
+    which ``power_share`` of the (non-DC) periodogram power lies."""
+    a = np.asarray(x, dtype=np.float64)[: _emb.SELECTION_MAX_N]
+    a = a - a.mean()
+    p = np.abs(np.fft.rfft(a)) ** 2
+    p[0] = 0.0
+    tot = float(p.sum())
+    if not tot > 0:
+        return math.inf
+    f = np.fft.rfftfreq(a.size)
+    i = int(np.searchsorted(np.cumsum(p) / tot, power_share))
+    i = min(max(i, 1), f.size - 1)
+    return float(1.0 / f[i])
+
+
 def estimate_lle(
     x,
     dt: float,
@@ -417,6 +518,7 @@ def estimate_lle(
     workers: int = -1,
     fixed_pairs: bool = False,
     defer_surrogates: bool = False,
+    noise: str | float = "auto",
 ) -> LyapunovEstimate:
     """Largest Lyapunov exponent of a uniformly sampled series (Rosenstein's method).
 
@@ -483,6 +585,13 @@ def estimate_lle(
         :func:`surrogate_exponents` and :func:`finish_surrogate_test`, e.g. to
         spread the surrogates of one long series over several processes.  The
         finished estimate is identical to the one computed in one call.
+    noise : {"auto", "none"} or float
+        Observational-noise treatment of a scalar flow series (lag > 1):
+        ``"auto"`` estimates the noise level from the data
+        (:func:`~logcheck.lyapunov.noise.noise_level`) and, when it is between
+        :data:`NOISE_MIN` and :data:`NOISE_MAX` of the standard deviation,
+        smooths the series before embedding (see :func:`_noise_treatment`);
+        a float gives the relative noise level instead; ``"none"`` skips it.
 
     Returns
     -------
@@ -512,6 +621,7 @@ def estimate_lle(
         "max_horizon_requested": max_horizon,
         "block_requested": block,
         "fixed_pairs": bool(fixed_pairs),
+        "noise_requested": noise,
     }
     est.parameters = params
     if not (isinstance(dt, (int, float, np.floating, np.integer)) and math.isfinite(float(dt)) and float(dt) > 0):
@@ -563,6 +673,15 @@ def estimate_lle(
             params["lag_method"] = "given"
         if lag_v < 1:
             raise ValueError(f"lag must be >= 1 (got {lag_v})")
+        # ---- observational noise (flows only: a map's differences are all signal) ----
+        raw_scalar = scalar
+        noise_width = _noise_treatment(est, params, scalar, lag_v, noise)
+        if noise_width:
+            scalar = _smooth(raw_scalar, noise_width)
+            a = scalar
+            probe = scalar
+            if theiler is None:
+                w = int(max(_emb.theiler_window(probe), 0))
         if m is None:
             if a.size - 2 * w - max_dim * lag_v < 50:
                 m_v, info = 2, {"method": "default (too short for Cao)"}
@@ -578,6 +697,8 @@ def estimate_lle(
             params["m_method"] = "given"
         if m_v < 1:
             raise ValueError(f"m must be >= 1 (got {m_v})")
+    if states:
+        raw_scalar, noise_width = None, 0.0
     est.lag, est.embedding_dimension, est.theiler_window = int(lag_v), int(m_v), int(w)
     nv = a.shape[0] - (0 if states else (m_v - 1) * lag_v)
     params["n_vectors"] = int(nv)
@@ -650,7 +771,7 @@ def estimate_lle(
         e = min(fit_idx[1], curve.k[-1])
         fit = _ros.fit_fixed(curve.mean, fit_idx[0], e, method="given")
     else:
-        fit = _ros.fit_linear_region(curve.mean, skip=skip)
+        fit = _ros.fit_linear_region(curve.mean, skip=skip, sat_frac=NOISY_SAT_FRAC if noise_width else 0.7)
     params["fit_method"] = fit.method
     params["fit_stderr"] = fit.stderr / dt if math.isfinite(fit.stderr) else math.nan
     params["fit_diagnostics"] = fit.diagnostics
@@ -670,6 +791,13 @@ def estimate_lle(
         est.warnings.append("the fit window covers less than one e-fold of divergence")
     if math.isfinite(est.r_squared) and est.r_squared < 0.95:
         est.warnings.append(f"poor linear fit (R^2 = {est.r_squared:.3f})")
+    t_slow = _slowest_time_scale(probe)
+    params["slowest_time_scale"] = t_slow * dt
+    if fit.end < FINITE_TIME_FACTOR * t_slow:
+        est.warnings.append(
+            f"finite-time rate: the fit window ends at {fit.end * dt:.3g} time units, under "
+            f"{100 * FINITE_TIME_FACTOR:.0f}% of the series' slowest time scale ({t_slow * dt:.3g} time units, "
+            "10% of the power is slower); the slope may be a local divergence rate, not the asymptotic exponent")
     # ---- bootstrap ----
     from .bootstrap import block_bootstrap_ci
 
@@ -729,6 +857,10 @@ def estimate_lle(
         for name, (s0, e0) in _shifted_windows(fit.start, fit.end, int(curve.k[-1])).items():
             f = _ros.fit_fixed(curve.mean, s0, e0)
             sens[name] = f.slope / dt
+        if fit_idx is None:
+            # the other eligibility rule of the automatic window (0.7 / 0.4 of the rise)
+            f = _ros.fit_linear_region(curve.mean, skip=skip, sat_frac=0.7 if noise_width else NOISY_SAT_FRAC)
+            sens["fit_rule_alt"] = f.slope / dt if f.ok else None
         if not states:
             for name, mm in (("m_minus_1", m_v - 1), ("m_plus_1", m_v + 1)):
                 if mm < 1 or a.shape[0] - (mm - 1) * lag_v < 4 * (2 * w + 1):
@@ -739,13 +871,21 @@ def estimate_lle(
                     block_len=0, dtype=np_dtype, workers=workers,
                 )
                 sens[name] = _ros.fit_fixed(c.mean, fit.start, fit.end).slope / dt
+            if noise_width:
+                for name, fac in (("noise_smoothing_half", 0.5), ("noise_smoothing_1.5x", 1.5)):
+                    c = _ros.divergence_curve(
+                        _smooth(raw_scalar, fac * noise_width), lag=lag_v, m=m_v, theiler=w, max_horizon=fit_h,
+                        ref_stride=stride, block_len=0, dtype=np_dtype, workers=workers,
+                    )
+                    sens[name] = _ros.fit_fixed(c.mean, fit.start, fit.end).slope / dt
+
         def _maxrel(keys):
             vals = [sens[k] for k in keys if sens.get(k) is not None and math.isfinite(sens[k])]
             if not vals or est.lambda_max == 0:
                 return None
             return float(max(abs(v / est.lambda_max - 1.0) for v in vals))
 
-        win_keys = [k for k in sens if k.startswith("fit_")]
+        win_keys = [k for k in sens if k.startswith("fit_") and k != "fit_rule_alt"]
         sens["max_rel_change_window"] = _maxrel(win_keys)
         sens["max_rel_change_m"] = _maxrel(["m_minus_1", "m_plus_1"])
         sens["max_rel_change"] = _maxrel(win_keys + ["m_minus_1", "m_plus_1"])
@@ -754,4 +894,40 @@ def estimate_lle(
         warn_rel = _maxrel(win_keys + ["m_plus_1"])
         if warn_rel is not None and warn_rel > 0.25:
             est.warnings.append(f"the estimate moves by {100 * warn_rel:.0f}% when the fit window changes by 25% or m by +1")
+    _method_interval(est, params)
     return est
+
+
+def _method_interval(est: LyapunovEstimate, params: dict) -> None:
+    """Widen the bootstrap interval by the method's own uncertainty (in place).
+
+    The bootstrap (``ci_boot_low`` .. ``ci_boot_high``, kept) measures the
+    sampling noise of the reference points only.  The reported interval adds,
+    on each side and in quadrature with the bootstrap half-width, the largest
+    departure of the method's variants (fit window shifted, narrowed, widened
+    by 25 %; m + 1; the noise smoothing halved and 1.5x when it was applied),
+    and then the bias allowance :data:`METHOD_REL_UNCERTAINTY` +
+    :data:`METHOD_NOISE_UNCERTAINTY` x (relative noise level) of the estimate
+    (asymmetric: the method underestimates more often than it overestimates;
+    measured on the catalogue benchmark).
+    """
+    lam = est.lambda_max
+    if not math.isfinite(lam):
+        return
+    est.ci_boot_low, est.ci_boot_high = est.ci_low, est.ci_high
+    keys = [k for k in est.sensitivity if k.startswith("fit_") or k in ("m_plus_1",) or k.startswith("noise_")]
+    vals = [float(est.sensitivity[k]) for k in keys
+            if est.sensitivity.get(k) is not None and math.isfinite(est.sensitivity[k])]
+    lo_v = min([lam] + vals)
+    hi_v = max([lam] + vals)
+    bl = lam - est.ci_low if math.isfinite(est.ci_low) else 0.0
+    bh = est.ci_high - lam if math.isfinite(est.ci_high) else 0.0
+    eta = float(params.get("noise_level_rel") or 0.0)
+    eta = min(eta, NOISE_MAX) if math.isfinite(eta) else 0.0
+    rel_lo = (METHOD_REL_UNCERTAINTY[0] + METHOD_NOISE_UNCERTAINTY[0] * eta) * abs(lam)
+    rel_hi = (METHOD_REL_UNCERTAINTY[1] + METHOD_NOISE_UNCERTAINTY[1] * eta) * abs(lam)
+    est.ci_low = float(lam - math.hypot(max(bl, 0.0), lam - lo_v) - rel_lo)
+    est.ci_high = float(lam + math.hypot(max(bh, 0.0), hi_v - lam) + rel_hi)
+    params["interval"] = {"method": "bootstrap + method variants + bias allowance", "variants": keys,
+                          "bias_allowance": [rel_lo / abs(lam) if lam else 0.0, rel_hi / abs(lam) if lam else 0.0],
+                          "boot": [est.ci_boot_low, est.ci_boot_high]}

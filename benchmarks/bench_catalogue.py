@@ -1,0 +1,250 @@
+"""Benchmark: ``estimate_lle`` on a catalogue of chaotic flows, clean and noisy, against Benettin/QR truths.
+
+Run by hand (not a test)::
+
+    .venv/bin/python benchmarks/bench_catalogue.py                 # the default subset (~30 flows)
+    .venv/bin/python benchmarks/bench_catalogue.py --all           # every dysts flow (hours on 2 cores)
+    .venv/bin/python benchmarks/bench_catalogue.py --systems Lorenz,Rossler --n 5000 --noise 0,0.05
+    .venv/bin/python benchmarks/bench_catalogue.py --truths-only   # (re)compute missing truths and stop
+
+Flows: the equations and parameters of the ``dysts`` package (``pip install -e .[bench]``;
+dysts' optional data-set writer ``gluonts`` is not needed: see
+:func:`logcheck.lyapunov.catalogue.dysts_flows`); without dysts the benchmark falls back to the
+dozen flows written out in :mod:`logcheck.lyapunov.catalogue`.  Each flow is integrated
+(LSODA, tolerance 1e-9) after 50 periods of transient and sampled at 30 points per dysts-tabulated
+period; the first coordinate is observed.  Noise: Gaussian, white, of standard deviation 0, 5 or
+10 % of the series' standard deviation (seeded).
+
+Truths: the largest exponent by logcheck's Benettin/QR integration
+(:func:`logcheck.lyapunov.catalogue.benettin_truth`: 1,000 periods, one re-orthonormalisation per
+period) with a batch-means standard error; cached in ``benchmarks/data/catalogue_truths.json``
+and computed on demand for systems missing from it (``--regenerate`` recomputes all asked for).
+Systems whose truth is not positive, or whose relative standard error exceeds ``--max-truth-se``
+(default 5 %), are listed but left out of the summary.  (The 1,000-period runs reach a standard
+error below 1 % for Lorenz, SprottB and Rucklidge only, 1-4 % for most flows; the ones stopped by
+the 60 s compute cap say so in the cache.)
+
+Printed per case: the estimate, the truth, the relative error, the interval and whether it
+covers the truth; then per (N, noise) cell: median |error|, share within 10 % and 20 %,
+interval coverage (of the cases estimated) and share refused.  ``--out rows.json`` saves
+every row.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+import zlib
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+TRUTHS = ROOT / "benchmarks" / "data" / "catalogue_truths.json"
+
+#: Default subset: the dozen of the tests plus eighteen more from other families
+#: (hyperchaotic, multi-time-scale, small exponent, forced), chosen so that a full
+#: run (two lengths, three noise levels) takes about half an hour on 2 cores.
+SUBSET = [
+    "Lorenz", "Rossler", "Chen", "Halvorsen", "Rucklidge", "SprottB", "SprottS", "GenesioTesi", "Arneodo",
+    "ShimizuMorioka", "Thomas", "Duffing",
+    "Chua", "Coullet", "Finance", "LuChen", "MooreSpiegel", "Sakarya", "SprottC", "SprottE", "SprottJ",
+    "WangSun", "Laser", "RikitakeDynamo", "DequanLi", "HindmarshRose", "QiChen", "HyperLorenz", "Lorenz96",
+    "PehlivanWei",
+]
+
+
+def _load_truths() -> dict:
+    if TRUTHS.is_file():
+        return json.loads(TRUTHS.read_text())
+    return {"settings": {}, "systems": {}}
+
+
+def _save_truths(d: dict) -> None:
+    sys.path.insert(0, str(ROOT))
+    from logcheck._atomic import atomic_write_text
+
+    TRUTHS.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(TRUTHS, json.dumps(d, indent=1, sort_keys=True) + "\n")
+
+
+def _flows(names):
+    from logcheck.lyapunov import catalogue
+
+    try:
+        fl = catalogue.dysts_flows(names)
+        source = "dysts"
+    except ImportError as exc:
+        print(f"# dysts not importable ({exc}); falling back to the dozen in logcheck.lyapunov.catalogue")
+        fl = {n: f for n, f in catalogue.DOZEN.items() if names is None or n in names}
+        source = "logcheck.lyapunov.catalogue"
+    return fl, source
+
+
+def _check_dozen(fl) -> None:
+    """The dozen written out in the catalogue module must be the same equations as dysts'."""
+    import numpy as np
+
+    from logcheck.lyapunov import catalogue
+
+    rng = np.random.default_rng(1)
+    for name, f in catalogue.DOZEN.items():
+        if name not in fl:
+            continue
+        for _ in range(3):
+            x = np.asarray(f.ic) + rng.normal(size=len(f.ic))
+            a = np.asarray(f.rhs(0.3, x), float)
+            b = np.asarray(fl[name].rhs(0.3, x), float)
+            if not np.allclose(a, b, rtol=1e-3, atol=1e-6):
+                print(f"# WARNING: {name}: catalogue equations differ from dysts' ({a} vs {b})")
+                break
+
+
+def _truth(flow, periods, wall_limit):
+    from logcheck.lyapunov.catalogue import benettin_truth
+
+    return benettin_truth(flow, periods=periods, max_seconds=wall_limit)
+
+
+def _estimate(x, dt, seed, n_boot):
+    from logcheck.lyapunov import estimate_lle
+
+    t0 = time.perf_counter()
+    est = estimate_lle(x, dt, n_surrogates=0, n_boot=n_boot, seed=seed, workers=1)
+    return est, time.perf_counter() - t0
+
+
+def _summary(rows, label):
+    import numpy as np
+
+    print(f"\n## summary {label}")
+    print(f"{'N':>6} {'noise':>5} {'cases':>5} {'median|err|':>11} {'<=10%':>6} {'<=20%':>6} {'coverage':>8} {'refused':>7}")
+    cells = sorted({(r["n"], r["noise"]) for r in rows})
+    out = []
+    for n, nz in cells:
+        rr = [r for r in rows if r["n"] == n and r["noise"] == nz and r["scored"]]
+        if not rr:
+            continue
+        ok = [r for r in rr if r["lambda"] is not None]
+        err = np.array([abs(r["rel_error"]) for r in ok])
+        cov = [r["covers"] for r in ok if r["covers"] is not None]
+        med = float(np.median(err)) if err.size else math.nan
+        w10 = float(np.mean(err <= 0.10)) if err.size else math.nan
+        w20 = float(np.mean(err <= 0.20)) if err.size else math.nan
+        covr = float(np.mean(cov)) if cov else math.nan
+        refused = 1.0 - len(ok) / len(rr)
+        print(f"{n:>6} {nz:>5.2f} {len(rr):>5} {100 * med:>10.1f}% {100 * w10:>5.0f}% {100 * w20:>5.0f}% "
+              f"{100 * covr:>7.0f}% {100 * refused:>6.0f}%")
+        out.append({"n": n, "noise": nz, "cases": len(rr), "median_abs_error": med, "within_10": w10,
+                    "within_20": w20, "coverage": covr, "refused": refused})
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--systems", help="comma-separated flow names (default: the built-in subset)")
+    ap.add_argument("--all", action="store_true", help="every dysts flow")
+    ap.add_argument("--n", default="5000,20000", help="series lengths (comma-separated)")
+    ap.add_argument("--noise", default="0,0.05,0.1", help="noise levels as fractions of the std")
+    ap.add_argument("--boot", type=int, default=100, help="bootstrap replicates")
+    ap.add_argument("--truth-periods", type=float, default=1000.0)
+    ap.add_argument("--truth-seconds", type=float, default=60.0, help="compute-time cap per truth")
+    ap.add_argument("--max-truth-se", type=float, default=0.05, help="relative truth SE above which a system is not scored")
+    ap.add_argument("--regenerate", action="store_true", help="recompute the truths of the systems asked for")
+    ap.add_argument("--truths-only", action="store_true")
+    ap.add_argument("--out", help="write every row as JSON here")
+    ap.add_argument("--label", default="", help="label printed with the summary")
+    args = ap.parse_args(argv)
+
+    import numpy as np
+
+    from logcheck.lyapunov import catalogue
+
+    names = None if args.all else (args.systems.split(",") if args.systems else SUBSET)
+    fl, source = _flows(names)
+    _check_dozen(fl)
+    print(f"# flows from {source}: {len(fl)}; logcheck from {Path(catalogue.__file__).resolve().parents[2]}")
+    truths = _load_truths()
+    changed = False
+    for name, f in fl.items():
+        have = truths["systems"].get(name)
+        if have is None or args.regenerate:
+            t0 = time.perf_counter()
+            try:
+                truths["systems"][name] = _truth(f, args.truth_periods, args.truth_seconds)
+            except Exception as exc:  # an integrator failure on one system must not stop the catalogue
+                truths["systems"][name] = {"lambda": None, "error": f"{type(exc).__name__}: {exc}"}
+            tr = truths["systems"][name]
+            print(f"# truth {name}: {tr.get('lambda')} +- {tr.get('stderr')} ({time.perf_counter() - t0:.0f} s)",
+                  flush=True)
+            changed = True
+            _save_truths(truths)
+    if changed:
+        truths["settings"] = {"periods": args.truth_periods, "reorth": "1 period", "source": source}
+        _save_truths(truths)
+    if args.truths_only:
+        return 0
+
+    ns = [int(v) for v in args.n.split(",")]
+    noises = [float(v) for v in args.noise.split(",")]
+    rows = []
+    print(f"\n{'system':<16} {'N':>6} {'noise':>5} {'estimate':>10} {'truth':>9} {'error':>7} "
+          f"{'interval':>21} {'covers':>6} {'s':>5}  note")
+    t_all = time.perf_counter()
+    for name, f in fl.items():
+        tr = truths["systems"].get(name, {})
+        truth = tr.get("lambda")
+        scored = bool(truth is not None and truth > 0 and math.isfinite(tr.get("rel_stderr") or math.nan)
+                      and tr["rel_stderr"] <= args.max_truth_se)
+        try:
+            states, dt = catalogue.sample(f, max(ns))
+        except Exception as exc:
+            print(f"{name:<16} integration failed: {exc}")
+            continue
+        if not np.all(np.isfinite(states)):
+            print(f"{name:<16} integration diverged")
+            continue
+        for n in ns:
+            clean = states[:n, 0]
+            for nz in noises:
+                seed = zlib.crc32(f"{name}/{n}/{nz}".encode())
+                x = catalogue.add_noise(clean, nz, seed=seed) if nz > 0 else clean
+                est, el = _estimate(x, dt, seed=0, n_boot=args.boot)
+                lam = est.lambda_max if est.ok else None
+                err = (lam / truth - 1.0) if (lam is not None and truth) else None
+                covers = (bool(est.ci_low <= truth <= est.ci_high) if lam is not None and truth is not None
+                          and math.isfinite(est.ci_low) else None)
+                row = {"system": name, "n": n, "noise": nz, "dt": dt, "lambda": lam, "truth": truth,
+                       "rel_error": err, "ci": [est.ci_low, est.ci_high], "covers": covers, "reason": est.reason,
+                       "warnings": list(est.warnings), "seconds": el, "scored": scored,
+                       "lag": est.lag, "m": est.embedding_dimension}
+                rows.append(row)
+                note = est.reason or ""
+                if not scored:
+                    note = "(truth not scored) " + note
+                if any("finite-time" in w for w in est.warnings):
+                    note += " [finite-time warning]"
+                es = f"{lam:10.4g}" if lam is not None else f"{'-':>10}"
+                ers = f"{100 * err:+6.1f}%" if err is not None else f"{'-':>7}"
+                ci = f"[{est.ci_low:8.4g},{est.ci_high:8.4g}]" if lam is not None else f"{'-':>21}"
+                cv = {True: "yes", False: "no", None: "-"}[covers]
+                print(f"{name:<16} {n:>6} {nz:>5.2f} {es} {truth if truth is not None else math.nan:9.4g} {ers} "
+                      f"{ci:>21} {cv:>6} {el:5.1f}  {note[:60]}", flush=True)
+    print(f"\n# estimation wall time {time.perf_counter() - t_all:.0f} s for {len(rows)} cases")
+    unscored = sorted({r["system"] for r in rows if not r["scored"]})
+    if unscored:
+        print(f"# not scored (truth <= 0 or its SE > {100 * args.max_truth_se:g} %): {', '.join(unscored)}")
+    summ = _summary(rows, args.label)
+    if args.out:
+        from logcheck._atomic import atomic_write_text
+
+        atomic_write_text(args.out, json.dumps({"rows": rows, "summary": summ, "label": args.label}, indent=1,
+                                               default=float) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    sys.exit(main())
