@@ -104,7 +104,12 @@ def main(argv: list[str] | None = None) -> int:
         code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
     except usage_errors as exc:
         show_traceback()
-        if type(exc).__name__ != "NoArgsIsHelpError":  # that one has printed the help already
+        if type(exc).__name__ == "NoArgsIsHelpError":  # its message is the help (plain Click leaves printing to us)
+            try:
+                print(exc.format_message())
+            except BrokenPipeError:  # e.g. piped into head
+                pass
+        else:
             print(f"logcheck: error: {_usage_line(exc)}", file=sys.stderr)
         code = 2
     except click_errors as exc:  # e.g. a file option Click itself could not open

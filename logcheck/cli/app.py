@@ -16,6 +16,7 @@ app = typer.Typer(
     add_completion=False,
     no_args_is_help=True,
     pretty_exceptions_enable=False,
+    rich_markup_mode=None,  # plain Click help: Typer's rich help formatter alone costs ~0.2 s of imports
     context_settings={"help_option_names": ["-h", "--help"]},
 )
 
