@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
 from logcheck.errors import ParameterError
 from logcheck.model import load_params
 from logcheck.model.closed_loop import CLOSED_LOOP_STATES, ClosedLoopSystem, closed_loop_spectrum, ordered_eigenbasis
+from logcheck.model.controller import CascadeController, mix_and_saturate
 
 
 @pytest.fixture(scope="module")
@@ -93,3 +96,50 @@ def test_bad_phase_and_infeasible_cable():
         ClosedLoopSystem(load_params(), "cruise")
     with pytest.raises(ParameterError, match="cable"):
         closed_loop_spectrum(load_params(), "hover", 25.0, t_end=1.0)
+
+
+def test_matches_the_simulators_discrete_loop():
+    """The ODE is the simulator's loop: the discrete 100 Hz cascade (CascadeController + mixer + RK4 step, the
+    code simulate() runs, noise off), linearised by finite differences at its converged hover, has the same slow
+    poles (measured: slowest ten within 0.003 1/s; the faster ones within 8 %, the 5 ms sample-and-hold)."""
+    d, c, res = _discrete_loop_rates(load_params().with_density(0.92))
+    assert res < 1e-10  # the discrete loop sits at the same trim
+    np.testing.assert_allclose(d[:10], c[:10], atol=0.005)
+    np.testing.assert_allclose(d[10:18], c[10:18], rtol=0.08)
+
+
+def _discrete_loop_rates(params, dt=0.01):
+    """ln|eigenvalues| / dt of the simulator's own 100 Hz loop (controller + mixer + RK4), linearised at its trim."""
+    s = ClosedLoopSystem(params, "hover")
+    z = s.equilibrium()
+    ctrl = CascadeController(s.af, s.k, dt=dt)
+    uav = s.uav
+    ref = {"x": s.ref[0], "y": s.ref[1], "z": s.ref[2], "vx": 0.0, "vy": 0.0, "vz": 0.0, "psi": 0.0}
+    def vg(X):
+        phi, th, psi = X[3:6]
+        cf, sf, ct, st, cp, sp = math.cos(phi), math.sin(phi), math.cos(th), math.sin(th), math.cos(psi), math.sin(psi)
+        R = np.array([[ct*cp, sf*st*cp-cf*sp, cf*st*cp+sf*sp],[ct*sp, sf*st*sp+cf*cp, cf*st*sp-sf*cp],[-st, sf*ct, cf*ct]])
+        return R @ X[6:9]
+    def step(zd):
+        X = zd[:12].copy()
+        (ctrl.i_vx, ctrl.i_vy, ctrl.i_az, ctrl.i_p, ctrl.i_q, ctrl.i_r, ctrl.az_f, ctrl.d_p, ctrl.d_q,
+         pvx, pvy, pp, pq, pr, vzp) = zd[12:].tolist()
+        ctrl.prev_vx, ctrl.prev_vy, ctrl.prev_rate = pvx, pvy, (pp, pq, pr)
+        v = vg(X)
+        est = dict(x=X[0], y=X[1], z=X[2], vx=v[0], vy=v[1], vz=v[2], phi=X[3], theta=X[4], psi=X[5],
+                   p=X[9], q=X[10], r=X[11], az=(v[2]-vzp)/dt)
+        U = np.asarray(mix_and_saturate(ctrl.update(est, ref), s.af)[0])
+        k1 = uav.rhs(0, X, U); k2 = uav.rhs(0, X+0.5*dt*k1, U); k3 = uav.rhs(0, X+0.5*dt*k2, U); k4 = uav.rhs(0, X+dt*k3, U)
+        Xn = X + dt/6*(k1+2*k2+2*k3+k4)
+        return np.r_[Xn, ctrl.i_vx, ctrl.i_vy, ctrl.i_az, ctrl.i_p, ctrl.i_q, ctrl.i_r, ctrl.az_f, ctrl.d_p, ctrl.d_q,
+                     v[0], v[1], X[9], X[10], X[11], v[2]]
+    zd = np.r_[z[:12], z[12:18], 0, 0, 0, 0, 0, z[9], z[10], z[11], 0]
+    for _ in range(3000):
+        zd = step(zd)
+    n = zd.size; J = np.zeros((n, n))
+    for j in range(n):
+        h = 1e-7*max(1, abs(zd[j])); a = zd.copy(); b = zd.copy(); a[j] += h; b[j] -= h
+        J[:, j] = (step(a) - step(b))/(2*h)
+    mu = np.linalg.eigvals(J)
+    mu = mu[np.abs(mu) > 1e-8]
+    return np.sort(np.log(np.abs(mu))/dt)[::-1], np.sort(np.linalg.eigvals(s.jac(0, z)).real)[::-1], np.abs(step(zd)-zd).max()

@@ -273,14 +273,22 @@ def _fit_maps(pool: _Pool, refs: np.ndarray, nb: np.ndarray, m: int):
         ii = idx_all[a:a + chunk]
         J = nb[ii]
         Y = X[J] - X[refs[ii]][:, None, :]
-        G = np.concatenate([np.ones(Y.shape[:2] + (1,)), Y], axis=2)
         Z = X[J + m]
-        GtG = np.einsum("nki,nkj->nij", G, G)
-        GtZ = np.einsum("nki,nkj->nij", G, Z)
+        # normal equations of [1, Y] beta = Z, assembled from batched matrix products (BLAS) and sums
+        Yt = np.swapaxes(Y, 1, 2)
+        GtG = np.empty((ii.size, d + 1, d + 1))
+        GtG[:, 0, 0] = k
+        sy = Y.sum(axis=1)
+        GtG[:, 0, 1:] = sy
+        GtG[:, 1:, 0] = sy
+        GtG[:, 1:, 1:] = Yt @ Y
+        GtZ = np.empty((ii.size, d + 1, d))
+        GtZ[:, 0, :] = Z.sum(axis=1)
+        GtZ[:, 1:, :] = Yt @ Z
         lam = 1e-10 * np.trace(GtG, axis1=1, axis2=2)[:, None, None]
         beta = np.linalg.solve(GtG + lam * np.eye(d + 1), GtZ)
         C[ii] = beta[:, 0, :]
-        A[ii] = np.transpose(beta[:, 1:, :], (0, 2, 1))
+        A[ii] = np.swapaxes(beta[:, 1:, :], 1, 2)
     return A, okm, C
 
 

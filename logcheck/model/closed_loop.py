@@ -60,9 +60,10 @@ Validation (``tests/test_closed_loop.py``)
   the real parts of the eigenvalues): the slowest five to 1e-3 1/s after 10 s, all to 0.1 1/s (complex
   pairs split by an oscillation that decays as 1/T);
 * the sum of the exponents equals the time-averaged trace (Liouville);
-* the slow closed-loop eigenvalues match those of the simulator's own
-  discrete 100 Hz loop (finite-difference Jacobian of one controller period
-  of :func:`logcheck.model.simulate.simulate`'s step) to 5 %.
+* the simulator's own discrete loop (:class:`~logcheck.model.controller.CascadeController`, the mixer and
+  one RK4 step per 10 ms, noise off), linearised by finite differences at its converged hover, has the same
+  poles: the slowest ten (-0.125 .. -0.98 1/s) within 0.003 1/s, the faster ones within 8 % (the
+  sample-and-hold).
 """
 
 from __future__ import annotations
