@@ -575,7 +575,11 @@ def _walk(buf: np.ndarray, hdr: np.ndarray, htype: np.ndarray, lens: np.ndarray,
     at_end = (nend <= n) & (nend > n - 3)
     adjacent = succ_ok & (j == np.arange(1, N + 1))
     brk_idx = np.flatnonzero(~adjacent)
-    starts_ok = np.flatnonzero(succ_ok | at_end)
+    # where a resynchronisation may resume: a header whose successor, and that one's successor, are valid
+    # (one valid successor happens by chance every few headers in header-like garbage; two rarely do)
+    jj = np.minimum(j, N - 1)
+    starts_ok = np.flatnonzero((succ_ok & (succ_ok[jj] | at_end[jj])) | at_end)
+    del jj
     # which type usually follows which (for guessing a damaged type byte)
     a = np.flatnonzero(adjacent)
     follow = np.bincount(ntyp[a].astype(np.int64) * 256 + ntyp[a + 1], minlength=65536).reshape(256, 256)
@@ -585,8 +589,11 @@ def _walk(buf: np.ndarray, hdr: np.ndarray, htype: np.ndarray, lens: np.ndarray,
     common_undefined = (np.bincount(htype, minlength=256) >= 10) & (lens == 0)
     type_len = np.flatnonzero(lens > 0)
     dist_lens = np.unique(lens[type_len])
+    # repairs are tried while they mostly succeed (a damaged log); in garbage they mostly fail, and after
+    # a first 500 attempts they stop, which bounds the time spent on header-like garbage
     max_repairs = 1000 + N // 20
     repairs = 0
+    attempts = 0
 
     def node_at(p: int) -> int:
         i = int(np.searchsorted(npos, p))
@@ -635,7 +642,8 @@ def _walk(buf: np.ndarray, hdr: np.ndarray, htype: np.ndarray, lens: np.ndarray,
             i = int(np.searchsorted(starts_ok, m + 1))
             k = int(starts_ok[i]) if i < len(starts_ok) else N
             continue
-        if repairs < max_repairs and e + 3 <= n:
+        if repairs < max_repairs and e + 3 <= n and (attempts < 500 or repairs >= 0.5 * attempts):
+            attempts += 1
             prev_t = int(ntyp[m])
             t = int(buf[e + 2])
             sync = int(buf[e] == 0xA3) + int(buf[e + 1] == 0x95)
@@ -666,7 +674,7 @@ def _walk(buf: np.ndarray, hdr: np.ndarray, htype: np.ndarray, lens: np.ndarray,
                 for cp, ct in chain:
                     extra_p.append(cp)
                     extra_t.append(ct)
-            elif m > 0 and repairs < max_repairs:
+            elif m > 0 and repairs < max_repairs and (attempts < 500 or repairs >= 0.5 * attempts):
                 # the message itself may carry a damaged type byte
                 got = guess_type(int(npos[m]), int(ntyp[m - 1]) if m > k else prev_t)
                 if got is not None and got[0] != int(ntyp[m]):
