@@ -133,9 +133,15 @@ def _shade_phases(ax, phases: Iterable, label: bool = True) -> None:
         ax.axvspan(float(s), float(e), color=color, alpha=0.28, lw=0, label=lab)
 
 
-def phase_timeline(t_s, alt_m, phases, flights=(), title=None):
-    """Altitude (m) against time (s) with the phases shaded."""
-    fig = new_figure(8.0, 3.0)
+def phase_timeline(t_s, alt_m, phases, flights=(), title=None, modes=(), events=()):
+    """Altitude (m) against time (s) with the phases shaded.
+
+    ``modes``: flight-mode spells ``(mode, start_s, end_s)`` (or dicts with those
+    keys), drawn as a strip above the axes; ``events``: ``(time_s, name)`` (or
+    dicts ``time_s``/``event``) drawn as vertical lines (``Segmentation.modes``
+    and ``Segmentation.events``).  The legend sits below the axes, outside the data.
+    """
+    fig = new_figure(8.0, 3.4 if (modes or events) else 3.0)
     ax = fig.add_subplot(1, 1, 1)
     t = _finite(t_s)
     z = _finite(alt_m)
@@ -145,17 +151,47 @@ def phase_timeline(t_s, alt_m, phases, flights=(), title=None):
     for idx, s, e in flights:
         ax.axvline(float(s), color="#555", lw=0.8, ls="--")
         ax.text(float(s), 1.0, plain(f" flight {idx}"), transform=ax.get_xaxis_transform(), va="top", fontsize=8)
+    ev_styles = {"ARMED": ("#238b45", "-"), "DISARMED": ("#238b45", ":"), "TAKEOFF": ("#2171b5", "-"),
+                 "LAND_COMPLETE": ("#cb181d", "-"), "CRASH": ("#000000", "-")}
+    seen_ev = set()
+    for item in events or ():
+        tm, name = (item.get("time_s"), item.get("event")) if isinstance(item, dict) else item
+        if tm is None:
+            continue
+        colour, style = ev_styles.get(str(name), ("#6a51a3", "--"))
+        ax.axvline(float(tm), color=colour, ls=style, lw=0.9, alpha=0.85,
+                   label=None if name in seen_ev else plain(name, 40))
+        seen_ev.add(name)
     ax.set_xlabel("time since boot (s)")
     ax.set_ylabel("altitude above home (m)")
+    if modes:
+        strip = ax.inset_axes([0.0, 1.01, 1.0, 0.09], sharex=ax)
+        palette = ["#dadaeb", "#c6dbef", "#fdd0a2", "#c7e9c0", "#fcbba1", "#e5e5e5"]
+        colours: dict = {}
+        for item in modes:
+            m, a, b = (item.get("mode"), item.get("start_s"), item.get("end_s")) if isinstance(item, dict) else item
+            if a is None or b is None or not float(b) > float(a):
+                continue
+            c = colours.setdefault(m, palette[len(colours) % len(palette)])
+            strip.broken_barh([(float(a), float(b) - float(a))], (0, 1), facecolors=c, edgecolor="white", lw=0.5)
+            lo, hi = ax.get_xlim()
+            if float(b) - float(a) > 0.06 * max(hi - lo, 1e-9):  # name the spells wide enough for it
+                strip.text(0.5 * (float(a) + float(b)), 0.5, plain(m, 20), ha="center", va="center", fontsize=6,
+                           clip_on=True)
+        strip.set_yticks([])
+        strip.tick_params(labelbottom=False, bottom=False)
+        strip.set_ylabel("mode", fontsize=6.5, rotation=0, ha="right", va="center")
     if title:
-        ax.set_title(plain(title), fontsize=10)
+        ax.set_title(plain(title), fontsize=10, pad=16 if modes else 6)
     if t.size == 0:
         ax.text(0.5, 0.5, "no altitude data in this log", transform=ax.transAxes, ha="center", va="center")
     handles, labels = ax.get_legend_handles_labels()
     if handles:
-        ax.legend(fontsize=7.5, loc="upper right", ncols=min(len(handles), 6), framealpha=0.85)
+        ax.legend(fontsize=7.5, loc="upper center", bbox_to_anchor=(0.5, -0.2), ncols=min(len(handles), 6),
+                  framealpha=0.85)
     ax.grid(alpha=0.3)
-    _margins(fig)
+    rows = (len(handles) + 5) // 6 if handles else 0
+    _margins(fig, bottom=0.55 + 0.2 * rows, top=0.65 if modes else 0.35)
     return fig
 
 
