@@ -4,8 +4,10 @@ A log holds zero or more *flights* (liftoff to touchdown).  Each flight is cut
 into contiguous *phases*:
 
 ``takeoff``
-    from liftoff until the climb first ends (the first sustained stretch that is
-    not a climb: a hold, a level transit or the start of a descent);
+    from liftoff to the end of the initial climb, at the operating altitude:
+    the first non-climbing stretch near the top of the climb (step 7).
+    Changes of climb rate, short pauses and wobbles on the way up do not split
+    it, as a change of descent rate does not split a landing;
 ``hover``
     holding altitude *and* horizontal position: a small climb rate (see
     step 7) and a horizontal speed, averaged over ``hover_speed_window_s``,
@@ -37,7 +39,9 @@ Method
 2. **Chunks.**  The altitude samples are split where logging stops for more
    than ``gap_split_s`` (a tlog with minutes of silence while disarmed), so a
    gap never merges two flights; a gap inside one armed stretch (a telemetry
-   drop-out in flight) is interpolated instead, with a warning.  Each chunk is
+   drop-out in flight, at most ``max_interp_gap_s``) is interpolated instead,
+   with a warning.  A chunk whose grid would exceed ``MAX_GRID_SAMPLES`` is
+   refused (a damaged timestamp never sizes an array).  Each chunk is
    resampled on a uniform grid of ``resample_hz`` and smoothed with a
    Savitzky-Golay filter (window ``smooth_window_s``, order
    ``smooth_polyorder``), which gives the climb rate and horizontal speed as
@@ -62,7 +66,8 @@ Method
    spells shorter than ``min_flight_s`` dropped.
 5. **Boundaries.**  Liftoff moves back from the threshold crossing while the
    vehicle climbs faster than ``climb_start_m_s`` or is still above half the
-   touchdown height; touchdown moves forward while it descends faster than
+   touchdown height, but never before the previous flight's end (flights
+   never overlap); touchdown moves forward while it descends faster than
    that.  A flight ended by a hint or a disarm while the altitude still reads
    high (drift) ends where the last descent stopped (searched back up to
    ``touchdown_search_s``).
@@ -75,15 +80,21 @@ Method
 7. **Phases.**  A *hold* is ``|climb| <= threshold`` where the threshold is
    ``hold_noise_factor`` x the flight's median ``|climb|`` clipped to
    ``[hold_climb_min_m_s, hold_climb_max_m_s]`` (quiet sensors tell a slow
-   climb from a hold).  Takeoff ends at the first non-climbing stretch of at
-   least ``min_level_s``; when the flight's hold threshold is below
+   climb from a hold).  The initial climb has certainly ended at the first
+   hover, descent (``min_level_s``, losing more than ``takeoff_top_band_m``),
+   level flight of ``takeoff_level_s`` or the flight's end; the takeoff ends
+   at the first non-climbing stretch of at least ``min_level_s`` within
+   ``takeoff_top_band_m`` of the highest altitude reached before then (at
+   the top, for a climb straight into a descent); a NAV_TAKEOFF item's
+   completion is weighed against it (``takeoff_hint_snap_s``).  When the
+   flight's hold threshold is below
    ``min(half the take-off climb rate, hold_climb_max_m_s)`` (a long quiet
    hover lowers it) the end moves back to where the climb rate fell through
    that rate, so the tail of the deceleration is not counted as climb.  The
    landing starts at the end of the last non-descending stretch of at least
    ``min_level_s`` (moved back to the descent onset), or at the last LAND-mode
-   entry / MAVLink ``LANDING`` state / DataFlash CMD ``NAV_LAND`` (CId 21) if
-   no sustained climb follows it; such a hint up to ``land_hint_snap_s``
+   entry / MAVLink ``LANDING`` state / ``NAV_LAND`` mission item if no
+   sustained climb follows it; such a hint up to ``land_hint_snap_s``
    *after* the altitude-based onset moves the start forward to it when the
    vehicle stayed within ``hover_alt_band_m`` of its hold altitude until then
    (a gust sag just before the LAND command is hover).
@@ -99,9 +110,22 @@ Method
    threshold and the speed over the hover limit for a second or so without
    moving the aircraft off its spot; a transit to another place or a step to
    another altitude leaves the region and stays a maneuver, however short.
+   Inside a hover mission item (NAV_LOITER_TIME / LOITER_UNLIM / DELAY)
+   fragments are joined across the item when the vehicle keeps its altitude
+   and comes back to its spot.  A stretch that climbs or sinks by more than
+   ``hover_alt_band_m`` at over 0.7 x the hold threshold is not a hover.
    Samples are labelled (landing over takeoff over hover over maneuver) and
    merged into contiguous phases; hovers cut below ``min_hover_s`` by the
    takeoff or landing revert to maneuver.
+
+8. **Evidence, modes, episodes.**  Each phase records what set its two
+   boundaries (``Phase.evidence``: the altitude rule, and the autopilot's
+   events, mission items and mode changes that agree with it, or that were
+   not used because the altitude disagrees) and the modes flown in it.
+   Consecutive hovers separated only by maneuvers of at most
+   ``episode_gap_s``, within ``episode_alt_band_m`` of each other and in one
+   flight mode share ``Phase.episode``.  The autopilot's records are decoded
+   by :func:`logcheck.logs.events.autopilot_evidence`.
 
 Boundaries are grid samples, i.e. resolved to ``1 / resample_hz``.
 
@@ -113,9 +137,16 @@ wind (one hover, every boundary within 1 s) and a synthetic hover with gust
 spikes of 1.9 m/s and 0.3 m/s climb-rate sags (one hover), next to brief
 transits and altitude steps that stay maneuvers; the simulator's sample logs
 against their ``.truth.json`` (worst boundary error 0.91 s over 12 logs,
-``tests/test_phases_real.py``); and the real logs of ``../shared/real_logs``
-(five flights in the five-flight tlog, none in the disarmed one, the crashes
-not ``landed``, the brown-out's second flight ending in the air).
+``tests/test_phases_real.py``); random mission-like profiles (climbs of one
+to three rates, hovers, transits, steps; every boundary within 1 s,
+``tests/test_phases_property.py``) and random arbitrary profiles (flights and
+phases tile time, one takeoff and at most one landing per flight); and the
+real logs of ``../shared/real_logs`` (five flights in the five-flight tlog,
+each takeoff reaching at least 70 % of the initial climb's top with at most
+1.5 m more climb in the next 10 s, the same for the 3.1.3 LOITER log and the
+five AUTO missions; no hover moving faster than ``hover_speed_max_m_s``;
+none in the disarmed log, the crashes not ``landed``, the brown-out's
+second flight ending in the air).
 
 References
 ----------
