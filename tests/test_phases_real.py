@@ -381,6 +381,20 @@ def test_cli_json_on_real_log(capsys):
     d = json.loads(capsys.readouterr().out)
     assert len(d["flights"]) == 5
     assert d["parameters"]["min_hover_s"] == SegmentParams().min_hover_s
+    # issue 12 additions: evidence and episode per phase, modes per flight and for the log
+    for fl in d["flights"]:
+        assert fl["modes"] and all(set(m) == {"mode", "start_s", "end_s"} for m in fl["modes"])
+        for ph in fl["phases"]:
+            assert ph["evidence"][0].startswith("start: ") and ph["evidence"][1].startswith("end: ")
+            assert (ph["episode"] is None) == (ph["phase"] != "hover")
+    assert [m["mode"] for m in d["flights"][1]["modes"]] == ["STABILIZE", "RTL", "STABILIZE"]
+    assert [e["event"] for e in d["events"]].count("ARMED") == 7
+
+
+def test_cli_plot_on_real_log(tmp_path, capsys):
+    out = tmp_path / "seg.png"
+    assert main(["segment", str(real_log(LOITER)), "--plot", str(out), "--quiet"]) == 0
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size > 20000
 
 
 # --------------------------------------------------------------------------- simulated logs with truth

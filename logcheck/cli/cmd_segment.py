@@ -14,8 +14,11 @@ from .app import app, emit_warnings, print_json
 @app.command("segment")
 def segment_cmd(
     log: Path = typer.Argument(..., help="ArduPilot log (.bin, .log or .tlog; format detected from the content)."),
-    json_out: bool = typer.Option(False, "--json", help="Print the segmentation as JSON."),
-    plot: Optional[Path] = typer.Option(None, "--plot", help="Write altitude/displacement with the phases shaded (.png/.svg/.pdf)."),
+    json_out: bool = typer.Option(
+        False, "--json", help="Print the segmentation as JSON (per phase: evidence, episode, modes; per flight: modes)."
+    ),
+    plot: Optional[Path] = typer.Option(None, "--plot", help="Write altitude/displacement with the phases shaded, the flight modes and the "
+                                         "autopilot's events (.png/.svg/.pdf)."),
     config: Optional[Path] = typer.Option(None, "--config", help="TOML file whose segment table (or top level) sets thresholds."),
     phases: Optional[Path] = typer.Option(None, "--phases", help="Manual phase override (TOML); replaces the automatic result."),
     set_: Optional[List[str]] = typer.Option(
