@@ -577,16 +577,21 @@ def _walk(buf: np.ndarray, hdr: np.ndarray, htype: np.ndarray, lens: np.ndarray,
     brk_idx = np.flatnonzero(~adjacent)
     # where a resynchronisation may resume: a header whose successor, and that one's successor, are valid
     # (one valid successor happens by chance every few headers in header-like garbage; two rarely do)
+    # (a header of a type the log defines nowhere, yet uses often, counts as a valid successor)
+    common_undefined = (np.bincount(htype, minlength=256) >= 10) & (lens == 0)
+    ec = np.minimum(nend, n - 3)
+    undef_next = (nend + 3 <= n) & (buf[ec] == 0xA3) & (buf[ec + 1] == 0x95) & common_undefined[buf[ec + 2]]
+    del ec
+    valid = succ_ok | undef_next | at_end
     jj = np.minimum(j, N - 1)
-    starts_ok = np.flatnonzero((succ_ok & (succ_ok[jj] | at_end[jj])) | at_end)
-    del jj
+    starts_ok = np.flatnonzero((succ_ok & valid[jj]) | undef_next | at_end)
+    del jj, valid, undef_next
     # which type usually follows which (for guessing a damaged type byte)
     a = np.flatnonzero(adjacent)
     follow = np.bincount(ntyp[a].astype(np.int64) * 256 + ntyp[a + 1], minlength=65536).reshape(256, 256)
     del a
-    # a type byte without definition that is common in the file is an undefined type (its FMT lost), not
-    # damage: its messages are never re-typed as some other type
-    common_undefined = (np.bincount(htype, minlength=256) >= 10) & (lens == 0)
+    # a type byte without definition that is common in the file (common_undefined) is an undefined type
+    # (its FMT lost), not damage: its messages are never re-typed as some other type
     type_len = np.flatnonzero(lens > 0)
     dist_lens = np.unique(lens[type_len])
     # repairs are tried while they mostly succeed (a damaged log); in garbage they mostly fail, and after
