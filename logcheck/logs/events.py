@@ -248,23 +248,22 @@ def _mavlink_items(msgs, modes: list[ModeSpell]) -> list[tuple[float, int, int |
                 if math.isfinite(a) and math.isfinite(b):
                     known[int(a)] = int(b)
     t = _times(cur)
-    order = np.argsort(t, kind="stable")
-    t, seq = t[order], seq[order]
-    auto = [(m.start_s, m.end_s) for m in modes if m.mode == "AUTO"]
+    ok = np.isfinite(t) & np.isfinite(seq)
+    order = np.argsort(t[ok], kind="stable")
+    t, seq = t[ok][order], seq[ok][order].astype(np.int64)
+    in_auto = np.zeros(t.size, dtype=bool)
+    for m in modes:
+        if m.mode == "AUTO":
+            in_auto |= (t >= m.start_s) & (t < m.end_s)
+    # an item starts where seq changes inside AUTO, or at the first row of an AUTO stretch
+    prev_seq = np.concatenate(([-1], seq[:-1]))
+    prev_auto = np.concatenate(([False], in_auto[:-1]))
+    start = in_auto & ((seq != prev_seq) | ~prev_auto) & (seq != 0)
     out = []
-    prev = None
-    for tm, s in zip(t, seq):
-        if not (math.isfinite(tm) and math.isfinite(s)):
-            continue
-        in_auto = any(a <= tm < b for a, b in auto)
-        if not in_auto:
-            prev = None
-            continue
-        if int(s) != prev and int(s) != 0:
-            c = known.get(int(s))
-            out.append((float(tm), int(s), c, _command_name(c) if c is not None else f"ITEM_{int(s)}",
-                        "MISSION_CURRENT"))
-        prev = int(s)
+    for tm, s in zip(t[start], seq[start]):
+        c = known.get(int(s))
+        out.append((float(tm), int(s), c, _command_name(c) if c is not None else f"ITEM_{int(s)}",
+                    "MISSION_CURRENT"))
     return out
 
 
