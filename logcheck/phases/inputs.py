@@ -7,7 +7,6 @@ arm state, crash checks) comes decoded from :mod:`logcheck.logs.events`.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -49,18 +48,6 @@ def _column(df, name):
         v = np.bincount(inv, weights=v) / np.bincount(inv)
         t = tu
     return t, v
-
-
-def _state_table(df, value_col):
-    """``(times, values)`` of a state-change table in file order."""
-    import numpy as np
-
-    if df is None or not hasattr(df, "columns") or value_col not in df.columns or len(df) == 0:
-        return np.zeros(0), []
-    t = _table_times(df)
-    vals = list(df[value_col])
-    keep = [i for i in range(len(vals)) if math.isfinite(t[i])]
-    return t[keep], [vals[i] for i in keep]
 
 
 @dataclass

@@ -28,86 +28,211 @@ class SegmentParams:
     Unknown keys raise :class:`~logcheck.errors.ParameterError` naming the key.
     """
 
-    resample_hz: float = _p(10.0, "uniform grid rate for smoothing; boundaries are resolved to 1/resample_hz", "Hz", lo=1.0, hi=100.0)
-    smooth_window_s: float = _p(1.5, "Savitzky-Golay window length for height, climb rate and horizontal speed", "s", lo=0.2, hi=30.0)
-    smooth_polyorder: int = _p(2, "Savitzky-Golay polynomial order", "", lo=0, hi=5)
-    gap_split_s: float = _p(5.0, "a gap in the altitude data longer than this splits the log into chunks", "s", lo=0.5, hi=3600.0)
-    liftoff_height_m: float = _p(0.5, "height above the ground reference that makes the vehicle airborne", "m", lo=0.05, hi=50.0)
-    touchdown_height_m: float = _p(0.25, "height below which the vehicle is on the ground again (hysteresis)", "m", lo=0.01, hi=25.0)
-    ground_ref_window_s: float = _p(3.0, "the ground reference is the median height over this long before the throttle leaves idle (or after arming)", "s", lo=0.1, hi=60.0)
-    climb_start_m_s: float = _p(0.1, "climb (descent) rate that marks the true liftoff (touchdown) instant", "m/s", lo=0.0, hi=5.0)
-    hold_climb_max_m_s: float = _p(0.3, "largest |climb rate| of a hold (hover or level transit)", "m/s", lo=0.01, hi=5.0)
+    resample_hz: float = _p(
+        10.0,
+        "uniform grid rate for smoothing; boundaries are resolved to 1/resample_hz",
+        "Hz", lo=1.0, hi=100.0,
+    )
+    smooth_window_s: float = _p(
+        1.5,
+        "Savitzky-Golay window length for height, climb rate and horizontal speed",
+        "s", lo=0.2, hi=30.0,
+    )
+    smooth_polyorder: int = _p(
+        2,
+        "Savitzky-Golay polynomial order",
+        "", lo=0, hi=5,
+    )
+    gap_split_s: float = _p(
+        5.0,
+        "a gap in the altitude data longer than this splits the log into chunks",
+        "s", lo=0.5, hi=3600.0,
+    )
+    liftoff_height_m: float = _p(
+        0.5,
+        "height above the ground reference that makes the vehicle airborne",
+        "m", lo=0.05, hi=50.0,
+    )
+    touchdown_height_m: float = _p(
+        0.25,
+        "height below which the vehicle is on the ground again (hysteresis)",
+        "m", lo=0.01, hi=25.0,
+    )
+    ground_ref_window_s: float = _p(
+        3.0,
+        "the ground reference is the median height over this long before the throttle leaves idle (or "
+        "after arming)",
+        "s", lo=0.1, hi=60.0,
+    )
+    climb_start_m_s: float = _p(
+        0.1,
+        "climb (descent) rate that marks the true liftoff (touchdown) instant",
+        "m/s", lo=0.0, hi=5.0,
+    )
+    hold_climb_max_m_s: float = _p(
+        0.3,
+        "largest |climb rate| of a hold (hover or level transit)",
+        "m/s", lo=0.01, hi=5.0,
+    )
     hold_climb_min_m_s: float = _p(
-        0.1, "smallest hold threshold: per flight the threshold is hold_noise_factor x median |climb rate|, "
-        "clipped to [hold_climb_min_m_s, hold_climb_max_m_s]", "m/s", lo=0.001, hi=5.0)
+        0.1,
+        "smallest hold threshold: per flight the threshold is hold_noise_factor x median |climb rate|, "
+        "clipped to [hold_climb_min_m_s, hold_climb_max_m_s]",
+        "m/s", lo=0.001, hi=5.0,
+    )
     hold_noise_factor: float = _p(
-        3.0, "hold threshold in units of the flight's median |climb rate| (quiet sensors: slow climbs are not holds)", "", lo=0.1, hi=100.0)
-    hover_speed_max_m_s: float = _p(0.8, "largest horizontal speed of a hover; faster level flight is a transit", "m/s", lo=0.01, hi=20.0)
-    min_hover_s: float = _p(3.0, "shortest hover", "s", lo=0.1, hi=600.0)
+        3.0,
+        "hold threshold in units of the flight's median |climb rate| (quiet sensors: slow climbs are not "
+        "holds)",
+        "", lo=0.1, hi=100.0,
+    )
+    hover_speed_max_m_s: float = _p(
+        0.8,
+        "largest horizontal speed of a hover; faster level flight is a transit",
+        "m/s", lo=0.01, hi=20.0,
+    )
+    min_hover_s: float = _p(
+        3.0,
+        "shortest hover",
+        "s", lo=0.1, hi=600.0,
+    )
     hover_speed_window_s: float = _p(
-        2.0, "horizontal speed is judged as its running mean over this window (centred), so a gust's brief "
-        "speed spike does not end a hover while a sustained transit still does (0 = instantaneous speed)", "s", lo=0.0, hi=60.0)
+        2.0,
+        "horizontal speed is judged as its running mean over this window (centred), so a gust's brief "
+        "speed spike does not end a hover while a sustained transit still does (0 = instantaneous speed)",
+        "s", lo=0.0, hi=60.0,
+    )
     hover_merge_gap_s: float = _p(
-        3.0, "hover fragments separated by an excursion at most this long are one hover, if the excursion "
-        "stays inside the hold region (hover_radius_m, hover_alt_band_m)", "s", lo=0.0, hi=120.0)
+        3.0,
+        "hover fragments separated by an excursion at most this long are one hover, if the excursion "
+        "stays inside the hold region (hover_radius_m, hover_alt_band_m)",
+        "s", lo=0.0, hi=120.0,
+    )
     hover_radius_m: float = _p(
-        1.0, "hold region, horizontally: distance from the hold point (median position over the last "
-        "hover_ref_s of the hover so far) that a merged excursion and the next fragment must stay within", "m", lo=0.01, hi=1000.0)
+        1.0,
+        "hold region, horizontally: distance from the hold point (median position over the last "
+        "hover_ref_s of the hover so far) that a merged excursion and the next fragment must stay within",
+        "m", lo=0.01, hi=1000.0,
+    )
     hover_alt_band_m: float = _p(
-        0.5, "hold region, vertically: distance from the hold altitude that a merged excursion and the next "
-        "fragment must stay within", "m", lo=0.01, hi=100.0)
-    hover_ref_s: float = _p(5.0, "the hold point and altitude are medians over this long at the end of the hover so far", "s", lo=0.1, hi=600.0)
+        0.5,
+        "hold region, vertically: distance from the hold altitude that a merged excursion and the next "
+        "fragment must stay within",
+        "m", lo=0.01, hi=100.0,
+    )
+    hover_ref_s: float = _p(
+        5.0,
+        "the hold point and altitude are medians over this long at the end of the hover so far",
+        "s", lo=0.1, hi=600.0,
+    )
     land_hint_snap_s: float = _p(
-        3.0, "a LAND command / LAND mode / MAVLink LANDING at most this long after the altitude-based landing "
-        "onset starts the landing instead, if the vehicle is still inside the hold band until then "
-        "(a gust sag just before the command is hover)", "s", lo=0.0, hi=60.0)
-    min_level_s: float = _p(1.5, "shortest non-climbing (non-descending) stretch that ends a takeoff (starts a landing)", "s", lo=0.1, hi=60.0)
-    merge_gap_s: float = _p(0.5, "interruptions shorter than this inside a hold, climb or descent are bridged", "s", lo=0.0, hi=30.0)
-    min_flight_s: float = _p(3.0, "shortest flight; shorter airborne spells are altitude noise", "s", lo=0.1, hi=600.0)
+        3.0,
+        "a LAND command / LAND mode / MAVLink LANDING at most this long after the altitude-based landing "
+        "onset starts the landing instead, if the vehicle is still inside the hold band until then (a "
+        "gust sag just before the command is hover)",
+        "s", lo=0.0, hi=60.0,
+    )
+    min_level_s: float = _p(
+        1.5,
+        "shortest non-climbing (non-descending) stretch that ends a takeoff (starts a landing)",
+        "s", lo=0.1, hi=60.0,
+    )
+    merge_gap_s: float = _p(
+        0.5,
+        "interruptions shorter than this inside a hold, climb or descent are bridged",
+        "s", lo=0.0, hi=30.0,
+    )
+    min_flight_s: float = _p(
+        3.0,
+        "shortest flight; shorter airborne spells are altitude noise",
+        "s", lo=0.1, hi=600.0,
+    )
     touchdown_search_s: float = _p(
-        30.0, "how far back from a land-complete/idle hint or a disarm the end of the last descent is searched", "s", lo=0.1, hi=600.0)
-    min_ground_s: float = _p(2.0, "shortest ground spell (shorter: a bounce) and shortest land-complete hint", "s", lo=0.1, hi=600.0)
-    hint_max_height_m: float = _p(3.0, "land-complete / MAVLink ON_GROUND hints may override the altitude only below this height", "m", lo=0.1, hi=100.0)
-    throttle_ground_max: float = _p(0.1, "throttle (0..1) at or below which the vehicle is on the ground (idle)", "", lo=0.0, hi=1.0)
-    throttle_air_frac: float = _p(
-        0.7,
-        "an apparent ground spell whose median throttle is at least this fraction of the flight's median throttle "
-        "is low flight over a drifting altitude, not a landing",
+        30.0,
+        "how far back from a land-complete/idle hint or a disarm the end of the last descent is searched",
+        "s", lo=0.1, hi=600.0,
+    )
+    min_ground_s: float = _p(
+        2.0,
+        "shortest ground spell (shorter: a bounce) and shortest land-complete hint",
+        "s", lo=0.1, hi=600.0,
+    )
+    hint_max_height_m: float = _p(
+        3.0,
+        "land-complete / MAVLink ON_GROUND hints may override the altitude only below this height",
+        "m", lo=0.1, hi=100.0,
+    )
+    throttle_ground_max: float = _p(
+        0.1,
+        "throttle (0..1) at or below which the vehicle is on the ground (idle)",
         "", lo=0.0, hi=1.0,
     )
-    despike_samples: int = _p(5, "running-median length applied to the raw altitude (removes short glitches; 1 = off)", "samples", lo=1, hi=51)
+    throttle_air_frac: float = _p(
+        0.7,
+        "an apparent ground spell whose median throttle is at least this fraction of the flight's median "
+        "throttle is low flight over a drifting altitude, not a landing",
+        "", lo=0.0, hi=1.0,
+    )
+    despike_samples: int = _p(
+        5,
+        "running-median length applied to the raw altitude (removes short glitches; 1 = off)",
+        "samples", lo=1, hi=51,
+    )
     use_hints: bool = _p(
         True,
-        "use land-complete events, MAVLink landed state, LAND mode and throttle as hints "
-        "(the armed state always bounds flights)",
+        "use land-complete events, MAVLink landed state, LAND mode and throttle as hints (the armed state"
+        " always bounds flights)",
         "",
     )
     crash_descent_m_s: float = _p(
-        4.0, "mean descent rate over crash_window_s, near the end of a flight, that makes it a crash", "m/s", lo=0.5, hi=100.0)
-    crash_tilt_deg: float = _p(60.0, "tilt (from vertical) near the end of a flight that makes it a crash", "deg", lo=1.0, hi=180.0)
-    crash_window_s: float = _p(2.0, "how long before/after the end of a flight the crash criteria are checked", "s", lo=0.1, hi=60.0)
+        4.0,
+        "mean descent rate over crash_window_s, near the end of a flight, that makes it a crash",
+        "m/s", lo=0.5, hi=100.0,
+    )
+    crash_tilt_deg: float = _p(
+        60.0,
+        "tilt (from vertical) near the end of a flight that makes it a crash",
+        "deg", lo=1.0, hi=180.0,
+    )
+    crash_window_s: float = _p(
+        2.0,
+        "how long before/after the end of a flight the crash criteria are checked",
+        "s", lo=0.1, hi=60.0,
+    )
     takeoff_top_band_m: float = _p(
-        1.0, "the takeoff ends at the first non-climbing stretch within this of the top of the initial climb; "
-        "dips smaller than this do not end the climb", "m", lo=0.0, hi=1000.0
+        1.0,
+        "the takeoff ends at the first non-climbing stretch within this of the top of the initial climb; "
+        "dips smaller than this do not end the climb",
+        "m", lo=0.0, hi=1000.0,
     )
     takeoff_level_s: float = _p(
-        10.0, "level flight this long ends the initial climb (shorter pauses that are not hovers are part of it)",
-        "s", lo=0.1, hi=3600.0
+        10.0,
+        "level flight this long ends the initial climb (shorter pauses that are not hovers are part of "
+        "it)",
+        "s", lo=0.1, hi=3600.0,
     )
     takeoff_hint_snap_s: float = _p(
-        3.0, "the end of a NAV_TAKEOFF item at most this far from the altitude-based end of the climb "
-        "ends the takeoff instead", "s", lo=0.0, hi=60.0
+        3.0,
+        "the end of a NAV_TAKEOFF item at most this far from the altitude-based end of the climb ends the"
+        " takeoff instead",
+        "s", lo=0.0, hi=60.0,
     )
     episode_gap_s: float = _p(
-        20.0, "hovers separated by at most this long (with no takeoff, landing or change of flight mode "
-        "between them) belong to one position-hold episode", "s", lo=0.0, hi=3600.0
+        20.0,
+        "hovers separated by at most this long (with no takeoff, landing or change of flight mode between"
+        " them) belong to one position-hold episode",
+        "s", lo=0.0, hi=3600.0,
     )
     episode_alt_band_m: float = _p(
-        1.0, "hovers of one episode hold altitudes at most this far apart", "m", lo=0.0, hi=1000.0
+        1.0,
+        "hovers of one episode hold altitudes at most this far apart",
+        "m", lo=0.0, hi=1000.0,
     )
     max_interp_gap_s: float = _p(
-        300.0, "longest gap in the altitude data inside one armed stretch that is interpolated; longer "
-        "gaps split the log like gap_split_s", "s", lo=0.0, hi=86400.0
+        300.0,
+        "longest gap in the altitude data inside one armed stretch that is interpolated; longer gaps "
+        "split the log like gap_split_s",
+        "s", lo=0.0, hi=86400.0,
     )
 
     # ---- construction
