@@ -109,3 +109,19 @@ def test_bad_inputs():
         statespace_spectrum(np.zeros((10, 30)), 1.0)
     with pytest.raises(LogcheckError, match="n_boot"):
         statespace_spectrum(H, 1.0, n_boot=10 ** 6)
+
+
+def test_noisy_lorenz_gets_a_longer_step():
+    """1 % measurement noise at dt = 0.01: the step is lengthened until the noise no longer dominates the maps.
+
+    Measured: step 16 (0.16 time units), exponents 0.76, 0.11, -14.9; at step 1 the contracting exponent
+    would be -218 (the noise floor ln(noise / radius) / (m dt)).
+    """
+    L = np.asarray(cached("lorenz", 10000, dt=0.01))
+    rng = np.random.default_rng(0)
+    Xn = L + 0.01 * L.std(axis=0) * rng.standard_normal(L.shape)
+    r = statespace_spectrum(Xn, 0.01, n_boot=0)
+    assert r.step >= 8
+    assert r.exponents[0] == pytest.approx(0.9056, abs=0.25)
+    assert r.exponents[1] == pytest.approx(0.0, abs=0.2)
+    assert r.exponents[2] == pytest.approx(-14.572, abs=4.0)

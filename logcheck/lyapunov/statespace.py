@@ -33,13 +33,17 @@ Automatic choices (all reported)
   at most 1000 and a third of the points; ``m`` in 1, 2, 4, 8, 16 samples,
   bounded by the segments' length) the local affine maps predict the
   ``m``-step change ``x_{i+m} - x_i`` of 300 held-out reference points; the
-  error is taken relative to the change's size.  ``m`` is the shortest step
-  whose best maps predict the change better than persistence (relative
-  error < 1), ``k`` the count with the smallest error at that step.  Too
-  few neighbours over-fit the noise, too many average over curvature: a
-  chaotic map picks few (Henon: 6), a noisy linear system many (all it is
-  allowed).  Longer steps were tried and rejected as a default: on every
-  reference system they made the contracting exponents worse.
+  error is taken relative to the change's size.  Starting from ``m = 1``, the
+  step is doubled while doubling cuts that error below 0.7 of its value: state
+  noise adds a relative error ~ noise / (change over m samples), which halves
+  when ``m`` doubles, while the deterministic error (curvature of the flow)
+  does not shrink.  Clean data therefore keep ``m = 1`` (Henon, Lorenz, the
+  linear test system) and noisy, densely sampled data get a longer step
+  (Lorenz at dt = 0.01 with 1 % noise: ``m = 16``, which brings the
+  contracting exponent from -218 at ``m = 1`` to -14.9).  ``k`` is the count
+  with the smallest error at the chosen step.  Too few neighbours over-fit the
+  noise, too many average over curvature: a chaotic map picks few (Henon: 6),
+  a noisy linear system many.
 
 Validation (``tests/test_statespace.py``; numbers measured there)
 -----------------------------------------------------------------
@@ -80,7 +84,9 @@ MAX_DIM = 24
 MAX_POINTS = 2_000_000
 K_FACTORS = (2, 3, 5, 8, 13, 21, 34, 55, 89, 144)
 MAX_NEIGHBOURS = 1000
-M_CANDIDATES = (1, 2, 4, 8, 16)
+M_CANDIDATES = (1, 2, 4, 8, 16, 32)
+#: keep doubling the step while that cuts the relative prediction error to less than this fraction
+STEP_GAIN = 0.7
 
 
 @dataclass
@@ -321,12 +327,16 @@ def _select(pool: _Pool, tree_cache, d: int, w: int, m_list, k_list, rng, n_test
                 best_m[m] = (err, k, m)
     if not best_m:
         return None, rows
-    # the shortest step whose maps predict the change better than persistence (relative error < 1);
-    # else the step with the smallest error
-    for m in sorted(best_m):
-        if best_m[m][0] < 1.0:
-            return best_m[m], rows
-    return min(best_m.values()), rows
+    # noise in the states contributes a relative error ~ noise / (m dt |velocity|), which halves when the step
+    # doubles; the deterministic (curvature) part does not shrink.  Double the step while it still pays.
+    ms = sorted(best_m)
+    m = ms[0]
+    for nxt in ms[1:]:
+        if best_m[nxt][0] < STEP_GAIN * best_m[m][0]:
+            m = nxt
+        else:
+            break
+    return best_m[m], rows
 
 
 def statespace_spectrum(segments, dt: float, *, names: Sequence[str] | None = None, neighbours: int | None = None,
