@@ -55,6 +55,7 @@ class PhaseSpectrum:
     states: list
     measured: Any            # StateSpaceSpectrum or None
     sysid: Any               # LinearModel (VAR) or None
+    sysid_ar: dict = field(default_factory=dict)   # state name -> LinearModel (AR of that channel)
     model: Any               # ClosedLoopSpectrum or None
     density_g_cm3: float | None
     segments_s: list = field(default_factory=list)
@@ -72,6 +73,7 @@ class PhaseSpectrum:
             "density_g_cm3": self.density_g_cm3,
             "measured": m.to_dict() if m else None,
             "sysid": self.sysid.to_dict() if self.sysid is not None else None,
+            "sysid_ar": {k: v.to_dict() for k, v in self.sysid_ar.items()},
             "model": self.model.to_dict() if self.model is not None else None,
             "segments_s": self.segments_s, "warnings": list(self.warnings),
         }
@@ -331,6 +333,7 @@ def log_spectrum(path, *, phases: Sequence[str] = PHASE_CHOICES, states: Sequenc
         wins = _phase_windows(segmentation, ph)
         pw: list[str] = []
         meas = lin = mdl = None
+        ar: dict = {}
         used = list(states)
         if not wins:
             pw.append(f"no {ph} phase in this log")
@@ -353,6 +356,15 @@ def log_spectrum(path, *, phases: Sequence[str] = PHASE_CHOICES, states: Sequenc
                         lin = fit_var(clean, dt, columns=used, max_order=3, n_boot=20, seed=seed) if clean else None
                     except LogcheckError as exc:
                         pw.append(f"linear identification: {exc}")
+                    from logcheck.sysid import fit_ar
+
+                    for j, name in enumerate(used):
+                        try:
+                            if clean:
+                                ar[name] = fit_ar([s[:, j] for s in clean], dt, name=name, max_order=10,
+                                                  n_boot=100, seed=seed)
+                        except LogcheckError as exc:
+                            pw.append(f"AR of {name}: {exc}")
         if model:
             from logcheck.model.closed_loop import closed_loop_spectrum
 
@@ -367,6 +379,7 @@ def log_spectrum(path, *, phases: Sequence[str] = PHASE_CHOICES, states: Sequenc
                 pw += mdl.warnings
             except LogcheckError as exc:
                 pw.append(f"closed-loop model: {exc}")
-        out.append(PhaseSpectrum(phase=ph, states=used, measured=meas, sysid=lin, model=mdl, density_g_cm3=dens,
+        out.append(PhaseSpectrum(phase=ph, states=used, measured=meas, sysid=lin, sysid_ar=ar, model=mdl,
+                                 density_g_cm3=dens,
                                  segments_s=[list(w) for w in wins], warnings=pw))
     return LogSpectrum(path=str(path), phases=out, density_g_cm3=dens, density_source=dsrc, warnings=warnings)

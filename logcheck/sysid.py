@@ -37,7 +37,7 @@ from typing import Any, Sequence
 
 from logcheck.errors import LogcheckError
 
-__all__ = ["LinearModel", "fit_ar", "fit_var", "identify", "poles_table", "MAX_ORDER"]
+__all__ = ["LinearModel", "fit_ar", "fit_var", "identify", "poles_table", "compare_poles", "MAX_ORDER"]
 
 MAX_ORDER = 50
 
@@ -345,3 +345,35 @@ def poles_table(model: LinearModel, n: int = 6) -> str:
     for q in model.poles[:n]:
         lines.append(f"  {q['decay_rate_1_s']:9.4f}   {q['frequency_rad_s']:9.4f}   {q['damping']:7.3f}")
     return "\n".join(lines)
+
+
+def compare_poles(group: Sequence[LinearModel], baseline: Sequence[LinearModel], alpha: float = 0.05) -> dict:
+    """Change of the slowest decay rate and of its damping between two sets of flights (e.g. two cables).
+
+    One :class:`LinearModel` per flight (same kind and channels).  Returns, for
+    ``slowest_decay_rate_1_s`` and ``slowest_damping``: both groups' means, the
+    difference (group - baseline), a two-sided Mann-Whitney U p-value
+    (``scipy.stats.mannwhitneyu``; None with fewer than two flights in either
+    group) and ``significant`` (p < alpha).  A less negative decay rate or a
+    smaller damping ratio is what "the cable harms stability" means in control
+    terms.
+    """
+    import numpy as np
+    from scipy.stats import mannwhitneyu
+
+    out = {"n_group": len(group), "n_baseline": len(baseline), "alpha": alpha}
+    for key in ("slowest_decay_rate_1_s", "slowest_damping"):
+        g = np.array([getattr(m, key) for m in group], dtype=float)
+        b = np.array([getattr(m, key) for m in baseline], dtype=float)
+        g, b = g[np.isfinite(g)], b[np.isfinite(b)]
+        row = {"mean_group": float(g.mean()) if g.size else None, "mean_baseline": float(b.mean()) if b.size else None}
+        row["difference"] = (row["mean_group"] - row["mean_baseline"]) if g.size and b.size else None
+        if g.size >= 2 and b.size >= 2:
+            p = float(mannwhitneyu(g, b, alternative="two-sided").pvalue)
+            row["p"] = p
+            row["significant"] = p < alpha
+        else:
+            row["p"] = None
+            row["significant"] = None
+        out[key] = row
+    return out

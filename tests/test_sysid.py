@@ -65,3 +65,19 @@ def test_segments_and_errors():
         fit_ar(x, 0.1, max_order=500)
     with pytest.raises(LogcheckError, match="one channel"):
         fit_ar(np.column_stack([x, x]), 0.1)
+
+
+def test_compare_poles_detects_a_weaker_damping():
+    """Five flights per 'cable': kd = 1 (poles -0.5 +- 1.32i) against kd = 0.5 (-0.25 +- 1.39i)."""
+    from logcheck.sysid import compare_poles
+
+    base = [fit_ar(pd_mass(s, kd=1.0), 0.1, n_boot=0) for s in range(5)]
+    weak = [fit_ar(pd_mass(10 + s, kd=0.5), 0.1, n_boot=0) for s in range(5)]
+    c = compare_poles(weak, base)
+    d = c["slowest_decay_rate_1_s"]
+    assert d["difference"] == pytest.approx(0.25, abs=0.12)
+    assert d["significant"] and d["p"] < 0.05
+    assert c["slowest_damping"]["difference"] < 0
+    same = compare_poles(base[:3], base[2:])
+    assert same["slowest_decay_rate_1_s"]["significant"] is False
+    assert compare_poles(base[:1], weak)["slowest_damping"]["p"] is None
