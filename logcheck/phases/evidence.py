@@ -106,7 +106,11 @@ def _build_flight(idx: int, fl: tuple, inp, ch, p: SegmentParams) -> FlightSegme
         phases[-1].duration_s = t1 - phases[-1].start_s
     notes = [_liftoff_note(ev, t0)]
     for a, b in zip(phases, phases[1:]):
-        notes.append(_boundary_note(a.phase, b.phase, lab) + _mode_note(ev, b.start_s))
+        note = _boundary_note(a.phase, b.phase, lab)
+        extra = _mode_note(ev, b.start_s)
+        if extra and extra.split(" at ")[-1] not in note:  # not when the note already names that entry
+            note += extra
+        notes.append(note)
     notes.append(_end_note(fl, t1, ev))
     _annotate(phases, notes, ev, hints)
     modes = [(m.mode, m.start_s, m.end_s) for m in ev.modes_between(t0, t1)] if ev is not None else []
