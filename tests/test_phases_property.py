@@ -82,7 +82,7 @@ _segment_st = st.tuples(st.floats(0.5, 20.0), st.floats(-3.0, 3.0), st.floats(-4
     flap=st.integers(0, 40),
     seed=st.integers(0, 1000),
 )
-def test_any_profile_is_segmented_consistently(segs, noise, armed, flap, seed):
+def test_any_profile_gives_a_consistent_segmentation(segs, noise, armed, flap, seed):
     t, z, x, _ = profile(segs)
     arm = {"none": None, "all": [(t[0], True)], "late": [(t[0] + 1.0, True), (t[-1] - 1.0, False)]}[armed]
     seg = segment(make_flight(t, z, x, armed=arm, events=_flapping(t, flap, seed), z_noise=noise, seed=seed))
