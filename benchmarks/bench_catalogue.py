@@ -142,6 +142,35 @@ def _summary(rows, label):
     return out
 
 
+def _rescore(paths, max_se, label) -> int:
+    truths = _load_truths()["systems"]
+    rows = []
+    for p in paths:
+        rows.extend(json.loads(Path(p).read_text())["rows"])
+    for r in rows:
+        tr = truths.get(r["system"], {})
+        truth = tr.get("lambda")
+        r["truth"] = truth
+        r["scored"] = bool(truth is not None and truth > 0 and (tr.get("rel_stderr") or math.inf) <= max_se)
+        lam = r["lambda"]
+        r["rel_error"] = (lam / truth - 1.0) if (lam is not None and truth) else None
+        lo, hi = r["ci"]
+        r["covers"] = bool(lo <= truth <= hi) if (lam is not None and truth is not None and lo is not None
+                                                   and math.isfinite(lo)) else None
+    systems = sorted({r["system"] for r in rows if r["scored"]})
+    print(f"# {len(rows)} rows from {len(paths)} file(s); scored systems ({len(systems)}): {', '.join(systems)}")
+    _summary(rows, label)
+    ft = [r for r in rows if r["scored"] and r["lambda"] is not None and r["rel_error"] is not None]
+    warned = [r for r in ft if any("finite-time" in w for w in r.get("warnings", []))]
+    if warned:
+        import numpy as np
+
+        print(f"# finite-time warning on {len(warned)} of {len(ft)} estimates: median |error| "
+              f"{100 * np.median([abs(r['rel_error']) for r in warned]):.0f}% with it, "
+              f"{100 * np.median([abs(r['rel_error']) for r in ft if r not in warned]):.0f}% without")
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--systems", help="comma-separated flow names (default: the built-in subset)")
@@ -156,9 +185,14 @@ def main(argv=None) -> int:
     ap.add_argument("--truths-only", action="store_true")
     ap.add_argument("--out", help="write every row as JSON here")
     ap.add_argument("--label", default="", help="label printed with the summary")
+    ap.add_argument("--rescore", nargs="+", metavar="ROWS.json",
+                    help="no estimation: summarise saved rows (merged) against the cached truths")
     args = ap.parse_args(argv)
 
     import numpy as np
+
+    if args.rescore:
+        return _rescore(args.rescore, args.max_truth_se, args.label)
 
     from logcheck.lyapunov import catalogue
 

@@ -87,3 +87,13 @@ def test_auto_dimension_white_noise_does_not_saturate():
     rng = np.random.default_rng(5)
     m, info = E.auto_dimension(rng.standard_normal(3000), 1, theiler=2, max_dim=6)
     assert m == 6 and not info["saturated"]
+
+
+def test_alternating_map_gets_lag_1():
+    # the piecewise-linear Lozi map alternates (r(1) = -0.50): a map, not a smooth flow
+    from logcheck.lyapunov.catalogue import lozi
+
+    x = lozi(5000)
+    assert E.acf(x, 1)[1] < -0.3
+    assert E.auto_lag(x) == (1, "acf-map")
+    assert E.auto_dimension(x, 1, max_dim=6)[0] == 2

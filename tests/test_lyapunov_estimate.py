@@ -251,3 +251,34 @@ def test_surrogate_statistic_reuses_the_data_neighbours(lorenz_x):
     n_ref = len(range(0, seg[1] - seg[0] - (e.embedding_dimension - 1) * e.lag, e.parameters["surrogate_ref_stride"]))
     # most data neighbours lie inside the trimmed segment and are reused, not searched again
     assert 0.5 * n_ref < e.parameters["surrogate_data_neighbors_reused"] <= n_ref
+
+
+def test_resample_uniform_keeps_samples_already_on_a_grid():
+    x = S.henon(1000)
+    for t0, step in ((0.0, 1.0), (100.0, 1.0), (3.5, 0.02)):
+        t = t0 + step * np.arange(x.size)
+        tu, xu, info = resample_uniform(t, x)
+        assert info["method"].startswith("uniform") and info["n_out"] == x.size
+        np.testing.assert_array_equal(xu, x)
+        np.testing.assert_allclose(tu, t)
+    # a jittered clock is interpolated
+    t = np.arange(x.size) + np.random.default_rng(1).uniform(-0.2, 0.2, x.size)
+    assert resample_uniform(t, x)[2]["method"] == "linear"
+
+
+def test_interval_contains_bootstrap_and_method_variants(lorenz_x):
+    e = estimate_lle(lorenz_x[:5000], 0.01, n_surrogates=0, n_boot=100, seed=2)
+    assert e.ok
+    assert e.ci_low <= e.ci_boot_low < e.lambda_max < e.ci_boot_high <= e.ci_high
+    iv = e.parameters["interval"]
+    variants = [e.sensitivity[k] for k in iv["variants"] if e.sensitivity.get(k) is not None]
+    assert len(variants) >= 5
+    assert e.ci_low <= min(variants) and max(variants) <= e.ci_high
+    lo, hi = iv["bias_allowance"]
+    assert 0.1 <= lo < hi
+    assert e.ci_high - e.lambda_max >= hi * e.lambda_max
+    d = e.to_dict()
+    assert d["ci_boot_low"] == e.ci_boot_low and d["ci_boot_high"] == e.ci_boot_high
+    # without the bootstrap the interval is still there (variants and allowance)
+    e2 = estimate_lle(lorenz_x[:5000], 0.01, n_surrogates=0, n_boot=0, seed=2)
+    assert math.isnan(e2.ci_boot_low) and e2.ci_low < e2.lambda_max < e2.ci_high

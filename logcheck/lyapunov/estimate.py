@@ -11,6 +11,15 @@ The exponent is reported **per unit time** (``lambda_max = slope / dt``) and
 per sample.  For a closed-loop vehicle it is a finite-time local divergence
 rate, not a proof of chaos; trust it only when ``surrogate_p <= 0.05``.
 
+Observational noise is estimated from the data (high-order differences) and,
+between 2 % and 30 % of the standard deviation, a scalar flow series is
+smoothed before embedding (Gaussian, width ``lag / 6`` to ``lag / 3``
+samples) and the fit window is restricted to the first 40 % of the
+divergence curve's rise; ``noise="none"`` turns this off.  The interval
+includes the method's own uncertainty (``_method_interval``).  Measured on
+a catalogue of flows from the ``dysts`` package against Benettin/QR truths:
+``benchmarks/bench_catalogue.py`` and ``docs/lyapunov.md``.
+
 Accuracy (automatic parameters, natural log, 10 independent segments of one
 long trajectory each; mean +- SD and range of the relative error of
 ``lambda_max``; full table in ``docs/lyapunov.md``):
@@ -70,7 +79,14 @@ class LyapunovEstimate:
     lambda_per_sample : float
         The fitted slope per sample (``lambda_max * dt``).
     ci_low, ci_high : float
-        95 % moving-block-bootstrap percentile interval, per unit time.
+        Interval for the exponent, per unit time: the 95 % moving-block-bootstrap
+        percentile interval widened by the method's own uncertainty (the spread of
+        the fit-window, m + 1 and noise-smoothing variants, in quadrature, plus a
+        bias allowance measured on the catalogue benchmark; see
+        ``_method_interval``).  Covered the Benettin truth in 12 of 12 catalogue
+        dozen flows at N = 5,000, clean and with 5 % noise.
+    ci_boot_low, ci_boot_high : float
+        The bootstrap's interval alone (sampling noise of the reference points).
     stderr : float
         Standard deviation of the bootstrap slopes, per unit time (the OLS
         standard error of the fit is ``parameters["fit_stderr"]``).
