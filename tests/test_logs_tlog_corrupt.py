@@ -179,8 +179,9 @@ SIZE = 4_000_000
     (lambda: _dense(SIZE), 2.5),
     (lambda: _max_len_bad_stream(SIZE), 2.5),
     (lambda: _max_len_valid_stream(SIZE), 3.5),
-    # valid packets MAVLink 2 cut to 1 byte on the wire: the decoded rows alone are 13x the file
-    (lambda: _truncated_stream(SIZE), 20.0),
+    # valid packets MAVLink 2 cut to 1 byte on the wire: the decoded rows are 13x the file, held twice
+    # while one message type's window pieces are joined
+    (lambda: _truncated_stream(SIZE), 30.0),
 ], ids=["zeros", "garbage", "dense-candidates", "max-length-bad-crc", "max-length-valid", "zero-truncated"])
 def test_memory_of_a_hostile_tlog_is_bounded(body, bound):
     data = _head() + body()

@@ -295,22 +295,63 @@ def _window(u8: np.ndarray, lo: int, hi: int, crc_extra_of):
     return cols, j, status, is_node
 
 
-def frame_tlog(u8: np.ndarray, crc_extra_of, window: int = 1 << 20) -> Frames:
-    """Find and CRC-check every record of a tlog buffer (see the module docstring).
+class FrameStats:
+    """Byte accounting of :func:`iter_frames`, complete once the iteration has ended."""
 
-    Parameters
-    ----------
-    u8 : ndarray of uint8
-        The file's bytes.
-    crc_extra_of : callable
-        ``crc_extra_of(ids) -> (extra uint8 array, known bool array)`` for an array of message ids.
-    window : int
-        Bytes of record starts framed per pass: the temporaries are bounded by
-        a fixed multiple of the window, whatever the content (a file dense
-        with plausible-looking records costs no more than one window at a time).
+    def __init__(self, n: int):
+        self.n = n
+        self.covered = 0
+        self.gaps = 0
+        self.tail = 0
+        self.safe_below = 0  # bytes before this offset are not read again by the framing
+        self._last: tuple[int, int] | None = None  # (start, end) of the last record seen, not yet counted
+
+    def add(self, pos: np.ndarray, end: np.ndarray) -> None:
+        if not len(pos):
+            return
+        pend = np.minimum(end, self.n)
+        if self._last is not None:
+            s0, e0 = self._last
+            self.covered += min(e0, int(pos[0])) - s0
+            self.gaps += int(pos[0] > e0)
+        elif pos[0] > 0:
+            self.gaps += 1
+        if len(pos) > 1:  # a bad packet whose length pointed past the next accepted record covers up to it
+            inner = np.minimum(pend[:-1], pos[1:])
+            self.covered += int((inner - pos[:-1]).sum())
+            self.gaps += int((pos[1:] > inner).sum())
+        self._last = (int(pos[-1]), int(pend[-1]))
+
+    def finish(self, tail: int) -> None:
+        self.tail = tail
+        if self._last is not None:
+            s0, e0 = self._last
+            self.covered += e0 - s0
+            if self.n - e0 - tail > 0:
+                self.gaps += 1
+        elif self.n - tail > 0:
+            self.gaps = 1
+        self._last = None
+
+    @property
+    def skipped(self) -> int:
+        return self.n - self.covered - self.tail
+
+
+def iter_frames(u8: np.ndarray, crc_extra_of, stats: FrameStats | None = None, window: int = 1 << 20):
+    """Frame a tlog buffer window by window (see the module docstring).
+
+    Yields, per window of ``window`` bytes of record starts, a dict of the
+    accepted records' arrays: ``r`` (offset), ``end``, ``ts`` (uint64),
+    ``ts_ok``, ``crc_ok``, ``unknown``, ``v2``, ``plen``, ``sysid``,
+    ``compid``, ``msgid``.  ``stats`` (a :class:`FrameStats`) is complete
+    when the iteration ends.  The temporaries are bounded by a fixed multiple
+    of the window, whatever the content (a file dense with plausible-looking
+    records costs no more than one window at a time), and a caller may drop
+    the bytes of a window once it has used what was yielded.
     """
     n = len(u8)
-    out: dict[str, list] = {}
+    stats = stats if stats is not None else FrameStats(n)
     tail = 0
     mode, p = "start", 0  # "sync": a record starts exactly at p; "resync": look for one from p
     lo = 0
@@ -368,35 +409,45 @@ def frame_tlog(u8: np.ndarray, crc_extra_of, window: int = 1 << 20) -> Frames:
                 k = resync(q)
                 if k >= nb:
                     mode, p = "resync", max(q, hi)
+        del j, status, is_node, good, brk, brk_idx
         if ranges:
             acc = np.zeros(N + 1, dtype=np.int32)
             a = np.asarray(ranges, dtype=np.int64)
             np.add.at(acc, a[:, 0], 1)
             np.add.at(acc, a[:, 1] + 1, -1)
             sel = np.flatnonzero(np.cumsum(acc[:-1]) > 0)
-            for key, arr in cols.items():
-                out.setdefault(key, []).append(arr[sel])
+            del acc
+            got = {key: arr[sel] for key, arr in cols.items()}
+        else:
+            got = {key: arr[:0] for key, arr in cols.items()}
+        del cols, r, end, ts_ok, crc_ok, unknown
+        stats.add(got["r"], got["end"])
+        stats.safe_below = hi  # later windows read no byte before this one's end
+        yield got
         if mode == "resync" and p >= n:
             break
         lo = hi
+    stats.finish(tail)
+
+
+def frame_tlog(u8: np.ndarray, crc_extra_of, window: int = 1 << 20) -> Frames:
+    """Every record of a tlog buffer at once (:func:`iter_frames` collected into one :class:`Frames`)."""
+    n = len(u8)
+    stats = FrameStats(n)
+    out: dict[str, list] = {}
+    for got in iter_frames(u8, crc_extra_of, stats, window):
+        for key, arr in got.items():
+            out.setdefault(key, []).append(arr)
     cat = {k: np.concatenate(v) for k, v in out.items()}
-    if not cat or not len(cat["r"]):
+    if not cat:
         return Frames(pos=np.zeros(0, np.int64), v2=np.zeros(0, bool), plen=np.zeros(0, np.uint8),
                       sysid=np.zeros(0, np.uint8), compid=np.zeros(0, np.uint8), msgid=np.zeros(0, np.int32),
                       ts_us=np.zeros(0, np.uint64), ts_ok=np.zeros(0, bool), ok=np.zeros(0, bool),
-                      unknown=np.zeros(0, bool), bytes_skipped=n - tail,
-                      skip_places=1 if n - tail > 0 else 0, tail_bytes=tail)
-    pos = cat["r"]
-    pend = np.minimum(cat["end"], n)
-    if len(pos) > 1:  # a bad packet whose length pointed past the next accepted record covers up to it
-        pend[:-1] = np.minimum(pend[:-1], pos[1:])
-    covered = int((pend - pos).sum())
-    gaps = int((pos[1:] > pend[:-1]).sum()) + (1 if pos[0] > 0 else 0)
-    if n - int(pend[-1]) - tail > 0:
-        gaps += 1
-    return Frames(pos=pos, v2=cat["v2"], plen=cat["plen"], sysid=cat["sysid"], compid=cat["compid"],
+                      unknown=np.zeros(0, bool), bytes_skipped=stats.skipped, skip_places=stats.gaps,
+                      tail_bytes=stats.tail)
+    return Frames(pos=cat["r"], v2=cat["v2"], plen=cat["plen"], sysid=cat["sysid"], compid=cat["compid"],
                   msgid=cat["msgid"], ts_us=cat["ts"], ts_ok=cat["ts_ok"], ok=cat["crc_ok"], unknown=cat["unknown"],
-                  bytes_skipped=int(n - covered - tail), skip_places=gaps, tail_bytes=int(tail))
+                  bytes_skipped=stats.skipped, skip_places=stats.gaps, tail_bytes=stats.tail)
 
 
 def _crc_ok(u8: np.ndarray, r: np.ndarray, hd: dict, crc_extra_of) -> tuple[np.ndarray, np.ndarray]:

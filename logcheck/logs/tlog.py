@@ -31,7 +31,7 @@ import numpy as np
 
 from . import RawLog
 from .formats import MAV_TYPE_VEHICLE
-from .timebase import drop_time_outliers, fill_forward, make_monotonic
+from .timebase import drop_time_outliers, make_monotonic
 
 _MIN_TS = 631152000 * 10**6  # 1990-01-01 in us
 _MAX_TS = 4102444800 * 10**6  # 2100-01-01 in us
@@ -84,73 +84,203 @@ def looks_like_tlog(data: bytes) -> bool:
 
 def read_tlog(path: Path, data) -> RawLog:
     """Decode a tlog held in ``data`` (bytes-like; see the module docstring)."""
-    from .mavlink_decode import crc_extra_of, decode, message_name, msgdef
-    from .mavlink_frame import frame_tlog
+    return _read(Path(path), np.frombuffer(data, dtype=np.uint8), None)
 
-    raw = RawLog(path=Path(path), format="tlog")
+
+def read_tlog_file(path: Path) -> RawLog:
+    """Decode the tlog at ``path`` without holding the whole file in memory.
+
+    The file is memory-mapped and read window by window; the pages of each
+    window are handed back to the system once its packets are decoded, so the
+    resident memory of a read is the decoded tables plus one window, not the
+    file plus the tables.
+    """
+    import mmap
+
+    from ..errors import LogFormatError, input_error
+
+    path = Path(path)
+    try:
+        with open(path, "rb") as fh:
+            mm = mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ)
+    except (OSError, ValueError) as exc:
+        raise input_error(path, f"cannot read ({getattr(exc, 'strerror', None) or exc})", LogFormatError) from None
+    try:
+        u8 = np.frombuffer(mm, dtype=np.uint8)
+        raw = _read(path, u8, mm)
+        del u8
+    finally:
+        try:
+            mm.close()
+        except BufferError:  # pragma: no cover - a view still alive: closed when collected
+            pass
+    return raw
+
+
+def _trim_heap() -> None:
+    """Give freed heap memory back to the system (glibc ``malloc_trim``; nothing elsewhere).
+
+    The streamed read leaves many small per-window arrays; once they are
+    concatenated and freed, their pages would stay resident (the later large
+    arrays are separate mappings), inflating the peak resident size.
+    """
+    try:
+        import ctypes
+
+        ctypes.CDLL("libc.so.6").malloc_trim(0)
+    except (OSError, AttributeError):  # pragma: no cover - not glibc
+        pass
+
+
+def _fill_forward(t: np.ndarray) -> np.ndarray:
+    """:func:`logcheck.logs.timebase.fill_forward` (NaN takes the nearest earlier value, leading NaN the
+    first value), with int32 indices so that a long tlog's time base needs less memory."""
+    ok = ~np.isnan(t)
+    if ok.all() or not ok.any():
+        return t
+    ix = np.where(ok, np.arange(len(t), dtype=np.int32 if len(t) < 2**31 else np.int64), 0)
+    del ok
+    np.maximum.accumulate(ix, out=ix)
+    first = int(np.argmax(~np.isnan(t)))
+    out = t[ix]
+    out[:first] = t[first]
+    return out
+
+
+def _drop_wall_outliers(wall: np.ndarray, has_nan: bool, chunk: int = 1 << 18, margin: int = 64) -> int:
+    """:func:`drop_time_outliers` on the finite entries of ``wall``, in overlapping chunks; NaN in place.
+
+    The running median is local, so chunks overlapping by ``margin`` (more
+    than its half-width) give exactly the one-pass result with temporaries of
+    one chunk.
+    """
+    fin = np.flatnonzero(np.isfinite(wall)) if has_nan else None
+    v = wall[fin] if has_nan else wall
+    bad_parts = []
+    for a0 in range(0, len(v), chunk):
+        b0 = min(len(v), a0 + chunk)
+        lo, hi = max(0, a0 - margin), min(len(v), b0 + margin)
+        cleaned, _n = drop_time_outliers(v[lo:hi])
+        bad_parts.append(np.flatnonzero(np.isnan(cleaned[a0 - lo : b0 - lo])) + a0)
+    bad = np.concatenate(bad_parts) if bad_parts else np.zeros(0, np.int64)
+    if has_nan:
+        bad = fin[bad]
+    wall[bad] = np.nan
+    return int(len(bad))
+
+
+def _read(path: Path, u8: np.ndarray, mm) -> RawLog:
+    """The reader proper: stream the windows of :func:`iter_frames`, then build the tables and the time base."""
+    import mmap as _mmap
+
+    from .mavlink_decode import crc_extra_of, message_name, msgdef
+    from .mavlink_frame import FrameStats, iter_frames
+
+    raw = RawLog(path=path, format="tlog")
     warnings = raw.warnings
-    u8 = np.frombuffer(data, dtype=np.uint8)
     n = len(u8)
-    fr = frame_tlog(u8, crc_extra_of)
-    good, unknown = fr.ok, fr.unknown
-    bad = ~good & ~unknown
-    n_bad = int(bad.sum())
-    if fr.tail_bytes:
-        raw.meta["truncated_tail_bytes"] = fr.tail_bytes
-        warnings.append(f"log ends inside a record: the last {fr.tail_bytes} bytes are incomplete")
-    if fr.bytes_skipped:
-        warnings.append(f"skipped {fr.bytes_skipped} bytes in {fr.skip_places} places (no valid tlog record there)")
+    stats = FrameStats(n)
+    parts: dict[str, list] = {"sid": [], "state": [], "wall": []}
+    id_counts: dict[int, int] = {}  # valid or unknown-id packets per message id, all systems
+    unknown_ids: set[int] = set()
+    chunks: dict[int, list] = {}  # msgid -> [(record indices, columns)] per window
+    bad_src: dict[int, int] = {}
+    base = 0
+    released = 0
+    page = _mmap.PAGESIZE
+    for got in iter_frames(u8, crc_extra_of, stats):
+        m = len(got["r"])
+        ok, unk = got["crc_ok"], got["unknown"]
+        sid = got["sysid"].astype(np.uint16) * 256 + got["compid"]
+        state = ok.astype(np.uint8) + 2 * unk.astype(np.uint8)  # 1 valid, 2 unknown id, 0 bad
+        wall = got["ts"].astype(np.float64) / 1e6
+        wall[~got["ts_ok"]] = np.nan
+        ids_, cnt_ = np.unique(got["msgid"][state > 0], return_counts=True)
+        for i_, c_ in zip(ids_.tolist(), cnt_.tolist()):
+            id_counts[i_] = id_counts.get(i_, 0) + c_
+        if unk.any():
+            unknown_ids.update(np.unique(got["msgid"][unk]).tolist())
+        parts["sid"].append(sid)
+        parts["state"].append(state)
+        parts["wall"].append(wall)
+        if (state == 0).any():
+            ks, cs = np.unique(sid[state == 0], return_counts=True)
+            for k_, c_ in zip(ks.tolist(), cs.tolist()):
+                bad_src[k_] = bad_src.get(k_, 0) + c_
+        fr = _WindowFrames(got)
+        for mid, idx, cols in _decode_groups(u8, fr, np.flatnonzero(ok)):
+            chunks.setdefault(mid, []).append(((idx + base).astype(np.int32), cols))
+        del fr, got
+        base += m
+        if mm is not None and hasattr(mm, "madvise"):  # hand the window's pages back to the system
+            upto = (max(0, stats.safe_below - 2 * page) // page) * page
+            if upto > released:
+                mm.madvise(_mmap.MADV_DONTNEED, released, upto - released)
+                released = upto
+
+    def cat(key):
+        v = np.concatenate(parts[key]) if parts[key] else np.zeros(0)
+        parts[key] = []
+        return v
+
+    sid = cat("sid").astype(np.uint16)
+    _trim_heap()
+    state = cat("state").astype(np.uint8)
+    wall = cat("wall").astype(np.float64)
+
+    n_bad = int((state == 0).sum())
+    if stats.tail:
+        raw.meta["truncated_tail_bytes"] = stats.tail
+        warnings.append(f"log ends inside a record: the last {stats.tail} bytes are incomplete")
+    if stats.skipped:
+        warnings.append(f"skipped {stats.skipped} bytes in {stats.gaps} places (no valid tlog record there)")
     if n_bad:
-        bs = np.unique(fr.sysid[bad].astype(np.int64) * 256 + fr.compid[bad], return_counts=True)
-        srcs = ", ".join(f"sys {k // 256} comp {k % 256}: {c}" for k, c in zip(bs[0].tolist()[:4], bs[1].tolist()[:4]))
+        srcs = ", ".join(f"sys {k // 256} comp {k % 256}: {c}" for k, c in sorted(bad_src.items())[:4])
         warnings.append(f"{n_bad} MAVLink frames failed their CRC (with the ardupilotmega dialect's CRC_EXTRA) "
                         f"and were skipped ({srcs})")
-    raw.meta.update(bytes_total=n, bytes_skipped=fr.bytes_skipped, skip_places=fr.skip_places, bad_frames=n_bad)
+    raw.meta.update(bytes_total=n, bytes_skipped=stats.skipped, skip_places=stats.gaps, bad_frames=n_bad)
 
     # -- counts of every decodable message, all systems ------------------------------
+    decodable = state > 0
     counts: dict[str, int] = {}
-    ids, cnt = np.unique(fr.msgid[good | unknown], return_counts=True)
-    for i, c in zip(ids.tolist(), cnt.tolist()):
+    for i, c in sorted(id_counts.items()):
         counts[message_name(i)] = counts.get(message_name(i), 0) + c
-    n_unknown = int(unknown.sum())
+    n_unknown = int((state == 2).sum())
     if n_unknown:
-        uid = np.unique(fr.msgid[unknown]).tolist()
+        uid = sorted(unknown_ids)
         warnings.append(f"{n_unknown} MAVLink packets of {len(uid)} message id(s) the ardupilotmega dialect does not "
                         f"define (ids {', '.join(map(str, uid[:6]))}{'...' if len(uid) > 6 else ''}): counted, not decoded")
     raw.counts = counts
 
     # -- wall clock of every record: damaged timestamps dropped -----------------------
-    wall = fr.ts_us.astype(np.float64) / 1e6
-    wall[~fr.ts_ok] = np.nan
-    n_ts_bad = int((~fr.ts_ok).sum())
-    wall, n_out = drop_time_outliers(wall)
+    n_ts_bad = int(np.isnan(wall).sum())
+    n_out = _drop_wall_outliers(wall, has_nan=n_ts_bad > 0)
     if n_ts_bad + n_out:
         warnings.append(f"{n_ts_bad + n_out} tlog timestamp(s) damaged ({n_ts_bad} implausible, {n_out} isolated "
                         "jumps) and ignored; those records take the previous record's receive time")
         raw.meta["bad_timestamps"] = n_ts_bad + n_out
-    wall, _lead = fill_forward(wall)
+    if n_ts_bad + n_out:
+        wall = _fill_forward(wall)
 
     # -- which system is the vehicle --------------------------------------------------
-    sid = fr.sysid.astype(np.int64) * 256 + fr.compid
-    hb = np.flatnonzero(good & (fr.msgid == 0))
-    vehicle_key = None
     hb_info: dict[int, tuple[int, int]] = {}
-    if len(hb):
-        md = msgdef(0)
-        cols = decode(u8, fr.payload_start[hb], fr.plen[hb], md, ["type", "autopilot"])
-        hs = sid[hb]
+    vehicle_key = None
+    if 0 in chunks:
+        hidx = np.concatenate([c[0] for c in chunks[0]])
+        htype = np.concatenate([c[1]["type"] for c in chunks[0]])
+        hap = np.concatenate([c[1]["autopilot"] for c in chunks[0]])
+        hs = sid[hidx]
         best = -1
         keys, first_rev, hcnt = np.unique(hs[::-1], return_index=True, return_counts=True)
         for key, fi, c in zip(keys.tolist(), first_rev.tolist(), hcnt.tolist()):
             last = len(hs) - 1 - fi
-            mtype, ap = int(cols["type"][last]), int(cols["autopilot"][last])
+            mtype, ap = int(htype[last]), int(hap[last])
             hb_info[key] = (mtype, ap)
             if mtype == 6 or ap == 8:  # GCS, or no autopilot
                 continue
             score = c + (10**9 if ap == 3 else 0) + (10**8 if key % 256 == 1 else 0)
             if score > best:
                 best, vehicle_key = score, key
-    decodable = good | unknown
     if vehicle_key is None and decodable.any():
         keys, c = np.unique(sid[decodable], return_counts=True)
         vehicle_key = int(keys[np.argmax(c)])
@@ -161,47 +291,85 @@ def read_tlog(path: Path, data) -> RawLog:
             raw.meta["mav_type"], raw.meta["mav_autopilot"] = mtype, ap
             raw.meta["vehicle"] = MAV_TYPE_VEHICLE.get(mtype)
         raw.meta["vehicle_sysid"], raw.meta["vehicle_compid"] = vehicle_key // 256, vehicle_key % 256
-    mine_all = decodable & (sid == vehicle_key) if vehicle_key is not None else np.zeros(len(sid), bool)
+        mine_all = decodable & (sid == vehicle_key)
+    else:
+        mine_all = np.zeros(len(sid), dtype=bool)
     raw.meta["messages_from_other_systems"] = int(decodable.sum() - mine_all.sum())
-    mine = mine_all & good
-    del sid
+    dec = np.flatnonzero(decodable[[0, -1]] if len(decodable) else decodable)
+    first_last = np.flatnonzero(decodable)
+    if len(first_last):
+        raw.meta["wall_start_unix"] = float(wall[first_last[0]])
+        raw.meta["wall_end_unix"] = float(wall[first_last[-1]])
+    del sid, state, decodable, dec, first_last
 
-    # -- vehicle tables, one decode per message id -------------------------------------
-    vidx = np.flatnonzero(mine_all)  # vehicle messages in file order: the time base runs over them
-    glob = np.full(len(vidx), np.nan)
-    tables: dict[str, dict[str, np.ndarray]] = {}
+    # -- vehicle tables: one message id at a time -------------------------------------
     rows_of: dict[str, np.ndarray] = {}
-    for mid, idx, tab in _decode_groups(u8, fr, np.flatnonzero(mine)):
+    for mid in sorted(chunks):
+        pieces = chunks.pop(mid)
+        idx = np.concatenate([p_[0] for p_ in pieces])
+        names = list(pieces[0][1])
+        tab: dict[str, np.ndarray] = {}
+        for f in names:
+            tab[f] = np.concatenate([p_[1].pop(f) for p_ in pieces])
+        del pieces
+        _trim_heap()  # the pieces were many small arrays: their pages go back before the next type grows
+        sel = mine_all[idx]
+        if not sel.any():
+            continue
+        if not sel.all():
+            tab = {f: v[sel] for f, v in tab.items()}
+            idx = idx[sel]
         md = msgdef(mid)
-        tables[md.name] = tab
+        tab["wall_unix_s"] = wall[idx]
+        raw.tables[md.name] = tab
         rows_of[md.name] = idx
         raw.units[md.name] = {"time_s": "s", "wall_unix_s": "s", **md.units}
+    del wall
+
+    _trim_heap()
+
+    # -- time base over the vehicle's messages in file order ---------------------------
+    rank = np.cumsum(mine_all, dtype=np.int32) - 1
+    glob = np.full(int(mine_all.sum()), np.nan)
+    del mine_all
+    rows_of = {name: rank[idx] for name, idx in rows_of.items()}  # record index -> place among the vehicle's
+    del rank
+    for name, idx in rows_of.items():
+        tab = raw.tables[name]
         if "time_boot_ms" in tab and len(idx):
-            glob[np.searchsorted(vidx, idx)] = tab["time_boot_ms"].astype(np.float64) / 1000.0
+            glob[idx] = tab["time_boot_ms"].astype(np.float64) / 1000.0
     has_clock = bool(np.isfinite(glob).any())
-    filled, _lead = fill_forward(glob)
+    filled = _fill_forward(glob)
+    del glob
     filled, jumps = make_monotonic(filled)
     if jumps:
         warnings.append(f"the autopilot rebooted {len(jumps)} time(s) in this log (time_boot_ms went back); "
                         "later boot segments shifted forward to keep time monotonic")
-        raw.meta["time_jumps"] = [{"message_index": i, "shift_s": s} for i, s in jumps]
-    for name, tab in tables.items():
-        idx = rows_of[name]
-        tt = filled[np.searchsorted(vidx, idx)]
+        raw.meta["time_jumps"] = [{"message_index": i, "shift_s": s_} for i, s_ in jumps]
+    for name, idx in rows_of.items():
+        tt = filled[idx]
+        tab = raw.tables[name]
         tab["time_s"] = np.maximum.accumulate(tt) if len(tt) and np.isfinite(tt).all() else tt
-        tab["wall_unix_s"] = wall[idx]
-        raw.tables[name] = tab
+        # table order: the fields, then time_s, then wall_unix_s (as before)
+        tab["wall_unix_s"] = tab.pop("wall_unix_s")
     raw.meta["clock"] = "time_boot_ms" if has_clock else "none"
-    if not has_clock and len(glob):
+    if not has_clock and len(filled):
         warnings.append("no vehicle message carries time_boot_ms: time_s is undefined (NaN); see wall_unix_s")
-    dec = np.flatnonzero(decodable)
-    if len(dec):
-        raw.meta["wall_start_unix"] = float(wall[dec[0]])
-        raw.meta["wall_end_unix"] = float(wall[dec[-1]])
     fin = filled[np.isfinite(filled)]
     raw.meta["start_s"] = float(fin.min()) if len(fin) else None
     raw.meta["end_s"] = float(fin.max()) if len(fin) else None
+    del fin, filled
+    _trim_heap()
     return raw
+
+
+class _WindowFrames:
+    """The arrays of one window of :func:`iter_frames` under the names :func:`_decode_groups` uses."""
+
+    def __init__(self, got: dict):
+        self.msgid = got["msgid"]
+        self.plen = got["plen"]
+        self.payload_start = got["r"] + np.where(got["v2"], 18, 14)
 
 
 def _decode_groups(u8: np.ndarray, fr, sel: np.ndarray):
