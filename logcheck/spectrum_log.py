@@ -55,11 +55,11 @@ class PhaseSpectrum:
     states: list
     measured: Any            # StateSpaceSpectrum or None
     sysid: Any               # LinearModel (VAR) or None
-    sysid_ar: dict = field(default_factory=dict)   # state name -> LinearModel (AR of that channel)
     model: Any               # ClosedLoopSpectrum or None
     density_g_cm3: float | None
     segments_s: list = field(default_factory=list)
     warnings: list = field(default_factory=list)
+    sysid_ar: dict = field(default_factory=dict)   # state name -> LinearModel (AR of that channel)
 
     def to_dict(self) -> dict[str, Any]:
         """The ``logcheck spectrum --json`` per-phase layout."""
