@@ -79,8 +79,8 @@ class RawLog:
 MAX_LOG_BYTES = 16 * 1024**3
 
 
-def _read_bytes(path: Path) -> bytes:
-    """The content of a regular file; devices, pipes, sockets and directories are refused unopened."""
+def _read_bytes(path: Path, limit: int | None = None) -> bytes:
+    """The content of a regular file (its first ``limit`` bytes if given); devices, pipes, sockets and directories are refused unopened."""
     import stat
 
     try:
@@ -95,7 +95,7 @@ def _read_bytes(path: Path) -> bytes:
             raise input_error(path, f"is {st.st_size / 1e9:.1f} GB, larger than the {MAX_LOG_BYTES / 1e9:.0f} GB "
                               "logcheck reads", LogFormatError)
         with open(path, "rb") as fh:
-            return fh.read(MAX_LOG_BYTES + 1)
+            return fh.read(MAX_LOG_BYTES + 1 if limit is None else limit)
     except FileNotFoundError:
         raise input_error(path, "no such file", LogFormatError) from None
     except PermissionError:
@@ -149,6 +149,10 @@ _MAGIC = (
 )
 
 
+#: Bytes read to detect a file's format (every check looks at the first 64 KiB, an FMT there may run on by 89).
+_SNIFF_BYTES = (1 << 16) + 128
+
+
 def read_raw(path: str | os.PathLike, data: bytes | None = None) -> RawLog:
     """Read any supported log into a :class:`RawLog`, detecting the format from the content.
 
@@ -167,7 +171,16 @@ def read_raw(path: str | os.PathLike, data: bytes | None = None) -> RawLog:
     """
     path = Path(path)
     if data is None:
-        data = _read_bytes(path)
+        # every format check looks at the first 64 KiB only; a tlog is then streamed from the file, never held whole
+        head = _read_bytes(path, limit=_SNIFF_BYTES)
+        if len(head) == _SNIFF_BYTES and sniff_format(head) == "tlog":
+            from .tlog import read_tlog_file
+
+            raw = read_tlog_file(path)
+            if raw.n_messages == 0:
+                raise input_error(path, "looks like tlog but no whole message could be recovered", LogFormatError)
+            return raw
+        data = head if len(head) < _SNIFF_BYTES else _read_bytes(path)
     if len(data) == 0:
         raise input_error(path, "empty file, not a log", LogFormatError)
     fmt = sniff_format(data)
