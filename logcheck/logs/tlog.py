@@ -1,12 +1,33 @@
-"""MAVLink telemetry log (``.tlog``) reader; MAVLink decoding by pymavlink.
+"""MAVLink telemetry log (``.tlog``) reader: numpy framing and decoding, definitions from pymavlink.
 
 A tlog record is an 8-byte big-endian timestamp (microseconds since the Unix
 epoch, the ground station's receive time) followed by one MAVLink v1 (``FE``)
-or v2 (``FD``) frame.  Frames are decoded by pymavlink's generated
-``ardupilotmega`` dialect (CRC checked); a frame whose CRC or id does not
-match the dialect is counted as bad data and skipped, and a record that does
-not start with a plausible timestamp and frame marker makes the reader
-resynchronise byte-wise.
+or v2 (``FD``) packet.  :mod:`logcheck.logs.mavlink_frame` finds the records
+and checks every packet's CRC (with its message's CRC_EXTRA) with numpy,
+resynchronising after damage the way the DataFlash reader does;
+:mod:`logcheck.logs.mavlink_decode` decodes all packets of one message id at
+once into columns, from the definitions of pymavlink's generated
+``ardupilotmega`` dialect (field order, types, arrays, extensions, MAVLink 2
+truncation) - the values are pymavlink's, field for field
+(tests/test_logs_tlog_decode.py); columns keep their wire types (``float``
+fields are float32 arrays, integers their C width).  pymavlink's per-message decoder is not
+used: every message of the dialect maps onto a numpy record type, so no
+fallback is needed.  A packet whose CRC fails is counted as bad and skipped;
+a packet of an id the dialect does not define is counted as ``UNKNOWN_<id>``
+(pymavlink's name) and not decoded.
+
+The file is read window by window (:func:`read_tlog_file` memory-maps it and
+hands each window's pages back once decoded), so a read holds the decoded
+tables, not the file: peak memory stays under twice the file size
+(benchmarks/bench_tlog.py).  The worst case is a crafted stream of valid
+MAVLink 2 packets whose payloads are all zeros (one byte on the wire, 255
+decoded): about 26 times the file.
+
+Timestamps: a record whose packet is valid but whose 8-byte timestamp is
+implausible (outside 1990-2100), or far from the running median of its
+neighbours' (:func:`logcheck.logs.timebase.drop_time_outliers`), keeps its
+packet; its receive time is dropped, counted in a warning and
+``meta['bad_timestamps']``, and replaced by the previous record's.
 
 Which messages are the vehicle's: the system id of the HEARTBEATs whose
 ``autopilot`` is ArduPilot (3) - or, failing that, any HEARTBEAT that is not a
