@@ -138,19 +138,35 @@ def read_tlog_file(path: Path) -> RawLog:
     return raw
 
 
-def _trim_heap() -> None:
-    """Give freed heap memory back to the system (glibc ``malloc_trim``; nothing elsewhere).
+_TRIM_BYTES = 8 * 1024**2  # files smaller than this are read without trimming the heap
+
+
+def _libc():
+    global _LIBC
+    if _LIBC is None:
+        try:
+            import ctypes
+
+            _LIBC = ctypes.CDLL("libc.so.6").malloc_trim
+        except (OSError, AttributeError):  # pragma: no cover - not glibc
+            _LIBC = False
+    return _LIBC
+
+
+_LIBC = None
+
+
+def _trim_heap(n: int) -> None:
+    """Give freed heap memory back to the system (glibc ``malloc_trim``; nothing elsewhere) for large files.
 
     The streamed read leaves many small per-window arrays; once they are
     concatenated and freed, their pages would stay resident (the later large
     arrays are separate mappings), inflating the peak resident size.
     """
-    try:
-        import ctypes
-
-        ctypes.CDLL("libc.so.6").malloc_trim(0)
-    except (OSError, AttributeError):  # pragma: no cover - not glibc
-        pass
+    if n >= _TRIM_BYTES:
+        trim = _libc()
+        if trim:
+            trim(0)
 
 
 def _fill_forward(t: np.ndarray) -> np.ndarray:
@@ -245,7 +261,7 @@ def _read(path: Path, u8: np.ndarray, mm) -> RawLog:
         return v
 
     sid = cat("sid").astype(np.uint16)
-    _trim_heap()
+    _trim_heap(n)
     state = cat("state").astype(np.uint8)
     wall = cat("wall").astype(np.float64)
 
@@ -327,13 +343,13 @@ def _read(path: Path, u8: np.ndarray, mm) -> RawLog:
     rows_of: dict[str, np.ndarray] = {}
     for mid in sorted(chunks):
         pieces = chunks.pop(mid)
-        idx = np.concatenate([p_[0] for p_ in pieces])
+        idx = pieces[0][0] if len(pieces) == 1 else np.concatenate([p_[0] for p_ in pieces])
         names = list(pieces[0][1])
         tab: dict[str, np.ndarray] = {}
         for f in names:
-            tab[f] = np.concatenate([p_[1].pop(f) for p_ in pieces])
+            tab[f] = pieces[0][1].pop(f) if len(pieces) == 1 else np.concatenate([p_[1].pop(f) for p_ in pieces])
         del pieces
-        _trim_heap()  # the pieces were many small arrays: their pages go back before the next type grows
+        _trim_heap(n)  # the pieces were many small arrays: their pages go back before the next type grows
         sel = mine_all[idx]
         if not sel.any():
             continue
@@ -347,7 +363,7 @@ def _read(path: Path, u8: np.ndarray, mm) -> RawLog:
         raw.units[md.name] = {"time_s": "s", "wall_unix_s": "s", **md.units}
     del wall
 
-    _trim_heap()
+    _trim_heap(n)
 
     # -- time base over the vehicle's messages in file order ---------------------------
     rank = np.cumsum(mine_all, dtype=np.int32) - 1
@@ -380,7 +396,7 @@ def _read(path: Path, u8: np.ndarray, mm) -> RawLog:
     raw.meta["start_s"] = float(fin.min()) if len(fin) else None
     raw.meta["end_s"] = float(fin.max()) if len(fin) else None
     del fin, filled
-    _trim_heap()
+    _trim_heap(n)
     return raw
 
 
