@@ -84,8 +84,8 @@ def test_simulated_hover_against_closed_loop_model(sample_hover):
     They do NOT agree exponent by exponent: the model's five slowest modes (-0.12 .. -0.40 1/s) are integrator
     modes (yaw-rate, velocity and rate integrators) that live in controller states the log does not record; the
     measured leading exponents sit next to the model's first modes that move the logged state (position and
-    velocity loops, -0.7 .. -1.0 1/s).  Measured on this log: -0.62, -0.70, -0.77, -0.92 against the model's
-    6th-10th: -0.72, -0.77, -0.91, -0.92, -1.00.
+    velocity loops, -0.8 .. -1.0 1/s).  Measured on this log: -0.62, -0.70, -0.77, -0.92 against the model's
+    6th-9th: -0.81, -0.82, -0.83, -0.86.
     """
     p = sample_hover["phases"][0]
     e, hi = np.array(p["exponents"]), np.array(p["ci_high"])
@@ -104,3 +104,34 @@ def test_spectrum_cli_errors(capsys, tmp_path):
     assert main(["spectrum", str(SAMPLES / "sim_d092_s1.bin"), "--phase", "cruise"]) == 2
     assert main(["spectrum", str(SAMPLES / "sim_d092_s1.bin"), "--states", "x,bogus", "--no-model"]) == 2
     assert "bogus" in capsys.readouterr().err
+
+
+def test_cable_shift_measured_like_the_model():
+    """0.92 -> 1.84 g/cm^3, same seeds: the measured leading hover exponents move the way the model's
+    position/velocity modes do (faster: the cable's weight raises the horizontal loop gain).
+
+    Measured, mean of the leading four: seed 1 -0.75 -> -0.89 (-0.13 1/s), seed 2 -0.83 -> -0.88 (-0.05);
+    model's 6th-9th eigenvalues' real parts -0.83 -> -1.01 (-0.18 1/s).  The sign holds in both seeds; the
+    size is 0.3-0.8 of the model's.
+    """
+    from logcheck.model import load_params
+    from logcheck.model.closed_loop import ClosedLoopSystem
+    from logcheck.spectrum_log import log_spectrum
+
+    model = []
+    for d in (0.92, 1.84):
+        s = ClosedLoopSystem(load_params().with_density(d), "hover", position_m=[0.0, 0.0, 36.0],
+                             wind_m_s=[0.0, 2.0, 0.0])
+        ev = np.sort(np.linalg.eigvals(s.jac(0.0, s.equilibrium())).real)[::-1]
+        model.append(float(np.mean(ev[5:9])))
+    dp = model[1] - model[0]
+    assert dp < -0.05
+    shifts = []
+    for seed in (1, 2):
+        meas = []
+        for name in (f"sim_d092_s{seed}", f"sim_d184_s{seed}"):
+            r = log_spectrum(SAMPLES / f"{name}.bin", phases=["hover"], model=False, sysid=False, n_boot=0)
+            meas.append(float(np.mean(r.phases[0].measured.exponents[:4])))
+        shifts.append(meas[1] - meas[0])
+    assert all(dm < -0.02 for dm in shifts)
+    assert 0.25 < np.mean(shifts) / dp < 3.0
