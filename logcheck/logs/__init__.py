@@ -79,7 +79,11 @@ class RawLog:
 MAX_LOG_BYTES = 16 * 1024**3
 
 
-def _read_bytes(path: Path, limit: int | None = None) -> bytes:
+#: Files at least this large are memory-mapped rather than read (when read whole).
+_MAP_BYTES = 8 * 1024**2
+
+
+def _read_bytes(path: Path, limit: int | None = None):
     """The content of a regular file (its first ``limit`` bytes if given); devices, pipes, sockets and directories are refused unopened."""
     import stat
 
@@ -95,6 +99,15 @@ def _read_bytes(path: Path, limit: int | None = None) -> bytes:
             raise input_error(path, f"is {st.st_size / 1e9:.1f} GB, larger than the {MAX_LOG_BYTES / 1e9:.0f} GB "
                               "logcheck reads", LogFormatError)
         with open(path, "rb") as fh:
+            if limit is None and st.st_size >= _MAP_BYTES:
+                import mmap
+
+                try:
+                    # mapped, not copied: the binary reader drops the pages it has passed over, so a large
+                    # log never sits in memory whole
+                    return mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ)
+                except (OSError, ValueError):
+                    pass
             return fh.read(MAX_LOG_BYTES + 1 if limit is None else limit)
     except FileNotFoundError:
         raise input_error(path, "no such file", LogFormatError) from None
@@ -183,10 +196,14 @@ def read_raw(path: str | os.PathLike, data: bytes | None = None) -> RawLog:
         data = head if len(head) < _SNIFF_BYTES else _read_bytes(path)
     if len(data) == 0:
         raise input_error(path, "empty file, not a log", LogFormatError)
-    fmt = sniff_format(data)
+    mapped = not isinstance(data, (bytes, bytearray, memoryview))
+    head = data[:_SNIFF_BYTES] if mapped else data
+    fmt = sniff_format(head)
+    if mapped and fmt != "dataflash-bin":
+        data = data[:]  # the text and tlog readers work on bytes
     if fmt is None:
         for magic, what in _MAGIC:
-            if data.startswith(magic):
+            if head.startswith(magic):
                 raise input_error(path, f"not a log: the content is {what}", LogFormatError)
         raise input_error(
             path,

@@ -46,6 +46,7 @@ on every real ``.bin`` in ``../shared/real_logs`` (tests/test_logs_pymavlink.py)
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
@@ -266,7 +267,7 @@ def _alt_lengths(f: _Fmt, declared: int) -> list[_Fmt]:
     return out
 
 
-def _find_headers(buf: np.ndarray) -> np.ndarray:
+def _find_headers(buf: np.ndarray, release=None) -> np.ndarray:
     """Offsets of every ``A3 95`` pair in ``buf`` (sorted; int32 when the file allows, else int64).
 
     The scan goes chunk by chunk so that its temporaries stay a few MB whatever the file size.
@@ -281,16 +282,20 @@ def _find_headers(buf: np.ndarray) -> np.ndarray:
         seg = buf[a:b]
         hit = (seg[:-1] == 0xA3) & (seg[1:] == 0x95)
         parts.append((np.flatnonzero(hit) + a).astype(dt))
+        if release is not None:
+            release(a, b - 1)
     return np.concatenate(parts) if parts else np.zeros(0, dt)
 
 
-def _find_byte_positions(buf: np.ndarray, value: int, offset: int) -> np.ndarray:
+def _find_byte_positions(buf: np.ndarray, value: int, offset: int, release=None) -> np.ndarray:
     """Offsets ``p`` with ``buf[p + offset] == value`` (chunked like :func:`_find_headers`)."""
     n = len(buf)
     parts = []
     for a in range(0, n, _CHUNK):
         seg = buf[a : a + _CHUNK]
         parts.append(np.flatnonzero(seg == value).astype(np.int64) + a - offset)
+        if release is not None:
+            release(a, a + _CHUNK)
     out = np.concatenate(parts) if parts else np.zeros(0, np.int64)
     return out[out >= 0]
 
@@ -407,7 +412,7 @@ def _chain_count(hdr, order, starts, t: int, length: int) -> int:
 
 
 def _fmt_table(buf: np.ndarray, data: bytes, hdr: np.ndarray, htype: np.ndarray, warnings: list[str],
-               fmt_notes: list[str]):
+               fmt_notes: list[str], release=None):
     """The FMT table of a log: type -> :class:`_Fmt`, cross-checked against the spacing of the messages.
 
     Candidates are every ``A3 95 80`` header, every position whose type byte is
@@ -424,9 +429,15 @@ def _fmt_table(buf: np.ndarray, data: bytes, hdr: np.ndarray, htype: np.ndarray,
     order, starts = _type_groups(hdr, htype)
     cand = hdr[htype == FMT_TYPE].astype(np.int64)
     # type byte 0x80 intact, exactly one sync byte damaged
-    p80 = _find_byte_positions(buf, FMT_TYPE, 2)
+    p80 = _find_byte_positions(buf, FMT_TYPE, 2, release)
     p80 = p80[(p80 + FMT_LEN <= n)]
-    one = (buf[p80] == 0xA3) ^ (buf[p80 + 1] == 0x95)
+    one = np.zeros(len(p80), bool)
+    step = 1 << 18
+    for a in range(0, len(p80), step):  # chunked, dropping the pages passed over
+        q = p80[a : a + step]
+        one[a : a + step] = (buf[q] == 0xA3) ^ (buf[q + 1] == 0x95)
+        if release is not None and len(q):
+            release(int(q[0]), int(q[-1]) + 2)
     cand = np.union1d(cand, p80[one])
     # cheap vectorised look at the body: first name char and first format char must be plausible
     cand = cand[cand + FMT_LEN <= n]
@@ -560,36 +571,58 @@ def _walk(buf: np.ndarray, hdr: np.ndarray, htype: np.ndarray, lens: np.ndarray,
     message itself re-typed the same way.  Otherwise the walk resumes at the
     next header whose own successor is valid, which is the next intact message.
     """
+    # positions and indices are int32 when the file allows (memory: a few bytes per message)
+    it = np.int32 if n < (1 << 31) - 300 else np.int64
     known = lens[htype] > 0
-    npos = hdr[known].astype(np.int64)
+    npos = hdr[known].astype(it)
     ntyp = htype[known]
+    del known
     N = len(npos)
-    empty = np.zeros(0, np.int64)
+    empty = np.zeros(0, it)
     if N == 0:
         return empty, np.zeros(0, np.uint8), 0
-    nend = npos + lens[ntyp]
-    j = np.searchsorted(npos, nend)
-    jc = np.minimum(j, N - 1)
-    succ_ok = (j < N) & (npos[jc] == nend)
+    nend = npos + lens.astype(it)[ntyp]
+    j = np.empty(N, it)
+    step = 1 << 20
+    for a in range(0, N, step):  # chunked: no int64 temporary of N entries
+        j[a : a + step] = np.searchsorted(npos, nend[a : a + step])
+    succ_ok = np.zeros(N, bool)
+    for a in range(0, N, step):
+        jc = np.minimum(j[a : a + step], N - 1)
+        succ_ok[a : a + step] = (j[a : a + step] < N) & (npos[jc] == nend[a : a + step])
     del jc
     at_end = (nend <= n) & (nend > n - 3)
-    adjacent = succ_ok & (j == np.arange(1, N + 1))
-    brk_idx = np.flatnonzero(~adjacent)
+    adjacent = succ_ok.copy()
+    for a in range(0, N, step):
+        adjacent[a : a + step] &= j[a : a + step] == np.arange(a + 1, a + 1 + len(j[a : a + step]), dtype=it)
+    brk_idx = np.flatnonzero(~adjacent).astype(it)
     # where a resynchronisation may resume: a header whose successor, and that one's successor, are valid
     # (one valid successor happens by chance every few headers in header-like garbage; two rarely do)
     # (a header of a type the log defines nowhere, yet uses often, counts as a valid successor)
     common_undefined = (np.bincount(htype, minlength=256) >= 10) & (lens == 0)
-    ec = np.minimum(nend, n - 3)
-    undef_next = (nend + 3 <= n) & (buf[ec] == 0xA3) & (buf[ec + 1] == 0x95) & common_undefined[buf[ec + 2]]
-    del ec
-    valid = succ_ok | undef_next | at_end
-    jj = np.minimum(j, N - 1)
-    starts_ok = np.flatnonzero((succ_ok & valid[jj]) | undef_next | at_end)
-    del jj, valid, undef_next
+    valid = succ_ok | at_end
+    odd = np.flatnonzero(~succ_ok & ~at_end & (nend + 3 <= n))
+    if len(odd):
+        ec = nend[odd].astype(np.int64)
+        und = (buf[ec] == 0xA3) & (buf[ec + 1] == 0x95) & common_undefined[buf[ec + 2]]
+        undef_next = np.zeros(N, bool)
+        undef_next[odd[und]] = True
+        valid |= undef_next
+        del ec, und
+    else:
+        undef_next = None
+    strong = valid.copy()
+    for a in range(0, N, step):
+        jj = np.minimum(j[a : a + step], N - 1)
+        strong[a : a + step] = (succ_ok[a : a + step] & valid[jj]) | at_end[a : a + step]
+    if undef_next is not None:
+        strong |= undef_next
+    starts_ok = np.flatnonzero(strong).astype(it)
+    del jj, valid, undef_next, strong, odd
     # which type usually follows which (for guessing a damaged type byte)
-    a = np.flatnonzero(adjacent)
-    follow = np.bincount(ntyp[a].astype(np.int64) * 256 + ntyp[a + 1], minlength=65536).reshape(256, 256)
-    del a
+    pairs = (ntyp[:-1].astype(np.uint16) * 256 + ntyp[1:])[adjacent[:-1]]
+    follow = np.bincount(pairs, minlength=65536).reshape(256, 256)
+    del pairs
     # a type byte without definition that is common in the file (common_undefined) is an undefined type
     # (its FMT lost), not damage: its messages are never re-typed as some other type
     type_len = np.flatnonzero(lens > 0)
@@ -709,8 +742,9 @@ def _walk(buf: np.ndarray, hdr: np.ndarray, htype: np.ndarray, lens: np.ndarray,
     del accepted, nend, j, succ_ok, at_end, adjacent, brk_idx, starts_ok
     apos = npos[acc]
     atyp = ntyp[acc]
+    del npos, ntyp, acc
     if extra_p:
-        apos = np.concatenate([apos, np.asarray(extra_p, np.int64)])
+        apos = np.concatenate([apos, np.asarray(extra_p, apos.dtype)])
         atyp = np.concatenate([atyp, np.asarray(extra_t, np.uint8)])
         o = np.argsort(apos, kind="stable")
         apos, atyp = apos[o], atyp[o]
@@ -719,20 +753,149 @@ def _walk(buf: np.ndarray, hdr: np.ndarray, htype: np.ndarray, lens: np.ndarray,
     return apos, atyp, len(extra_p)
 
 
+class _Release:
+    """Drop the pages of a memory-mapped log from this process's resident set (no-op for bytes).
+
+    The file stays mapped; pages touched again are faulted back in from the page cache.  Calling it
+    after each pass over the file keeps the peak memory of a read near the size of what is decoded,
+    not the size of the file.
+    """
+
+    def __init__(self, data):
+        import mmap
+
+        self._mm = data if isinstance(data, mmap.mmap) else None
+        self._page = mmap.PAGESIZE
+        self._advice = getattr(mmap, "MADV_DONTNEED", None)
+
+    def __call__(self, start: int = 0, end: int | None = None) -> None:
+        if self._mm is None or self._advice is None:
+            return
+        size = len(self._mm)
+        end = size if end is None else min(end, size)
+        start = (start // self._page) * self._page
+        if end > start:
+            try:
+                self._mm.madvise(self._advice, start, end - start)
+            except (OSError, ValueError):
+                pass
+
+
+def _gather_rows(buf: np.ndarray, pos: np.ndarray, offset: int, width: int, release=None) -> np.ndarray:
+    """``(len(pos), width)`` uint8 rows ``buf[p + offset : p + offset + width]`` (a copy).
+
+    ``pos`` is sorted; with ``release`` the file pages passed over are dropped chunk by chunk, so a type
+    spread over the whole file never makes the whole file resident.
+    """
+    if width <= 0 or len(pos) == 0 or len(buf) < width + offset:
+        return np.zeros((len(pos), max(width, 0)), np.uint8)
+    win = np.lib.stride_tricks.sliding_window_view(buf[offset:], width)
+    if release is None or len(pos) <= (1 << 16):
+        return win[pos]
+    out = np.empty((len(pos), width), np.uint8)
+    step = 1 << 16
+    for a in range(0, len(pos), step):
+        out[a : a + step] = win[pos[a : a + step]]
+        release(int(pos[a]) + offset, int(pos[min(a + step, len(pos)) - 1]) + offset)
+    return out
+
+
+def _decode_column(buf: np.ndarray, pos: np.ndarray, f: _Fmt, cols: list[str], col: str,
+                   release=None) -> np.ndarray:
+    """One column of the messages of one type at file offsets ``pos`` (scaled like :func:`decode_rows`)."""
+    from .formats import FORMAT_SIZES
+
+    off = 0
+    for ch, c in zip(f.format, cols):
+        if c == col:
+            one = _Fmt(f.type, f.name, FORMAT_SIZES[ch] + 3, ch, [col], FORMAT_SIZES[ch] + 3)
+            return decode_rows(_gather_rows(buf, pos, 3 + off, FORMAT_SIZES[ch], release), one, [col])[col]
+        off += FORMAT_SIZES[ch]
+    raise KeyError(col)
+
+
+class _LazyTables(Mapping):
+    """``RawLog.tables`` of a DataFlash log: each table is decoded the first time it is used.
+
+    The time base (``time_s``) of every table is built at read time; the
+    other columns of a type are gathered and decoded from the log's bytes on
+    first access (then kept).  ``info`` and ``analyze`` touch a dozen types
+    of a log's fifty to two hundred, which keeps the memory of a read close
+    to what is used rather than to the size of the file.
+    """
+
+    def __init__(self, buf: np.ndarray, release: _Release):
+        self._buf = buf
+        self._release = release
+        self._parts: dict[str, list[tuple[_Fmt, list[str], np.ndarray]]] = {}
+        self._time: dict[str, np.ndarray] = {}
+        self._cache: dict[str, dict[str, np.ndarray]] = {}
+
+    def add(self, name: str, f: _Fmt, cols: list[str], pos: np.ndarray) -> None:
+        self._parts.setdefault(name, []).append((f, cols, pos))
+
+    def set_time(self, name: str, t: np.ndarray) -> None:
+        self._time[name] = t
+
+    def columns(self, name: str) -> list[str]:
+        return list(self._parts[name][0][1])
+
+    def positions(self, name: str) -> np.ndarray:
+        parts = self._parts[name]
+        if len(parts) == 1:
+            return parts[0][2]
+        return np.sort(np.concatenate([p for _f, _c, p in parts]), kind="stable")
+
+    def __getitem__(self, name: str) -> dict[str, np.ndarray]:
+        got = self._cache.get(name)
+        if got is not None:
+            return got
+        parts = self._parts[name]
+        tabs = []
+        for f, cols, pos in parts:
+            plen = f.length - 3
+            tabs.append(decode_rows(_gather_rows(self._buf, pos, 3, plen, self._release), f, cols)
+                        if plen > 0 else {})
+            self._release()
+        if len(tabs) == 1:
+            table = tabs[0]
+        else:
+            order = np.argsort(np.concatenate([p for _f, _c, p in parts]), kind="stable")
+            table = {c: np.concatenate([t[c] for t in tabs])[order] for c in tabs[0]}
+        table["time_s"] = self._time[name]
+        self._cache[name] = table
+        return table
+
+    def __iter__(self):
+        return iter(self._parts)
+
+    def __len__(self) -> int:
+        return len(self._parts)
+
+    def __contains__(self, name) -> bool:
+        return name in self._parts
+
+
 def read_dataflash_bin(path: Path, data: bytes) -> RawLog:
     """Decode a DataFlash binary log held in ``data`` (see the module docstring)."""
     raw = RawLog(path=Path(path), format="dataflash-bin")
     warnings = raw.warnings
+    release = _Release(data)
     buf = np.frombuffer(data, dtype=np.uint8)
     n = len(buf)
 
-    hdr = _find_headers(buf)
+    hdr = _find_headers(buf, release)
     hdr = hdr[hdr + 2 < n]
-    htype = buf[hdr + 2]
+    htype = np.empty(len(hdr), np.uint8)
+    step = 1 << 20
+    for a in range(0, len(hdr), step):
+        htype[a : a + step] = buf[hdr[a : a + step].astype(np.int64) + 2]
+        release(int(hdr[a]), int(hdr[min(a + step, len(hdr)) - 1]))
 
     # -- FMT table, cross-checked against the spacing of the messages ----
     fmt_notes: list[str] = []
-    fmts, n_bad_fmt = _fmt_table(buf, data, hdr, htype, warnings, fmt_notes)
+    fmts, n_bad_fmt = _fmt_table(buf, data, hdr, htype, warnings, fmt_notes, release)
+    release()
     if fmt_notes:
         raw.meta["fmt_repairs"] = fmt_notes
     lens = np.zeros(256, dtype=np.int64)
@@ -741,18 +904,23 @@ def read_dataflash_bin(path: Path, data: bytes) -> RawLog:
 
     # -- chain of accepted messages, with repairs of damaged headers ------
     apos, atyp, n_repaired = _walk(buf, hdr, htype, lens, n)
+    release()
+    del htype
     if n_repaired:
         warnings.append(f"{n_repaired} message(s) with a damaged header recovered (sync or type byte repaired "
                         "from the spacing of the messages)")
-    aend = apos + lens[atyp]
+    aend = apos + lens.astype(apos.dtype)[atyp]
     raw.meta["headers_repaired"] = n_repaired
 
     # -- skipped bytes -----------------------------------------------------
     if len(apos):
-        gap_starts = np.concatenate([[0], aend[:-1]])
+        gap_starts = np.concatenate([[0], aend[:-1]]).astype(apos.dtype)
+        tail = data[int(aend[-1]):]
+        del aend
         gap_len = apos - gap_starts
         gi = np.flatnonzero(gap_len > 0)
-        tail = data[int(aend[-1]):]
+        gap_starts, gap_len = gap_starts[gi], gap_len[gi]
+        gi = np.arange(len(gi))
     else:
         gap_starts = np.zeros(0, np.int64)
         gap_len = np.zeros(0, np.int64)
@@ -762,8 +930,8 @@ def read_dataflash_bin(path: Path, data: bytes) -> RawLog:
     places = len(gi)
     lost = 0
     if len(gi):
-        lo = np.searchsorted(hdr, gap_starts[gi])
-        hi = np.searchsorted(hdr, apos[gi])
+        lo = np.searchsorted(hdr, gap_starts)
+        hi = np.searchsorted(hdr, gap_starts + gap_len)
         lost = int(np.maximum(1, hi - lo).sum())
     tail_len = len(tail)
     tail_is_pad = tail_len == 0 or tail.count(b"\xff") == tail_len or tail.count(b"\x00") == tail_len
@@ -782,28 +950,24 @@ def read_dataflash_bin(path: Path, data: bytes) -> RawLog:
     raw.meta.update(bytes_total=n, bytes_skipped=skipped, skip_places=places, messages_lost_estimate=lost,
                     trailing_bytes=tail_len, bad_fmt_candidates=n_bad_fmt)
 
-    # -- decode per type ------------------------------------------------------
+    # -- time columns (every other column is decoded when its table is first used) --
     present = np.flatnonzero(np.bincount(atyp, minlength=256))
-    order = np.argsort(atyp, kind="stable")
+    order = np.argsort(atyp, kind="stable").astype(apos.dtype)
     counts_by_type = np.bincount(atyp, minlength=256)
     starts = np.concatenate([[0], np.cumsum(counts_by_type)])
     glob_t = np.full(len(apos), np.nan)
-    per_type: dict[int, tuple[np.ndarray, dict[str, np.ndarray], list[str]]] = {}
+    per_type: dict[int, tuple[np.ndarray, _TypeColumns, list[str]]] = {}
     for t in present.tolist():
         f = fmts[t]
         idx = order[starts[t] : starts[t + 1]]  # indices into apos, in file order
         cols = _column_names(f)
-        plen = f.length - 3
-        if plen > 0:
-            win = np.lib.stride_tricks.sliding_window_view(buf[3:], plen) if n - 3 >= plen else None
-            rows = win[apos[idx]] if win is not None else np.zeros((0, plen), np.uint8)
-        else:
-            rows = np.zeros((len(idx), 0), np.uint8)
-        table = decode_rows(rows, f, cols) if plen > 0 else {}
+        tab = _TypeColumns(buf, apos[idx], f, cols, release)
         tf = time_field(f.name, cols)
         if tf is not None:
-            glob_t[idx] = table[tf[0]].astype(np.float64) * tf[1]
-        per_type[t] = (idx, table, cols)
+            glob_t[idx] = tab[tf[0]].astype(np.float64) * tf[1]
+            tab.forget(tf[0])
+        per_type[t] = (idx, tab, cols)
+    del order
 
     # -- time base --------------------------------------------------------------
     clock = "boot"
@@ -822,6 +986,7 @@ def read_dataflash_bin(path: Path, data: bytes) -> RawLog:
                         "message type); those messages take the nearest earlier time")
         raw.meta["timestamps_dropped"] = n_out
     filled, n_lead = fill_forward(glob_t)
+    del glob_t
     if n_lead and clock == "boot" and n_lead < len(filled):
         raw.meta["messages_before_first_timestamp"] = n_lead
     filled, jumps = make_monotonic(filled)
@@ -832,36 +997,59 @@ def read_dataflash_bin(path: Path, data: bytes) -> RawLog:
 
     # -- tables keyed by name ----------------------------------------------------
     units_fmtu = _fmtu_units(per_type, fmts)
+    tables = _LazyTables(buf, release)
     offsets: dict[str, np.ndarray] = {}
-    for t, (idx, table, cols) in per_type.items():
+    times: dict[str, list[np.ndarray]] = {}
+    for t, (idx, tab, cols) in per_type.items():
         f = fmts[t]
         name = f.name
-        table["time_s"] = np.maximum.accumulate(filled[idx]) if len(idx) else filled[idx]
-        if name in raw.tables:
-            prev = raw.tables[name]
-            if set(prev) == set(table):
-                raw.tables[name] = _merge_tables(prev, table, raw.meta.setdefault("_order", {}), name, idx)
-                raw.counts[name] += len(idx)
-                offsets[name] = apos[raw.meta["_order"][name]]
-                continue
+        if name in tables and tables.columns(name) != cols:
             name = f"{name}#{t}"
-        raw.tables[name] = table
-        raw.meta.setdefault("_order", {})[name] = idx
-        raw.counts[name] = len(idx)
-        offsets[name] = apos[idx]
-        raw.units[name] = units_fmtu.get(t) or {c: old_unit(f.name, c) for c in cols}
-        raw.units[name]["time_s"] = "s"
-    raw.meta.pop("_order", None)
+        tables.add(name, f, cols, tab._pos)
+        times.setdefault(name, []).append(idx)
+        raw.counts[name] = raw.counts.get(name, 0) + len(idx)
+        if name not in raw.units:
+            raw.units[name] = units_fmtu.get(t) or {c: old_unit(f.name, c) for c in cols}
+            raw.units[name]["time_s"] = "s"
+    for name, parts in times.items():
+        idx = parts[0] if len(parts) == 1 else np.sort(np.concatenate(parts))  # file order
+        tt = filled[idx]
+        tables.set_time(name, np.maximum.accumulate(tt, out=tt) if len(tt) else tt)
+        offsets[name] = tables.positions(name)
+    fin = filled[np.isfinite(filled)]
+    start_end = (float(fin.min()), float(fin.max())) if len(fin) else (None, None)
+    del per_type, filled, times, fin
+    raw.tables = tables
     raw.meta["offsets"] = offsets  # file offset of every accepted message, per type
     raw.meta["formats"] = {f.name: {"type": t, "length": f.length, "format": f.format, "columns": f.columns}
                            for t, f in sorted(fmts.items())}
     raw.meta["clock"] = clock
-    if np.isfinite(filled).any():
-        raw.meta["start_s"] = float(np.nanmin(filled))
-        raw.meta["end_s"] = float(np.nanmax(filled))
-    else:
-        raw.meta["start_s"] = raw.meta["end_s"] = None
+    raw.meta["start_s"], raw.meta["end_s"] = start_end
+    release()
     return raw
+
+
+class _TypeColumns:
+    """The columns of one message type, decoded one by one on request (for the time base and unit tables)."""
+
+    def __init__(self, buf, pos, f, cols, release):
+        self._buf, self._pos, self._f, self._cols, self._release = buf, pos, f, cols, release
+        self._got: dict[str, np.ndarray] = {}
+
+    def __contains__(self, col) -> bool:
+        return col in self._cols
+
+    def __getitem__(self, col: str) -> np.ndarray:
+        if col not in self._got:
+            self._got[col] = _decode_column(self._buf, self._pos, self._f, self._cols, col, self._release)
+            self._release()
+        return self._got[col]
+
+    def get(self, col, default=None):
+        return self[col] if col in self._cols else default
+
+    def forget(self, col: str) -> None:
+        self._got.pop(col, None)
 
 
 def _merge_tables(prev, table, orders, name, idx):

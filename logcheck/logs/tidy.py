@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import math
 import re
+from collections.abc import Mapping
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
@@ -93,22 +94,45 @@ def _col(raw: RawLog, name: str, col: str) -> np.ndarray | None:
     return t[col]
 
 
-def _messages_frames(raw: RawLog) -> dict[str, Any]:
+def _message_frame(table: dict[str, np.ndarray]):
     pd = _pd()
-    out = {}
-    for name, table in raw.tables.items():
-        cols = {}
-        for c, v in table.items():
-            if c == "time_s":
-                continue
-            v = np.asarray(v)
-            if v.ndim > 1:
-                obj = np.empty(len(v), dtype=object)
-                obj[:] = list(v)
-                v = obj
-            cols[c] = v
-        out[name] = pd.DataFrame(cols, index=pd.Index(np.asarray(table["time_s"], np.float64), name="time_s"))
-    return out
+    cols = {}
+    for c, v in table.items():
+        if c == "time_s":
+            continue
+        v = np.asarray(v)
+        if v.ndim > 1:
+            obj = np.empty(len(v), dtype=object)
+            obj[:] = list(v)
+            v = obj
+        cols[c] = v
+    return pd.DataFrame(cols, index=pd.Index(np.asarray(table["time_s"], np.float64), name="time_s"))
+
+
+class _MessageFrames(Mapping):
+    """``Flight.messages``: the raw table of each message type as a DataFrame, built on first access."""
+
+    def __init__(self, tables):
+        self._tables = tables
+        self._cache: dict[str, Any] = {}
+
+    def __getitem__(self, name: str):
+        if name not in self._cache:
+            self._cache[name] = _message_frame(self._tables[name])
+        return self._cache[name]
+
+    def __iter__(self):
+        return iter(self._tables)
+
+    def __len__(self) -> int:
+        return len(self._tables)
+
+    def __contains__(self, name) -> bool:
+        return name in self._tables
+
+
+def _messages_frames(raw: RawLog) -> Mapping:
+    return _MessageFrames(raw.tables)
 
 
 def _wrap_pi(a: np.ndarray) -> np.ndarray:

@@ -27,9 +27,11 @@ def fill_forward(t: np.ndarray) -> tuple[np.ndarray, int]:
     ok = ~np.isnan(t)
     if not ok.any():
         return t.copy(), len(t)
-    idx = np.where(ok, np.arange(len(t)), 0)
+    it = np.int32 if len(t) < (1 << 31) else np.int64
+    idx = np.where(ok, np.arange(len(t), dtype=it), it(0))
+    del ok
     np.maximum.accumulate(idx, out=idx)
-    first = int(np.argmax(ok))
+    first = int(np.argmax(np.isfinite(t)))
     filled = t[idx]
     filled[:first] = t[first]
     return filled, first
@@ -108,14 +110,19 @@ def drop_time_outliers(t: np.ndarray, step_s: float = REBOOT_STEP_S, half: int =
     n_outliers : int
     """
     t = np.asarray(t, dtype=np.float64).copy()
-    ok = np.flatnonzero(np.isfinite(t))
-    if len(ok) < 3:
+    fin = np.isfinite(t)
+    if fin.sum() < 3:
         return t, 0
+    if fin.all():
+        far = np.abs(t - _rolling_median(t, half)) > step_s
+        t[far] = np.nan
+        return t, int(far.sum())
+    ok = np.flatnonzero(fin)
+    del fin
     v = t[ok]
-    med = _rolling_median(v, half)
-    bad = ok[np.abs(v - med) > step_s]
-    t[bad] = np.nan
-    return t, int(len(bad))
+    far = np.abs(v - _rolling_median(v, half)) > step_s
+    t[ok[far]] = np.nan
+    return t, int(far.sum())
 
 
 def drop_type_spikes(t: np.ndarray, step_s: float = REBOOT_STEP_S) -> tuple[np.ndarray, int]:
