@@ -325,8 +325,6 @@ def fit_var(segments, dt: float, *, columns: Sequence[str] | None = None, max_or
 def identify(segments, dt: float, columns: Sequence[str], *, max_order_ar: int = 20, max_order_var: int = 6,
              criterion: str = "bic", n_boot: int = 100, seed: int = 0) -> dict:
     """AR per channel and one VAR of all channels: ``{"ar": {name: LinearModel}, "var": LinearModel}``."""
-    import numpy as np
-
     segs, d = _segments(segments)
     ar = {}
     for j, c in enumerate(columns):
@@ -334,7 +332,6 @@ def identify(segments, dt: float, columns: Sequence[str], *, max_order_ar: int =
                        n_boot=n_boot, seed=seed)
     var = fit_var(segs, dt, columns=columns, max_order=max_order_var, criterion=criterion,
                   n_boot=max(0, min(n_boot, 50)), seed=seed)
-    del np
     return {"ar": ar, "var": var}
 
 

@@ -242,6 +242,34 @@ class _Pool:
         return np.flatnonzero(self.pos + m < self.length[self.seg])
 
 
+#: above this many state columns a KD-tree is no faster than brute force; below this many candidate x
+#: reference pairs per call brute force (BLAS distances + partial sort) is used
+BRUTE_DIM = 6
+BRUTE_PAIRS = 4_000_000_000
+
+
+def _query(pool: _Pool, tree, cand: np.ndarray, r: np.ndarray, kq: int) -> np.ndarray:
+    """Indices into ``cand`` of the ``kq`` nearest candidates of each reference, nearest first."""
+    X = pool.X
+    if X.shape[1] >= BRUTE_DIM and cand.size * r.size <= BRUTE_PAIRS:
+        C = X[cand]
+        cn = np.einsum("ij,ij->i", C, C)
+        out = np.empty((r.size, kq), dtype=np.int64)
+        step = max(1, 4_000_000 // max(cand.size, 1))
+        for b in range(0, r.size, step):
+            Q = X[r[b:b + step]]
+            D = cn[None, :] - 2.0 * (Q @ C.T)      # |q|^2 omitted: the same for every candidate of a row
+            if kq < cand.size:
+                part = np.argpartition(D, kq - 1, axis=1)[:, :kq]
+            else:
+                part = np.broadcast_to(np.arange(cand.size), (Q.shape[0], cand.size)).copy()
+            order = np.argsort(np.take_along_axis(D, part, axis=1), axis=1, kind="stable")
+            out[b:b + step] = np.take_along_axis(part, order, axis=1)
+        return out
+    _, idx = tree.query(X[r], k=kq)
+    return np.asarray(idx).reshape(r.size, kq)
+
+
 def _neighbours(pool: _Pool, tree, cand: np.ndarray, refs: np.ndarray, k: int, w: int):
     """k nearest valid neighbours of each reference (global indices), Theiler-excluded; -1 where missing."""
     kq = min(cand.size, k + 2 * w + 1)
@@ -249,8 +277,7 @@ def _neighbours(pool: _Pool, tree, cand: np.ndarray, refs: np.ndarray, k: int, w
     chunk = max(1, 200_000 // max(kq, 1))
     for a in range(0, refs.size, chunk):
         r = refs[a:a + chunk]
-        _, idx = tree.query(pool.X[r], k=kq)
-        idx = np.asarray(idx).reshape(r.size, kq)
+        idx = _query(pool, tree, cand, r, kq)
         g = cand[np.minimum(idx, cand.size - 1)]
         ok = idx < cand.size
         same = pool.seg[g] == pool.seg[r][:, None]
@@ -456,7 +483,6 @@ def statespace_spectrum(segments, dt: float, *, names: Sequence[str] | None = No
         warnings.append(f"{n_maps} local maps available; {acc} used (max_reference = {max_reference})")
     refs = np.concatenate([c[1] for c in chains])
     chain_seg = np.concatenate([np.full(c[1].size, c[0]) for c in chains])
-    chain_id = np.concatenate([np.full(c[1].size, j) for j, c in enumerate(chains)])
     nb = _neighbours(pool, tree, cand, refs, k, w)
     A, ok, _ = _fit_maps(pool, refs, nb, m)
     radius_rows = nb[ok, -1]
@@ -467,15 +493,19 @@ def statespace_spectrum(segments, dt: float, *, names: Sequence[str] | None = No
     Q = np.eye(d)
     contrib = np.zeros((refs.size, d))
     used = np.zeros(refs.size, dtype=bool)
-    for t in range(refs.size):
-        if not ok[t]:
+    from scipy.linalg.lapack import dgeqrf, dorgqr
+
+    for t in np.flatnonzero(ok):
+        # LAPACK directly (Householder QR, then Q formed): the same factorisation as numpy.linalg.qr without
+        # its per-call Python overhead, which dominates for d ~ 12
+        qr, tau_h, _, info = dgeqrf(A[t] @ Q)
+        diag = qr.diagonal().copy()
+        if info != 0 or not np.all(np.isfinite(diag)) or np.any(diag == 0):
             continue
-        Qn, R = np.linalg.qr(A[t] @ Q)
-        diag = np.diag(R)
-        if not np.all(np.isfinite(diag)) or np.any(diag == 0):
+        Qn, _, info = dorgqr(qr, tau_h)
+        if info != 0:
             continue
-        sgn = np.where(diag < 0, -1.0, 1.0)
-        Q = Qn * sgn
+        Q = Qn * np.where(diag < 0, -1.0, 1.0)
         contrib[t] = np.log(np.abs(diag))
         used[t] = True
     if used.sum() < 10:
@@ -498,7 +528,6 @@ def statespace_spectrum(segments, dt: float, *, names: Sequence[str] | None = No
         units = seg_used
         ci_method = "segments"
     else:
-        cid = chain_id[used]
         units = np.zeros(cu.shape[0], dtype=np.int64)
         per = max(1, int(math.ceil(10 / max(n_seg, 1))))
         uid = 0
@@ -509,7 +538,6 @@ def statespace_spectrum(segments, dt: float, *, names: Sequence[str] | None = No
             for part in np.array_split(idx, per):
                 units[part] = uid
                 uid += 1
-        del cid
         ci_method = "blocks"
     uniq, inv = np.unique(units, return_inverse=True)
     U = len(uniq)
