@@ -143,3 +143,14 @@ def _discrete_loop_rates(params, dt=0.01):
     mu = np.linalg.eigvals(J)
     mu = mu[np.abs(mu) > 1e-8]
     return np.sort(np.log(np.abs(mu))/dt)[::-1], np.sort(np.linalg.eigvals(s.jac(0, z)).real)[::-1], np.abs(step(zd)-zd).max()
+
+
+@pytest.mark.parametrize("phase", ["hover", "landing"])
+def test_jacobian_reuse_changes_nothing_measurable(phase):
+    """Reusing the Jacobian within 1e-7 of where it was taken (the default) against a fresh one at every call."""
+    p = load_params()
+    a = closed_loop_spectrum(p, phase, 0.92, t_end=1.0, jacobian_reuse=0.0)
+    b = closed_loop_spectrum(p, phase, 0.92, t_end=1.0)
+    assert np.abs(a.spectrum - b.spectrum).max() < 1e-4
+    with pytest.raises(ParameterError, match="jacobian_reuse"):
+        closed_loop_spectrum(p, phase, 0.92, t_end=1.0, jacobian_reuse=0.5)
