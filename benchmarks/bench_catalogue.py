@@ -7,9 +7,11 @@ Run by hand (not a test)::
     .venv/bin/python benchmarks/bench_catalogue.py --systems Lorenz,Rossler --n 5000 --noise 0,0.05
     .venv/bin/python benchmarks/bench_catalogue.py --truths-only   # (re)compute missing truths and stop
 
-Flows: the equations and parameters of the ``dysts`` package (``pip install -e .[bench]``;
-dysts' optional data-set writer ``gluonts`` is not needed: see
-:func:`logcheck.lyapunov.catalogue.dysts_flows`); without dysts the benchmark falls back to the
+Flows: the equations and parameters of the ``dysts`` package (in the ``bench`` extra).  dysts 0.96
+requires ``gluonts``, whose requirements pull pandas back below 3; only the equations are used
+here, so ``pip install --no-deps dysts==0.96`` is enough (and keeps pandas): the loader
+(:func:`logcheck.lyapunov.catalogue.dysts_flows`) registers an empty stand-in for gluonts when it
+is missing.  Nothing is downloaded at run time.  Without dysts the benchmark falls back to the
 dozen flows written out in :mod:`logcheck.lyapunov.catalogue`.  Each flow is integrated
 (LSODA, tolerance 1e-9) after 50 periods of transient and sampled at 30 points per dysts-tabulated
 period; the first coordinate is observed.  Noise: Gaussian, white, of standard deviation 0, 5 or

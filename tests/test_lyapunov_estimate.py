@@ -88,9 +88,11 @@ def test_lorenz_full_pipeline_with_noise_passes_surrogate_test(lorenz_x):
     assert e.ok, e.reason
     assert e.surrogate_significant and e.surrogate_p <= 0.05 + 1e-12
     assert len(e.surrogate_lambdas) == 19 and max(e.surrogate_lambdas) < e.parameters["surrogate_lambda_data"]
-    # 5 % noise lowers the estimate (noise flattens the curve) but keeps it in range
-    assert 0.5 * LORENZ < e.lambda_max < 1.15 * LORENZ
-    assert e.ci_low < e.lambda_max < e.ci_high
+    # 5 % noise: estimated from the data, smoothed and its share of the distances subtracted
+    # (this segment: 1.11, +23 %; without the noise treatment 0.57-0.92 over 8 segments)
+    assert e.parameters["noise_level_rel"] == pytest.approx(0.05, rel=0.15)
+    assert 0.7 * LORENZ < e.lambda_max < 1.3 * LORENZ
+    assert e.ci_low < LORENZ < e.ci_high
     assert e.stderr > 0
     # sensitivity entries exist and are finite
     for key in ("fit_shift_minus_25pct", "fit_shift_plus_25pct", "fit_narrow_25pct", "fit_wide_25pct", "m_minus_1", "m_plus_1"):

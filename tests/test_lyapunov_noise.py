@@ -50,21 +50,24 @@ def test_reduce_noise_moves_the_series_towards_the_clean_one(lorenz5k):
     assert np.array_equal(y, C.add_noise(x, 0.05, seed=2))  # input untouched
 
 
-@pytest.mark.parametrize("name,seed", [("Lorenz", 1), ("Chen", 2), ("Halvorsen", 3)])
-def test_noise_treatment_reduces_the_noise_bias(name, seed):
-    truth = C.DOZEN_TRUTH[name][0]
-    st, dt = C.sample(C.DOZEN[name], 5000)
-    y = C.add_noise(st[:, 0], 0.05, seed=seed)
+def test_noise_treatment_reduces_the_noise_bias():
     kw = dict(n_surrogates=0, n_boot=0, sensitivity=False, workers=1)
-    raw = estimate_lle(y, dt, noise="none", **kw)
-    treated = estimate_lle(y, dt, **kw)
-    assert treated.ok, treated.reason
-    assert treated.parameters["noise_level_rel"] == pytest.approx(0.05, rel=0.15)
-    assert treated.parameters["noise_smoothing_sigma_samples"] > 0
-    assert any("observational noise" in w for w in treated.warnings)
-    err_raw = abs(raw.lambda_max / truth - 1) if raw.ok else math.inf
-    assert abs(treated.lambda_max / truth - 1) < err_raw
-    assert abs(treated.lambda_max / truth - 1) < 0.25
+    raw_err, treated_err = [], []
+    for name, seed in (("Lorenz", 1), ("Chen", 2), ("Halvorsen", 3), ("Rucklidge", 4), ("SprottS", 5)):
+        truth = C.DOZEN_TRUTH[name][0]
+        st, dt = C.sample(C.DOZEN[name], 5000)
+        y = C.add_noise(st[:, 0], 0.05, seed=seed)
+        raw = estimate_lle(y, dt, noise="none", **kw)
+        treated = estimate_lle(y, dt, **kw)
+        assert treated.ok, treated.reason
+        assert treated.parameters["noise_level_rel"] == pytest.approx(0.05, rel=0.15)
+        assert treated.parameters["noise_smoothing_sigma_samples"] > 0
+        assert treated.parameters["noise_residual_sd"] < 0.05 * y.std()
+        assert any("observational noise" in w for w in treated.warnings)
+        raw_err.append(abs(raw.lambda_max / truth - 1) if raw.ok else 1.0)
+        treated_err.append(abs(treated.lambda_max / truth - 1))
+    assert max(treated_err) < 0.35, treated_err
+    assert np.mean(treated_err) < 0.6 * np.mean(raw_err), (treated_err, raw_err)
 
 
 def test_noise_treatment_is_skipped_for_maps_and_clean_flows(lorenz5k):

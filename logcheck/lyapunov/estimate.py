@@ -358,6 +358,7 @@ class SurrogatePlan:
     workers: int
     lambda_data: float
     warn_pos: int = 0
+    noise_d2: float = 0.0
 
 
 def surrogate_exponents(plan: SurrogatePlan, indices=None) -> list[float]:
@@ -373,7 +374,7 @@ def surrogate_exponents(plan: SurrogatePlan, indices=None) -> list[float]:
         try:
             c = _ros.divergence_curve(
                 s, lag=plan.lag, m=plan.m, theiler=plan.theiler, max_horizon=plan.horizon, ref_stride=plan.ref_stride,
-                block_len=0, dtype=np_dtype, workers=plan.workers,
+                block_len=0, dtype=np_dtype, workers=plan.workers, noise_d2=float(plan.noise_d2),
             )
             f = _ros.fit_fixed(c.mean, plan.fit_start, plan.fit_end)
             lams.append(f.slope / plan.dt)
@@ -438,6 +439,9 @@ METHOD_NOISE_UNCERTAINTY = (1.0, 2.0)
 #: 19-22 % -> 12-17 % at 5 % noise and 24 % -> 17 % at 10 % (0.5: 15-18 %, 27 %); on clean
 #: series 0.7 stays better (12 % against 14 %).
 NOISY_SAT_FRAC = 0.4
+#: Share of the residual noise's expected squared distance subtracted from every pair's
+#: squared distance after smoothing (see ``_residual_noise_var``).
+NOISE_FLOOR_FACTOR = 1.0
 #: The finite-time warning fires when the fit window ends before this fraction of the
 #: slowest time scale (:func:`_slowest_time_scale`).  Measured at N = 5,000, 30 samples per
 #: period: DequanLi (truth 0.050 per time unit, estimate 3.8: a local rate) ends its fit at
@@ -485,6 +489,25 @@ def _noise_treatment(est, params, scalar, lag: int, noise) -> float:
     est.warnings.append(f"observational noise estimated at {100 * eta:.1f}% of the standard deviation: "
                         f"series smoothed (Gaussian, sigma {width:.2g} samples) before embedding")
     return width
+
+
+def _residual_noise_var(params: dict, raw, width: float) -> float:
+    """Variance of the white noise left after Gaussian smoothing of width ``width`` samples.
+
+    A Gaussian kernel of SD ``width`` has squared weights summing to
+    ``1 / (2 sqrt(pi) width)``; the noise SD is the estimated relative level
+    times the raw series' SD.  Coordinates ``lag >= 6 width`` apart are
+    practically uncorrelated, so a pair of m-dimensional vectors carries
+    ``2 m`` times this variance (see ``noise_d2`` of
+    :func:`~logcheck.lyapunov.rosenstein.divergence_curve`).  Subtracting it
+    from the squared distances (measured on the catalogue dozen, 5 % noise):
+    median |error| 12 % -> 9 % at N = 5,000 and 22 % -> 8 % at N = 20,000;
+    10 % noise, N = 5,000: 17 % -> 15 %.
+    """
+    s = float(params.get("noise_level_rel", 0.0)) * float(np.std(raw))
+    v = s * s / (2.0 * math.sqrt(math.pi) * float(width))
+    params["noise_residual_sd"] = math.sqrt(v)
+    return v
 
 
 def _smooth(x, width: float):
@@ -747,9 +770,15 @@ def estimate_lle(
         horizon = "auto"
     if fixed_pairs and horizon == "auto":
         raise ValueError("fixed_pairs=True needs max_horizon or fit_range")
+    sres2 = _residual_noise_var(params, raw_scalar, noise_width) if noise_width else 0.0
+
+    def nd2(mm, width_factor=1.0):
+        """Squared distance the residual noise adds to a pair in m = mm dimensions."""
+        return NOISE_FLOOR_FACTOR * 2.0 * mm * sres2 / width_factor
+
     curve = _ros.divergence_curve(
         emb_input, lag=lag_v, m=m_v, theiler=w, max_horizon=horizon, ref_stride=stride,
-        block_len=base, dtype=np_dtype, workers=workers, followable=bool(fixed_pairs),
+        block_len=base, dtype=np_dtype, workers=workers, followable=bool(fixed_pairs), noise_d2=nd2(m_v),
     )
     params.update(
         {
@@ -853,7 +882,7 @@ def estimate_lle(
                 params["surrogate_data_neighbors_reused"] = int(np.sum(known[0] >= 0))
             c = _ros.divergence_curve(
                 src, lag=lag_v, m=m_v, theiler=w, max_horizon=fit_h, ref_stride=t_stride,
-                block_len=0, dtype=np_dtype, workers=workers, neighbors=known,
+                block_len=0, dtype=np_dtype, workers=workers, neighbors=known, noise_d2=nd2(m_v),
             )
             lam_data = _ros.fit_fixed(c.mean, fit.start, fit.end).slope / dt
         params["surrogate_ref_stride"] = int(t_stride)
@@ -862,7 +891,7 @@ def estimate_lle(
             src=np.ascontiguousarray(src), n=int(n_surrogates), kind=surrogate_kind, seed=int(seed), lag=int(lag_v),
             m=int(m_v), theiler=int(w), horizon=int(fit_h), ref_stride=int(t_stride), fit_start=int(fit.start),
             fit_end=int(fit.end), dt=dt, dtype=str(dtype), workers=int(workers), lambda_data=float(lam_data),
-            warn_pos=len(est.warnings),
+            warn_pos=len(est.warnings), noise_d2=float(nd2(m_v)),
         )
         est.surrogate_plan = plan
         if not defer_surrogates:
@@ -884,14 +913,14 @@ def estimate_lle(
                     continue
                 c = _ros.divergence_curve(
                     scalar, lag=lag_v, m=mm, theiler=w, max_horizon=fit_h, ref_stride=stride,
-                    block_len=0, dtype=np_dtype, workers=workers,
+                    block_len=0, dtype=np_dtype, workers=workers, noise_d2=nd2(mm),
                 )
                 sens[name] = _ros.fit_fixed(c.mean, fit.start, fit.end).slope / dt
             if noise_width:
                 for name, fac in (("noise_smoothing_half", 0.5), ("noise_smoothing_1.5x", 1.5)):
                     c = _ros.divergence_curve(
                         _smooth(raw_scalar, fac * noise_width), lag=lag_v, m=m_v, theiler=w, max_horizon=fit_h,
-                        ref_stride=stride, block_len=0, dtype=np_dtype, workers=workers,
+                        ref_stride=stride, block_len=0, dtype=np_dtype, workers=workers, noise_d2=nd2(m_v, fac),
                     )
                     sens[name] = _ros.fit_fixed(c.mean, fit.start, fit.end).slope / dt
 

@@ -489,7 +489,15 @@ def _add_logs(d2, mask, bb, sums, cnts):
         cnts[ub, :nkc] += np.add.reduceat(mask, starts, axis=0, dtype=np.float64)
 
 
-def _accumulate(coords: _Coords, i, j, block_id, n_blocks, k_lo, k_hi, n_valid):
+def _noise_floor(d2, c):
+    """Squared distances less the noise's expected share ``c``, floored at ``c / 4`` (in place)."""
+    if c > 0:
+        d2 -= d2.dtype.type(c)
+        np.maximum(d2, d2.dtype.type(0.25 * c), out=d2)
+    return d2
+
+
+def _accumulate(coords: _Coords, i, j, block_id, n_blocks, k_lo, k_hi, n_valid, noise_d2: float = 0.0):
     """Per-block sums of ln-distance and pair counts for steps k_lo..k_hi."""
     nk = k_hi - k_lo + 1
     sums = np.zeros((n_blocks, nk))
@@ -502,13 +510,13 @@ def _accumulate(coords: _Coords, i, j, block_id, n_blocks, k_lo, k_hi, n_valid):
     full = np.nonzero(last >= k_hi)[0]
     for s0 in range(0, full.size, chunk):
         sel = full[s0 : s0 + chunk]
-        d2 = coords.sq_dist(i[sel], j[sel], k_lo, nk)
+        d2 = _noise_floor(coords.sq_dist(i[sel], j[sel], k_lo, nk), noise_d2)
         _add_logs(d2, None, block_id[sel], sums, cnts)
     part = np.nonzero((last < k_hi) & (last >= k_lo))[0]
     kk = np.arange(k_lo, k_hi + 1)
     for s0 in range(0, part.size, chunk):
         sel = part[s0 : s0 + chunk]
-        d2 = coords.sq_dist(i[sel], j[sel], k_lo, nk, last=last[sel])
+        d2 = _noise_floor(coords.sq_dist(i[sel], j[sel], k_lo, nk, last=last[sel]), noise_d2)
         mask = kk[None, :] <= last[sel][:, None]
         _add_logs(d2, mask, block_id[sel], sums, cnts)
     sums *= 0.5  # ln of the distance, not of its square
@@ -544,6 +552,7 @@ def divergence_curve(
     min_horizon: int = 16,
     followable: bool = False,
     neighbors=None,
+    noise_d2: float = 0.0,
 ) -> DivergenceCurve:
     """Mean log-divergence curve of Rosenstein's method.
 
@@ -583,6 +592,13 @@ def divergence_curve(
         caller guarantees that a known neighbour is the exact Theiler-excluded
         nearest neighbour among this call's candidates (see
         :func:`subsegment_neighbors`).
+    noise_d2 : float
+        Expected squared distance that observational noise adds to a pair
+        (``2 m s**2`` for white noise of SD ``s`` on every coordinate); it is
+        subtracted from every squared distance before the log (floored at a
+        quarter of it), so the curve follows the separation of the underlying
+        states instead of levelling off at the noise.  Neighbours are chosen as
+        before.  0 (default) changes nothing.
 
     Returns
     -------
@@ -638,14 +654,14 @@ def divergence_curve(
     else:
         K = int(min(int(max_horizon), nv - 1))
         auto = False
-    sums, cnts = _accumulate(coords, i, j, block_id, n_blocks, 0, K, nv)
+    sums, cnts = _accumulate(coords, i, j, block_id, n_blocks, 0, K, nv, noise_d2)
     while auto:
         with np.errstate(invalid="ignore", divide="ignore"):
             mean = sums.sum(0) / cnts.sum(0)
         if saturated(mean) or K >= horizon_cap:
             break
         K2 = int(min(max(K + 8, int(1.5 * K)), horizon_cap))
-        s2, c2 = _accumulate(coords, i, j, block_id, n_blocks, K + 1, K2, nv)
+        s2, c2 = _accumulate(coords, i, j, block_id, n_blocks, K + 1, K2, nv, noise_d2)
         sums = np.concatenate([sums, s2], axis=1)
         cnts = np.concatenate([cnts, c2], axis=1)
         K = K2
