@@ -267,20 +267,26 @@ class ClosedLoopSystem:
     def jac(self, t, z, params=None):
         return self.fun_and_jac(t, z, params)[1]
 
-    def fun_and_jac_reusing(self, tol: float):
+    def fun_and_jac_reusing(self, tol: float, pos_tol_m: float = 0.0):
         """``fun_and_jac`` that reuses the last Jacobian while the state stays within ``tol`` of where it was taken.
 
         ``|z - z_J| <= tol * max(1, |z|)`` componentwise; the right-hand side is always evaluated afresh.  In a
         hover the state sits at its fixed point and one Jacobian serves the whole run; on a climb it is
         re-evaluated at (nearly) every call.  With ``tol = 1e-7`` the Jacobian's entries (at most ~200 1/s in size,
-        smooth in z) change by < 1e-4 between evaluations, far below the integration error.
+        smooth in z) change by < 1e-4 between evaluations, far below the integration error.  ``pos_tol_m``
+        (m) is a separate absolute tolerance for the position (:func:`closed_loop_spectrum` uses 1 cm: on a
+        0.5 m/s climb the exponents agree with a fresh Jacobian per call to 1e-6 1/s, 25 % faster).
         """
         cache = {"z": None, "J": None}
+        # the position enters the Jacobian only through the cable's force gradient, which varies on the scale of
+        # the cable's sag (metres): a climb may move pos_tol before the Jacobian is taken again
+        pos_tol = pos_tol_m
 
         def fj(t, z, params=None):
             z = np.asarray(z, dtype=float)
             zc = cache["z"]
-            if zc is not None and np.all(np.abs(z - zc) <= tol * np.maximum(1.0, np.abs(z))):
+            if zc is not None and np.all(np.abs(z[3:] - zc[3:]) <= tol * np.maximum(1.0, np.abs(z[3:]))) and \
+                    np.all(np.abs(z[:3] - zc[:3]) <= max(pos_tol, tol * 1.0)):
                 return self.rhs(t, z), cache["J"]
             f, J = self.fun_and_jac(t, z)
             cache["z"], cache["J"] = z.copy(), J
@@ -423,8 +429,8 @@ def closed_loop_spectrum(params, phase: str, density_g_cm3: float | None = None,
         transient is 0 in hover, which starts at the trim, and 2 s otherwise).
     jacobian_reuse : float
         Relative distance within which the last Jacobian is reused (:meth:`ClosedLoopSystem.fun_and_jac_reusing`;
-        0 = a fresh Jacobian at every call).  The default changes the exponents by < 1e-4 1/s (tested) and makes
-        a hover 3-5 times faster.
+        0 = a fresh Jacobian at every call; the position gets an absolute 1 cm).  The default changes the
+        exponents by < 1e-4 1/s (tested) and makes a hover 3 times faster.
     start_aligned : bool
         Start the tangent vectors from the orthonormalised eigenbasis of the Jacobian at the initial state,
         ordered by real part (:func:`ordered_eigenbasis`), instead of the identity.  It changes the
@@ -479,7 +485,7 @@ def closed_loop_spectrum(params, phase: str, density_g_cm3: float | None = None,
     Y0 = ordered_eigenbasis(sysm.jac(0.0, z0)) if start_aligned else None
     if not 0.0 <= jacobian_reuse <= 1e-3:
         raise ParameterError(f"jacobian_reuse: must be in [0, 1e-3], got {jacobian_reuse!r}")
-    fj = sysm.fun_and_jac_reusing(jacobian_reuse) if jacobian_reuse > 0 else sysm.fun_and_jac
+    fj = sysm.fun_and_jac_reusing(jacobian_reuse, 0.01) if jacobian_reuse > 0 else sysm.fun_and_jac
     res = lyapunov_spectrum(sysm.rhs, z0, cfg["t_end"], fun_and_jac=fj, jac=sysm.jac,
                             dt_reorth=cfg["dt_reorth"], t_transient=cfg["t_transient"], rtol=cfg["rtol"],
                             atol=cfg["atol"], method=cfg["method"], check=sysm.check, Y0=Y0)
