@@ -326,21 +326,27 @@ def _fit_maps(pool: _Pool, refs: np.ndarray, nb: np.ndarray, m: int):
 
 
 def _select(pool: _Pool, tree_cache, d: int, w: int, m_list, k_list, rng, n_test: int = 300):
-    """Grid search of (k, m) by held-out relative prediction error of the m-step change."""
+    """Choose (k, m) by the held-out relative prediction error of the m-step change (see the module docstring).
+
+    Steps are tried in increasing order and the search stops at the first doubling that no longer pays.  For
+    one step, a single neighbour query with the largest k serves every k (the first k admissible neighbours
+    are a prefix of the first k_max).
+    """
     rows = []
     best_m: dict[int, tuple] = {}
-    for m in m_list:
+    current = None
+    for m in sorted(m_list):
         cand = pool.valid(m)
-        if cand.size < max(k_list) + 2 * w + 2:
+        ks = [k for k in k_list if k + 2 * w + 1 <= cand.size]
+        if not ks:
             continue
         tree = tree_cache(m, cand)
         refs = rng.choice(cand, size=min(n_test, cand.size), replace=False)
-        for k in k_list:
-            if k + 2 * w + 1 > cand.size:
-                continue
-            # fit on the neighbours, predict the reference's own image (the reference is not a neighbour of itself
-            # because of the Theiler exclusion)
-            nb = _neighbours(pool, tree, cand, refs, k, w)
+        # fit on the neighbours, predict the reference's own image (the reference is not its own neighbour:
+        # the Theiler exclusion removes it)
+        nb_all = _neighbours(pool, tree, cand, refs, max(ks), w)
+        for k in ks:
+            nb = np.ascontiguousarray(nb_all[:, :k])
             A, ok, C = _fit_maps(pool, refs, nb, m)
             if ok.sum() < 10:
                 continue
@@ -352,18 +358,17 @@ def _select(pool: _Pool, tree_cache, d: int, w: int, m_list, k_list, rng, n_test
             rows.append({"neighbours": int(k), "step": int(m), "relative_error": err})
             if m not in best_m or err < best_m[m][0]:
                 best_m[m] = (err, k, m)
-    if not best_m:
-        return None, rows
-    # noise in the states contributes a relative error ~ noise / (m dt |velocity|), which halves when the step
-    # doubles; the deterministic (curvature) part does not shrink.  Double the step while it still pays.
-    ms = sorted(best_m)
-    m = ms[0]
-    for nxt in ms[1:]:
-        if best_m[nxt][0] < STEP_GAIN * best_m[m][0]:
-            m = nxt
+        if m not in best_m:
+            continue
+        # noise in the states contributes a relative error ~ noise / (m dt |velocity|), which halves when the
+        # step doubles; the deterministic (curvature) part does not shrink.  Double the step while it pays.
+        if current is None or best_m[m][0] < STEP_GAIN * best_m[current][0]:
+            current = m
         else:
             break
-    return best_m[m], rows
+    if current is None:
+        return None, rows
+    return best_m[current], rows
 
 
 def statespace_spectrum(segments, dt: float, *, names: Sequence[str] | None = None, neighbours: int | None = None,
