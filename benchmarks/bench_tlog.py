@@ -17,7 +17,7 @@ that wall time keeps increasing, in a temporary directory), it measures
 and prints seconds, the ratios against pymavlink, and whether the message
 counts per type agree with pymavlink's.  Imports are done before timing, for
 both.  Then the peak resident memory of reading each file into a ``Flight``
-is measured in a fresh child process (``ru_maxrss``), next to the child's
+is measured in a fresh child process (``VmHWM``), next to the child's
 resident size after its imports, and both are given as multiples of the file
 size.
 
@@ -130,15 +130,21 @@ def time_logcheck(path: Path, repeat: int):
     return t_dec, t_raw, t_fl, counts, raw.n_messages
 
 
+# VmHWM (the high-water mark of this process's own memory, reset by exec) rather than ru_maxrss, which
+# Linux carries over from the forking parent: a benchmark holding a big file would inflate it.
 _CHILD = r"""
-import json, resource, sys
+import json, sys
 from pathlib import Path
 from logcheck.logs import read_raw
 from logcheck.logs.tidy import build_flight
 import numpy, pandas, pymavlink.dialects.v20.ardupilotmega
-base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+def hwm_kb():
+    for line in open("/proc/self/status"):
+        if line.startswith("VmHWM:"):
+            return int(line.split()[1])
+base = hwm_kb()
 f = build_flight(Path(sys.argv[1]))
-peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+peak = hwm_kb()
 print(json.dumps({"base_kb": base, "peak_kb": peak, "n": sum(f.message_counts.values())}))
 """
 
@@ -156,6 +162,7 @@ def main(argv=None) -> int:
     ap.add_argument("--pymavlink-seconds", type=float, default=None,
                     help="cap pymavlink's loop on the big file (speed from the bytes it consumed)")
     ap.add_argument("--no-rss", action="store_true", help="skip the child-process memory measurements")
+    ap.add_argument("--rss-only", action="store_true", help="only the memory measurements (no timing)")
     args = ap.parse_args(argv)
 
     import numpy
@@ -183,7 +190,7 @@ def main(argv=None) -> int:
         print(f"built {big.name}: {size / 1e6:.1f} MB from {', '.join(f.name for f in files)}")
         print(f"{'file':40s} {'MB':>6s} {'msgs':>8s} {'pymavlink s':>11s} {'decode s':>9s} {'ratio':>6s} "
               f"{'read_raw s':>10s} {'ratio':>6s} {'Flight s':>9s} {'ratio':>6s} counts")
-        for path in files + [big]:
+        for path in ([] if args.rss_only else files + [big]):
             mb = path.stat().st_size / 1e6
             reps = args.repeat * (10 if mb < 0.5 else 1)  # small files: more runs, the minimum is steadier
             t_dec, t_raw, t_fl, counts, n_raw = time_logcheck(path, reps)
@@ -201,13 +208,15 @@ def main(argv=None) -> int:
                   f"{r[7]:5.1f}x {t_fl:9.3f} {r[9]:5.1f}x {same}{r[11]}", flush=True)
             gc.collect()
         if not args.no_rss:
-            print("\npeak RSS of reading into a Flight (child process; 'after imports' = its RSS before reading)")
+            print("\npeak RSS of reading into a Flight (child process VmHWM; 'after imports' = its peak before reading)")
             for path in files + [big]:
                 mb = path.stat().st_size / 1e6
                 m = child_rss(path)
                 base, peak = m["base_kb"] / 1e3, m["peak_kb"] / 1e3
                 print(f"{path.name[:40]:40s} {mb:6.1f} MB  after imports {base:7.1f} MB  peak {peak:7.1f} MB  "
                       f"peak/file {peak / mb:6.2f}  (peak - imports)/file {(peak - base) / mb:6.2f}", flush=True)
+    if not rows:
+        return 0
     worst = min(r[5] for r in rows)
     worst_raw = min(r[7] for r in rows)
     print(f"\nminimum ratio: decode {worst:.1f}x, read_raw {worst_raw:.1f}x (target >= 30x); "

@@ -187,3 +187,54 @@ def decode(u8: np.ndarray, start: np.ndarray, plen: np.ndarray, md: MsgDef,
         for f, _k in want:
             cols[f][a:b] = rec[f]
     return {f: (_decode_strings(cols[f]) if k == "str" else cols[f]) for f, k in want}
+
+
+def decode_many(u8: np.ndarray, start: np.ndarray, plen: np.ndarray, msgid: np.ndarray, chunk: int = 1 << 15):
+    """Decode packets of many message ids: yield ``(msgid, positions in the inputs, columns)`` per id.
+
+    Payloads of ids of similar size (within a factor 2) are gathered in one
+    pass and each id's rows are then a slice of that block, so the number of
+    numpy passes grows with the size classes present, not with the ids.
+    Every id must be in the dialect.
+    """
+    m = len(msgid)
+    if m == 0:
+        return
+    uniq, inv = np.unique(msgid, return_inverse=True)
+    inv = inv.reshape(-1)
+    mds = [msgdef(int(i)) for i in uniq.tolist()]
+    sizes = np.array([md.size for md in mds], dtype=np.int64)
+    rank_order = np.lexsort((uniq, -sizes))  # ids by decreasing size
+    rank = np.empty(len(uniq), dtype=np.int64)
+    rank[rank_order] = np.arange(len(uniq))
+    key = rank[inv]
+    order = np.argsort(key.astype(np.uint16) if len(uniq) < 65536 else key, kind="stable")
+    counts = np.bincount(key, minlength=len(uniq))
+    bounds = np.concatenate([[0], np.cumsum(counts)]).tolist()
+    start = np.asarray(start, dtype=np.int64)
+    plen = np.asarray(plen, dtype=np.int64)
+    t = 0
+    nt = len(uniq)
+    while t < nt:
+        width = int(sizes[rank_order[t]])
+        u = t + 1  # group ids down to half the first one's size, and at most `chunk` rows
+        while (u < nt and 2 * int(sizes[rank_order[u]]) >= width
+               and bounds[u + 1] - bounds[t] <= chunk):
+            u += 1
+        a, b = bounds[t], bounds[u]
+        pos = order[a:b]
+        from .mavlink_frame import rows_at
+
+        rows = rows_at(u8, start[pos], width)
+        pl = plen[pos]
+        if (pl < width).any():
+            rows[np.arange(width) >= pl[:, None]] = 0  # pymavlink's zero padding of short payloads
+        for k in range(t, u):
+            md = mds[rank_order[k]]
+            ra, rb = bounds[k] - a, bounds[k + 1] - a
+            if md.size == 0:
+                yield md.msgid, pos[ra:rb], {}
+                continue
+            block = rows[ra:rb, : md.size]
+            yield md.msgid, pos[ra:rb], decode_rows(block if md.size == width else np.ascontiguousarray(block), md)
+        t = u

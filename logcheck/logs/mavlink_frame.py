@@ -67,7 +67,7 @@ def rows_at(u8: np.ndarray, start: np.ndarray, width: int) -> np.ndarray:
     start = np.asarray(start, dtype=np.int64)
     fits = start + width <= n
     if n >= width:
-        win = np.ndarray((n - width + 1, width), dtype=np.uint8, buffer=u8, strides=(1, 1))
+        win = np.lib.stride_tricks.as_strided(u8, (n - width + 1, width), (1, 1), writeable=False)
         rows = win[np.where(fits, start, 0)]
     else:
         rows = np.zeros((m, width), dtype=np.uint8)

@@ -411,22 +411,10 @@ class _WindowFrames:
 
 def _decode_groups(u8: np.ndarray, fr, sel: np.ndarray):
     """Yield ``(msgid, record indices, columns)`` for the records ``sel`` (valid packets), one decode per id."""
-    from .mavlink_decode import decode, msgdef
+    from .mavlink_decode import decode_many
 
-    ids = fr.msgid[sel]
-    key = ids.astype(np.uint16) if len(ids) and int(ids.max()) < 65536 else ids  # small keys: radix sort
-    order = np.argsort(key, kind="stable")
-    sorted_ids = ids[order]
-    bounds = np.flatnonzero(sorted_ids[1:] != sorted_ids[:-1]) + 1
-    starts = [0] + bounds.tolist()
-    ends = bounds.tolist() + [len(sorted_ids)]
-    pstart = fr.payload_start
-    for a, b in zip(starts, ends):
-        if a == b:
-            continue
-        mid = int(sorted_ids[a])
-        idx = sel[order[a:b]]
-        yield mid, idx, decode(u8, pstart[idx], fr.plen[idx], msgdef(mid))
+    for mid, pos, cols in decode_many(u8, fr.payload_start[sel], fr.plen[sel], fr.msgid[sel]):
+        yield mid, sel[pos], cols
 
 
 def decode_messages(data) -> tuple:
