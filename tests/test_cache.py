@@ -225,3 +225,110 @@ def test_code_fingerprint_tracks_analysis_code_only(tmp_path):
     (pkg / "analysis.py").write_text("A = 2\n")
     assert code_fingerprint(pkg) not in (f0, f1)
     assert code_fingerprint() == code_fingerprint()  # the installed package
+
+
+# --------------------------------------------------------------------------- through compare
+
+
+def _synthetic_groups(folder):
+    import numpy as np
+
+    from logcheck.compare import groups_from_specs
+    from logcheck.compare.synthetic import write_synthetic_log
+
+    rng = np.random.default_rng(5)
+    base = {"x": 0.42, "y": 0.45, "z": 0.37, "roll": 0.025, "pitch": 0.03, "yaw": 0.02}
+    for label, scale in (("light", 1.0), ("heavy", 1.25)):
+        for i in range(3):
+            flights = [{p: {c: float(v * scale * (1 + 0.03 * rng.standard_normal())) for c, v in base.items()}
+                        for p in ("takeoff", "hover", "landing")} for _ in range(2)]
+            write_synthetic_log(folder / f"{label}_{i}.json", flights)
+    return groups_from_specs([f"0.92={folder}/light_*.json", f"1.84={folder}/heavy_*.json"])
+
+
+def _numbers(d):
+    d = json.loads(json.dumps(d))
+    d.pop("run")
+    return d
+
+
+# Well-formed JSON that is wrong; "+sum" also rewrites the checksum (what a buggy writer would do).
+_ENTRY_DAMAGE = {
+    "empty result": lambda e: e.__setitem__("result", {}),
+    "flights a dict": lambda e: e["result"].__setitem__("flights", {}),
+    "flights a string": lambda e: e["result"].__setitem__("flights", "none"),
+    "no flights": lambda e: e["result"].__setitem__("flights", []),
+    "exponent changed": lambda e: e["result"]["flights"][0]["phases"][1]["channels"]["x"].__setitem__(
+        "lambda_max", 9.0),
+    "exponent as text": lambda e: e["result"]["flights"][0]["phases"][1]["channels"]["x"].__setitem__(
+        "lambda_max", "9"),
+    "phases dropped": lambda e: e["result"]["flights"][0].pop("phases"),
+    "result a list": lambda e: e.__setitem__("result", []),
+    "schema renamed": lambda e: e["result"].__setitem__("schema", "x"),
+    "kind changed": lambda e: e.__setitem__("kind", "model"),
+}
+
+
+# A changed number or an empty flight list under a recomputed checksum is a valid entry (of another
+# result): only the checksum, not re-summed, can tell, so those combinations are not cases.
+_VALID_LAYOUT = ("exponent changed", "no flights")
+_DAMAGE_CASES = [pytest.param(d, r, id=d + ("+sum" if r else "")) for d in sorted(_ENTRY_DAMAGE)
+                 for r in (False, True) if not (r and d in _VALID_LAYOUT)]
+
+
+@pytest.mark.parametrize("damage, resum", _DAMAGE_CASES)
+def test_compare_with_damaged_entries_equals_a_cold_run(tmp_path, damage, resum):
+    from logcheck.compare import compare_groups
+
+    groups = _synthetic_groups(tmp_path / "logs")
+    kw = dict(analyzer="logcheck.compare.synthetic:synthetic_analyzer", jobs=1, model=False, n_boot=200, n_perm=200)
+    cold = compare_groups(groups, "0.92", {"seed": 0}, cache=ResultCache(enabled=False), **kw).to_dict()
+    warm = compare_groups(groups, "0.92", {"seed": 0}, cache=ResultCache(), **kw).to_dict()
+    assert warm["run"]["analysed"] == 6
+    entries = sorted((tmp_path / "cache-root" / "results").glob("*/*.json"))
+    assert len(entries) == 6
+    for p in entries[::2]:  # damage every other entry
+        e = json.loads(p.read_text(encoding="utf-8"))
+        _ENTRY_DAMAGE[damage](e)
+        if resum and isinstance(e.get("result"), dict):
+            e["content_sha256"] = content_sha256(e.get("kind"), e["result"])
+        p.write_text(json.dumps(e), encoding="utf-8")
+    again = compare_groups(groups, "0.92", {"seed": 0}, cache=ResultCache(), **kw).to_dict()
+    assert again["run"]["cache"]["corrupt"] == 3 and again["run"]["analysed"] == 3 and again["run"]["cached"] == 3
+    assert _numbers(again) == _numbers(cold)
+    # the damaged entries were replaced by good ones
+    last = compare_groups(groups, "0.92", {"seed": 0}, cache=ResultCache(), **kw).to_dict()
+    assert last["run"]["cached"] == 6 and last["run"]["cache"]["corrupt"] == 0
+    assert _numbers(last) == _numbers(cold)
+
+
+@pytest.mark.parametrize("payload", [{}, {"per_channel": {}}, {"per_channel": None}, {"status": "ok"}])
+def test_emptied_model_prediction_entry_is_recomputed(tmp_path, monkeypatch, payload):
+    """The model's cached predictions: a damaged entry is a miss (recomputed), not a crash or a wrong number."""
+    import logcheck.compare.core as core
+
+    calls = []
+
+    def fake_model_task(preset, path, overrides, phase, density, method):
+        calls.append((phase, density))
+        return "ok", {"per_channel": {c: -0.1 * density - 0.01 * len(phase) for c in
+                                      ("x", "y", "z", "roll", "pitch", "yaw")}, "status": "ok", "warnings": []}
+
+    monkeypatch.setattr(core, "model_task", fake_model_task)
+    groups = _synthetic_groups(tmp_path / "logs")
+    first = core.model_predictions(groups, "0.92", {}, cache=ResultCache(), jobs=1)
+    n = len(calls)
+    assert n == 6 and first["groups"]
+    cached = core.model_predictions(groups, "0.92", {}, cache=ResultCache(), jobs=1)
+    assert len(calls) == n and cached == first
+    entries = [p for p in (tmp_path / "cache-root" / "results").glob("*/*.json")
+               if json.loads(p.read_text())["kind"] == "model"]
+    assert len(entries) == 6
+    e = json.loads(entries[0].read_text())
+    e["result"] = payload
+    e["content_sha256"] = content_sha256("model", payload)
+    entries[0].write_text(json.dumps(e))
+    c = ResultCache()
+    again = core.model_predictions(groups, "0.92", {}, cache=c, jobs=1)
+    assert len(calls) == n + 1 and c.corrupt == 1
+    assert again == first

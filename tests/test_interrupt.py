@@ -1,0 +1,233 @@
+"""Interrupted runs: a killed or Ctrl-C'd ``analyze`` / ``compare`` leaves no worker running and no half output.
+
+Each test starts ``logcheck`` as a separate process (its own session, as a
+shell job would be), waits until it has worker processes (or, for the
+report-writing case, until its temporary output folder appears), then
+either SIGKILLs it or sends SIGINT to its whole process group (what Ctrl-C
+in a terminal does).  Checked: every worker it had ends soon after; the
+output folder is absent, the old complete one or a new complete one (its
+ownership marker lists every file and says complete); Ctrl-C exits 130 with
+one line and no traceback; the next run removes what a killed run left.
+
+The waits below are liveness bounds (generous, the machine may be busy),
+not timings.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from conftest import SAMPLE_LOGS
+
+pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc to find worker processes")
+
+LOGCHECK = [sys.executable, "-m", "logcheck"]
+#: how long a worker may outlive its killed parent (it checks four times a second; the kernel signal is immediate)
+ORPHAN_BOUND_S = 15.0
+
+
+def _ppid_map() -> dict[int, int]:
+    out = {}
+    for d in os.listdir("/proc"):
+        if not d.isdigit():
+            continue
+        try:
+            with open(f"/proc/{d}/stat") as fh:
+                st = fh.read()
+        except OSError:
+            continue
+        out[int(d)] = int(st.rsplit(")", 1)[1].split()[1])
+    return out
+
+
+def _descendants(pid: int) -> set[int]:
+    ppids = _ppid_map()
+    found, frontier = set(), {pid}
+    while frontier:
+        nxt = {c for c, p in ppids.items() if p in frontier and c not in found}
+        found |= nxt
+        frontier = nxt
+    return found
+
+
+def _running(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            state = fh.read().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state not in ("Z", "X")
+
+
+def _wait_for(cond, timeout: float, what: str):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        v = cond()
+        if v:
+            return v
+        time.sleep(0.1)
+    raise AssertionError(f"timed out after {timeout:.0f} s waiting for {what}")
+
+
+def _start(args, cwd, env_extra=None) -> subprocess.Popen:
+    env = dict(os.environ)
+    env.update(env_extra or {})
+    return subprocess.Popen(LOGCHECK + list(args), cwd=cwd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            start_new_session=True, text=True)
+
+
+def _interrupt(proc: subprocess.Popen, how: str) -> None:
+    if how == "kill":
+        proc.kill()
+    else:  # Ctrl-C in a terminal: SIGINT to the whole foreground process group
+        os.killpg(proc.pid, signal.SIGINT)
+
+
+def _old_output(folder: Path) -> None:
+    from logcheck._atomic import atomic_output_dir
+
+    with atomic_output_dir(folder) as d:
+        (d / "results.json").write_text('{"old": true}\n')
+
+
+def _state(folder: Path) -> str:
+    """'absent', 'old' or 'new' for a complete output folder; fails on anything half-written."""
+    from logcheck._atomic import output_entries, read_marker
+
+    if not folder.exists():
+        return "absent"
+    marker = read_marker(folder)
+    assert marker is not None and marker["complete"] is True, f"{folder}: no complete ownership marker"
+    assert output_entries(folder) == sorted(marker["files"]), f"{folder}: files do not match its marker"
+    if (folder / "results.json").is_file() and json.loads((folder / "results.json").read_text()) == {"old": True}:
+        return "old"
+    return "new"
+
+
+def _temporaries(parent: Path) -> list[str]:
+    return sorted(p.name for p in parent.iterdir() if p.name.startswith(".tmp-"))
+
+
+def _check_interrupted(proc, how, workers):
+    """Wait for the interrupted run; every worker gone; Ctrl-C gives 130 and one line."""
+    try:
+        out, err = proc.communicate(timeout=120)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        out, err = proc.communicate()
+        raise AssertionError(f"logcheck did not end within 120 s after SIG{'KILL' if how == 'kill' else 'INT'}: {err}")
+    _wait_for(lambda: not any(_running(w) for w in workers), ORPHAN_BOUND_S,
+              f"the workers {sorted(w for w in workers if _running(w))} to end after their parent")
+    if how == "kill":
+        assert proc.returncode == -signal.SIGKILL
+    else:
+        assert proc.returncode == 130, err
+        assert err.strip().splitlines()[-1] == "logcheck: interrupted", err
+        assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
+
+
+@pytest.mark.parametrize("how", ["kill", "ctrl-c"])
+def test_interrupted_analyze_leaves_no_workers_and_the_old_output(tmp_path, how):
+    out = tmp_path / "report"
+    _old_output(out)
+    log = SAMPLE_LOGS / "sim_d092_s1.bin"
+    proc = _start(["analyze", str(log), "-o", str(out), "--force", "--jobs", "2", "-q"], tmp_path)
+    try:
+        workers = _wait_for(lambda: _descendants(proc.pid), 300, "analyze to start its worker processes")
+        time.sleep(0.5)
+        workers |= _descendants(proc.pid)
+        _interrupt(proc, how)
+        _check_interrupted(proc, how, workers)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert _state(out) == "old"
+    assert _temporaries(tmp_path) == []
+
+
+_SLOW = '''
+import time
+
+from logcheck.compare.synthetic import synthetic_analyzer
+
+
+def slow(path, options=None):
+    time.sleep(120)
+    return synthetic_analyzer(path, options)
+'''
+
+
+def _synthetic_groups(folder: Path) -> list[str]:
+    import numpy as np
+
+    from logcheck.compare.synthetic import write_synthetic_log
+
+    rng = np.random.default_rng(3)
+    base = {"x": 0.42, "y": 0.45, "z": 0.37, "roll": 0.025, "pitch": 0.03, "yaw": 0.02}
+    for label, scale in (("light", 1.0), ("heavy", 1.2)):
+        for i in range(3):
+            flights = [{p: {c: float(v * scale * (1 + 0.03 * rng.standard_normal())) for c, v in base.items()}
+                        for p in ("takeoff", "hover", "landing")} for _ in range(2)]
+            write_synthetic_log(folder / f"{label}_{i}.json", flights)
+    return ["-g", f"0.92={folder}/light_*.json", "-g", f"1.84={folder}/heavy_*.json"]
+
+
+@pytest.mark.parametrize("how", ["kill", "ctrl-c"])
+def test_interrupted_compare_leaves_no_workers_and_the_old_output(tmp_path, how):
+    (tmp_path / "slowmod.py").write_text(_SLOW)
+    groups = _synthetic_groups(tmp_path / "logs")
+    out = tmp_path / "cmp"
+    _old_output(out)
+    proc = _start(["compare", *groups, "--analyzer", "slowmod:slow", "--jobs", "2", "--no-cache", "--no-model",
+                   "-o", str(out), "--force", "-q"], tmp_path, {"PYTHONPATH": str(tmp_path)})
+    try:
+        workers = _wait_for(lambda: len(_descendants(proc.pid)) >= 2 and _descendants(proc.pid), 120,
+                            "compare to start its two workers")
+        _interrupt(proc, how)
+        _check_interrupted(proc, how, workers)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert _state(out) == "old"
+    assert _temporaries(tmp_path) == []
+
+
+def test_compare_killed_while_writing_then_rerun(tmp_path):
+    """SIGKILL at the moment the report folder is being written: old or new complete, never half; the next run tidies up."""
+    groups = _synthetic_groups(tmp_path / "logs")
+    out = tmp_path / "cmp"
+    _old_output(out)
+    args = ["compare", *groups, "--analyzer", "logcheck.compare.synthetic:synthetic_analyzer", "--jobs", "1",
+            "--no-cache", "--no-model", "-o", str(out), "--force", "-q", "--n-boot", "200", "--n-perm", "200"]
+    outcomes = []
+    for _ in range(3):
+        proc = _start(args, tmp_path)
+        try:
+            caught = _wait_for(lambda: _temporaries(tmp_path) or proc.poll() is not None, 300,
+                               "compare to start writing its report")
+            if proc.poll() is None:
+                proc.kill()
+            proc.communicate(timeout=60)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+        outcomes.append((caught is True, _state(out)))
+        assert outcomes[-1][1] in ("old", "new")
+    # a complete run afterwards removes the temporary folders the killed runs left
+    done = subprocess.run(LOGCHECK + args, cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    assert _state(out) == "new"
+    assert _temporaries(tmp_path) == []
+    # the killed runs did leave their temporary folder (else this test never saw a kill mid-write)
+    assert any(not finished for finished, _ in outcomes), outcomes
