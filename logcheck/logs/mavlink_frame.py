@@ -120,10 +120,12 @@ def crc_x25(u8: np.ndarray, start: np.ndarray, length: np.ndarray, extra: np.nda
     ex_all = np.asarray(extra, dtype=np.uint8)[order]
     res = np.empty(m, dtype=np.uint16)
     # passes of at most `chunk` packets whose lengths are within a factor 2 (the byte matrix is the longest's width)
-    halves = np.searchsorted(-ln_all, -(ln_all // 2), side="right")
+    # (few packets: one pass, fewer numpy calls matter more than the matrix's width)
+    small = m * (int(ln_all[0]) + 2) <= 1 << 20
+    halves = None if small else np.searchsorted(-ln_all, -(ln_all // 2), side="right")
     c0 = 0
     while c0 < m:
-        c1 = int(min(m, c0 + chunk, max(int(halves[c0]), c0 + 1)))
+        c1 = m if small else int(min(m, c0 + chunk, max(int(halves[c0]), c0 + 1)))
         res[c0:c1] = _crc_sorted(u8, st_all[c0:c1], ln_all[c0:c1], ex_all[c0:c1])
         c0 = c1
     out[order] = res
