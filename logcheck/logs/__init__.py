@@ -108,7 +108,8 @@ def _read_bytes(path: Path, limit: int | None = None):
                     return mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ)
                 except (OSError, ValueError):
                     pass
-            return fh.read(MAX_LOG_BYTES + 1 if limit is None else limit)
+            # never read(MAX_LOG_BYTES): that reserves the whole bound up front
+            return fh.read(st.st_size + 1 if limit is None else min(limit, st.st_size + 1))
     except FileNotFoundError:
         raise input_error(path, "no such file", LogFormatError) from None
     except PermissionError:

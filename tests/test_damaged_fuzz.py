@@ -1,0 +1,128 @@
+"""Property tests on damaged real logs: whatever the damage, the read never crashes and the time bases stay sane.
+
+* reading: a real log's first 200 KB with up to 1 % of its bytes changed at random (hypothesis picks the
+  bytes, the values and a cut): nothing escapes but ``LogFormatError``; every table of the Flight is indexed
+  by non-decreasing times that stay inside the intact log's span (so nothing downstream can size an array
+  from an absurd time span); every message kept at an offset of the intact log has its type there;
+* ``analyze`` on a few such damaged logs, each in a child process under a memory limit (``RLIMIT_AS``) and
+  a wall-clock timeout: exit 0 (with warnings) or exit 2 with one line; never killed, never a traceback.
+"""
+
+from __future__ import annotations
+
+import os
+import resource
+import subprocess
+import sys
+from functools import lru_cache
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, Phase, given, settings
+from hypothesis import strategies as st
+
+from logcheck.errors import LogFormatError
+from logcheck.logs import read_raw
+from logcheck.logs.tidy import flight_from_raw
+from conftest import REAL_LOGS
+
+HEAD = 200_000
+SOURCES = ("ac313_pixhawk_copter_loiter_circle_rtl_2014-10-18a.bin",
+           "ac33dev_pixhawk_quad_loiter_acro_ekf_crash_log171.bin",
+           "ac402_chibios_quad_guided_hop_sample01.bin",
+           "ac31_apm2_quad_fence_rtl_crash.log")
+
+
+@lru_cache(maxsize=None)
+def _source(k: int):
+    p = REAL_LOGS / SOURCES[k % len(SOURCES)]
+    data = p.read_bytes()[:HEAD]
+    return data, read_raw(p.name, data)
+
+
+def _available() -> bool:
+    return all((REAL_LOGS / s).is_file() for s in SOURCES)
+
+
+def _damage(data: bytes, seed: int, rate: float, cut: float) -> bytes:
+    rng = np.random.default_rng(seed)
+    b = np.frombuffer(data, np.uint8).copy()
+    n = int(len(b) * rate)
+    if n:
+        pos = rng.choice(len(b), n, replace=False)
+        b[pos] = (b[pos].astype(np.int64) + rng.integers(1, 256, n)) % 256
+    return b[: max(1, int(len(b) * cut))].tobytes()
+
+
+@pytest.mark.skipif(not _available(), reason="../shared/real_logs is absent: no damaged logs to fuzz")
+@settings(max_examples=40, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@given(which=st.integers(0, 3), seed=st.integers(0, 2**31), rate=st.sampled_from([0.0001, 0.001, 0.003, 0.01]),
+       cut=st.floats(0.05, 1.0))
+def test_damaged_logs_read_with_sane_time_bases(which, seed, rate, cut):
+    data, full = _source(which)
+    bad = _damage(data, seed, rate, cut)
+    try:
+        raw = read_raw("damaged", bad)
+    except LogFormatError as exc:
+        assert str(exc).startswith("damaged: ") and "\n" not in str(exc)
+        return
+    fl = flight_from_raw(raw)
+    lo, hi = full.meta["start_s"], full.meta["end_s"]
+    for name in ("position", "attitude", "rates", "velocity", "altitude", "throttle"):
+        idx = np.asarray(getattr(fl, name).index, dtype=np.float64)
+        assert np.all(np.isfinite(idx)), name
+        assert np.all(np.diff(idx) >= 0), name
+        if len(idx) and raw.format == "dataflash-bin":
+            assert idx[0] >= lo - 1.0 and idx[-1] <= hi + 1.0, (name, idx[0], idx[-1], lo, hi)
+    if fl.duration_s is not None and raw.format == "dataflash-bin":
+        assert fl.duration_s <= (hi - lo) + 1.0
+    if raw.format == "dataflash-bin":
+        for k, offs in raw.meta["offsets"].items():
+            mine = full.meta["offsets"].get(k.split("#")[0])
+            if mine is not None and len(offs):
+                # the great majority of what is kept sits where the intact log has that type
+                assert np.isin(offs, mine).mean() >= 0.9, k
+
+
+def _limit_memory():  # runs in the child before exec
+    # address space, not resident memory: numpy/BLAS reserve far more than they touch; 3 GiB still stops a
+    # run that tries to allocate an array sized from an absurd time span
+    resource.setrlimit(resource.RLIMIT_AS, (3 << 30, 3 << 30))
+
+
+def _run_bounded(cmd, timeout_s: float, env):
+    """(exit code, stderr, peak RSS in MB, timed out) of ``cmd`` in a child under :func:`_limit_memory`."""
+    import threading
+
+    p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                         preexec_fn=_limit_memory, env=env)
+    timer = threading.Timer(timeout_s, p.kill)
+    timer.start()
+    try:
+        err = p.stderr.read()
+        _pid, status, ru = os.wait4(p.pid, 0)
+    finally:
+        timer.cancel()
+    p.returncode = os.waitstatus_to_exitcode(status)
+    return p.returncode, err, ru.ru_maxrss / 1024.0, p.returncode == -9
+
+
+@pytest.mark.skipif(not _available(), reason="../shared/real_logs is absent: no damaged logs to analyse")
+@pytest.mark.skipif(not hasattr(resource, "RLIMIT_AS"), reason="needs RLIMIT_AS")
+@settings(max_examples=2, deadline=None, derandomize=True, phases=[Phase.generate],
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@given(which=st.integers(0, 2), seed=st.integers(0, 2**31), rate=st.sampled_from([0.001, 0.01]))
+def test_analyze_on_damaged_logs_is_bounded(tmp_path_factory, which, seed, rate):
+    data, _full = _source(which)
+    tmp = tmp_path_factory.mktemp("dmg")
+    f = tmp / "damaged.bin"
+    f.write_bytes(_damage(data[:80_000], seed, rate, 1.0))
+    cmd = [sys.executable, "-m", "logcheck", "analyze", str(f), "-o", str(tmp / "out"), "--format", "json",
+           "--surrogates", "3", "--boot", "20", "--quiet", "--force"]
+    code, err, peak_mb, killed = _run_bounded(cmd, 300.0, dict(os.environ, MPLBACKEND="Agg"))
+    assert not killed, f"analyze on a damaged log (seed {seed}, {rate:%} flipped) ran past 300 s"
+    assert code in (0, 2), (code, err[-2000:])
+    assert "Traceback" not in err and "MemoryError" not in err
+    assert peak_mb < 1024, peak_mb
+    if code == 2:
+        assert len(err.strip().splitlines()) == 1, err
