@@ -21,6 +21,10 @@ pymavlink (``DFReader_binary`` + ``recv_msg`` loop for ``.bin``,
   each message is the reader's offset after it minus the message length.
 * ``.tlog``: per message type ``min(damaged count, intact count)``, summed.
 
+For a cut ``.bin`` the reference is the intact file's messages that end
+before the cut (what a perfect reader can keep); for a cut ``.tlog`` it is the
+whole intact file (so the figure is also the fraction before the cut).
+
 Each read runs under a wall-clock alarm (``--timeout``, default 60 s; a read
 still running is a *hang*); any exception other than logcheck's one-line
 ``LogFormatError`` is a *crash*.  The output prints, per file and flip rate,
@@ -238,6 +242,11 @@ def main(argv=None) -> int:
                     ref = {k: max(v, pref.get(k, 0)) for k, v in ref.items()} | \
                           {k: v for k, v in pref.items() if k not in ref}
             n_ref = len(ref) if isinstance(ref, set) else sum(ref.values())
+            lengths = {}
+            if is_bin:
+                from logcheck.logs import read_raw
+
+                lengths = {k: v["length"] for k, v in read_raw(path).meta["formats"].items()}
             for label, rate in damages:
                 ours, theirs, secs, notes = [], [], [], []
                 for seed in range(args.seeds):
@@ -252,10 +261,13 @@ def main(argv=None) -> int:
                     elif k1 == "hang":
                         hangs += 1
                         notes.append(f"seed {seed} hang")
-                    ours.append(kept(ref, got))
+                    want = ref
+                    if rate is None and is_bin:  # a cut keeps at most the messages that end before it
+                        want = {(k, o) for (k, o) in ref if o + lengths.get(k, 0) <= len(bad)}
+                    ours.append(kept(want, got))
                     if not args.no_pymavlink:
                         k2, got2, _n2, _dt2 = read_pymavlink(f, is_bin)
-                        theirs.append(kept(ref, got2))
+                        theirs.append(kept(want, got2))
                         if k2 != "ok":
                             notes.append(f"seed {seed} pymavlink {k2}")
                 summary.setdefault(label, []).append((path.name, is_bin, ours, theirs))
