@@ -150,10 +150,21 @@ def _decode_strings(col: np.ndarray) -> np.ndarray:
     out = np.empty(len(col), dtype=object)
     if len(col) == 0:
         return out
-    uniq, inv = np.unique(col, return_inverse=True)
-    dec = np.empty(len(uniq), dtype=object)
-    dec[:] = [b.split(b"\x00", 1)[0].decode("ascii", errors="replace") for b in uniq.tolist()]
-    out[:] = dec[inv.reshape(-1)]
+    width = col.dtype.itemsize
+    raw = np.ascontiguousarray(col).view(np.uint8).reshape(len(col), width)
+    # plain rows (ASCII, no NUL before the end of the text) decode in one numpy pass; numpy's S type already
+    # drops the trailing NULs
+    odd = (raw >= 0x80).any(axis=1)
+    if width > 1:
+        odd |= ((raw[:, :-1] == 0) & (raw[:, 1:] != 0)).any(axis=1)
+    plain = ~odd
+    if plain.any():
+        out[plain] = col[plain].astype(f"U{width}").astype(object)
+    if odd.any():
+        uniq, inv = np.unique(col[odd], return_inverse=True)
+        dec = np.empty(len(uniq), dtype=object)
+        dec[:] = [b.split(b"\x00", 1)[0].decode("ascii", errors="replace") for b in uniq.tolist()]
+        out[odd] = dec[inv.reshape(-1)]
     return out
 
 
