@@ -47,16 +47,22 @@ Automatic choices (all reported)
 
 Validation (``tests/test_statespace.py``; numbers measured there)
 -----------------------------------------------------------------
-* Henon map (a = 1.4, b = 0.3) from (x, y), 5000 iterates: 0.419, -1.624
-  per iteration (Sprott 2003) recovered to 0.02 and 0.03, sum ln 0.3 to 0.02;
+* Henon map (a = 1.4, b = 0.3) from (x, y), 5000 iterates: 0.4192, -1.6232
+  per iteration (Sprott 2003) measured as 0.415, -1.613 (errors 0.004,
+  0.011); the sum, ln 0.3 = -1.204, as -1.198;
 * Lorenz (10, 28, 8/3) from (x, y, z) at dt = 0.01, 20 000 samples:
-  0.906, 0, -14.57 recovered to 0.1, 0.1 and 1.5 (the contracting exponent
-  is the hard one for local maps: at the chosen step it is a contraction by
-  e^-1.5 per map, fitted over neighbourhoods where the flow is curved);
-* a noise-driven linear stable system (4 states, dt = 0.1 s, 6000 samples):
-  the real parts of its eigenvalues to 0.05 1/s;
-* the sum of the exponents equals the mean trace of the Jacobian (for the
-  linear system, the trace of its matrix) to the same tolerances.
+  0.906, 0, -14.57 measured as 0.865, 0.038, -14.63 (0.04, 0.04, 0.06); the
+  sum (the constant trace of the Jacobian, -41/3) to 0.05; with 1 % noise on
+  every state (10 000 samples) the step becomes 16 samples and the spectrum
+  0.73, 0.12, -16.5;
+* a noise-driven linear stable system (4 states, eigenvalues -0.2 +- i,
+  -0.5, -1.0, a random non-orthogonal basis; dt = 0.1 s, 6000 samples):
+  -0.183, -0.213, -0.453, -1.114, i.e. the real parts to 0.02, 0.01, 0.05
+  and 0.11 1/s; the sum (the trace, -1.9) to 0.06.  A global VAR(1) fit of
+  the same samples is 0.08 off on the fastest pole: that error is sampling,
+  not the method.
+
+The tests' tolerances are about three times these errors.
 
 Limits: the state must be (close to) the whole state (hidden controller
 states make a measured state non-Markov; the estimator then measures the
