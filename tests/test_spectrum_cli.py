@@ -135,3 +135,17 @@ def test_cable_shift_measured_like_the_model():
         shifts.append(meas[1] - meas[0])
     assert all(dm < -0.02 for dm in shifts)
     assert 0.25 < np.mean(shifts) / dp < 3.0
+
+
+def test_climb_and_descent_have_a_near_neutral_exponent():
+    """Take-off and landing are not fixed points: the model has an exponent 0 along the path
+    (tests/test_closed_loop.py); the measured leading exponent's CI reaches to about 0 as well
+    (measured: take-off -0.12 [-0.28, -0.006], landing -0.09 [-0.23, +0.003]) while the next are clearly negative."""
+    from logcheck.spectrum_log import log_spectrum
+
+    r = log_spectrum(SAMPLES / "sim_d092_s1.bin", phases=["takeoff", "landing"], model=False, sysid=False,
+                     n_boot=300)
+    for p in r.phases:
+        m = p.measured
+        assert m.ci_high[0] > -0.05 and m.exponents[0] > -0.3
+        assert m.ci_high[1] < -0.3
