@@ -15,6 +15,7 @@ not timings.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -78,10 +79,22 @@ def _wait_for(cond, timeout: float, what: str):
 
 
 def _start(args, cwd, env_extra=None) -> subprocess.Popen:
+    """Start logcheck in its own session; output goes to files (an orphan holding a pipe cannot block the test)."""
     env = dict(os.environ)
     env.update(env_extra or {})
-    return subprocess.Popen(LOGCHECK + list(args), cwd=cwd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+    cwd = Path(cwd)
+    n = len(list(cwd.glob("run*.err")))
+    err = open(cwd / f"run{n}.err", "w+")
+    proc = subprocess.Popen(LOGCHECK + list(args), cwd=cwd, env=env, stdout=subprocess.DEVNULL, stderr=err,
                             start_new_session=True, text=True)
+    proc.err_file = err
+    return proc
+
+
+def _stderr(proc) -> str:
+    proc.err_file.flush()
+    proc.err_file.seek(0)
+    return proc.err_file.read()
 
 
 def _interrupt(proc: subprocess.Popen, how: str) -> None:
@@ -119,13 +132,21 @@ def _temporaries(parent: Path) -> list[str]:
 def _check_interrupted(proc, how, workers):
     """Wait for the interrupted run; every worker gone; Ctrl-C gives 130 and one line."""
     try:
-        out, err = proc.communicate(timeout=120)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        out, err = proc.communicate()
-        raise AssertionError(f"logcheck did not end within 120 s after SIG{'KILL' if how == 'kill' else 'INT'}: {err}")
-    _wait_for(lambda: not any(_running(w) for w in workers), ORPHAN_BOUND_S,
-              f"the workers {sorted(w for w in workers if _running(w))} to end after their parent")
+        try:
+            proc.wait(timeout=120)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+            raise AssertionError(f"logcheck did not end within 120 s after SIG{'KILL' if how == 'kill' else 'INT'}: "
+                                 f"{_stderr(proc)}") from None
+        _wait_for(lambda: not any(_running(w) for w in workers), ORPHAN_BOUND_S,
+                  f"the workers {sorted(w for w in workers if _running(w))} to end after their parent")
+    finally:
+        for w in workers:  # never leave an orphan of a failed check behind
+            if _running(w):
+                with contextlib.suppress(OSError):
+                    os.kill(w, signal.SIGKILL)
+    err = _stderr(proc)
     if how == "kill":
         assert proc.returncode == -signal.SIGKILL
     else:
@@ -217,7 +238,7 @@ def test_compare_killed_while_writing_then_rerun(tmp_path):
                                "compare to start writing its report")
             if proc.poll() is None:
                 proc.kill()
-            proc.communicate(timeout=60)
+            proc.wait(timeout=60)
         finally:
             if proc.poll() is None:
                 proc.kill()
@@ -225,8 +246,13 @@ def test_compare_killed_while_writing_then_rerun(tmp_path):
         outcomes.append((caught is True, _state(out)))
         assert outcomes[-1][1] in ("old", "new")
     # a complete run afterwards removes the temporary folders the killed runs left
-    done = subprocess.run(LOGCHECK + args, cwd=tmp_path, capture_output=True, text=True, timeout=600)
-    assert done.returncode == 0, done.stderr
+    done = _start(args, tmp_path)
+    try:
+        assert done.wait(timeout=600) == 0, _stderr(done)
+    finally:
+        if done.poll() is None:
+            done.kill()
+            done.wait()
     assert _state(out) == "new"
     assert _temporaries(tmp_path) == []
     # the killed runs did leave their temporary folder (else this test never saw a kill mid-write)
