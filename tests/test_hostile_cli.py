@@ -71,7 +71,7 @@ CASES = [
     # model
     ("model-density-huge", ["model", "--density", "1e308"], "--density"),
     ("model-density-nan", ["model", "--density", "nan"], "--density"),
-    ("model-density-negative", ["model", "--density", "-1"], "--density"),
+    ("model-density-negative", ["model", "--density", "-1"], "density"),
     ("model-too-many-densities", ["model", *[a for i in range(21) for a in ("--density", f"{0.5 + 0.05 * i:g}")]],
      "--density"),
     ("model-plot-below-a-file", ["model", "--plot", "afile/x.png"], "afile"),

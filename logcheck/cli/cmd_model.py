@@ -21,7 +21,7 @@ def model_cmd(
     params_path: Optional[Path] = typer.Option(None, "--params", help="Parameter TOML file (may set base = \"<preset>\")."),
     phase: str = typer.Option("all", "--phase", help="takeoff, hover, landing or all."),
     density: Optional[List[float]] = typer.Option(None, "--density", help="Cable density in g/cm^3 (repeatable; the first is the baseline). Default: the parameter set's list.",
-                                                  callback=bounded_float("--density", 0.0, 30.0)),
+                                                  callback=bounded_float("--density", float("-inf"), 30.0)),  # sign: load_params
     method: str = typer.Option("spectrum", "--method", help="spectrum (full sorted Benettin/QR spectrum) or paper (the paper's procedure)."),
     variant: str = typer.Option("consistent", "--variant", help="Model variant: consistent (Newton-Euler) or paper (Eq. (23) as printed)."),
     json_out: bool = typer.Option(False, "--json", help="Print JSON."),
