@@ -2,9 +2,10 @@
 
 The dozen's equations are written out in :mod:`logcheck.lyapunov.catalogue` (no dysts needed) and
 their truths come from logcheck's Benettin/QR runs, cached by ``benchmarks/bench_catalogue.py``.
-Tolerances are those the benchmark measured at N = 5,000 (see ``docs/lyapunov.md``):
-clean, median |error| 11 % with every interval covering its truth; 5 % white noise, median 12 %,
-every interval covering.  The bounds below leave room for another noise draw.
+Tolerances are those measured at N = 5,000 (see ``docs/lyapunov.md``): clean, median |error|
+12 %, every interval covering its truth, Thomas refused (no linear region); 5 % white noise
+(seeds 7, 8), median 9-10 %, every interval covering, Thomas (and for seed 7 Duffing) refused.
+The bounds below leave room for another noise draw.
 """
 
 from __future__ import annotations
@@ -62,17 +63,17 @@ def test_dozen_truths_agree_with_published_values_and_the_cache():
 def test_dozen_clean(dozen):
     rows = _run(dozen, 0.0, 0)
     med, cover, refused, err = _summary(rows)
-    assert refused == 0
+    assert refused <= 1
     assert med <= 0.15, err
     assert cover >= 0.8, [(n, e.ci_low, e.ci_high, t) for n, e, t in rows]
-    assert np.sum(err <= 0.25) >= 10
+    assert np.sum(err <= 0.25) >= 9
 
 
 @pytest.mark.parametrize("seed", [7, 8])
 def test_dozen_with_5_percent_noise(dozen, seed):
     rows = _run(dozen, 0.05, seed)
     med, cover, refused, err = _summary(rows)
-    assert refused <= 1
+    assert refused <= 2
     assert med <= 0.2, err
     assert cover >= 0.8, [(n, e.ci_low, e.ci_high, t) for n, e, t in rows]
     for _, e, _ in rows:

@@ -463,15 +463,15 @@ def _noise_treatment(est, params, scalar, lag: int, noise) -> float:
     reduction (:func:`~logcheck.lyapunov.noise.reduce_noise`) did no better
     (see that module).
     """
-    from .noise import noise_level
+    from .noise import FLATNESS, noise_level
 
     if noise == "none" or noise is None or lag <= 1:
         params["noise_method"] = "none" if lag > 1 else "none (map: lag 1)"
         return 0.0
     sd = float(scalar.std())
     if noise == "auto":
-        eta = noise_level(scalar) / sd
-        params["noise_method"] = "auto (high-order differences)"
+        eta = noise_level(scalar, flatness=FLATNESS) / sd
+        params["noise_method"] = "auto (high-order differences, flatness test)"
     else:
         eta = float(noise)
         if not (math.isfinite(eta) and eta >= 0):

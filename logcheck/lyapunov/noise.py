@@ -46,31 +46,51 @@ import math
 
 import numpy as np
 
-__all__ = ["noise_level", "reduce_noise"]
-
-_BINOM = {1: 2.0, 2: 6.0, 3: 20.0, 4: 70.0, 5: 252.0}
+__all__ = ["noise_level", "difference_scales", "reduce_noise"]
 
 
-def noise_level(x, orders=(2, 3, 4)) -> float:
+def difference_scales(x, orders=range(1, 7)) -> np.ndarray:
+    """``sqrt(var(diff(x, k)) / C(2k, k))`` for each order ``k``: the white-noise SD each order implies."""
+    a = np.asarray(x, dtype=np.float64)
+    out = []
+    for k in orders:
+        d = np.diff(a, n=int(k))
+        out.append(math.sqrt(max(float(np.mean((d - d.mean()) ** 2)), 0.0) / math.comb(2 * int(k), int(k))))
+    return np.asarray(out)
+
+
+#: The difference scales of orders 4..6 must be this flat (``s6 / s4``) for the series to count
+#: as carrying white noise (see :func:`noise_level`).
+FLATNESS = 0.85
+
+
+def noise_level(x, orders=(2, 3, 4), flatness: float | None = None) -> float:
     """Standard deviation of additive white noise on a smooth, densely sampled series (same unit as ``x``).
 
-    An upper bound in general (the signal adds to every difference): for a map
-    or a coarsely sampled flow it returns roughly the signal's own scale, so use
-    it only for flows sampled at >= ~10 points per period.
+    For white noise of SD ``s`` every order ``k`` of :func:`difference_scales`
+    gives ``s``; a smooth signal's share falls with ``k``.  The estimate is the
+    smallest scale over ``orders``.  With ``flatness`` given, the series must
+    also look noisy: the scales of orders 4..6 must have levelled off
+    (``s6 / s4 >= flatness``), else 0 is returned.  This keeps flows that are
+    merely rough at the sampling rate (fast spikes: Lu-Chen, Wang-Sun,
+    Lorenz-96 at 30 samples per dysts period, whose scales still fall at
+    order 6) from being taken for noisy; measured at 30 samples per period:
+    ``s6 / s4`` is 0.36-0.65 for clean Lorenz, Rucklidge, Sprott E, Laser,
+    Finance, Qi-Chen, Sprott B and 0.72-0.81 for the rough ones (0.87-0.90 for
+    Sakarya and Hindmarsh-Rose, which do get smoothed), against 0.83-1.0 with 5 %
+    white noise.
 
     Checked (``tests/test_lyapunov_noise.py``): Lorenz x at 30 samples per
-    period with 0, 5 and 10 % white noise gives 0.3 %, 5.0 %, 10.0 % of the std
-    (within 10 % relative of the noise added above 2 %).
+    period with 3, 5 and 10 % white noise gives the added level within 12 %
+    relative; the clean series gives 1.4 % (0 with ``flatness``).
     """
     a = np.asarray(x, dtype=np.float64)
     if a.ndim != 1 or a.size < 20:
         raise ValueError("noise_level needs a 1-D series of at least 20 samples")
-    best = math.inf
-    for k in orders:
-        d = np.diff(a, n=int(k))
-        v = float(np.mean((d - d.mean()) ** 2)) / _BINOM[int(k)]
-        best = min(best, math.sqrt(max(v, 0.0)))
-    return best
+    sc = difference_scales(a, range(1, 7))
+    if flatness is not None and not (sc[3] > 0 and sc[5] / sc[3] >= flatness):
+        return 0.0
+    return float(min(sc[int(k) - 1] for k in orders))
 
 
 def _centred_embedding(a: np.ndarray, half: int, step: int) -> tuple[np.ndarray, int]:
