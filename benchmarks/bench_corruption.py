@@ -204,6 +204,7 @@ def main(argv=None) -> int:
     global TIMEOUT
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--seeds", type=int, default=10)
+    ap.add_argument("--first-seed", type=int, default=0)
     ap.add_argument("--rates", default="0.01,0.1,1", help="flip rates in percent, comma-separated")
     ap.add_argument("--files", default="*", help="glob over ../shared/real_logs (default: every .bin and .tlog)")
     ap.add_argument("--no-pymavlink", action="store_true")
@@ -249,7 +250,7 @@ def main(argv=None) -> int:
                 lengths = {k: v["length"] for k, v in read_raw(path).meta["formats"].items()}
             for label, rate in damages:
                 ours, theirs, secs, notes = [], [], [], []
-                for seed in range(args.seeds):
+                for seed in range(args.first_seed, args.first_seed + args.seeds):
                     bad = flip(data, rate, seed) if rate is not None else cut(data, seed)
                     f = Path(tmp) / (path.stem + path.suffix)
                     f.write_bytes(bad)

@@ -282,3 +282,43 @@ def test_textsafe_rules():
     from logcheck.report.tables import csv_text
 
     assert csv_text(["a"], [["=cmd\x1b"]]).splitlines()[1] == "'=cmd\\x1b"
+
+
+def _bench():
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    import bench_corruption
+
+    return bench_corruption
+
+
+@pytest.mark.parametrize("name", [AC313, AC33, "ac33dev_pxf_quad_nogps_althold_land_2014-10-20.bin",
+                                  "ac402_chibios_quad_guided_hop_sample01.bin"])
+def test_short_corruption_benchmark_meets_the_targets(name, tmp_path):
+    """benchmarks/bench_corruption.py in short: 2 seeds; 0.1 % flipped keeps >= 99 %, 1 % keeps >= 95 %."""
+    bc = _bench()
+    p, data, full = _intact(name)
+    kind, ref, _n, _t = bc.read_logcheck(p)
+    assert kind == "ok"
+    for rate, target in ((0.1, 0.99), (1.0, 0.95)):
+        for seed in (11, 12):
+            f = tmp_path / f"{rate}-{seed}.bin"
+            f.write_bytes(bc.flip(data, rate, seed))
+            kind, got, _n, _t = bc.read_logcheck(f)
+            assert kind == "ok", kind
+            assert bc.kept(ref, got) >= target, (rate, seed, bc.kept(ref, got))
+
+
+def test_short_corruption_benchmark_against_pymavlink(tmp_path):
+    """On the same damaged file (0.1 % flipped), logcheck keeps at least what pymavlink keeps."""
+    bc = _bench()
+    p, data, full = _intact(AC313)
+    _k, ref, _n, _t = bc.read_logcheck(p)
+    f = tmp_path / "flipped.bin"
+    f.write_bytes(bc.flip(data, 0.1, 3))
+    _k, ours, _n, _t = bc.read_logcheck(f)
+    _k2, theirs, _n2, _t2 = bc.read_pymavlink(f, True)
+    assert bc.kept(ref, ours) >= bc.kept(ref, theirs)
+    assert bc.kept(ref, ours) >= 0.99

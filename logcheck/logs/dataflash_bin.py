@@ -65,7 +65,7 @@ _COL_CHARS = set(range(0x20, 0x7F))
 
 
 class _Fmt:
-    __slots__ = ("type", "name", "length", "format", "columns", "declared_length", "note")
+    __slots__ = ("type", "name", "length", "format", "columns", "declared_length", "note", "dist")
 
     def __init__(self, type_, name, length, fmt, columns, declared_length):
         self.type = type_
@@ -75,6 +75,7 @@ class _Fmt:
         self.columns = columns
         self.declared_length = declared_length
         self.note = None  # what was repaired, when the definition comes from a damaged record
+        self.dist = None  # for a repair from the known layouts: characters changed (+ name penalty)
 
     def key(self):
         return (self.name, self.format, tuple(self.columns))
@@ -200,6 +201,8 @@ def repair_fmt_body(body: bytes) -> tuple[list[_Fmt], list[str]]:
         if ch not in _NAME_CHARS:
             break
         cut += chr(ch)
+    # a name's NUL terminator hit by a flip reads as one more character ("IMU\0" -> "IMUL")
+    prefixes = {name[:k] for k in range(1, len(name))} if name_ok else set()
     # a record that is valid as found may be a layout this table does not know: repair it only when it is
     # within 3 characters of a known one; a record that is not valid as found may be further off
     limit = 3 if (name_ok and fmt_ok and cols is not None) else 8
@@ -207,7 +210,7 @@ def repair_fmt_body(body: bytes) -> tuple[list[_Fmt], list[str]]:
     for cand, layouts in KNOWN_LAYOUTS.items():
         if cand == name and name_ok:
             pen = 0
-        elif cand == cut and cut != name:
+        elif (cand == cut and cut != name) or cand in prefixes:
             pen = 1
         elif len(cand) == len(name) and _hamming(cand, name) == 1:
             pen = 2
@@ -219,22 +222,23 @@ def repair_fmt_body(body: bytes) -> tuple[list[_Fmt], list[str]]:
                 options.append((d + pen, pen, cand, f, c))
     options.sort(key=lambda x: (x[0], x[1]))
     out: list[_Fmt] = []
-    if options:
-        best_d = options[0][0]
-        tied = {(o[2], o[3], o[4]) for o in options if o[0] == best_d}
-        if len(tied) == 1:
-            _d, _pen, nm, f, c = options[0]
-            what = []
-            if nm != name:
-                what.append(f"name {name!r} -> {nm!r}")
-            if f != fmt_s:
-                what.append(f"format {fmt_s!r} -> {f!r}")
-            if c != cols_text:
-                what.append("columns")
-            fx = _make_fmt(mtype, nm, f, c, declared)
-            fx.note = (f"damaged FMT for {nm} (type {mtype}) repaired from the known ArduPilot layout "
-                       f"({', '.join(what)})")
-            out.append(fx)
+    seen_opts = set()
+    for d_tot, _pen, nm, f, c in options:
+        if (nm, f, c) in seen_opts or len(seen_opts) >= 8:
+            continue
+        seen_opts.add((nm, f, c))
+        what = []
+        if nm != name:
+            what.append(f"name {name!r} -> {nm!r}")
+        if f != fmt_s:
+            what.append(f"format {fmt_s!r} -> {f!r}")
+        if c != cols_text:
+            what.append("columns")
+        fx = _make_fmt(mtype, nm, f, c, declared)
+        fx.note = (f"damaged FMT for {nm} (type {mtype}) repaired from the known ArduPilot layout "
+                   f"({', '.join(what)})")
+        fx.dist = d_tot
+        out.append(fx)
     if name_ok and fmt_ok:
         cols_s = cols if cols is not None else "".join(chr(c) if c in _COL_CHARS else "_" for c in cols_b)
         f = _make_fmt(mtype, name, fmt_s, cols_s, declared)
@@ -412,7 +416,7 @@ def _chain_count(hdr, order, starts, t: int, length: int) -> int:
 
 
 def _fmt_table(buf: np.ndarray, data: bytes, hdr: np.ndarray, htype: np.ndarray, warnings: list[str],
-               fmt_notes: list[str], release=None):
+               fmt_notes: list[str], release=None, extra: np.ndarray | None = None):
     """The FMT table of a log: type -> :class:`_Fmt`, cross-checked against the spacing of the messages.
 
     Candidates are every ``A3 95 80`` header, every position whose type byte is
@@ -439,6 +443,8 @@ def _fmt_table(buf: np.ndarray, data: bytes, hdr: np.ndarray, htype: np.ndarray,
         if release is not None and len(q):
             release(int(q[0]), int(q[-1]) + 2)
     cand = np.union1d(cand, p80[one])
+    if extra is not None and len(extra):  # FMT records the chain walk found with a damaged header
+        cand = np.union1d(cand, extra.astype(np.int64))
     # cheap vectorised look at the body: first name char and first format char must be plausible
     cand = cand[cand + FMT_LEN <= n]
     if len(cand):
@@ -456,6 +462,8 @@ def _fmt_table(buf: np.ndarray, data: bytes, hdr: np.ndarray, htype: np.ndarray,
     n_bad = 0
     capped = False
     declared_types: set[int] = set()  # Type byte of every FMT record examined, valid or not
+    types_at: dict[int, int] = {}  # position -> Type byte of the records examined
+    records = []
     for p in cand.tolist():
         body = data[p + 3 : p + FMT_LEN]
         got = by_body.get(body)
@@ -465,13 +473,37 @@ def _fmt_table(buf: np.ndarray, data: bytes, hdr: np.ndarray, htype: np.ndarray,
                 continue
             got = repair_fmt_body(body)
             by_body[body] = got
-        declared_types.add(body[0])
+        if all(c in _NAME_CHARS for c in body[2:4]):  # looks like a real FMT record, not garbage
+            declared_types.add(body[0])
+        types_at[p] = body[0]
         defs, _why = got
         if not defs:
             n_bad += 1
             continue
-        hdr_ok = data[p : p + 3] == b"\xa3\x95\x80"
-        for rank, d in enumerate(defs):  # rank 0: the most likely reading of this record
+        records.append((p, defs, data[p : p + 3] == b"\xa3\x95\x80"))
+    # one name, one type: records are settled from the most certain (intact) to the least (most repaired);
+    # a repair never gives a name that a more certain record already gave to another type, and among the
+    # repairs of a record only the closest survive - when they disagree on the name, none does
+    def certainty(rec):
+        d0 = rec[1][0]
+        return 0 if (d0.note is None and rec[2]) else 1 + (d0.dist if d0.dist is not None else 0)
+
+    taken: dict[str, int] = {}
+    settled: dict[int, list[_Fmt]] = {}
+    for k in sorted(range(len(records)), key=lambda i: certainty(records[i])):
+        p, defs, hdr_ok = records[k]
+        rep = [d for d in defs if d.dist is not None and taken.get(d.name, d.type) == d.type]
+        if rep:
+            best_d = min(d.dist for d in rep)
+            rep = [d for d in rep if d.dist == best_d]
+            if len({d.name for d in rep}) > 1 or len({d.key() for d in rep}) > 1:
+                rep = []
+        defs = rep[:1] + [d for d in defs if d.dist is None]
+        settled[k] = defs
+        if defs:
+            taken.setdefault(defs[0].name, defs[0].type)
+    for k, (p, _defs, hdr_ok) in enumerate(records):
+        for rank, d in enumerate(settled[k]):  # rank 0: the most likely reading of this record
             seen_order.append((p, d, (-rank, int(hdr_ok)), [d.note] if d.note else []))
     if capped:
         warnings.append(f"more than {_MAX_FMT_BODIES} distinct FMT records; the rest were not examined")
@@ -506,40 +538,60 @@ def _fmt_table(buf: np.ndarray, data: bytes, hdr: np.ndarray, htype: np.ndarray,
             conflicts += 1
             for o in opts[1:]:
                 if o[0] == 0 and o[3].key() != best[3].key():
-                    loose.append((o[3], o[4]))
+                    loose.append((o[3], o[4], seen_order[-o[2]][0]))
         if best[0] == 0:
             # no message of its type confirms it: its Type byte may be damaged (a definition of a type
             # with no messages at all is also normal; such a one only moves to a type whose own FMT
             # record is nowhere in the file, see below)
-            loose.append((best[3], best[4] + ([] if counts_all[t] > 0 else ["unused"])))
+            loose.append((best[3], best[4] + ([] if counts_all[t] >= 10 else ["unused"]), seen_order[-best[2]][0]))
     # orphan types: messages that chain among themselves but no definition; adopt a loose definition
     counts = np.diff(starts)
-    used_names = {f.name for t, f in fmts.items() if not any(f is lf for lf, _ in loose)}
+    used_names = {f.name for t, f in fmts.items() if not any(f is lf for lf, _, _ in loose)}
+
+    def evidence(p: int, o: int, own: int) -> int:
+        """How well the record at ``p`` fits type ``o``: (the message right after it is of type ``o`` - 4.x
+        writes an FMT just before the first message of its type; minus the distance of ``o`` to the types
+        of its neighbours in an FMT block; whether it fits ``o`` better than its own type ``own``)."""
+        nxt = p + FMT_LEN
+        follows = nxt + 3 <= n and buf[nxt] == 0xA3 and buf[nxt + 1] == 0x95 and buf[nxt + 2] == o
+        near = [types_at[q] for q in (p - FMT_LEN, p + FMT_LEN) if q in types_at]
+
+        def fit(t):
+            return min(abs(t - x) for x in near) if near else 999
+
+        return (int(follows), -fit(o), int(follows or fit(o) < fit(own)))
     best_score = {t: opts[0][0] for t, opts in per_type.items()}
     orphans = [t for t in np.flatnonzero(counts >= 10).tolist()
                if t not in fmts or (t != FMT_TYPE and best_score.get(t, 0) < 0.3 * counts[t])]
     adopted = 0
     for o in orphans:
-        best = None
-        for f, nts in loose:
-            if "unused" in nts and o in declared_types:
-                continue  # the orphan's own record is there (damaged beyond repair): do not guess
+        ranked = []
+        for f, nts, pos in loose:
+            ev = evidence(pos, o, f.type) if pos >= 0 else (0, -999, 0)
+            if "unused" in nts and (o in declared_types or ev[2] == 0):
+                # a definition of a type without messages is normal; it moves only when the orphan's own
+                # record is nowhere and the record's place in the file says it belongs to the orphan
+                continue
             sc = score(o, f.length)
             # a real type has many messages that chain; stray headers made by flipped type bytes do not
-            if counts[o] >= 10 and sc >= 0.7 * counts[o] and (best is None or sc > best[0]):
-                best = (sc, f, nts)
+            if counts[o] >= 10 and sc >= 0.7 * counts[o]:
+                ranked.append((sc, ev, f, nts))
+        ranked.sort(key=lambda x: (x[0], x[1]), reverse=True)
+        best = None
+        if ranked and (len(ranked) == 1 or ranked[0][:2] != ranked[1][:2] or ranked[0][2].name == ranked[1][2].name):
+            best = (ranked[0][0], ranked[0][2], ranked[0][3])
         if best is not None and best[1].name not in used_names:
             f = best[1]
             old_t = f.type
             if fmts.get(old_t) is f:
                 del fmts[old_t]
             prev = fmts.get(o)
-            if prev is not None and not any(prev is lf for lf, _ in loose):
-                loose.append((prev, []))
+            if prev is not None and not any(prev is lf for lf, _, _ in loose):
+                loose.append((prev, [], -1))
             nf = _Fmt(o, f.name, f.length, f.format, f.columns, f.declared_length)
             fmts[o] = nf
             used_names.add(f.name)
-            loose = [(lf, x) for lf, x in loose if lf is not f]
+            loose = [(lf, x, q) for lf, x, q in loose if lf is not f]
             adopted += 1
             notes_out.extend(x for x in best[2] if x != "unused")
             notes_out.append(f"FMT for {f.name} declares type {old_t} but its messages are type {o} "
@@ -556,7 +608,7 @@ def _fmt_table(buf: np.ndarray, data: bytes, hdr: np.ndarray, htype: np.ndarray,
     if conflicts:
         warnings.append(f"{conflicts} message type(s) with conflicting FMT definitions; kept the one the spacing "
                         "of the messages confirms")
-    return fmts, n_bad
+    return fmts, n_bad, cand
 
 
 def _walk(buf: np.ndarray, hdr: np.ndarray, htype: np.ndarray, lens: np.ndarray, n: int):
@@ -636,6 +688,10 @@ def _walk(buf: np.ndarray, hdr: np.ndarray, htype: np.ndarray, lens: np.ndarray,
     def node_at(p: int) -> int:
         i = int(np.searchsorted(npos, p))
         return i if i < N and npos[i] == p else -1
+
+    def undefined_at(p: int) -> bool:
+        """A header of a type the log uses often but defines nowhere starts at ``p``."""
+        return p + 3 <= n and buf[p] == 0xA3 and buf[p + 1] == 0x95 and bool(common_undefined[buf[p + 2]])
 
     def guess_type(p: int, prev_t: int):
         """(type, next position) for a message at ``p`` whose type byte is doubtful."""
@@ -726,6 +782,9 @@ def _walk(buf: np.ndarray, hdr: np.ndarray, htype: np.ndarray, lens: np.ndarray,
             if n - fixed < 3:
                 break
             k = node_at(fixed)
+            if k < 0:  # an undefined type follows: resume at the next start after it
+                i = int(np.searchsorted(starts_ok, int(np.searchsorted(npos, fixed))))
+                k = int(starts_ok[i]) if i < len(starts_ok) else N
             continue
         if hdr_at_e:
             ranges.append((k, m))  # the next header is intact but of no defined type: this message is whole
@@ -894,10 +953,9 @@ def read_dataflash_bin(path: Path, data: bytes) -> RawLog:
 
     # -- FMT table, cross-checked against the spacing of the messages ----
     fmt_notes: list[str] = []
-    fmts, n_bad_fmt = _fmt_table(buf, data, hdr, htype, warnings, fmt_notes, release)
+    n_warn = len(warnings)
+    fmts, n_bad_fmt, examined = _fmt_table(buf, data, hdr, htype, warnings, fmt_notes, release)
     release()
-    if fmt_notes:
-        raw.meta["fmt_repairs"] = fmt_notes
     lens = np.zeros(256, dtype=np.int64)
     for t, f in fmts.items():
         lens[t] = f.length
@@ -905,6 +963,20 @@ def read_dataflash_bin(path: Path, data: bytes) -> RawLog:
     # -- chain of accepted messages, with repairs of damaged headers ------
     apos, atyp, n_repaired = _walk(buf, hdr, htype, lens, n)
     release()
+    # an FMT record outside the FMT block (4.x writes one before the first message of its type) whose
+    # header was damaged is only found by the walk: read the table again with it, and walk again
+    found = np.setdiff1d(apos[atyp == FMT_TYPE].astype(np.int64), examined)
+    if len(found) and len(found) <= 4096:
+        del warnings[n_warn:]
+        fmts, n_bad_fmt, examined = _fmt_table(buf, data, hdr, htype, warnings, fmt_notes, release, extra=found)
+        lens = np.zeros(256, dtype=np.int64)
+        for t, f in fmts.items():
+            lens[t] = f.length
+        apos, atyp, n_repaired = _walk(buf, hdr, htype, lens, n)
+        release()
+    del examined
+    if fmt_notes:
+        raw.meta["fmt_repairs"] = fmt_notes
     del htype
     if n_repaired:
         warnings.append(f"{n_repaired} message(s) with a damaged header recovered (sync or type byte repaired "
