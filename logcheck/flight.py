@@ -8,7 +8,12 @@ Conventions (every table follows them):
 * local tangent frame: ``x_m`` north, ``y_m`` east, ``z_m`` up = height above
   home, metres;
 * angles in radians, rates in rad/s, speeds in m/s;
-* column names carry their unit suffix (``_m``, ``_rad``, ``_rad_s``, ``_m_s``).
+* column names carry their unit suffix (``_m``, ``_rad``, ``_rad_s``, ``_m_s``);
+* damaged data is flagged, not served: timestamps off the time base of their
+  neighbours and of their type are dropped by the readers (so every index
+  spans at most the log's real time), samples beyond physical bounds or not
+  finite are NaN, non-finite parameters are left out of ``params``; each is
+  counted in ``warnings``.
 
 This module owns the *contract*; the readers in :mod:`logcheck.logs` produce
 raw per-message tables and :func:`read_flight` turns them into a ``Flight``.
@@ -61,9 +66,11 @@ class Flight:
     landed_state : pandas.DataFrame
         MAVLink EXTENDED_SYS_STATE landed_state changes (``time_s, landed_state``
         as a name); empty when the log has none.
-    messages : dict[str, pandas.DataFrame]
+    messages : Mapping[str, pandas.DataFrame]
         Raw per-message-type tables (DataFlash type name or MAVLink message name),
         index ``time_s``, format-character scaling applied, field names as logged.
+        A read-only mapping whose frames are built on first access (a log has
+        up to two hundred types; a command uses a few).
     message_counts : dict[str, int]
         Exactly how many messages of each type are in the file.
     params : dict[str, float]
