@@ -71,14 +71,20 @@ __all__ = [
     "resolve_cable_density",
 ]
 
-SCHEMA = "logcheck.analysis/1"
+SCHEMA = "logcheck.analysis/2"
 
-#: Channels analysed in every phase, in report order.
-CHANNELS = ("x", "y", "z", "roll", "pitch", "yaw")
-#: Phases that get exponents (the paper's three stages).
-ANALYSED_PHASES = ("takeoff", "hover", "landing")
+from .series import (  # noqa: E402  (re-exported: the per-phase series rules live in one place)
+    DEFAULT_PREPROCESSING,
+    HOLD_FRACTION,
+    HOLD_REGULARITY,
+    PREPROCESSING_METHODS,
+    PREPROCESSING_WHY as _PREPROCESSING_WHY,
+    preprocess,
+)
+from .series import regular_holds as _regular_holds  # noqa: E402
+from .vocabulary import ALL_CHANNELS, ANALYSED_PHASES, CHANNEL_UNITS as _UNITS, CHANNELS, EXTRA_CHANNELS  # noqa: E402
 
-#: (Flight table attribute, column) of each channel.
+#: (Flight table attribute, column) of each channel of the per-phase linear-region estimate.
 _SOURCES = {
     "x": ("position", "x_m"),
     "y": ("position", "y_m"),
@@ -87,43 +93,8 @@ _SOURCES = {
     "pitch": ("attitude", "pitch_rad"),
     "yaw": ("attitude", "yaw_rad"),
 }
-_UNITS = {"x": "m", "y": "m", "z": "m", "roll": "rad", "pitch": "rad", "yaw": "rad"}
-
-#: Preprocessing methods: what is removed from the phase's series before embedding.
-PREPROCESSING_METHODS = {
-    "none": "used as logged",
-    "demean": "mean removed",
-    "detrend": "least-squares straight line removed",
-    "diff": "first difference (per-sample increment), then mean removed",
-}
-
-#: Per-channel default (see docs/analysis.md for the reasoning).  Yaw is always
-#: unwrapped before its method is applied.
-DEFAULT_PREPROCESSING = {
-    "x": "detrend",
-    "y": "detrend",
-    "z": "detrend",
-    "roll": "demean",
-    "pitch": "demean",
-    "yaw": "detrend",
-}
-
-_PREPROCESSING_WHY = {
-    "x": "horizontal position drifts within a phase (wind, GPS walk, slow repositioning); a linear trend is removed so "
-         "that the exponent measures divergence around the trajectory, not the drift itself",
-    "y": "as x",
-    "z": "takeoff and landing are ramps in altitude; removing the straight line leaves the fluctuation about the climb "
-         "or descent (in hover it removes the mean and any slow drift)",
-    "roll": "attitude is held near a trim angle by the controller: only the offset (trim, sensor bias) is removed",
-    "pitch": "as roll",
-    "yaw": "heading is unwrapped (no 2 pi jumps) and a linear trend removed, since a vehicle may turn slowly in a phase",
-}
-
-#: A series whose fraction of exactly repeated consecutive values exceeds this is
-#: treated as sample-and-hold upsampled: only the samples where it changes are kept.
-HOLD_FRACTION = 0.3
-#: Share of value runs that must have the same length for the repeats to count as sample-and-hold.
-HOLD_REGULARITY = 0.8
+#: Fewest uniform samples of one phase for the automatic linear-region estimate (lambda_max) of that phase alone.
+LINEAR_REGION_MIN_SAMPLES = 500
 #: Points kept in the JSON for displacement and timeline curves.
 MAX_CURVE_POINTS = 500
 MAX_TIMELINE_POINTS = 1500
@@ -179,8 +150,21 @@ class AnalysisOptions:
     use_truth_sidecar : bool
         Read the cable density from ``<log>.truth.json`` when present.
     min_samples : int
-        Fewest uniform samples a channel needs in a phase (passed to the
-        estimator as ``min_n``; shorter phases get a reason instead of a number).
+        Fewest pooled reference points (pairs of neighbours that both reach the
+        short horizon, for the chosen m and horizon) a local-stability estimate
+        needs; fewer get a reason saying how many there are.
+    linear_region_min_samples : int
+        Fewest uniform samples of one phase for its own automatic linear-region
+        estimate (``lambda_max`` of the per-phase entry, the estimator's ``min_n``).
+    local_surrogates : int, optional
+        Surrogates per null (IAAFT and AR-residual) of each local-stability
+        estimate; default by pooled size (:data:`logcheck.stability.SURROGATE_STEPS`).
+    estimator_config : str or dict, optional
+        TOML (or an earlier ``results.json``), or the dict itself (``{phase: {channel:
+        choice}}``, as ``compare`` passes it), fixing the local-stability
+        parameters per (phase, channel) (:func:`logcheck.stability.read_estimator_config`).
+    segment : dict, optional
+        Segmentation thresholds (:class:`logcheck.phases.SegmentParams` keys).
     jobs : int
         Worker processes for the per-(phase, channel) tasks (0 or None: all
         cores).  Does not change the numbers, so it is not part of :meth:`to_dict`.
@@ -201,7 +185,11 @@ class AnalysisOptions:
     model_method: str = "spectrum"
     preprocessing: dict[str, str] | None = None
     use_truth_sidecar: bool = True
-    min_samples: int = 500
+    min_samples: int = 10
+    linear_region_min_samples: int = LINEAR_REGION_MIN_SAMPLES
+    local_surrogates: int | None = None
+    estimator_config: str | dict | None = None
+    segment: dict[str, Any] | None = None
     jobs: int = 1
 
     def __post_init__(self) -> None:
@@ -215,12 +203,23 @@ class AnalysisOptions:
             if v < 0 or v > 10_000:
                 raise LogcheckError(f"{name}: {v} is out of range (0..10000)")
             setattr(self, name, v)
+        for name, lo, hi in (("min_samples", 1, 10_000_000), ("linear_region_min_samples", 2, 10_000_000)):
+            v = int(getattr(self, name))
+            if not lo <= v <= hi:
+                raise LogcheckError(f"{name}: {v} is out of range ({lo}..{hi})")
+            setattr(self, name, v)
+        if self.local_surrogates is not None:
+            v = int(self.local_surrogates)
+            if not 0 <= v <= 999:
+                raise LogcheckError(f"local_surrogates: {v} is out of range (0..999)")
+            self.local_surrogates = v
         self.jobs = resolve_jobs(self.jobs)
         if self.preprocessing:
-            bad = {k: v for k, v in self.preprocessing.items() if k not in CHANNELS or v not in PREPROCESSING_METHODS}
+            bad = {k: v for k, v in self.preprocessing.items()
+                   if k not in ALL_CHANNELS or v not in PREPROCESSING_METHODS}
             if bad:
                 raise LogcheckError(f"preprocessing: unknown channel or method in {bad} "
-                                    f"(channels {', '.join(CHANNELS)}; methods {', '.join(PREPROCESSING_METHODS)})")
+                                    f"(channels {', '.join(ALL_CHANNELS)}; methods {', '.join(PREPROCESSING_METHODS)})")
 
     def channel_preprocessing(self) -> dict[str, str]:
         out = dict(DEFAULT_PREPROCESSING)
@@ -235,6 +234,8 @@ class AnalysisOptions:
         d["cable_sha256"] = _file_digest(self.cable_path)
         d["params_sha256"] = _file_digest(self.params_path)
         d["phases_override_sha256"] = _file_digest(self.phases_override)
+        d["estimator_config_sha256"] = (None if isinstance(self.estimator_config, dict)
+                                        else _file_digest(self.estimator_config))
         return d
 
     @classmethod
@@ -253,7 +254,7 @@ class AnalysisOptions:
 
 @dataclass
 class AnalysisResult:
-    """The analysis of one log; :meth:`to_dict` is the ``results.json`` layout (schema ``logcheck.analysis/1``)."""
+    """The analysis of one log; :meth:`to_dict` is the ``results.json`` layout (schema ``logcheck.analysis/2``)."""
 
     data: dict[str, Any] = field(default_factory=dict)
     #: Wall-clock seconds per stage (``read``, ``segment``, ``estimate``) and per task
@@ -356,46 +357,6 @@ def channel_series(flight, channel: str, start_s: float, end_s: float):
         keep = np.r_[t[1:] != t[:-1], True]
         t, x = t[keep], x[keep]
     return t, x
-
-
-def preprocess(x, method: str):
-    """Apply one of :data:`PREPROCESSING_METHODS` to a uniformly sampled series."""
-    import numpy as np
-
-    x = np.asarray(x, dtype=float)
-    if method == "none":
-        return x.copy()
-    if method == "demean":
-        return x - x.mean()
-    if method == "detrend":
-        k = np.arange(x.size, dtype=float)
-        if x.size < 2:
-            return x - x.mean()
-        slope, icpt = np.polyfit(k, x, 1)
-        return x - (slope * k + icpt)
-    if method == "diff":
-        d = np.diff(x)
-        return d - d.mean() if d.size else d
-    raise ValueError(f"unknown preprocessing {method!r}")
-
-
-def _regular_holds(rep) -> bool:
-    """True when repeated values come in runs of one regular length >= 2 (a value held for k samples).
-
-    Upsampling by sample-and-hold repeats every value the same number of times
-    (e.g. 5 Hz GPS written at 10 Hz: runs of 2); quantisation of a slowly
-    changing signal gives runs of irregular length (1, 2, 3, 7, ...), which are
-    real data and are kept.
-    """
-    import numpy as np
-
-    starts = np.flatnonzero(~rep)
-    runs = np.diff(np.r_[starts, rep.size])
-    if runs.size < 4:
-        return False
-    counts = np.bincount(runs)
-    mode = int(np.argmax(counts))
-    return mode >= 2 and counts[mode] >= HOLD_REGULARITY * runs.size
 
 
 def _native_dt(t) -> float | None:
@@ -736,6 +697,159 @@ def _compare_channel(fl: dict, model_value) -> dict:
     return out
 
 
+def _local_stage(flight, seg_flights, opts: AnalysisOptions, prep: dict):
+    """Local-stability tasks of a log: ``(tasks, plan, choices)`` (see :mod:`logcheck.stability`)."""
+    from .logs.channels import log_channels
+    from .stability import (choose_estimators, collect_segments, local_tasks, parse_estimator_config,
+                            read_estimator_config)
+
+    channels = log_channels(flight)
+    segsets = collect_segments(channels, seg_flights)
+    if isinstance(opts.estimator_config, dict):  # inline (compare passes the choices shared by all groups)
+        config = parse_estimator_config(opts.estimator_config, "estimator_config")
+    else:
+        config = read_estimator_config(opts.estimator_config) if opts.estimator_config else None
+    choices = choose_estimators(segsets, prep, config, opts.min_samples)
+    tasks, plan = local_tasks(segsets, choices, prep, seed_for=lambda k: task_seed(opts.seed, k),
+                              n_boot=opts.n_boot, n_surrogates=opts.local_surrogates,
+                              workers=1 if opts.jobs > 1 else -1)
+    for key, entry in plan.items():
+        data = channels.get(key[1])
+        entry["native_rate_hz"] = None if data is None else data.rate_hz
+        entry["has_data"] = data is not None and len(data.t) > 1
+    return tasks, plan, choices
+
+
+def _no_local_reason(entry: dict, phase: str, ch: str) -> str:
+    if not entry.get("has_data"):
+        return f"the log has no {ch} data"
+    if entry["n_segments"] == 0:
+        return f"no usable {ch} samples in any {phase} phase"
+    notes = "; ".join(entry.get("notes") or [])
+    return f"no {ch} series could be prepared for the {phase} phases" + (f" ({notes})" if notes else "")
+
+
+def _local_cell(entry: dict, results: dict, key: str | None, phase: str, ch: str) -> dict:
+    from .stability import cell
+
+    if key is None:
+        reason = _no_local_reason(entry, phase, ch)
+        choice = entry.get("choice")
+        est = {"lambda_s": None, "lambda_s_ci": None, "lambda_l": None, "lambda_l_ci": None, "lambda_max": None,
+               "reason": reason, "reason_s": reason, "reason_l": reason,
+               "horizon_s_s": None if choice is None else list(choice.horizon_s),
+               "horizon_l_s": None if choice is None else list(choice.horizon_l),
+               "n_segments": entry["n_segments"], "n_segments_used": 0, "n_reference_points": 0,
+               "rate_hz": None if choice is None else 1.0 / choice.dt, "surrogate_p": None, "n_surrogates": 0}
+    else:
+        est = results.get(key) or {"lambda_s": None, "reason": "the estimator gave no value and no reason"}
+    out = cell(entry, est, _UNITS[ch])
+    out["native_rate_hz"] = entry.get("native_rate_hz")
+    return out
+
+
+#: Local-stability fields renamed when merged into a per-phase channel entry, whose own
+#: ``surrogate_p``, ``reason`` and ``lambda_max`` belong to the linear-region estimate of that phase.
+_LOCAL_RENAME = {"surrogate_p": "lambda_s_p", "q_value": "lambda_s_q", "significant": "lambda_s_significant",
+                 "fdr": "lambda_s_fdr", "n_surrogates": "lambda_s_n_surrogates", "surrogate_p_iaaft": "lambda_s_p_iaaft",
+                 "surrogate_p_ar": "lambda_s_p_ar", "divergence_curve": "local_divergence_curve"}
+_LOCAL_SKIP = {"lambda_max", "reason", "lambda_max_fit_s", "unit"}
+
+
+def _merge_local(entry: dict, loc: dict) -> None:
+    for k, v in loc.items():
+        if k in _LOCAL_SKIP:
+            continue
+        entry[_LOCAL_RENAME.get(k, k)] = v
+
+
+def _assemble_local(flights_out: list[dict], plan: dict, results: dict) -> dict:
+    """Place the local-stability results: per log (returned), per flight (``flights[i].pooled``) and
+    per phase (merged into ``flights[i].phases[j].channels``, see :data:`_LOCAL_RENAME`)."""
+    from .stability import apply_fdr
+
+    present = {p["phase"] for f in flights_out for p in f["phases"] if p["phase"] in ANALYSED_PHASES}
+    pooled: dict[str, dict] = {}
+    per_phase: dict[int, dict] = {}
+    for (phase, ch), entry in plan.items():
+        if phase not in present:
+            continue
+        pooled.setdefault(phase, {})[ch] = _local_cell(entry, results, entry["pooled"], phase, ch)
+        for fout in flights_out:
+            fi = fout["index"]
+            if not any(p["phase"] == phase for p in fout["phases"]):
+                continue
+            fout.setdefault("pooled", {}).setdefault(phase, {})[ch] = _local_cell(
+                entry, results, entry["flights"].get(fi), phase, ch)
+            for pout in fout["phases"]:
+                if pout["phase"] == phase and (ch in CHANNELS or entry.get("has_data")):
+                    k = entry["phases"].get((fi, pout["index"]))
+                    per_phase.setdefault(fi, {})[(pout["index"], ch)] = _local_cell(entry, results, k, phase, ch)
+    apply_fdr({(p, c): v for p, d in pooled.items() for c, v in d.items()})
+    for fout in flights_out:
+        apply_fdr({(p, c): v for p, d in (fout.get("pooled") or {}).items() for c, v in d.items()})
+        cells = per_phase.get(fout["index"], {})
+        apply_fdr(cells)
+        for pout in fout["phases"]:
+            if "channels" not in pout:
+                continue
+            for ch in ALL_CHANNELS:
+                loc = cells.get((pout["index"], ch))
+                if loc is None:
+                    continue
+                tgt = pout["channels"].setdefault(ch, {
+                    "lambda_max": None, "ci_low": None, "ci_high": None, "surrogate_p": None, "unit": _UNITS[ch],
+                    "reason": "the per-phase linear-region estimate covers the paper's six channels only"})
+                _merge_local(tgt, loc)
+    return pooled
+
+
+def _cell_summary(pooled: dict) -> dict:
+    """Counts of the log's pooled cells: with a number, with an interval, significant, refused, top reasons."""
+    from collections import Counter
+
+    cells = [c for d in pooled.values() for c in d.values()]
+    no_data = [c for c in cells if c.get("lambda_s") is None and not c.get("n_segments")]
+    why = Counter(str(c.get("reason_s") or c.get("reason") or "no reason given").split(" (")[0][:120]
+                  for c in cells if c.get("lambda_s") is None and c.get("n_segments"))
+    core = [c for p, d in pooled.items() for ch, c in d.items() if ch in CHANNELS]
+    return {
+        "scope": "pooled per log, every analysed phase type present x channel",
+        "total": len(cells),
+        "with_lambda_s": sum(c.get("lambda_s") is not None for c in cells),
+        "with_ci": sum(c.get("lambda_s_ci") is not None for c in cells),
+        "with_lambda_l": sum(c.get("lambda_l") is not None for c in cells),
+        "with_lambda_max": sum(c.get("lambda_max") is not None for c in cells),
+        "significant": sum(bool(c.get("significant")) for c in cells),
+        "no_data": len(no_data),
+        "refused": sum(c.get("lambda_s") is None for c in cells) - len(no_data),
+        "core_total": len(core),
+        "core_with_lambda_s": sum(c.get("lambda_s") is not None for c in core),
+        "top_reasons": [{"reason": r, "cells": n} for r, n in why.most_common(3)],
+    }
+
+
+def _local_parameters(opts: AnalysisOptions) -> dict:
+    from .lyapunov.pooled import LONG_HORIZON_PERIODS, MAX_REFERENCE_POINTS, SURROGATE_REFERENCE_POINTS
+    from .stability import FDR_Q, SURROGATE_STEPS
+
+    return {
+        "method": "pooled Rosenstein divergence over all segments of a phase type; lambda_S = OLS slope over "
+                  "[0, T], lambda_L over [%g T, %g T], T = mean period of the channel" % LONG_HORIZON_PERIODS,
+        "min_reference_points": opts.min_samples,
+        "n_boot": opts.n_boot,
+        "bootstrap": "units (segments; blocks of reference points within long segments) resampled with "
+                     "replacement, neighbours kept; percentile 95 % interval",
+        "surrogates": "IAAFT and AR-residual per segment, same parameters; p = larger of the two rank p-values",
+        "n_surrogates": opts.local_surrogates if opts.local_surrogates is not None else
+        {"by_pooled_samples": [[a, n] for a, n in SURROGATE_STEPS]},
+        "max_reference_points": MAX_REFERENCE_POINTS,
+        "surrogate_reference_points": SURROGATE_REFERENCE_POINTS,
+        "fdr": f"Benjamini-Hochberg at q = {FDR_Q} over the cells of each scope (log, flight, phases of a flight)",
+        "seed_derivation": "sha256(f'{seed}:{task key}')[:4] little-endian",
+    }
+
+
 def analyze_log(path, options: AnalysisOptions | dict | None = None, progress: ProgressFn | None = None) -> AnalysisResult:
     """Analyse the log at ``path`` (see the module docstring); bad input raises :class:`LogcheckError`."""
     from . import read_log
@@ -776,6 +890,7 @@ def analyze_flight(flight, options: AnalysisOptions | dict | None = None, progre
     from . import __version__
     from ._versions import versions
     from .phases import load_override, segment
+    from .stability import config_dict
 
     opts = _coerce_options(options)
     timings: dict[str, float] = {}
@@ -788,7 +903,7 @@ def analyze_flight(flight, options: AnalysisOptions | dict | None = None, progre
     t0 = time.perf_counter()
     _tick(progress, "segment", 0, 1)
     override = load_override(opts.phases_override) if opts.phases_override else None
-    seg = segment(flight, override=override)
+    seg = segment(flight, opts.segment or None, override=override)
     timings["segment"] = time.perf_counter() - t0
     _tick(progress, "segment", 1, 1)
     seg_params = _attr(seg, "parameters", {}) or {}
@@ -823,7 +938,7 @@ def analyze_flight(flight, options: AnalysisOptions | dict | None = None, progre
     # -- build the tasks --------------------------------------------------------------
     prep = opts.channel_preprocessing()
     lle_kwargs = {"lag": opts.lag, "m": opts.embedding_dimension, "theiler": opts.theiler,
-                  "n_surrogates": opts.n_surrogates, "n_boot": opts.n_boot, "min_n": opts.min_samples,
+                  "n_surrogates": opts.n_surrogates, "n_boot": opts.n_boot, "min_n": opts.linear_region_min_samples,
                   # One KD-tree thread per task when tasks run in parallel processes.
                   "workers": 1 if opts.jobs > 1 else -1}
     flights_out: list[dict] = []
@@ -858,7 +973,7 @@ def analyze_flight(flight, options: AnalysisOptions | dict | None = None, progre
                 pout["displacement_stats"] = {k: v for k, v in disp.items() if k.endswith("_m") and not isinstance(v, list)}
                 channels: dict[str, dict] = {}
                 for ch in CHANNELS:
-                    pre = prepare_channel(flight, ch, ps, pe, prep[ch], opts.min_samples)
+                    pre = prepare_channel(flight, ch, ps, pe, prep[ch], opts.linear_region_min_samples)
                     entry = {"lambda_max": None, "ci_low": None, "ci_high": None, "surrogate_p": None,
                              "reason": pre["reason"], "preprocessing": pre["preprocessing"],
                              "n_raw": pre["n_raw"], "hold_removed": pre["hold_removed"], "dt": pre["dt"],
@@ -885,10 +1000,13 @@ def analyze_flight(flight, options: AnalysisOptions | dict | None = None, progre
     elif opts.model:
         warnings.append("no cable density known: the model prediction is skipped")
 
+    # -- local stability: pooled segments, shared parameters -------------------------------
+    local, plan, choices = _local_stage(flight, seg_flights, opts, prep)
+
     # -- run ------------------------------------------------------------------------------
     t0 = time.perf_counter()
-    total = len(lle_tasks) + len(model_tasks)
-    results, task_times = _run_all(lle_tasks, model_tasks, opts.jobs, progress, total)
+    total = len(lle_tasks) + len(model_tasks) + len(local)
+    results, task_times = _run_all(lle_tasks, model_tasks, opts.jobs, progress, total, local)
     timings["estimate"] = time.perf_counter() - t0
     timings["tasks_cpu_s"] = {k: v for k, v in sorted(task_times.items())}
 
@@ -926,7 +1044,11 @@ def analyze_flight(flight, options: AnalysisOptions | dict | None = None, progre
                 pout["model"] = {"density_g_cm3": density, "per_channel": per, "spectrum": ms.get("spectrum")}
                 pout["comparison"] = {ch: _compare_channel(pout["channels"][ch], per.get(ch)) for ch in CHANNELS}
 
-    # Timeline (altitude) for the report.
+    pooled_out = _assemble_local(flights_out, plan, results)
+    cells = _cell_summary(pooled_out)
+
+    # Timeline (altitude, flight modes, the autopilot's events) for the report.
+    seg_dict = seg.to_dict() if hasattr(seg, "to_dict") else {}
     tz, z = _table_column(flight, "position", "z_m")
     okz = np.isfinite(tz) & np.isfinite(z)
     keep = _decimate(int(okz.sum()), MAX_TIMELINE_POINTS)
@@ -936,14 +1058,16 @@ def analyze_flight(flight, options: AnalysisOptions | dict | None = None, progre
                                   for i, sf in enumerate(seg_flights) for p in _phase_list(sf)]
                                  + [{"flight": None, "phase": "ground", "start_s": float(_attr(g, "start_s")),
                                      "end_s": float(_attr(g, "end_s"))} for g in (_attr(seg, "ground", []) or [])],
-                                 key=lambda q: q["start_s"])}
+                                 key=lambda q: q["start_s"]),
+                "modes": _jsonable(seg_dict.get("modes") or [])[:MAX_TIMELINE_POINTS],
+                "events": _jsonable(seg_dict.get("events") or [])[:MAX_TIMELINE_POINTS]}
 
     duration = getattr(flight, "duration_s", None)
     summary = {
         "vehicle": getattr(flight, "vehicle", None), "firmware": getattr(flight, "firmware", None),
         "frame": getattr(flight, "frame", None), "format": getattr(flight, "format", None),
         "duration_s": duration, "n_flights": len(seg_flights), "position_source": getattr(flight, "position_source", None),
-        "cable": cable, "warnings": warnings,
+        "cable": cable, "warnings": warnings, "cells": cells,
     }
     lyap_params = dict({k: v for k, v in lle_kwargs.items() if k != "workers"}, seed=opts.seed,
                        seed_derivation="sha256(f'{seed}:{task key}')[:4] little-endian",
@@ -962,9 +1086,12 @@ def analyze_flight(flight, options: AnalysisOptions | dict | None = None, progre
             "lyapunov": lyap_params,
             "preprocessing": {ch: (f"unwrap+{m}" if ch == "yaw" else m) for ch, m in prep.items()},
             "preprocessing_why": dict(_PREPROCESSING_WHY),
+            "local_stability": _local_parameters(opts),
             "model": model_info,
         },
         "flights": flights_out,
+        "pooled": pooled_out,
+        "estimator_config": config_dict(choices),
         "model": dict(model_info, density_g_cm3=density,
                       phases={k: _trim_history(v) for k, v in model_out.items()}),
         "timeline": timeline,
@@ -1010,7 +1137,9 @@ def resolve_jobs(jobs: int | None) -> int:
     return int(jobs)
 
 
-def _run_all(lle_tasks, model_tasks, jobs: int, progress, total):
+def _run_all(lle_tasks, model_tasks, jobs: int, progress, total, local_tasks=()):
+    from .stability import run_local_task
+
     results: dict[str, dict] = {}
     times: dict[str, float] = {}
     done = 0
@@ -1027,6 +1156,11 @@ def _run_all(lle_tasks, model_tasks, jobs: int, progress, total):
             results[key], times[key] = out, sec
             done += 1
             _tick(progress, "estimate", done, total)
+        for lt in local_tasks:
+            key, out, sec = run_local_task(*lt)
+            results[key], times[key] = out, sec
+            done += 1
+            _tick(progress, "estimate", done, total)
         return results, times
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
@@ -1039,12 +1173,14 @@ def _run_all(lle_tasks, model_tasks, jobs: int, progress, total):
         futs = {pool.submit(run_model_task, *mt): "model" for mt in model_tasks}
         for key, x, dt, kw in sorted(lle_tasks, key=lambda t: -len(t[1])):
             futs[pool.submit(run_lle_task, key, x, dt, kw, len(x) >= SPLIT_MIN_SAMPLES)] = "lle"
+        for lt in sorted(local_tasks, key=lambda t: -sum(len(a) for a in t[1])):
+            futs[pool.submit(run_local_task, *lt)] = "local"
         while futs:
             finished, _ = wait(list(futs), return_when=FIRST_COMPLETED)
             for fut in finished:
                 kind = futs.pop(fut)
                 res = fut.result()
-                if kind == "model":
+                if kind in ("model", "local"):
                     key, out, sec = res
                 elif kind == "lle":
                     key, out, sec, *rest = res
@@ -1112,7 +1248,7 @@ def write_report(result: AnalysisResult | dict, outdir, formats=("html", "pdf", 
 
 # ----------------------------------------------------------------------------- report assembly
 
-_CHANNEL_LABELS = {"x": "x (north)", "y": "y (east)", "z": "z (up)", "roll": "roll", "pitch": "pitch", "yaw": "yaw"}
+from .vocabulary import CHANNEL_LABELS as _CHANNEL_LABELS  # noqa: E402
 
 
 def _fmt(v, digits=3):
@@ -1163,6 +1299,96 @@ def _lambda_cell(ch: dict):
     return Cell(_fmt(lam))
 
 
+_LOCAL_READING = (
+    "Local dynamic stability. λ_S is the slope of the mean log divergence of nearest neighbours over a fixed, "
+    "declared short horizon (0 to one characteristic time T of the channel, its mean period), λ_L the slope over "
+    "a later window (2T to 5T); all segments of a phase type in the log (every hover piece, every takeoff) are "
+    "embedded separately and searched together, with the same parameters, as the gait-stability literature does for "
+    "short, noisy, closed-loop series (Dingwell & Cusumano 2000; Bruijn et al. 2013). λ_S is positive even for "
+    "noise, so it is shown beside the same quantity on surrogates (IAAFT and AR-residual) and the excess over the "
+    "larger of the two; a cell is significant only when both nulls are rejected and the Benjamini-Hochberg "
+    "q-value over the report's pooled cells is at most 0.05. Larger λ_S means faster local divergence (less "
+    "locally stable motion); compare it across flights and cables only under the same parameters (the estimator "
+    "configuration in results.json). λ_max is the automatic linear-region fit, meaningful for chaotic series and "
+    "usually absent for controlled flight."
+)
+
+
+def _ci_pair(v) -> str:
+    if not v or v[0] is None or v[1] is None:
+        return "\u2014"
+    return f"[{_fmt(v[0])}, {_fmt(v[1])}]"
+
+
+def _local_section(r, d: dict) -> None:
+    """The pooled local-stability results of the log: how to read them, a figure per phase and a table."""
+    from .report import Cell
+
+    F = _LAZY_FIGURES
+    pooled = d.get("pooled") or {}
+    r.heading("Local stability (pooled over the log)")
+    cells = (d.get("summary") or {}).get("cells") or {}
+    if not pooled:
+        r.paragraph("No takeoff, hover or landing phase: nothing to estimate.", style="warning")
+        return
+    r.paragraph(_LOCAL_READING, style="note")
+    r.paragraph(f"{cells.get('with_lambda_s', 0)} of {cells.get('total', 0)} cells have λ_S "
+                f"({cells.get('with_ci', 0)} with an interval); {cells.get('significant', 0)} significant after FDR "
+                f"control; {cells.get('refused', 0)} refused for too little data; {cells.get('no_data', 0)} without "
+                "data in the log.")
+    for ph in ANALYSED_PHASES:
+        chans = pooled.get(ph)
+        if not chans:
+            continue
+        names = [c for c in ALL_CHANNELS if c in chans]
+        vals = [chans[c].get("lambda_s") for c in names]
+        if any(v is not None for v in vals):
+            series = [{"label": "λ_S flight (95% CI)", "values": vals,
+                       "lo": [(chans[c].get("lambda_s_ci") or [None, None])[0] for c in names],
+                       "hi": [(chans[c].get("lambda_s_ci") or [None, None])[1] for c in names],
+                       "hollow": [not chans[c].get("significant") for c in names]},
+                      {"label": "λ_S IAAFT surrogates (mean)", "values": [chans[c].get("lambda_s_surrogate")
+                                                                              for c in names], "marker": "s"},
+                      {"label": "λ_S AR-residual surrogates (mean)",
+                       "values": [chans[c].get("lambda_s_surrogate_ar") for c in names], "marker": "^"}]
+            fig = F.exponent_errorbars([_CHANNEL_LABELS.get(c, c) for c in names], series,
+                                       title=f"{ph}: short-horizon exponent λ_S per channel")
+            r.figure(fig, f"{ph.capitalize()}, all segments of the log pooled: λ_S (1/s) with its 95% interval "
+                          "(hollow: not significant after FDR control) beside the surrogates' mean λ_S.", dpi=100)
+        else:
+            r.paragraph(f"{ph.capitalize()}: no channel has enough data for λ_S (reasons in the table).",
+                        style="warning")
+    rows = []
+    for ph in ANALYSED_PHASES:
+        for c in ALL_CHANNELS:
+            e = (pooled.get(ph) or {}).get(c)
+            if e is None:
+                continue
+            hs = e.get("horizon_s_s") or [None, None]
+            est = e.get("estimator") or {}
+            rows.append([
+                ph, _CHANNEL_LABELS.get(c, c),
+                Cell(_fmt(e.get("lambda_s")), mark=None if e.get("significant") or e.get("lambda_s") is None else "fail"),
+                _ci_pair(e.get("lambda_s_ci")), _fmt(e.get("lambda_s_surrogate")), _fmt(e.get("lambda_s_surrogate_ar")),
+                _fmt(e.get("lambda_s_excess")), _fmt(e.get("surrogate_p")), _fmt(e.get("q_value")),
+                _fmt(e.get("lambda_l")), _ci_pair(e.get("lambda_l_ci")), _fmt(e.get("lambda_max")),
+                f"{_fmt(hs[1], 3)}" if hs[1] is not None else "\u2014",
+                "\u2014" if not est else f"{est.get('m')} / {est.get('lag')}",
+                str(e.get("n_segments") or 0), str(e.get("n_reference_points") or 0),
+                _fmt(e.get("rate_hz"), 3), e.get("source") or "\u2014",
+                Cell(e.get("reason_s") or "", mark="na" if e.get("lambda_s") is None else None),
+            ])
+    r.table(["phase", "channel", "λ_S (1/s)", "95% CI", "IAAFT λ_S", "AR λ_S", "excess", "p", "q",
+             "λ_L (1/s)", "λ_L CI", "λ_max", "T (s)", "m / lag", "segments", "ref. points",
+             "rate (Hz)", "source", "reason"], rows,
+            caption="Pooled local-stability exponents per phase type and channel",
+            note="excess: λ_S minus the larger surrogate mean. p: the larger of the IAAFT and AR-residual rank "
+                 "p-values; q: Benjamini-Hochberg over these cells. † / red: not significant. T: the short "
+                 "horizon (one characteristic time). Grey: no estimate; the reason says how much data there is and "
+                 "how much is needed.",
+            align=["l", "l"] + ["r"] * 16 + ["l"])
+
+
 def _exponent_table(report, flight: dict, phase: dict) -> None:
     from .report import Cell
 
@@ -1175,6 +1401,8 @@ def _exponent_table(report, flight: dict, phase: dict) -> None:
             _CHANNEL_LABELS[ch], c.get("preprocessing", ""), _fmt(c.get("n"), 6) if c.get("n") is not None else "\u2014",
             _fmt(c.get("dt")), _lambda_cell(c), _ci(c),
             Cell(_fmt(p), mark="fail" if surrogate_fails(c) else None),
+            Cell(_fmt(c.get("lambda_s")), mark=None if c.get("lambda_s_significant") or c.get("lambda_s") is None
+                 else "fail"),
             _fmt(c.get("r_squared")),
             "\u2014" if c.get("embedding_dimension") is None else f"{c.get('embedding_dimension')} / {c.get('lag')}",
             "\u2014" if (fs is None or c.get("lambda_max") is None) else f"{_fmt(fs)}\u2013{_fmt(fe)}",
@@ -1183,7 +1411,8 @@ def _exponent_table(report, flight: dict, phase: dict) -> None:
                  mark="na" if c.get("reason") else None),
         ])
     report.table(
-        ["channel", "preprocessing", "n", "dt (s)", "\u03bb (1/s)", "95% CI", "surrogate p", "R\u00b2", "m / lag",
+        ["channel", "preprocessing", "n", "dt (s)", "\u03bb (1/s)", "95% CI", "surrogate p", "\u03bb_S (1/s)", "R\u00b2",
+         "m / lag",
          "fit (s)", "sens.", "reason / note"],
         rows,
         caption=f"Flight {flight['index']}, {phase['phase']} "
@@ -1193,8 +1422,9 @@ def _exponent_table(report, flight: dict, phase: dict) -> None:
              "or m changes by \u00b11. "
              "\u2020 and red: the surrogate test did not reject (exact one-sided rank test: significant when "
              "p = (1 + c)/(n + 1) \u2264 0.05, c = surrogates at or above the data): the divergence rate is not distinguishable from "
-             "that of linear stochastic surrogates with the same spectrum. Grey: no estimate; the reason is given.",
-        align=["l", "l", "r", "r", "r", "r", "r", "r", "c", "r", "r", "l"],
+             "that of linear stochastic surrogates with the same spectrum. Grey: no estimate; the reason is given. "
+             "\u03bb_S: the short-horizon exponent of this phase alone (see 'Local stability').",
+        align=["l", "l", "r", "r", "r", "r", "r", "r", "r", "c", "r", "r", "l"],
     )
 
 
@@ -1404,7 +1634,8 @@ def _build_report(d: dict, jobs: int | None = 1):
     phases_tl = [(p["phase"], p["start_s"], p["end_s"]) for p in tl.get("phases", [])]
     fig = F.phase_timeline(tl.get("t_s", []), tl.get("alt_m", []), phases_tl,
                            flights=[(f["index"], f["start_s"], f["end_s"]) for f in flights],
-                           title="Altitude above home with the detected phases")
+                           title="Altitude above home with the detected phases",
+                           modes=tl.get("modes") or (), events=tl.get("events") or ())
     r.figure(fig, "Altitude above home against time since boot; shading marks the segmented phases, dashed lines the "
                   "start of each flight.")
     if flights:
@@ -1422,6 +1653,8 @@ def _build_report(d: dict, jobs: int | None = 1):
     else:
         r.paragraph("No flight was found in this log (the vehicle never left the ground according to the segmentation), "
                     "so there is nothing to estimate. The summary above still describes the file.", style="warning")
+
+    _local_section(r, d)
 
     # -- per flight
     for f in flights:
@@ -1449,7 +1682,8 @@ def _build_report(d: dict, jobs: int | None = 1):
         analysed = [p for p in f.get("phases", []) if p.get("channels")]
         if not analysed:
             r.paragraph("This flight has no takeoff, hover or landing phase to analyse.", style="warning")
-        empty = [p for p in analysed if not any(c.get("lambda_max") is not None for c in p["channels"].values())]
+        empty = [p for p in analysed if not any(c.get("lambda_max") is not None or c.get("lambda_s") is not None
+                                                for c in p["channels"].values())]
         if empty:
             rows = []
             for p in empty:
@@ -1632,6 +1866,16 @@ def _methods(r, d: dict) -> None:
         "attached to x, y, z, roll, pitch and yaw are compared with the measured ones. The flight-against-model table "
         "reports the difference, the ratio, whether the model value lies in the flight's interval and whether the "
         "signs agree.")
+    loc = params.get("local_stability") or {}
+    if loc:
+        r.paragraph(
+            "Local stability. " + str(loc.get("method", "")) + ". Parameters (resampling interval, lag, dimension, "
+            "Theiler window, horizons) are chosen once per phase type and channel from the pooled data (or read "
+            "from --estimator-config) and used for the log, each flight and each phase alike; the ones used are the "
+            "estimator_config of results.json. Interval: " + str(loc.get("bootstrap", "")) + ". Surrogates: "
+            + str(loc.get("surrogates", "")) + ". False discovery rate: " + str(loc.get("fdr", "")) + ".")
+        r.table(["local-stability setting", "value"], [[k, _short(v)] for k, v in loc.items() if k != "method"],
+                caption="Local-stability settings", align=["l", "l"])
     auto = ("lag", "m", "theiler")
     r.table(["estimator setting", "value"],
             [[k, "automatic (per series)" if v is None and k in auto else _short(v)] for k, v in lyap.items()],
@@ -1651,7 +1895,9 @@ def _methods(r, d: dict) -> None:
     v = d.get("versions") or {}
     r.paragraph("Versions: " + ", ".join(f"{k} {val}" for k, val in v.items()) + ".", style="small")
     r.paragraph("References: Rosenstein, Collins & De Luca (1993) Physica D 65, 117; Theiler et al. (1992) Physica D "
-                "58, 77; Schreiber & Schmitz (1996) PRL 77, 635; Tang et al. (2024) Appl. Sci. 14, 4253.",
+                "58, 77; Schreiber & Schmitz (1996) PRL 77, 635; Dingwell & Cusumano (2000) Chaos 10, 848; Bruijn, "
+                "Meijer, Beek & van Di\u00ebn (2013) J. R. Soc. Interface 10, 20120999; Benjamini & Hochberg (1995) "
+                "J. R. Stat. Soc. B 57, 289; Tang et al. (2024) Appl. Sci. 14, 4253.",
                 style="small")
 
 

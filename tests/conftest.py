@@ -50,3 +50,15 @@ def real_logs_dir() -> Path:
     if not REAL_LOGS.is_dir():
         pytest.skip(f"{REAL_LOGS} is absent: real-log tests need ../shared beside the checkout")
     return REAL_LOGS
+
+
+#: Lines a test wants shown after the run (e.g. the cells each real log fills), printed by
+#: ``pytest_terminal_summary`` below even under ``-q``.
+REPORT_LINES: list[str] = []
+
+
+def pytest_terminal_summary(terminalreporter, exitstatus, config):  # noqa: ARG001
+    if REPORT_LINES:
+        terminalreporter.section("logcheck: what the analysis says about the real logs")
+        for line in REPORT_LINES:
+            terminalreporter.write_line(line)

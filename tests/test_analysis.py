@@ -10,6 +10,7 @@ import pandas as pd
 import pytest
 
 from logcheck.analysis import (
+    ALL_CHANNELS,
     ANALYSED_PHASES,
     CHANNELS,
     AnalysisOptions,
@@ -25,7 +26,7 @@ from logcheck.errors import LogcheckError
 from logcheck.flight import Flight
 
 # Fast estimator settings for most tests (the defaults are exercised in test_analysis_cli.py).
-FAST = dict(n_surrogates=9, n_boot=30, min_samples=300)
+FAST = dict(n_surrogates=9, n_boot=30, linear_region_min_samples=300, local_surrogates=9)
 EVIL = "<script>alert(1)</script>"
 
 
@@ -195,19 +196,19 @@ def test_every_phase_and_channel_has_an_exponent_or_a_reason(analysed):
     _, res = analysed
     d = res.to_dict()
     json.dumps(d, allow_nan=False)
-    assert d["schema"] == "logcheck.analysis/1" and d["summary"]["n_flights"] == 1
+    assert d["schema"] == "logcheck.analysis/2" and d["summary"]["n_flights"] == 1
     f = d["flights"][0]
     names = [p["phase"] for p in f["phases"]]
     assert names == ["takeoff", "hover", "landing"]
     for p in f["phases"]:
-        assert set(p["channels"]) == set(CHANNELS)
+        assert set(p["channels"]) == set(ALL_CHANNELS) - {"vx", "vy", "vz", "p", "q", "r"}  # no velocity/rates
         for ch, c in p["channels"].items():
             for k in ("lambda_max", "ci_low", "ci_high", "surrogate_p", "reason"):
                 assert k in c
             assert (c["lambda_max"] is None) == bool(c["reason"]), (p["phase"], ch, c)
             if c["lambda_max"] is not None:
                 assert c["ci_low"] <= c["ci_high"] and 0 < c["surrogate_p"] <= 1
-                assert c["n"] >= FAST["min_samples"] and c["dt"] == pytest.approx(0.1, rel=1e-3)
+                assert c["n"] >= FAST["linear_region_min_samples"] and c["dt"] == pytest.approx(0.1, rel=1e-3)
 
 
 def test_hover_roll_is_the_estimators_value_on_the_phase_series(analysed):
@@ -221,7 +222,7 @@ def test_hover_roll_is_the_estimators_value_on_the_phase_series(analysed):
     sel = (roll.index >= hover["start_s"]) & (roll.index <= hover["end_s"])
     x = roll[sel].to_numpy()
     est = estimate_lle(x - x.mean(), 0.1, n_surrogates=FAST["n_surrogates"], n_boot=FAST["n_boot"],
-                       min_n=FAST["min_samples"], seed=c["seed"])
+                       min_n=FAST["linear_region_min_samples"], seed=c["seed"])
     assert c["seed"] == task_seed(0, f"f0/p{hover['index']}/hover/roll")
     assert c["lambda_max"] == pytest.approx(est.lambda_max, rel=1e-9)
     assert (c["ci_low"], c["ci_high"]) == pytest.approx((est.ci_low, est.ci_high), rel=1e-9)
@@ -287,7 +288,7 @@ def test_displacement_from_the_takeoff_point(analysed):
 
 def test_results_do_not_depend_on_jobs():
     fl = synthetic_flight(hover_s=60.0)
-    kw = dict(cable_density_g_cm3=0.92, model=False, n_surrogates=4, n_boot=10, min_samples=300)
+    kw = dict(cable_density_g_cm3=0.92, model=False, n_surrogates=4, n_boot=10, linear_region_min_samples=300, local_surrogates=4)
     a = analyze_flight(fl, AnalysisOptions(jobs=1, **kw)).to_dict()
     b = analyze_flight(fl, AnalysisOptions(jobs=2, **kw)).to_dict()
     assert a["flights"] == b["flights"]
@@ -301,7 +302,7 @@ def test_surrogates_split_over_workers_give_identical_results(monkeypatch):
     monkeypatch.setattr(A, "SPLIT_MIN_SAMPLES", 300)
     monkeypatch.setattr(A, "SURROGATE_CHUNK", 2)
     fl = synthetic_flight(hover_s=60.0)
-    kw = dict(cable_density_g_cm3=0.92, model=False, n_surrogates=5, n_boot=10, min_samples=300)
+    kw = dict(cable_density_g_cm3=0.92, model=False, n_surrogates=5, n_boot=10, linear_region_min_samples=300, local_surrogates=4)
     a = analyze_flight(fl, AnalysisOptions(jobs=1, **kw)).to_dict()
     res = analyze_flight(fl, AnalysisOptions(jobs=2, **kw))
     assert a["flights"] == res.to_dict()["flights"]
@@ -485,11 +486,13 @@ def test_progress_callback_reports_each_stage(tmp_path):
     calls = []
     fl = synthetic_flight(hover_s=60.0)
     res = analyze_flight(fl, AnalysisOptions(cable_density_g_cm3=0.92, model=False, n_surrogates=0, n_boot=0,
-                                             min_samples=300), progress=lambda *a: calls.append(a))
+                                             linear_region_min_samples=300, local_surrogates=4), progress=lambda *a: calls.append(a))
     write_report(res, tmp_path / "r", ("json",), progress=lambda *a: calls.append(a))
     stages = [c[0] for c in calls]
     assert stages[0] == "segment" and stages[-1] == "report"
     est = [c for c in calls if c[0] == "estimate"]
-    n_tasks = sum(1 for p in res.flights[0]["phases"] for c in (p.get("channels") or {}).values() if "seed" in c)
+    n_lle = sum(1 for p in res.flights[0]["phases"] for c in (p.get("channels") or {}).values() if "seed" in c)
+    n_tasks = len(res.timings["tasks_cpu_s"])  # per-phase estimates and pooled local-stability tasks
+    assert n_tasks > n_lle and sum(k.startswith("pooled/") for k in res.timings["tasks_cpu_s"]) == n_tasks - n_lle
     assert est[0] == ("estimate", 0, n_tasks) and est[-1] == ("estimate", n_tasks, n_tasks)
     assert [c[1] for c in est] == list(range(n_tasks + 1))

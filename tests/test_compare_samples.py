@@ -87,7 +87,7 @@ def test_compare_on_sample_logs(tmp_path):
 
     groups = _sample_groups()
     # light analysis settings (no surrogates, no per-estimate bootstrap) keep the test short
-    opts = AnalysisOptions(model=False, n_surrogates=0, n_boot=0)
+    opts = AnalysisOptions(model=False, n_surrogates=0, n_boot=50, local_surrogates=9)
     res = compare_groups(groups, groups[0].label, opts, jobs=2, cache=ResultCache(), n_boot=300, n_perm=300)
     d = res.to_dict()
     assert d["failed"] == [], d["failed"]
@@ -112,6 +112,22 @@ def test_compare_on_sample_logs(tmp_path):
                 assert chans[c]["n"] == len(vals)
                 if vals:
                     assert chans[c]["mean"] == pytest.approx(np.mean(vals))
+    # one estimator choice for every log of every group, recorded in each log's results
+    shared = [o.result["estimator_config"] for o in res.outcomes]
+    assert shared[0] and all(c == shared[0] for c in shared)
+    assert d["settings"]["quantity"] == "lambda_s"
+    for g in d["groups"]:
+        for ph in PHASES:
+            chans = d["stats"][g["label"]][ph]["channels"]
+            for c in CHANNELS:  # no blank panel: every flight has lambda_S in every cell
+                assert chans[c]["n"] == g["n_flights"], (g["label"], ph, c)
+                cell = d["group_pooled"][g["label"]][ph][c]
+                assert cell["lambda_s"] is not None and cell["lambda_s_ci"] is not None
+                assert cell["parameters_shared"] is True and cell["n_segments"] == g["n_flights"]
+        for ph in PHASES:
+            if g["label"] != d["baseline"]:
+                ov = d["stats"][g["label"]][ph]["overall"]
+                assert set(ov["channels_used"]) <= set(CHANNELS) and "signed_sum_pct" in ov and "sum_abs_pct" in ov
     # the model column is the model module's own output for each cable's density
     params = load_params()
     for g in groups:

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
-from typing import Optional
+from typing import List, Optional
 
 import typer
 
@@ -41,15 +41,26 @@ def analyze_cmd(
     no_model: bool = typer.Option(False, "--no-model", help="Skip the model prediction."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress display, no warnings."),
     force: bool = typer.Option(False, "--force", help="Replace an existing non-empty report directory."),
-    json_out: bool = typer.Option(False, "--json", help="Also print results.json to stdout."),
+    json_out: bool = typer.Option(False, "--json", help="Also print results.json to stdout (its summary.cells "
+                                  "is the terminal summary)."),
+    estimator_config: Optional[Path] = typer.Option(
+        None, "--estimator-config", help="TOML (or an earlier results.json) fixing the local-stability parameters "
+        "per phase and channel; results.json records the ones used."),
+    min_samples: int = typer.Option(10, "--min-samples", min=1, max=10_000_000,
+                                    help="Fewest pooled reference points for a local-stability estimate."),
+    config: Optional[Path] = typer.Option(None, "--config", help="TOML whose segment table sets segmentation thresholds."),
+    set_: Optional[List[str]] = typer.Option(
+        None, "--set", help="Override one segmentation threshold, e.g. --set min_hover_s=5 (repeatable)."),
 ) -> None:
     """Analyse one flight log: phases, per-channel Lyapunov exponents, model prediction, HTML/PDF/JSON report."""
     from logcheck.analysis import AnalysisOptions, analyze_log, write_report
     from logcheck.report import parse_formats
 
     fmts = parse_formats(formats)
-    for p in (cable, params, phases):
+    for p in (cable, params, phases, config):
         check_input_file(p, "TOML file")
+    check_input_file(estimator_config, "estimator configuration")
+    seg_params = segment_options(config, set_)
     check_input_file(log, "log")
     outdir = output if output is not None else Path("reports") / log.stem
     check_output_dir(outdir, force)  # before the (long) analysis, not after it
@@ -57,7 +68,8 @@ def analyze_cmd(
         cable_density_g_cm3=cable_density, cable_path=str(cable) if cable else None,
         params_preset=preset, params_path=str(params) if params else None,
         phases_override=str(phases) if phases else None, seed=seed, n_surrogates=surrogates, n_boot=boot,
-        model=not no_model, jobs=jobs,
+        model=not no_model, jobs=jobs, min_samples=min_samples,
+        estimator_config=str(estimator_config) if estimator_config else None, segment=seg_params,
     )
     show = not quiet and sys.stderr.isatty()
     with ProgressDisplay(show, _STAGES) as display:
@@ -68,5 +80,38 @@ def analyze_cmd(
     if json_out:
         print_json(res.to_dict())
     elif not quiet:
+        typer.echo(cell_summary_text(res.to_dict()))
         main = next((p for p in paths if p.name == "index.html"), paths[0] if paths else outdir)
         typer.echo(f"report written to {outdir}/ ({', '.join(p.name for p in paths)}); open {main}")
+
+
+def segment_options(config: Optional[Path], set_: Optional[List[str]]) -> Optional[dict]:
+    """Segmentation thresholds from ``--config`` and ``--set`` (None when neither is given)."""
+    if config is None and not set_:
+        return None
+    from dataclasses import asdict
+
+    from logcheck.phases import SegmentParams, parse_set_options
+
+    params = SegmentParams.from_toml(config) if config is not None else SegmentParams()
+    changes = parse_set_options(set_ or [])
+    if changes:
+        params = params.replace(where="--set segment", **changes)
+    return asdict(params)
+
+
+def cell_summary_text(d: dict) -> str:
+    """A few lines: phases analysed, cells with a number / significant / refused, the top reasons."""
+    s = d.get("summary") or {}
+    c = s.get("cells") or {}
+    phases = sorted({p["phase"] for f in d.get("flights", []) for p in f.get("phases", [])
+                     if p.get("phase") in ("takeoff", "hover", "landing")})
+    n_ph = sum(1 for f in d.get("flights", []) for p in f.get("phases", []) if p.get("phase") in phases)
+    lines = [f"{s.get('n_flights', 0)} flight(s); {n_ph} phase(s) analysed ({', '.join(phases) or 'none'})"]
+    if c:
+        lines.append(f"pooled cells: {c.get('with_lambda_s', 0)} of {c.get('total', 0)} with lambda_S "
+                     f"({c.get('with_ci', 0)} with a CI, {c.get('significant', 0)} significant after FDR), "
+                     f"{c.get('refused', 0)} refused, {c.get('no_data', 0)} without data")
+        for r in c.get("top_reasons") or []:
+            lines.append(f"  refused x{r['cells']}: {r['reason']}")
+    return "\n".join(lines)

@@ -118,14 +118,19 @@ def compare_cmd(
         typer.echo(f"compared {len(groups)} cables ({', '.join(labels)}) against {data['baseline']}: "
                    f"{run['analysed']} analysed, {run['cached']} from cache, {run['failed']} failed")
         for g in data["groups"]:
-            if g["label"] == data["baseline"]:
-                continue
-            parts = []
-            for ph in data["phases"]:
-                ov = data["stats"][g["label"]][ph].get("overall") or {}
-                v = ov.get("overall_change_pct")
-                p = ov.get("p_value")
-                parts.append(f"{ph} {'n/a' if v is None else f'{v:.1f}%'}"
-                             + ("" if p is None else f" (p={p:.3g})"))
-            typer.echo(f"  {g['label']}: overall stability change " + ", ".join(parts))
+            c = g.get("cells") or {}
+            line = (f"  {g['label']}: {g['n_flights']} flight(s), {c.get('with_lambda_s', 0)} of {c.get('cells', 0)} "
+                    f"per-flight cells with lambda_S ({c.get('significant', 0)} significant), "
+                    f"{c.get('refused', 0)} refused")
+            if g["label"] != data["baseline"]:
+                parts = []
+                for ph in data["phases"]:
+                    ov = data["stats"][g["label"]][ph].get("overall") or {}
+                    v = ov.get("signed_sum_pct")
+                    p = ov.get("p_value")
+                    parts.append(f"{ph} {'n/a' if v is None else f'{v:+.1f}%'}" + ("" if p is None else f" (p={p:.3g})"))
+                line += "; overall change (signed sum) " + ", ".join(parts)
+            else:
+                line += " (baseline)"
+            typer.echo(line)
         typer.echo(f"report: {outdir}/ ({', '.join(p.name for p in written)})")

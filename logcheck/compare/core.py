@@ -92,6 +92,8 @@ def compare_groups(
     ci_level: float = 0.95,
     model: bool = True,
     model_method: str | None = None,
+    share_parameters: bool = True,
+    quantity: str = "lambda_s",
 ) -> ComparisonResult:
     """Analyse every log of every group (cached, in parallel) and compare the groups with the baseline.
 
@@ -117,6 +119,14 @@ def compare_groups(
     model_method : str, optional
         ``phase_spectrum`` method; default the analysis options' ``model_method``
         or ``"spectrum"``.
+    share_parameters : bool
+        Choose the local-stability parameters once per (phase type, channel) from the
+        pooled segments of every log of every group and analyse every log with them
+        (:func:`logcheck.stability.shared_estimator_config`), unless the options already
+        fix them.  A cable difference is then not a difference of parameter choices.
+        The shared choice is part of every log's cache key: adding a log re-analyses all.
+    quantity : str
+        The per-flight exponent compared (:data:`logcheck.compare.stats.QUANTITIES`).
     """
     t0 = time.perf_counter()
     groups = list(groups)
@@ -126,6 +136,9 @@ def compare_groups(
 
         # the comparison makes its own model predictions per cable, once, instead of once per log
         options = AnalysisOptions(model=False)
+    kept: dict = {}
+    if share_parameters and analyzer == DEFAULT_ANALYZER and _opt(options, "estimator_config") is None:
+        options, kept = _with_shared_parameters(groups, options)
     if cache is True:
         cache = ResultCache()
     elif cache is False:
@@ -150,12 +163,82 @@ def compare_groups(
     }
     data = summarize(
         groups, outcomes, baseline=baseline, options=options, seed=seed, n_boot=n_boot, n_perm=n_perm,
-        alpha=alpha, ci_level=ci_level, model=model, model_method=model_method, cache=cache,
+        alpha=alpha, ci_level=ci_level, model=model, model_method=model_method, cache=cache, quantity=quantity,
         jobs=1 if scheduler is not None else (jobs or os.cpu_count()),
     )
+    data["group_pooled"] = _group_pooled(groups, kept, options, seed, jobs if scheduler is None else 1)
     data["run"] = run
     data["warnings"].extend(o.extra["warning"] for o in outcomes if o.extra.get("warning"))
     return ComparisonResult(data=data, outcomes=outcomes)
+
+
+def _with_shared_parameters(groups: Sequence[Group], options: Any) -> Any:
+    """``options`` with ``estimator_config`` set to the choice shared by all groups."""
+    from ..series import DEFAULT_PREPROCESSING
+    from ..stability import shared_estimator_config
+
+    prep = options.channel_preprocessing() if hasattr(options, "channel_preprocessing") else dict(DEFAULT_PREPROCESSING)
+    cfg, kept = shared_estimator_config([e.path for g in groups for e in g.entries], prep, _opt(options, "segment"),
+                                        _opt(options, "min_samples"), keep_segments=True)
+    if dataclasses.is_dataclass(options) and not isinstance(options, type):
+        return dataclasses.replace(options, estimator_config=cfg), kept
+    return dict(options or {}, estimator_config=cfg), kept
+
+
+def _group_pooled(groups: Sequence[Group], kept: dict, options: Any, seed: int, jobs: int | None) -> dict:
+    """``{label: {phase: {channel: cell}}}``: every segment of every flight of a group pooled (shared parameters).
+
+    A group with one flight still gets an interval (segments and blocks are resampled).
+    Empty when the parameters were not shared (nothing was pooled across logs).
+    """
+    from ..analysis import task_seed
+    from ..series import DEFAULT_PREPROCESSING
+    from ..stability import apply_fdr, group_tasks, run_local_task
+
+    cfg = _opt(options, "estimator_config")
+    if not kept or not isinstance(cfg, dict):
+        return {}
+    prep = options.channel_preprocessing() if hasattr(options, "channel_preprocessing") else dict(DEFAULT_PREPROCESSING)
+    tasks = group_tasks({g.label: [e.path for e in g.entries] for g in groups}, kept, cfg, prep,
+                        seed_for=lambda k: task_seed(seed, k), n_boot=int(_opt(options, "n_boot", 200) or 200),
+                        n_surrogates=_opt(options, "local_surrogates"))
+    results: dict[str, dict] = {}
+    if (jobs or 1) > 1 and len(tasks) > 1:
+        from .._parallel import process_pool
+
+        with process_pool(min(int(jobs), len(tasks))) as pool:
+            for key, out, _ in pool.map(run_local_task, *zip(*tasks)):
+                results[key] = out
+    else:
+        for t in tasks:
+            key, out, _ = run_local_task(*t)
+            results[key] = out
+    out: dict[str, dict] = {}
+    for key, cell in results.items():
+        _, label, phase, ch = key.split("/", 3)
+        cell.pop("divergence_curve", None)
+        cell["parameters_shared"] = True
+        out.setdefault(label, {}).setdefault(phase, {})[ch] = cell
+    for label, phases in out.items():
+        apply_fdr({(p, c): v for p, d in phases.items() for c, v in d.items()})
+    return out
+
+
+def _cell_counts(res: dict) -> dict:
+    """Per-flight pooled local-stability cells of one analysis: with lambda_S, significant, refused."""
+    n = with_s = sig = refused = 0
+    for fl in res.get("flights") or []:
+        for chans in ((fl.get("pooled") or {}) if isinstance(fl, dict) else {}).values():
+            for c in (chans or {}).values():
+                if not isinstance(c, dict):
+                    continue
+                n += 1
+                if c.get("lambda_s") is not None:
+                    with_s += 1
+                    sig += bool(c.get("significant"))
+                elif c.get("n_segments"):
+                    refused += 1
+    return {"cells": n, "with_lambda_s": with_s, "significant": sig, "refused": refused}
 
 
 def _fingerprint() -> str:
@@ -218,6 +301,7 @@ def summarize(
     model_method: str | None = None,
     cache: ResultCache | None = None,
     jobs: int | None = 1,
+    quantity: str = "lambda_s",
 ) -> dict:
     """The comparison dict (``comparison.json`` layout) from analysis outcomes.
 
@@ -257,7 +341,8 @@ def summarize(
             cable = ((res.get("summary") or {}).get("cable") or {}) if isinstance(res.get("summary"), dict) else {}
             if isinstance(cable.get("density_g_cm3"), (int, float)):
                 analysis_densities.add((float(cable["density_g_cm3"]), str(cable.get("source"))))
-            fv = S.flight_values(res)
+            fv = S.flight_values(res, quantity=quantity)
+            entry["cells"] = _cell_counts(res)
             entry["n_flights"] = len(fv)
             entry["analysis_warnings"] = [str(w)[:300] for w in ((res.get("summary") or {}).get("warnings") or [])][:50]
             if not fv:
@@ -370,6 +455,7 @@ def summarize(
                 }
             stats_out[g.label][p] = phase_rec
 
+    _common_overall(groups, baseline, stats_out)
     displacement = _displacement_stats(groups, baseline, flights_out, seed, n_boot, ci_level, alpha)
 
     model_out: dict[str, Any]
@@ -390,7 +476,13 @@ def summarize(
             "pct_change": "100 * (mean_group - mean_baseline) / |mean_baseline| of per-flight exponents "
                           f"(undefined when |mean_baseline| <= {S.PCT_FLOOR:g} 1/s; same rule for the model)",
             "pct_floor_1_s": S.PCT_FLOOR,
-            "overall": "sum over channels of |% change| (Tang et al. 2024, Tables 2-4); larger = bigger change",
+            "overall": "over one channel set per phase, the same for every group (channels with a % change in "
+                       "every group, baseline CI not covering 0): signed_sum_pct = the paper's signed sum of % "
+                       "changes (Tang et al. 2024, Tables 2-4; > 0: less stable); sum_abs_pct (= "
+                       "overall_change_pct) = the sum of magnitudes, the size of the change",
+            "quantity": quantity,
+            "estimator_config": "shared by every log and group (analysis options' estimator_config)"
+                                if _opt(options, "estimator_config") is not None else "per log",
             "per_flight": "a flight's exponent per phase and channel is the duration-weighted mean over its "
                           "segments of that phase; flights without an estimate are missing, not zero",
             "analysis_options": options_dict(options) if options is not None else None,
@@ -398,7 +490,9 @@ def summarize(
         "groups": [
             {**g.to_dict(), "baseline": g.label == baseline, "n_logs": len(g.entries),
              "n_logs_ok": sum(1 for e in logs_out[g.label] if e["status"] != "failed"),
-             "n_flights": len(flight_ids[g.label]), "flights": flight_ids[g.label], "log_status": logs_out[g.label]}
+             "n_flights": len(flight_ids[g.label]), "flights": flight_ids[g.label], "log_status": logs_out[g.label],
+             "cells": {k: sum((e.get("cells") or {}).get(k, 0) for e in logs_out[g.label])
+                       for k in ("cells", "with_lambda_s", "significant", "refused")}}
             for g in groups
         ],
         "failed": failed,
@@ -409,6 +503,42 @@ def summarize(
         "warnings": warnings,
     }
     return to_jsonable(out)
+
+
+def _near_zero_baseline(rec: dict) -> bool:
+    """The baseline mean is not distinguishable from zero (its CI covers 0): a % change of it means nothing."""
+    vb = rec.get("vs_baseline") or {}
+    return vb.get("baseline_ci_covers_zero") is True
+
+
+def _common_overall(groups, baseline, stats_out) -> None:
+    """Overall change of every group over ONE channel set per phase (defined for every group), in place.
+
+    Channels whose baseline mean is not distinguishable from zero are flagged and left out, so that a
+    near-zero baseline cannot turn into a 1,000 % change.
+    """
+    others = [g.label for g in groups if g.label != baseline]
+    for p in S.PHASES:
+        base = stats_out[baseline][p]["channels"]
+        flagged = [c for c in S.CHANNELS
+                   if base[c].get("ci_low") is not None and base[c]["ci_low"] <= 0 <= base[c]["ci_high"]]
+        common = [c for c in S.CHANNELS if c not in flagged
+                  and all(stats_out[g][p]["channels"][c]["vs_baseline"]["pct_change"] is not None for g in others)]
+        for g in others:
+            chans = stats_out[g][p]["channels"]
+            for c in flagged:
+                chans[c]["vs_baseline"]["baseline_ci_covers_zero"] = True
+            ov = stats_out[g][p].get("overall")
+            if ov is None:
+                continue
+            pcts = [chans[c]["vs_baseline"]["pct_change"] for c in common]
+            ov["channels_used"] = common
+            ov["channels_flagged_near_zero_baseline"] = flagged
+            ov["signed_sum_pct"] = sum(pcts) if pcts else None
+            ov["sum_abs_pct"] = sum(abs(v) for v in pcts) if pcts else None
+            ov["overall_change_pct"] = ov["sum_abs_pct"]
+            ov["direction"] = (None if ov["signed_sum_pct"] is None else "less stable" if ov["signed_sum_pct"] > 0
+                               else "more stable" if ov["signed_sum_pct"] < 0 else "unchanged")
 
 
 def _displacement_stats(groups, baseline, flights, seed, n_boot, ci_level, alpha) -> dict:

@@ -261,8 +261,37 @@ def overall_permutation_test(G: np.ndarray, B: np.ndarray, rng: np.random.Genera
     return out
 
 
-def flight_values(result: dict, phases: Iterable[str] = PHASES, channels: Iterable[str] = CHANNELS) -> list[dict]:
+#: Quantities a comparison can be made on: the short-horizon local exponent of each flight's pooled
+#: segments (default), or the per-segment linear-region exponent (duration-weighted over segments).
+QUANTITIES = ("lambda_s", "lambda_max")
+
+
+def _pooled_values(fl: dict, phases, channels, present) -> tuple[dict, dict]:
+    values, reasons = {}, {}
+    pooled = fl.get("pooled") if isinstance(fl.get("pooled"), dict) else {}
+    for p in phases:
+        values[p] = {}
+        for c in channels:
+            cell = (pooled.get(p) or {}).get(c) if isinstance(pooled.get(p), dict) else None
+            v = cell.get("lambda_s") if isinstance(cell, dict) else None
+            if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v):
+                values[p][c] = float(v)
+            else:
+                values[p][c] = None
+                if p in present:
+                    why = (cell or {}).get("reason_s") or (cell or {}).get("reason") or "no estimate"
+                    reasons.setdefault(p, {})[c] = str(why)[:200]
+    return values, reasons
+
+
+def flight_values(result: dict, phases: Iterable[str] = PHASES, channels: Iterable[str] = CHANNELS,
+                  quantity: str = "lambda_s") -> list[dict]:
     """Per-flight exponents of one results dict (``results.json`` layout).
+
+    ``quantity="lambda_s"`` takes each flight's pooled short-horizon exponent
+    (``flights[i].pooled[phase][channel].lambda_s``: all segments of that phase in the
+    flight, the parameters shared across the comparison); ``"lambda_max"`` the
+    per-segment linear-region exponents, combined as below.
 
     Returns one record per flight: ``{"flight": index, "start_s", "values":
     {phase: {channel: float|None}}, "reasons": {phase: {channel: str}},
@@ -315,6 +344,10 @@ def flight_values(result: dict, phases: Iterable[str] = PHASES, channels: Iterab
                     values[p][c] = float(np.sum(lam * w) / np.sum(w))
                 else:
                     values[p][c] = None
+        if quantity == "lambda_s":
+            values, reasons = _pooled_values(fl, phases, channels, set(present))
+        elif quantity != "lambda_max":
+            raise ValueError(f"unknown quantity {quantity!r} (known: {', '.join(QUANTITIES)})")
         disp = fl.get("takeoff_displacement")
         out.append({
             "flight": fl.get("index", fi),

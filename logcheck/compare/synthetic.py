@@ -2,7 +2,7 @@
 
 A synthetic log is a small JSON file describing the exponents its flights
 should have; :func:`synthetic_analyzer` turns it into a results dict in the
-``logcheck.analysis/1`` layout (the contract of :func:`logcheck.analysis.analyze_log`),
+``logcheck.analysis/2`` layout (the contract of :func:`logcheck.analysis.analyze_log`),
 so manifests, caching, parallel runs, statistics and reports can be exercised
 without running the analysis engine::
 
@@ -63,7 +63,7 @@ def synthetic_result(spec: dict, path: str = "synthetic.json", options=None) -> 
     else:
         src = "truth" if dens is not None else "default"
     return {
-        "schema": "logcheck.analysis/1",
+        "schema": "logcheck.analysis/2",
         "versions": {"logcheck": "synthetic"},
         "input": {"path": str(path), "name": Path(path).name},
         "summary": {"n_flights": len(flights), "cable": {"density_g_cm3": dens, "source": src}, "warnings": []},

@@ -48,6 +48,41 @@ def _p(v) -> str:
     return "<0.001" if v < 0.001 else f"{v:.3f}"
 
 
+def quantity_label(data: dict) -> str:
+    """What the per-flight exponents of a comparison are (``settings.quantity``)."""
+    q = (data.get("settings") or {}).get("quantity", "lambda_max")
+    return ("short-horizon exponents λ_S (pooled segments, parameters shared by all cables)" if q == "lambda_s"
+            else "largest Lyapunov exponents (linear region)")
+
+
+def _pooled_table(r, data: dict, ph: str) -> None:
+    """Every segment of every flight of a cable pooled: lambda_S with its interval, per channel and cable."""
+    gp = data.get("group_pooled") or {}
+    if not gp:
+        return
+    rows = []
+    chans = [c for c in ("x", "y", "z", "roll", "pitch", "yaw", "vx", "vy", "vz", "p", "q", "r")
+             if any(c in ((gp.get(g["label"]) or {}).get(ph) or {}) for g in _groups(data))]
+    for c in chans:
+        row = [c]
+        for g in _groups(data):
+            cell = ((gp.get(g["label"]) or {}).get(ph) or {}).get(c) or {}
+            v, ci = cell.get("lambda_s"), cell.get("lambda_s_ci")
+            if v is None:
+                row.append("\u2014")
+            else:
+                text = f"{fmt_num(v)} [{fmt_num(ci[0])}, {fmt_num(ci[1])}]" if ci else fmt_num(v)
+                row.append(text + (" *" if cell.get("significant") else ""))
+        rows.append(row)
+    if rows:
+        r.table(["channel"] + [g["label"] for g in _groups(data)], rows,
+                caption=f"{ph}: \u03bb_S (1/s) of each cable with every segment of every flight pooled, 95% CI",
+                note="One estimate per cable from all its segments (parameters shared by all cables); the interval "
+                     "resamples segments and blocks, so a cable flown once still gets one. *: significant against "
+                     "both surrogate nulls after Benjamini-Hochberg over the cable's cells.",
+                align=["l"] + ["r"] * len(_groups(data)))
+
+
 def _groups(data) -> list[dict]:
     return list(data.get("groups") or [])
 
@@ -102,7 +137,7 @@ def strip_figure(data: dict, phase: str):
         ax.grid(alpha=0.3, axis="y")
     axes[0].set_ylabel("exponent (1/s)", fontsize=8)
     axes[3].set_ylabel("exponent (1/s)", fontsize=8)
-    fig.suptitle(plain(f"Per-flight largest Lyapunov exponents, {phase}"), fontsize=10)
+    fig.suptitle(plain(f"Per-flight {quantity_label(data)}, {phase}"), fontsize=10)
     return fig
 
 
@@ -311,7 +346,8 @@ def build_report(data: dict) -> Report:
                         + (": " + "; ".join(f"{k} ({n}x)" for k, n in top) if top else
                            " (no flight has this phase)") + ". See flights.csv for every reason.", style="warning")
         cols, rows = _paper_table(data, ph)
-        r.table(cols, rows, caption=f"Mean per-flight exponent (1/s) during {ph} and % change against {base}",
+        r.table(cols, rows, caption=f"Mean per-flight {quantity_label(data)} (1/s) during {ph} and % change "
+                                    f"against {base}",
                 note="↑ exponent larger (less stable), ↓ smaller, ─ unchanged at two decimals. Green: significant "
                      "(Holm-adjusted Mann-Whitney p < alpha); red: not significant; grey: no test possible.",
                 align=["l"] + ["r"] * len(groups))
@@ -324,6 +360,7 @@ def build_report(data: dict) -> Report:
                 note="n flights: group vs baseline flights with an estimate. Model: logcheck.model.phase_spectrum "
                      "at the cable's density, percentage change against the baseline cable's density.",
                 align=["l", "l", "r", "r", "r", "r", "r", "r", "r", "c", "r", "r"])
+        _pooled_table(r, data, ph)
 
     r.heading("Takeoff displacement", anchor="displacement", new_page=True)
     r.figure(displacement_figure(data), caption="x and y displacement from the takeoff point during takeoff, "
