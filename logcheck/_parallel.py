@@ -47,7 +47,7 @@ __all__ = ["ParentBoundPool", "guard_worker", "cli_guards", "process_pool", "sto
 PARENT_POLL_S = 0.25
 _PR_SET_PDEATHSIG = 1
 
-_guarded = False  # this process already runs a guard (set in the worker)
+_guarded_pid = 0  # the process that already runs a guard (a forked child inherits the value, not the guard)
 
 
 def _set_pdeathsig(sig: int = signal.SIGKILL) -> bool:
@@ -88,10 +88,10 @@ def guard_worker(parent_pid: int | None = None, pdeathsig: bool = True) -> None:
     ``SIGKILL`` on the parent's death (only correct when the worker was
     forked by the parent's main thread).  Idempotent.
     """
-    global _guarded
-    if _guarded:
+    global _guarded_pid
+    if _guarded_pid == os.getpid():
         return
-    _guarded = True
+    _guarded_pid = os.getpid()
     ppid = os.getppid()
     parent_pid = ppid if parent_pid is None else int(parent_pid)
     with contextlib.suppress(ValueError, OSError):  # not the main thread of the worker: leave SIGINT alone

@@ -257,3 +257,58 @@ def test_compare_killed_while_writing_then_rerun(tmp_path):
     assert _temporaries(tmp_path) == []
     # the killed runs did leave their temporary folder (else this test never saw a kill mid-write)
     assert any(not finished for finished, _ in outcomes), outcomes
+
+
+_POOL_SCRIPT = '''
+import os, sys, time
+from logcheck._parallel import process_pool
+
+def nap(s):
+    time.sleep(s)
+    return os.getpid()
+
+def pid():
+    return os.getpid()
+
+if __name__ == "__main__":
+    with process_pool(2) as pool:
+        pids = {pool.submit(pid).result() for _ in range(4)}
+        futs = [pool.submit(nap, 120) for _ in range(2)]
+        print(" ".join(map(str, sorted(pids))), flush=True)
+        time.sleep(120)
+'''
+
+
+def test_library_pool_workers_end_with_a_killed_parent(tmp_path):
+    """process_pool outside the CLI (how logcheck.analysis and the model use it): no fork hooks, still no orphans."""
+    script = tmp_path / "pool.py"
+    script.write_text(_POOL_SCRIPT)
+    proc = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True, start_new_session=True)
+    workers: set[int] = set()
+    try:
+        line = proc.stdout.readline()
+        workers = {int(x) for x in line.split()} | _descendants(proc.pid)
+        assert workers and all(_running(w) for w in workers)
+        proc.kill()
+        proc.wait(timeout=60)
+        _wait_for(lambda: not any(_running(w) for w in workers), ORPHAN_BOUND_S, "the pool's workers to end")
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        for w in workers:
+            if _running(w):
+                os.kill(w, signal.SIGKILL)
+
+
+def test_leaving_the_pool_block_on_an_error_ends_busy_workers_at_once():
+    from logcheck._parallel import process_pool
+
+    with pytest.raises(RuntimeError):
+        with process_pool(2) as pool:
+            futs = [pool.submit(time.sleep, 120) for _ in range(2)]
+            workers = _wait_for(lambda: set(getattr(pool, "_processes", {}) or {}), 60, "the workers to start")
+            raise RuntimeError("stop")
+    # the block did not wait for the two-minute tasks: they never finished, and their workers are gone
+    assert not any(_running(w) for w in workers)
+    assert all(f.cancelled() or (f.done() and f.exception() is not None) for f in futs)
