@@ -38,7 +38,6 @@ import signal
 import sys
 import threading
 import time
-from concurrent.futures import ProcessPoolExecutor
 from typing import Any, Callable
 
 __all__ = ["ParentBoundPool", "guard_worker", "cli_guards", "process_pool", "stop_children"]
@@ -110,39 +109,60 @@ def _worker_start(parent_pid: int, pdeathsig: bool, initializer: Callable | None
         initializer(*initargs)
 
 
-class ParentBoundPool(ProcessPoolExecutor):
-    """A :class:`~concurrent.futures.ProcessPoolExecutor` whose workers end with their parent.
+_POOL_CLASS = None
 
-    Submit from the thread that created the pool (workers are forked by the
-    submitting thread).  Leaving the ``with`` block on an exception
-    terminates the workers instead of waiting for running tasks.
-    """
 
-    def __init__(self, max_workers: int | None = None, mp_context=None, initializer: Callable | None = None,
-                 initargs: tuple = ()):
-        pdeathsig = threading.current_thread() is threading.main_thread()
-        super().__init__(max_workers=max_workers, mp_context=mp_context, initializer=_worker_start,
-                         initargs=(os.getpid(), pdeathsig, initializer, tuple(initargs)))
+def _pool_class():
+    """:class:`ParentBoundPool`, defined on first use (``concurrent.futures.process`` and
+    :mod:`multiprocessing` are not imported by the CLI's start-up path)."""
+    global _POOL_CLASS
+    if _POOL_CLASS is not None:
+        return _POOL_CLASS
+    from concurrent.futures import ProcessPoolExecutor
 
-    def terminate(self) -> None:
-        """Cancel pending tasks and end the workers now (SIGTERM, then SIGKILL after 2 s)."""
-        procs = list((getattr(self, "_processes", None) or {}).values())
-        with contextlib.suppress(Exception):
-            self.shutdown(wait=False, cancel_futures=True)
-        _end(procs)
+    class ParentBoundPool(ProcessPoolExecutor):
+        """A :class:`~concurrent.futures.ProcessPoolExecutor` whose workers end with their parent.
 
-    def __exit__(self, exc_type, exc, tb):
-        if exc_type is not None:
-            self.terminate()
-            return False
-        return super().__exit__(exc_type, exc, tb)
+        Submit from the thread that created the pool (workers are forked by the
+        submitting thread).  Leaving the ``with`` block on an exception
+        terminates the workers instead of waiting for running tasks.
+        """
+
+        def __init__(self, max_workers: int | None = None, mp_context=None, initializer: Callable | None = None,
+                     initargs: tuple = ()):
+            pdeathsig = threading.current_thread() is threading.main_thread()
+            super().__init__(max_workers=max_workers, mp_context=mp_context, initializer=_worker_start,
+                             initargs=(os.getpid(), pdeathsig, initializer, tuple(initargs)))
+
+        def terminate(self) -> None:
+            """Cancel pending tasks and end the workers now (SIGTERM, then SIGKILL after 2 s)."""
+            procs = list((getattr(self, "_processes", None) or {}).values())
+            with contextlib.suppress(Exception):
+                self.shutdown(wait=False, cancel_futures=True)
+            _end(procs)
+
+        def __exit__(self, exc_type, exc, tb):
+            if exc_type is not None:
+                self.terminate()
+                return False
+            return super().__exit__(exc_type, exc, tb)
+
+    ParentBoundPool.__module__ = __name__
+    _POOL_CLASS = ParentBoundPool
+    return ParentBoundPool
+
+
+def __getattr__(name: str):
+    if name == "ParentBoundPool":
+        return _pool_class()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def process_pool(max_workers: int | None = None, *, initializer: Callable | None = None, initargs: tuple = (),
-                 mp_context: Any = None) -> ParentBoundPool:
+                 mp_context: Any = None):
     """A :class:`ParentBoundPool` with ``max_workers`` workers (the one pool constructor of logcheck)."""
-    return ParentBoundPool(max_workers=max_workers, mp_context=mp_context, initializer=initializer,
-                           initargs=initargs)
+    return _pool_class()(max_workers=max_workers, mp_context=mp_context, initializer=initializer,
+                         initargs=initargs)
 
 
 def _end(procs) -> None:
