@@ -440,8 +440,11 @@ METHOD_NOISE_UNCERTAINTY = (1.0, 2.0)
 #: series 0.7 stays better (12 % against 14 %).
 NOISY_SAT_FRAC = 0.4
 #: Share of the residual noise's expected squared distance subtracted from every pair's
-#: squared distance after smoothing (see ``_residual_noise_var``).
-NOISE_FLOOR_FACTOR = 1.0
+#: squared distance after smoothing (see ``_residual_noise_var``).  Off: on the catalogue's
+#: dozen it helped (5 % noise, N = 5,000: median |error| 12-19 % -> 7-9 %), but on the 24
+#: scored catalogue flows it over-corrected (N = 5,000, 5 % / 10 % noise: median |error|
+#: 14 % / 19 % without, 24 % / 34 % at 0.5, 27 % / 27 % at 1.0, with more refusals).
+NOISE_FLOOR_FACTOR = 0.0
 #: The finite-time warning fires when the fit window ends before this fraction of the
 #: slowest time scale (:func:`_slowest_time_scale`).  Measured at N = 5,000, 30 samples per
 #: period: DequanLi (truth 0.050 per time unit, estimate 3.8: a local rate) ends its fit at
@@ -500,9 +503,9 @@ def _residual_noise_var(params: dict, raw, width: float) -> float:
     practically uncorrelated, so a pair of m-dimensional vectors carries
     ``2 m`` times this variance (see ``noise_d2`` of
     :func:`~logcheck.lyapunov.rosenstein.divergence_curve`).  Subtracting it
-    from the squared distances (measured on the catalogue dozen, 5 % noise):
-    median |error| 12 % -> 9 % at N = 5,000 and 22 % -> 8 % at N = 20,000;
-    10 % noise, N = 5,000: 17 % -> 15 %.
+    from the squared distances (``NOISE_FLOOR_FACTOR``, off by default): on the
+    catalogue dozen with 5 % noise median |error| 12 % -> 9 % at N = 5,000 and
+    22 % -> 8 % at N = 20,000, but worse on the wider catalogue (see there).
     """
     s = float(params.get("noise_level_rel", 0.0)) * float(np.std(raw))
     v = s * s / (2.0 * math.sqrt(math.pi) * float(width))
