@@ -83,8 +83,9 @@ class LyapunovEstimate:
         percentile interval widened by the method's own uncertainty (the spread of
         the fit-window, m + 1 and noise-smoothing variants, in quadrature, plus a
         bias allowance measured on the catalogue benchmark; see
-        ``_method_interval``).  Covered the Benettin truth in 12 of 12 catalogue
-        dozen flows at N = 5,000, clean and with 5 % noise.
+        ``_method_interval``).  Covered the Benettin truth in 82-100 % of the
+        estimates on 24 catalogue flows (N = 5,000 and 20,000, 0-10 % noise;
+        ``docs/lyapunov.md``), against 0-41 % for the bootstrap interval alone.
     ci_boot_low, ci_boot_high : float
         The bootstrap's interval alone (sampling noise of the reference points).
     stderr : float
