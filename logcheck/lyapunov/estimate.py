@@ -85,7 +85,8 @@ class LyapunovEstimate:
         bias allowance measured on the catalogue benchmark; see
         ``_method_interval``).  Covered the Benettin truth in 82-100 % of the
         estimates on 24 catalogue flows (N = 5,000 and 20,000, 0-10 % noise;
-        ``docs/lyapunov.md``), against 0-41 % for the bootstrap interval alone.
+        ``docs/lyapunov.md``), against 0-41 % for the bootstrap-only interval of the
+        estimator before issue 17.
     ci_boot_low, ci_boot_high : float
         The bootstrap's interval alone (sampling noise of the reference points).
     stderr : float
