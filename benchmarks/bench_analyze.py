@@ -3,6 +3,7 @@
 Usage::
 
     .venv/bin/python benchmarks/bench_analyze.py [--jobs N] [--baseline serial|none] [--log FILE]
+        [--compare-with CHECKOUT]
 
 1. Simulates (once, cached in a temporary folder) a 10-minute tethered flight:
    ``logcheck simulate --density 0.92`` with a mission of a 12 m hover for 540 s
@@ -122,11 +123,33 @@ def report(label: str, r: dict) -> None:
         print(f"  sum of task times: {sum(r['tasks'].values()):.1f} s")
 
 
+def _run_other(checkout: Path, log: Path, jobs: int) -> float:
+    """Wall time of analyze + report with the logcheck package of ``checkout`` (a child process)."""
+    import subprocess
+
+    code = (
+        "import sys, time, shutil, tempfile, pathlib\n"
+        "from logcheck.analysis import AnalysisOptions, analyze_log, write_report\n"
+        "t0 = time.perf_counter()\n"
+        f"res = analyze_log({str(log)!r}, AnalysisOptions(jobs={int(jobs)}))\n"
+        "d = pathlib.Path(tempfile.mkdtemp()) / 'r'\n"
+        "write_report(res, d, ('html', 'pdf', 'json'))\n"
+        "print(time.perf_counter() - t0)\n"
+    )
+    env = dict(os.environ, PYTHONPATH=str(checkout.resolve()))
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True,
+                         cwd=str(checkout))
+    return float(out.stdout.strip().splitlines()[-1])
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--baseline", choices=("serial", "none"), default="serial")
     ap.add_argument("--log", type=Path, default=None)
+    ap.add_argument("--compare-with", type=Path, default=None, metavar="CHECKOUT",
+                    help="also time the same analysis with another logcheck checkout (e.g. a git worktree of an "
+                         "earlier commit), in a child process, in this run, and print the ratio")
     args = ap.parse_args()
     print(f"cpus: {os.cpu_count()}, load average: {', '.join(f'{x:.1f}' for x in os.getloadavg())}")
     with tempfile.TemporaryDirectory(prefix="bench_analyze_") as tmp:
@@ -135,6 +158,10 @@ def main() -> None:
         r = run(log, args.jobs, tmp / "report")
         report(f"logcheck analyze --jobs {args.jobs}", r)
         print(f"  target: < 20 s on 2 cores -> ratio to target {r['total'] / 20.0:.2f}")
+        if args.compare_with is not None:
+            other = _run_other(args.compare_with, log, args.jobs)
+            print(f"\nbaseline: {args.compare_with} (same log, --jobs {args.jobs}): total {other:.1f} s wall")
+            print(f"ratio this checkout / baseline checkout: {r['total'] / other:.2f}")
         if args.baseline == "serial" and args.jobs != 1:
             b = run(log, 1, tmp / "report1")
             report("baseline: logcheck analyze --jobs 1 (serial, same run)", b)

@@ -1162,10 +1162,12 @@ def _run_all(lle_tasks, model_tasks, jobs: int, progress, total, local_tasks=())
             done += 1
             _tick(progress, "estimate", done, total)
         return results, times
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures import FIRST_COMPLETED, wait
+
+    from ._parallel import process_pool
 
     chunks: dict[str, dict] = {}  # deferred estimates waiting for their surrogate chunks
-    with ProcessPoolExecutor(max_workers=jobs if splittable else min(jobs, total), initializer=_worker_init) as pool:
+    with process_pool(jobs if splittable else min(jobs, total), initializer=_worker_init) as pool:
         # Longest tasks first (model spectra, then the longest series), so the pool's tail is short.
         # The surrogates of long series run as separate chunks (submitted when the estimate
         # itself is done), so a few long series do not leave workers idle at the end.
@@ -1366,27 +1368,29 @@ def _local_section(r, d: dict) -> None:
                 continue
             hs = e.get("horizon_s_s") or [None, None]
             est = e.get("estimator") or {}
+            lam = e.get("lambda_s")
+            text = "\u2014" if lam is None else f"{_fmt(lam)} {_ci_pair(e.get('lambda_s_ci'))}"
             rows.append([
                 ph, _CHANNEL_LABELS.get(c, c),
-                Cell(_fmt(e.get("lambda_s")), mark=None if e.get("significant") or e.get("lambda_s") is None else "fail"),
-                _ci_pair(e.get("lambda_s_ci")), _fmt(e.get("lambda_s_surrogate")), _fmt(e.get("lambda_s_surrogate_ar")),
+                Cell(text, mark=None if e.get("significant") or lam is None else "fail"),
+                f"{_fmt(e.get('lambda_s_surrogate'))} / {_fmt(e.get('lambda_s_surrogate_ar'))}",
                 _fmt(e.get("lambda_s_excess")), _fmt(e.get("surrogate_p")), _fmt(e.get("q_value")),
-                _fmt(e.get("lambda_l")), _ci_pair(e.get("lambda_l_ci")), _fmt(e.get("lambda_max")),
+                _fmt(e.get("lambda_l")),
                 f"{_fmt(hs[1], 3)}" if hs[1] is not None else "\u2014",
-                "\u2014" if not est else f"{est.get('m')} / {est.get('lag')}",
-                str(e.get("n_segments") or 0), str(e.get("n_reference_points") or 0),
+                "\u2014" if not est else f"{est.get('m')}/{est.get('lag')}",
+                f"{e.get('n_segments') or 0} / {e.get('n_reference_points') or 0}",
                 _fmt(e.get("rate_hz"), 3), e.get("source") or "\u2014",
-                Cell(e.get("reason_s") or "", mark="na" if e.get("lambda_s") is None else None),
+                Cell(e.get("reason_s") or "", mark="na" if lam is None else None),
             ])
-    r.table(["phase", "channel", "λ_S (1/s)", "95% CI", "IAAFT λ_S", "AR λ_S", "excess", "p", "q",
-             "λ_L (1/s)", "λ_L CI", "λ_max", "T (s)", "m / lag", "segments", "ref. points",
-             "rate (Hz)", "source", "reason"], rows,
+    r.table(["phase", "channel", "\u03bb_S (1/s) [95% CI]", "surrogates IAAFT / AR", "excess", "p", "q",
+             "\u03bb_L (1/s)", "T (s)", "m/lag", "segments / ref. points", "rate (Hz)", "source", "reason"], rows,
             caption="Pooled local-stability exponents per phase type and channel",
-            note="excess: λ_S minus the larger surrogate mean. p: the larger of the IAAFT and AR-residual rank "
-                 "p-values; q: Benjamini-Hochberg over these cells. † / red: not significant. T: the short "
-                 "horizon (one characteristic time). Grey: no estimate; the reason says how much data there is and "
-                 "how much is needed.",
-            align=["l", "l"] + ["r"] * 16 + ["l"])
+            note="surrogates: mean \u03bb_S of the IAAFT and AR-residual surrogates; excess: \u03bb_S minus the larger. "
+                 "p: the larger of the two rank p-values; q: Benjamini-Hochberg over these cells. \u2020 / red: not "
+                 "significant. T: the short horizon (one characteristic time). \u03bb_L intervals, \u03bb_max and "
+                 "every other field are in results.json. Grey: no estimate; the reason says how much data there "
+                 "is and how much is needed.",
+            align=["l", "l"] + ["r"] * 10 + ["l", "l"])
 
 
 def _exponent_table(report, flight: dict, phase: dict) -> None:
@@ -1550,7 +1554,7 @@ def _render_pending(r, jobs: int | None):
     jobs = (os.cpu_count() or 1) if jobs is None or int(jobs) <= 0 else int(jobs)
     work = [(p.spec, p.dpi) for p in pending]
     if jobs > 1 and len(work) >= 4:
-        from concurrent.futures import ProcessPoolExecutor
+        from ._parallel import process_pool
 
         # Workers forked from here inherit matplotlib already imported.
         import matplotlib.backends.backend_agg  # noqa: F401
@@ -1558,7 +1562,7 @@ def _render_pending(r, jobs: int | None):
 
         # Largest figures (most panels / points) first; results are put back in order.
         order = sorted(range(len(work)), key=lambda i: -len(repr(work[i][0].args)))
-        with ProcessPoolExecutor(max_workers=min(jobs, len(work))) as pool:
+        with process_pool(min(jobs, len(work))) as pool:
             futs = {i: pool.submit(_render_spec, *work[i]) for i in order}
             out = [futs[i].result() for i in range(len(work))]
     else:

@@ -21,8 +21,9 @@ log's pooled cells; each flight's cells), and ``significant`` means q <= FDR_Q.
 
 Surrogate counts (deterministic, from the pooled sample count): 99 per null up
 to 5,000 samples, 39 up to 20,000, 19 beyond, so p can go down to 0.01 where the
-data are small enough for that to be cheap; at most 19 for the per-flight and
-per-phase cells.  Each null is a sequential test (Besag & Clifford 1991) that
+data are small enough for that to be cheap; at most 19 for the per-flight cells,
+none for a phase that is one of several of its type in a flight (its own entry
+has lambda_S and its interval; significance is judged on the pooled cells).  Each null is a sequential test (Besag & Clifford 1991) that
 stops once 5 surrogates reach the data's lambda_S.
 """
 
@@ -47,6 +48,9 @@ SURROGATE_STEPS = ((5_000, 99), (20_000, 39), (None, 19))
 #: Surrogates per null at most for the per-flight and per-phase cells (the log's pooled cells are the
 #: headline; the sequential test stops earlier where the data are plainly not significant).
 SCOPE_SURROGATES = 19
+#: A phase that is one of several of its type in a flight gets lambda_S and its interval alone, no surrogate
+#: test: its significance is judged where its data are pooled (the flight's and the log's cells).
+PHASE_SURROGATES = 0
 
 
 @dataclass
@@ -202,8 +206,7 @@ def local_tasks(segsets: dict, choices: dict, preprocessing: dict, *, seed_for, 
                     entry["phases"][keys[i]] = k_f
                 else:
                     k_p = f"f{fi}/p{keys[i][1]}/{phase}/{ch}/local"
-                    tasks.append((k_p, [arrays[i]], cd, dict(kw, n_surrogates=min(SCOPE_SURROGATES, kw["n_surrogates"]),
-                                                             seed=seed_for(k_p))))
+                    tasks.append((k_p, [arrays[i]], cd, dict(kw, n_surrogates=PHASE_SURROGATES, seed=seed_for(k_p))))
                     entry["phases"][keys[i]] = k_p
     return tasks, plan
 

@@ -353,10 +353,18 @@ def report_dir(analysed, tmp_path_factory):
 
 def test_report_files(report_dir):
     names = sorted(p.name for p in report_dir.iterdir() if p.name != ".logcheck-output.json")
-    assert names == ["exponents.csv", "flight_vs_model.csv", "index.html", "phases.csv", "report.pdf", "results.json"]
+    assert names == ["exponents.csv", "flight_vs_model.csv", "index.html", "local_stability.csv", "phases.csv",
+                     "report.pdf", "results.json"]
     d = json.loads((report_dir / "results.json").read_text())
     AnalysisResult.from_dict(d)
     import csv
+
+    local = list(csv.DictReader((report_dir / "local_stability.csv").open()))
+    log_rows = [r for r in local if r["scope"] == "log"]
+    assert len(log_rows) == sum(len(v) for v in d["pooled"].values()) > 0
+    for r in log_rows:
+        c = d["pooled"][r["phase"]][r["channel"]]
+        assert (float(r["lambda_s_1_s"]) if r["lambda_s_1_s"] else None) == c["lambda_s"]
 
     rows = list(csv.DictReader((report_dir / "exponents.csv").open()))
     assert len(rows) == len(ANALYSED_PHASES) * len(CHANNELS)

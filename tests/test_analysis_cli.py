@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from logcheck.analysis import CHANNELS
+from logcheck.analysis import ALL_CHANNELS, CHANNELS
 from logcheck.cli import main
 
 SHORT_MISSION = """
@@ -56,7 +56,8 @@ def default_report(sim_log, tmp_path_factory):
 
 def test_default_analysis_writes_every_file(default_report):
     names = sorted(p.name for p in default_report.iterdir() if p.name != ".logcheck-output.json")
-    assert names == ["exponents.csv", "flight_vs_model.csv", "index.html", "phases.csv", "report.pdf", "results.json"]
+    assert names == ["exponents.csv", "flight_vs_model.csv", "index.html", "local_stability.csv", "phases.csv",
+                     "report.pdf", "results.json"]
     d = json.loads((default_report / "results.json").read_text())
     assert d["options"]["n_surrogates"] == 19 and d["options"]["n_boot"] == 200
     assert d["summary"]["cable"]["source"] == "truth" and d["summary"]["cable"]["density_g_cm3"] == 0.92
@@ -68,7 +69,7 @@ def test_default_analysis_writes_every_file(default_report):
     assert {p["phase"] for p in analysed} == {"takeoff", "hover", "landing"}
     n_est = 0
     for p in analysed:
-        assert set(p["channels"]) == set(CHANNELS)
+        assert set(CHANNELS) <= set(p["channels"]) <= set(ALL_CHANNELS)
         for c in p["channels"].values():
             assert (c["lambda_max"] is None) == bool(c["reason"])
             n_est += c["lambda_max"] is not None
@@ -103,8 +104,9 @@ def test_format_selection_and_force(sim_log, tmp_path, capsys):
     code = main(["analyze", str(sim_log), "-o", str(out), "--format", "json", "--force", "--no-model",
                  "--cable-density", "1.38", "--surrogates", "4", "--boot", "10"])
     assert code == 0
-    assert sorted(p.name for p in out.iterdir() if p.name != ".logcheck-output.json") == ["exponents.csv", "flight_vs_model.csv", "phases.csv",
-                                                     "results.json"]
+    assert sorted(p.name for p in out.iterdir() if p.name != ".logcheck-output.json") == ["exponents.csv", "flight_vs_model.csv",
+                                                                                         "local_stability.csv", "phases.csv",
+                                                                                         "results.json"]
     cap = capsys.readouterr()
     assert "report written to" in cap.out
     # stderr is not a terminal here: no progress display, only the one warning that the log's own

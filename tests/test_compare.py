@@ -309,7 +309,14 @@ def test_cli_end_to_end_on_synthetic_logs(tmp_path, capsys, monkeypatch):
             "--n-perm", "200", "--format", "json"]
     assert main(args) == 0
     out = capsys.readouterr().out
-    assert "6 analysed, 0 from cache" in out and "1.84: overall stability change takeoff" in out
+    assert "6 analysed, 0 from cache" in out and "overall change (signed sum) takeoff" in out
+    # one summary line per group: flights, and per-flight cells with lambda_S (every synthetic cell has one)
+    import re
+
+    for label in ("0.92", "1.84"):
+        m = re.search(rf"{re.escape(label)}: 6 flight\(s\), (\d+) of (\d+) per-flight cells with lambda_S", out)
+        assert m and m.group(1) == m.group(2) and int(m.group(1)) >= 6 * 6, out
+    assert "(baseline)" in out
     rep = tmp_path / "reports" / "compare-0.92-1.84"
     assert sorted(p.name for p in rep.iterdir() if p.name != ".logcheck-output.json") == ["comparison.csv", "comparison.json", "flights.csv"]
     data = json.loads((rep / "comparison.json").read_text(encoding="utf-8"))

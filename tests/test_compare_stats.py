@@ -136,7 +136,7 @@ def test_flight_values_weights_segments_by_duration_and_keeps_reasons():
         {"phase": "maneuver", "duration_s": 10.0},
         {"phase": "hover", "duration_s": 30.0, "channels": {**{c: ch(0.6) for c in S.CHANNELS}, "yaw": ch(None)}},
     ]}]}
-    (rec,) = S.flight_values(res)
+    (rec,) = S.flight_values(res, quantity="lambda_max")
     assert rec["values"]["takeoff"]["x"] == 0.5
     assert rec["values"]["hover"]["x"] == pytest.approx((0.2 * 10 + 0.6 * 30) / 40)
     assert rec["values"]["hover"]["yaw"] == 0.2  # the segment with an estimate only
@@ -163,3 +163,19 @@ def test_overall_permutation_uses_only_channels_defined_in_both_groups():
     expected = abs(S.pct_change(G[:, 0].mean(), B[:, 0].mean())) + abs(S.pct_change(G[:, 1].mean(), B[:, 1].mean()))
     assert res["overall_change_pct"] == pytest.approx(expected)
     assert res["exact"] is True and res["p_value"] <= 2 / math.comb(12, 6) + 1e-12
+
+
+def test_flight_values_of_the_short_horizon_exponent_come_from_the_flights_pooled_cells():
+    cell = lambda v: {"lambda_s": v, "reason_s": None if v is not None else "too little data: 3 reference points"}  # noqa: E731
+    res = {"flights": [{"index": 0, "start_s": 0.0, "phases": [
+        {"phase": "takeoff", "duration_s": 5.0, "channels": {c: {"lambda_max": None, "reason": "short"}
+                                                             for c in S.CHANNELS}},
+        {"phase": "hover", "duration_s": 10.0, "channels": {c: {"lambda_max": 9.0} for c in S.CHANNELS}},
+    ], "pooled": {"takeoff": {c: cell(0.3) for c in S.CHANNELS},
+                  "hover": {**{c: cell(0.7) for c in S.CHANNELS}, "yaw": cell(None)}}}]}
+    (rec,) = S.flight_values(res)  # lambda_s is the default quantity
+    assert rec["values"]["takeoff"]["x"] == 0.3 and rec["values"]["hover"]["x"] == 0.7
+    assert rec["values"]["hover"]["yaw"] is None and "reference points" in rec["reasons"]["hover"]["yaw"]
+    assert rec["values"]["landing"]["x"] is None and "landing" not in rec["reasons"]
+    with pytest.raises(ValueError, match="quantity"):
+        S.flight_values(res, quantity="lambda_q")

@@ -35,6 +35,7 @@ def synthetic_result(spec: dict, path: str = "synthetic.json", options=None) -> 
     t = 0.0
     for i, fs in enumerate(spec.get("flights", [])):
         phases = []
+        pooled: dict = {}
         for p in PHASES:
             if p not in fs:
                 continue
@@ -46,6 +47,10 @@ def synthetic_result(spec: dict, path: str = "synthetic.json", options=None) -> 
                 chans[c] = {"lambda_max": float(v) if ok else None, "ci_low": None, "ci_high": None,
                             "surrogate_p": None, "reason": None if ok else "synthetic: no value", "n": 500, "dt": 0.1}
             phases.append({"phase": p, "start_s": t, "end_s": t + 10.0, "duration_s": 10.0, "channels": chans})
+            # the flight's pooled local-stability cell: one segment per phase here, so the same value
+            pooled[p] = {c: {"lambda_s": chans[c]["lambda_max"], "lambda_s_ci": None, "surrogate_p": None,
+                             "reason_s": chans[c]["reason"], "n_segments": 1, "significant": False}
+                         for c in CHANNELS}
             t += 10.0
         disp = fs.get("displacement") or {}
         ax, ay = float(disp.get("x_amp_m", 0.1)), float(disp.get("y_amp_m", 0.1))
@@ -56,6 +61,7 @@ def synthetic_result(spec: dict, path: str = "synthetic.json", options=None) -> 
             "takeoff_displacement": {"t_s": ts, "x_m": [ax * math.sin(0.3 * s) for s in ts],
                                      "y_m": [ay * math.sin(0.2 * s + 0.5) for s in ts]},
             "phases": phases,
+            "pooled": pooled,
         })
     dens = spec.get("density_g_cm3")
     if isinstance(options, dict) and options.get("cable_density_g_cm3") is not None:

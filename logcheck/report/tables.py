@@ -135,8 +135,40 @@ def phase_rows(results: dict) -> list[list]:
     return rows
 
 
+#: Columns of ``local_stability.csv``: one row per scope (log or flight), phase type and channel.
+LOCAL_COLUMNS = ["scope", "flight", "phase", "channel", "lambda_s_1_s", "lambda_s_ci_low", "lambda_s_ci_high",
+                 "lambda_s_surrogate_iaaft", "lambda_s_surrogate_ar", "lambda_s_excess", "surrogate_p", "q_value",
+                 "significant", "lambda_l_1_s", "lambda_l_ci_low", "lambda_l_ci_high", "lambda_max_1_s",
+                 "horizon_s_end_s", "horizon_l_start_s", "horizon_l_end_s", "n_segments", "n_reference_points",
+                 "rate_hz", "source", "parameters_shared", "reason"]
+
+
+def local_rows(results: dict) -> list[list]:
+    def row(scope, flight, ph, ch, c):
+        ci = c.get("lambda_s_ci") or [None, None]
+        cl = c.get("lambda_l_ci") or [None, None]
+        hs = c.get("horizon_s_s") or [None, None]
+        hl = c.get("horizon_l_s") or [None, None]
+        return [scope, flight, ph, ch, c.get("lambda_s"), ci[0], ci[1], c.get("lambda_s_surrogate"),
+                c.get("lambda_s_surrogate_ar"), c.get("lambda_s_excess"), c.get("surrogate_p"), c.get("q_value"),
+                c.get("significant"), c.get("lambda_l"), cl[0], cl[1], c.get("lambda_max"), hs[1], hl[0], hl[1],
+                c.get("n_segments"), c.get("n_reference_points"), c.get("rate_hz"), c.get("source"),
+                c.get("parameters_shared"), c.get("reason_s") if c.get("lambda_s") is None else None]
+
+    rows = []
+    for ph, chans in (results.get("pooled") or {}).items():
+        for ch, c in chans.items():
+            rows.append(row("log", None, ph, ch, c))
+    for f in results.get("flights", []):
+        for ph, chans in (f.get("pooled") or {}).items():
+            for ch, c in chans.items():
+                rows.append(row("flight", f.get("index"), ph, ch, c))
+    return rows
+
+
 def analysis_csv_files(results: dict) -> dict[str, str]:
     return {
+        "local_stability.csv": csv_text(LOCAL_COLUMNS, local_rows(results)),
         "exponents.csv": csv_text(EXPONENT_COLUMNS, exponent_rows(results)),
         "flight_vs_model.csv": csv_text(MODEL_COLUMNS, model_rows(results)),
         "phases.csv": csv_text(PHASE_COLUMNS, phase_rows(results)),
