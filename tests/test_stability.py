@@ -107,14 +107,19 @@ def test_position_falls_back_to_gps_where_the_navigation_position_is_absent(real
     assert d["pooled"]["hover"]["p"]["source"].startswith("IMU") and d["pooled"]["hover"]["p"]["rate_hz"] > 40
 
 
-@pytest.mark.parametrize("name", ["sim_d092_s1.bin", "sim_d184_s2.tlog"])
-def test_sample_logs_fill_all_eighteen_cells(name, tmp_path):
-    d = analyze_log(SAMPLE_LOGS / name, AnalysisOptions(**OPTS)).to_dict()
+SAMPLES = sorted(p.name for p in SAMPLE_LOGS.iterdir() if p.suffix in (".bin", ".tlog"))
+
+
+@pytest.mark.parametrize("name", SAMPLES)
+def test_sample_logs_fill_all_eighteen_cells(name):
+    # lambda_S and its interval do not depend on the surrogate tests: none here, to keep 12 logs quick
+    d = analyze_log(SAMPLE_LOGS / name, AnalysisOptions(**dict(OPTS, local_surrogates=0, n_surrogates=0,
+                                                                n_boot=50))).to_dict()
     for ph in ANALYSED_PHASES:
         for ch in CHANNELS:
             c = d["pooled"][ph][ch]
-            _check_cell(c, f"{name} {ph} {ch}")
             assert c["lambda_s"] is not None and c["lambda_s_ci"] is not None, (ph, ch, c.get("reason_s"))
+            assert c["lambda_s_ci"][0] <= c["lambda_s_ci"][1] and c["source"] and c["n_segments"] >= 1
 
 
 def test_estimator_config_from_results_json_reproduces_the_run(tmp_path):

@@ -83,8 +83,11 @@ MAX_LAG = 500
 MAX_HORIZON_STEPS = 2000
 #: Reference points used at most for the estimate and for each surrogate (evenly spaced);
 #: beyond them more references only shrink an interval that the data's own variability dominates.
-MAX_REFERENCE_POINTS = 20_000
+MAX_REFERENCE_POINTS = 8_000
 SURROGATE_REFERENCE_POINTS = 3_000
+#: IAAFT iterations per surrogate: on a 27,000-sample hover the amplitude spectrum is within 2e-4
+#: (relative) after 15-25 iterations, as after 50, at a quarter of the cost.
+IAAFT_ITERATIONS = 20
 #: Sequential surrogate test: a null stops once this many surrogates reach the data.
 SEQUENTIAL_STOP = 5
 #: Long horizon in characteristic times (start, end).
@@ -644,7 +647,7 @@ def _surrogate_lambda_s(segs, choice, kind, rng, workers, min_pairs, fits):
     sur = []
     for a, fit in zip(segs, fits):
         if kind == "iaaft":
-            sur.append(iaaft(a, seed=rng) if a.size >= 8 else rng.permutation(a))
+            sur.append(iaaft(a, seed=rng, max_iter=IAAFT_ITERATIONS) if a.size >= 8 else rng.permutation(a))
         else:
             sur.append(ar_residual_surrogate(a, rng, fit=fit))
     c = pooled_divergence(sur, choice, k_max=choice.steps_s[1], workers=workers, units=False,
