@@ -81,6 +81,7 @@ from .series import (  # noqa: E402  (re-exported: the per-phase series rules li
     PREPROCESSING_WHY as _PREPROCESSING_WHY,
     preprocess,
 )
+from .series import native_dt as _native_dt  # noqa: E402
 from .series import regular_holds as _regular_holds  # noqa: E402
 from .vocabulary import ALL_CHANNELS, ANALYSED_PHASES, CHANNEL_UNITS as _UNITS, CHANNELS, EXTRA_CHANNELS  # noqa: E402
 
@@ -325,14 +326,9 @@ def _finite_float(v) -> float | None:
 
 def _table_column(flight, attr: str, col: str):
     """``(t, x)`` numpy arrays of one Flight column (empty when absent)."""
-    import numpy as np
+    from .logs.channels import tidy_column
 
-    df = getattr(flight, attr, None)
-    if df is None or not hasattr(df, "columns") or col not in df.columns or len(df) == 0:
-        return np.zeros(0), np.zeros(0)
-    t = np.asarray(df.index, dtype=float)
-    x = np.asarray(df[col].to_numpy(dtype=float, na_value=np.nan), dtype=float)
-    return t, x
+    return tidy_column(flight, attr, col)
 
 
 def channel_series(flight, channel: str, start_s: float, end_s: float):
@@ -357,16 +353,6 @@ def channel_series(flight, channel: str, start_s: float, end_s: float):
         keep = np.r_[t[1:] != t[:-1], True]
         t, x = t[keep], x[keep]
     return t, x
-
-
-def _native_dt(t) -> float | None:
-    import numpy as np
-
-    d = np.diff(t)
-    d = d[d > 0]
-    if d.size == 0:
-        return None
-    return float(np.median(d))
 
 
 def _uniform(t, x):

@@ -90,7 +90,8 @@ def _rate(t) -> float | None:
     return float(1.0 / np.median(d)) if d.size else None
 
 
-def _tidy_column(flight, attr: str, col: str):
+def tidy_column(flight, attr: str, col: str):
+    """``(t, x)`` float arrays of one column of a Flight table (empty when the table or column is absent)."""
     import numpy as np
 
     df = getattr(flight, attr, None)
@@ -217,7 +218,7 @@ def log_channels(flight) -> dict[str, ChannelData]:
     att = _best_attitude(flight)
     gps = _gps_xy(flight)
     for ch, (attr, col) in _TIDY.items():
-        t, x = _tidy_column(flight, attr, col)
+        t, x = tidy_column(flight, attr, col)
         label = tidy_label[ch]
         if ch in ("roll", "pitch", "yaw") and att is not None:
             (t, x), label = att[0][ch], att[1]

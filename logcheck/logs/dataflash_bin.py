@@ -213,7 +213,11 @@ def repair_fmt_body(body: bytes) -> tuple[list[_Fmt], list[str]]:
         elif (cand == cut and cut != name) or cand in prefixes:
             pen = 1
         elif len(cand) == len(name) and _hamming(cand, name) == 1:
-            pen = 2
+            # one flipped character.  When it is the last of a full 4-character name and unprintable,
+            # it is as likely a flipped terminator as a flipped character ("GPS\x04": GPS or GPS2), so
+            # both readings get the same penalty and the settling step below names the record only
+            # when a more certain record already holds one of the two names
+            pen = 1 if (len(name_b) == 4 and name_b[3] not in _NAME_CHARS and cand[:3] == cut) else 2
         else:
             continue
         for f, c in layouts:
