@@ -345,14 +345,10 @@ def channel_series(flight, channel: str, start_s: float, end_s: float):
         # Unwrap over the whole log (so a phase starting near +-pi has no jump).
         x = x.copy()
         x[ok] = np.unwrap(x[ok])
-    sel = (t >= start_s) & (t <= end_s) & np.isfinite(t) & np.isfinite(x)
-    t, x = t[sel], x[sel]
-    if t.size > 1:
-        order = np.argsort(t, kind="stable")
-        t, x = t[order], x[order]
-        keep = np.r_[t[1:] != t[:-1], True]
-        t, x = t[keep], x[keep]
-    return t, x
+    from .logs.channels import clean_samples
+
+    sel = (t >= start_s) & (t <= end_s)
+    return clean_samples(t[sel], x[sel])
 
 
 def _uniform(t, x):

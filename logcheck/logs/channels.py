@@ -101,7 +101,7 @@ def tidy_column(flight, attr: str, col: str):
             np.asarray(df[col].to_numpy(dtype=float, na_value=np.nan), dtype=float))
 
 
-def _clean(t, x):
+def clean_samples(t, x):
     """Finite, time-sorted samples; duplicate timestamps keep their last value."""
     import numpy as np
 
@@ -178,8 +178,8 @@ def _with_fallback(t, x, label_main: str, ft, fx, label_fb: str):
     """Primary samples, with the fallback's samples inside primary gaps longer than FALLBACK_GAP_S."""
     import numpy as np
 
-    t, x = _clean(t, x)
-    ft, fx = _clean(ft, fx)
+    t, x = clean_samples(t, x)
+    ft, fx = clean_samples(ft, fx)
     if ft.size == 0:
         return t, x, [label_main], np.zeros(t.size, np.int8)
     if t.size == 0:
@@ -226,7 +226,7 @@ def log_channels(flight) -> dict[str, ChannelData]:
             gx = gps[1] if ch == "x" else gps[2]
             tt, xx, srcs, lab = _with_fallback(t, x, label, gps[0], gx, "GPS.Lat/Lng")
         else:
-            tt, xx = _clean(t, x)
+            tt, xx = clean_samples(t, x)
             srcs, lab = [label], np.zeros(tt.size, np.int8)
         main = tt[lab == 0] if tt.size else tt
         out[ch] = ChannelData(name=ch, t=tt, x=xx, sources=srcs, label=lab,
