@@ -260,7 +260,6 @@ def read_estimator_config(path: str) -> dict:
     from pathlib import Path
 
     from .errors import input_error
-    from .lyapunov.pooled import EstimatorChoice
 
     p = Path(path)
     try:
