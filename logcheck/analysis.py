@@ -474,6 +474,8 @@ def _finish_deferred(est, plan, lams) -> dict:
 #: (in chunks of about ``SURROGATE_CHUNK`` surrogates) when ``jobs > 1``.
 SPLIT_MIN_SAMPLES = 2000
 SURROGATE_CHUNK = 5
+#: Surrogate chunks of one estimate queued at a time (more are queued as the test goes on).
+CHUNKS_IN_FLIGHT = 2
 
 
 def run_model_task(key: str, preset, path, phase: str, density: float, method: str) -> tuple[str, dict, float]:
@@ -983,12 +985,18 @@ def analyze_flight(flight, options: AnalysisOptions | dict | None = None, progre
         warnings.append("no cable density known: the model prediction is skipped")
 
     # -- local stability: pooled segments, shared parameters -------------------------------
-    local, plan, choices = _local_stage(flight, seg_flights, opts, prep)
+    # Chosen while the workers already run the per-phase estimates (see _run_all).
+    stage: dict[str, Any] = {}
+
+    def local_stage():
+        stage["tasks"], stage["plan"], stage["choices"] = _local_stage(flight, seg_flights, opts, prep)
+        return stage["tasks"]
 
     # -- run ------------------------------------------------------------------------------
     t0 = time.perf_counter()
-    total = len(lle_tasks) + len(model_tasks) + len(local)
-    results, task_times = _run_all(lle_tasks, model_tasks, opts.jobs, progress, total, local)
+    total = len(lle_tasks) + len(model_tasks)
+    results, task_times = _run_all(lle_tasks, model_tasks, opts.jobs, progress, total, local_stage)
+    plan, choices = stage["plan"], stage["choices"]
     timings["estimate"] = time.perf_counter() - t0
     timings["tasks_cpu_s"] = {k: v for k, v in sorted(task_times.items())}
 
@@ -1119,7 +1127,20 @@ def resolve_jobs(jobs: int | None) -> int:
     return int(jobs)
 
 
+def _submit_chunk(pool, futs: dict, key: str, st: dict) -> None:
+    """Submit the next surrogate chunk of the deferred estimate ``st``."""
+    c = st["next"]
+    a, b = st["bounds"][c], st["bounds"][c + 1]
+    f = pool.submit(run_surrogate_chunk, key, c, st["plan"], list(range(a, b)))
+    futs[f] = "chunk"
+    st["futs"].append(f)
+    st["next"] = c + 1
+
+
 def _run_all(lle_tasks, model_tasks, jobs: int, progress, total, local_tasks=()):
+    """Run every task; ``local_tasks`` may be a callable that makes them (called once the others
+    are running, so that the main process chooses the local estimators while the workers work;
+    ``total`` then counts the other tasks only)."""
     from .stability import run_local_task
 
     results: dict[str, dict] = {}
@@ -1127,7 +1148,10 @@ def _run_all(lle_tasks, model_tasks, jobs: int, progress, total, local_tasks=())
     done = 0
     _tick(progress, "estimate", 0, total)
     splittable = any(len(t[1]) >= SPLIT_MIN_SAMPLES for t in lle_tasks)
-    if jobs <= 1 or (total <= 1 and not splittable):
+    if callable(local_tasks) and (jobs <= 1 or not (lle_tasks or model_tasks)):
+        local_tasks = local_tasks()
+        total += len(local_tasks)
+    if jobs <= 1 or (total <= 1 and not splittable and not callable(local_tasks)):
         for mt in model_tasks:
             key, out, sec = run_model_task(*mt)
             results[key], times[key] = out, sec
@@ -1149,7 +1173,8 @@ def _run_all(lle_tasks, model_tasks, jobs: int, progress, total, local_tasks=())
     from ._parallel import process_pool
 
     chunks: dict[str, dict] = {}  # deferred estimates waiting for their surrogate chunks
-    with process_pool(jobs if splittable else min(jobs, total), initializer=_worker_init) as pool:
+    with process_pool(jobs if splittable or callable(local_tasks) else min(jobs, total),
+                      initializer=_worker_init) as pool:
         # Longest tasks first (model spectra, then the longest series), so the pool's tail is short.
         # The surrogates of long series run as separate chunks (submitted when the estimate
         # itself is done), so a few long series do not leave workers idle at the end.
@@ -1157,6 +1182,9 @@ def _run_all(lle_tasks, model_tasks, jobs: int, progress, total, local_tasks=())
         futs = {pool.submit(run_model_task, *mt): "model" for mt in model_tasks}
         for key, x, dt, kw in sorted(lle_tasks, key=lambda t: -len(t[1])):
             futs[pool.submit(run_lle_task, key, x, dt, kw, len(x) >= SPLIT_MIN_SAMPLES)] = "lle"
+        if callable(local_tasks):
+            local_tasks = local_tasks()
+            total += len(local_tasks)
         for lt in sorted(local_tasks, key=lambda t: -sum(len(a) for a in t[1])):
             futs[pool.submit(run_local_task, *lt)] = "local"
         while futs:
@@ -1172,20 +1200,35 @@ def _run_all(lle_tasks, model_tasks, jobs: int, progress, total, local_tasks=())
                     if plan is not None:
                         n = int(plan.n)
                         bounds = list(range(0, n, SURROGATE_CHUNK)) + [n]
-                        chunks[key] = {"est": out, "plan": plan, "lams": {}, "left": len(bounds) - 1, "sec": sec}
-                        for c, (a, b) in enumerate(zip(bounds[:-1], bounds[1:])):
-                            futs[pool.submit(run_surrogate_chunk, key, c, plan, list(range(a, b)))] = "chunk"
+                        st = {"est": out, "plan": plan, "lams": {}, "n_chunks": len(bounds) - 1, "sec": sec,
+                              "futs": [], "bounds": bounds, "next": 0}
+                        chunks[key] = st
+                        # Two chunks in flight per estimate: the sequential test usually ends after
+                        # one or two (a non-significant exponent), and a chunk not submitted costs nothing.
+                        for _ in range(min(CHUNKS_IN_FLIGHT, st["n_chunks"])):
+                            _submit_chunk(pool, futs, key, st)
                         continue
                 else:
                     key, c, lams, sec = res
-                    st = chunks[key]
+                    st = chunks.get(key)
+                    if st is None:  # a chunk still running when its test was already decided
+                        continue
                     st["lams"][c] = lams
                     st["sec"] += sec
-                    st["left"] -= 1
-                    if st["left"]:
+                    prefix = []  # the chunks done so far, in index order, up to the first missing one
+                    for i in range(st["n_chunks"]):
+                        if i not in st["lams"]:
+                            break
+                        prefix.extend(st["lams"][i])
+                    complete = len(st["lams"]) == st["n_chunks"]
+                    if not complete and st["plan"].stop_index(prefix) is None:
+                        if st["next"] < st["n_chunks"]:
+                            _submit_chunk(pool, futs, key, st)
                         continue
-                    lams_all = [v for c in sorted(st["lams"]) for v in st["lams"][c]]
-                    out, sec = _finish_deferred(st["est"], st["plan"], lams_all), st["sec"]
+                    for f in st["futs"]:  # the sequential test is decided: drop the chunks not started
+                        if f in futs and f.cancel():
+                            del futs[f]
+                    out, sec = _finish_deferred(st["est"], st["plan"], prefix), st["sec"]
                     del chunks[key]
                 results[key], times[key] = out, sec
                 done += 1

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from typing import Any
 
 __all__ = ["PREPROCESSING_METHODS", "DEFAULT_PREPROCESSING", "PREPROCESSING_WHY", "HOLD_FRACTION",
-           "HOLD_REGULARITY", "preprocess", "regular_holds", "remove_holds", "PhaseSeries", "phase_series"]
+           "HOLD_REGULARITY", "preprocess", "antialias", "regular_holds", "remove_holds", "PhaseSeries", "phase_series"]
 
 #: Preprocessing methods: what is removed from the phase's series before embedding.
 PREPROCESSING_METHODS = {
@@ -139,11 +139,56 @@ class PhaseSeries:
     reason: str | None = None
 
     def uniform(self, dt: float, method: str, max_growth: float = 20.0):
-        """Resampled to ``dt`` (linear interpolation) and preprocessed; raises ValueError on a bad grid."""
+        """Resampled to ``dt`` and preprocessed; raises ValueError on a bad grid.
+
+        At or near the native interval this is linear interpolation.  An interval
+        more than 1.5 times the native one is a decimation: the series is first
+        made uniform at its native interval, low-passed below the new Nyquist
+        frequency (:func:`antialias`), then interpolated onto the coarser grid, so
+        that motion faster than the new rate does not alias into it.
+        """
+        import numpy as np
+
         from .lyapunov import resample_uniform
 
-        _, xu, info = resample_uniform(self.t, self.x, dt=dt, max_growth=max_growth)
+        d0 = self.dt_native
+        if d0 and dt > 1.5 * d0:
+            tu, xu, info = resample_uniform(self.t, self.x, dt=d0, max_growth=max_growth)
+            xf = antialias(xu, dt / d0)
+            n = int(np.floor((tu[-1] - tu[0]) / dt + 1e-9)) + 1
+            xu = np.interp(tu[0] + dt * np.arange(n), tu, xf)
+            info = dict(info, decimated_from_dt=float(d0))
+        else:
+            _, xu, info = resample_uniform(self.t, self.x, dt=dt, max_growth=max_growth)
         return preprocess(xu, method), info
+
+
+def antialias(x, factor: float):
+    """Zero-phase low-pass of ``x`` before decimating it by ``factor`` (> 1).
+
+    A Blackman-windowed sinc of ``16 factor + 1`` taps with its cutoff at 0.75
+    of the new Nyquist frequency, applied by convolution over a mirrored
+    extension of the ends (so the ends are not pulled towards zero).  In units
+    of the new Nyquist frequency the gain is within 1 % of one up to about 0.4
+    and below -70 dB from about 1.1; a series with 32 or more samples per mean
+    period after decimation has its power far inside the flat band.
+    """
+    import numpy as np
+
+    a = np.asarray(x, dtype=np.float64)
+    r = float(factor)
+    if not r > 1 or a.size < 3:
+        return a.copy()
+    half = int(np.ceil(8 * r))
+    fc = 0.75 * 0.5 / r  # cycles per native sample
+    n = np.arange(-half, half + 1)
+    h = 2 * fc * np.sinc(2 * fc * n) * np.blackman(2 * half + 1)
+    h /= h.sum()
+    pad = min(half, a.size - 1)
+    ext = np.pad(a, pad, mode="reflect")
+    if pad < half:  # a series shorter than the filter: pad the mirror further with its end values
+        ext = np.pad(ext, half - pad, mode="edge")
+    return np.convolve(ext, h, mode="valid")
 
 
 def phase_series(data, start_s: float, end_s: float) -> PhaseSeries:

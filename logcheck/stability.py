@@ -48,6 +48,8 @@ SURROGATE_STEPS = ((5_000, 99), (20_000, 39), (None, 19))
 #: Surrogates per null at most for the per-flight and per-phase cells (the log's pooled cells are the
 #: headline; the sequential test stops earlier where the data are plainly not significant).
 SCOPE_SURROGATES = 19
+#: Fewest samples per mean period of a channel before it is decimated (see :func:`decimation_factor`).
+SAMPLES_PER_PERIOD = 32
 #: A phase that is one of several of its type in a flight gets lambda_S and its interval alone, no surrogate
 #: test: its significance is judged where its data are pooled (the flight's and the log's cells).
 PHASE_SURROGATES = 0
@@ -122,7 +124,17 @@ def uniform_segments(sset: SegmentSet, choice, method: str) -> tuple[list, list,
 
 def choose_estimators(segsets: dict, preprocessing: dict, config: dict | None = None, min_reference_points=None,
                       chosen_from: str = "pooled data of this log") -> dict:
-    """``{(phase, channel): (EstimatorChoice or None, shared: bool)}``; a configured choice wins."""
+    """``{(phase, channel): (EstimatorChoice or None, shared: bool)}``; a configured choice wins.
+
+    The resampling interval is the segments' median native interval, times
+    :func:`decimation_factor` where the channel is sampled far faster than it
+    moves (50 Hz attitude with a mean period of 2-3 s): the characteristic
+    time, lag, Theiler window and horizons, all in seconds, are then resolved
+    by a few dozen samples instead of over a hundred, which changes little in
+    the estimate and cuts the neighbour searches several-fold.
+    """
+    import dataclasses
+
     from .lyapunov.pooled import MIN_REFERENCE_POINTS, EstimatorChoice, choose_parameters
 
     floor = MIN_REFERENCE_POINTS if min_reference_points is None else int(min_reference_points)
@@ -130,8 +142,6 @@ def choose_estimators(segsets: dict, preprocessing: dict, config: dict | None = 
     for key, sset in segsets.items():
         given = ((config or {}).get(key[0]) or {}).get(key[1])
         if given is not None:
-            import dataclasses
-
             choice = given if isinstance(given, EstimatorChoice) else EstimatorChoice.from_dict(dict(given))
             if min_reference_points is not None:
                 choice = dataclasses.replace(choice, min_reference_points=floor)
@@ -147,8 +157,31 @@ def choose_estimators(segsets: dict, preprocessing: dict, config: dict | None = 
         if not arrays:
             out[key] = (None, False)
             continue
+        factor = decimation_factor(arrays)
+        if factor > 1:
+            dt = dt * factor
+            probe = dataclasses.replace(probe, dt=dt, horizon_s=(0, 2 * dt), horizon_l=(2 * dt, 4 * dt),
+                                        period_s=4 * dt)
+            arrays, _, _ = uniform_segments(sset, probe, preprocessing[key[1]])
+            if not arrays:
+                out[key] = (None, False)
+                continue
         out[key] = (choose_parameters(arrays, dt, min_reference_points=floor, chosen_from=chosen_from), False)
     return out
+
+
+def decimation_factor(arrays) -> int:
+    """Integer factor by which segments sampled far faster than their motion are decimated.
+
+    ``floor(T / SAMPLES_PER_PERIOD)`` for a pooled mean period of ``T`` samples
+    (1 below that): after decimation a mean period spans 32-64 samples.
+    """
+    from .lyapunov.pooled import pooled_mean_period
+
+    T = pooled_mean_period(arrays)
+    if not math.isfinite(T):
+        return 1
+    return int(max(1, T // SAMPLES_PER_PERIOD))
 
 
 def surrogate_count(n_samples: int, requested: int | None = None) -> int:

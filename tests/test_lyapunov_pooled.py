@@ -160,3 +160,20 @@ def test_benjamini_hochberg_known_values():
     q = benjamini_hochberg({"a": 0.01, "b": 0.04, "c": 0.03, "d": 0.005, "e": None})
     assert q["e"] is None
     assert [round(q[k], 10) for k in "abcd"] == [0.02, 0.04, 0.04, 0.02]
+
+
+@pytest.mark.parametrize("order", [1, 3, 10])
+def test_ar_recursion_agrees_with_lfilter(order):
+    """The banded solve that drives AR-residual surrogates is the all-pole filter it replaces."""
+    from scipy.signal import lfilter, lfiltic
+
+    from logcheck.lyapunov.pooled import ar_recursion
+
+    rng = np.random.default_rng(order)
+    coef = 0.6 * rng.uniform(-1, 1, order) / order
+    start = rng.normal(size=order)
+    e = rng.normal(size=5000)
+    zi = lfiltic([1.0], np.r_[1.0, -coef], start[::-1])
+    want, _ = lfilter([1.0], np.r_[1.0, -coef], e, zi=zi)
+    np.testing.assert_allclose(ar_recursion(coef, start, e), want, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(ar_recursion(coef, start, e[:2]), want[:2], rtol=0, atol=1e-12)

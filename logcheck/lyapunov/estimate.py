@@ -66,6 +66,17 @@ MAX_REF = 100_000
 #: signal's, so a few thousand reference points decide the test; this keeps
 #: 19 surrogates at about the cost of four full estimates.
 SURROGATE_MAX_REF = 4_000
+#: Reference points of each sensitivity variant (m +- 1, noise smoothing).  A variant is
+#: reported as the estimate plus the change it makes on this common subset of reference
+#: points (a paired difference, so the subset's own sampling error cancels).  On a
+#: 27,000-sample 50 Hz hover (the analyze benchmark's log) this cut an estimate without
+#: surrogates from 4.3 to 1.6 s (roll) and 4.8 to 2.4 s (yaw), and moved every variant by
+#: under 0.5 % of the estimate (roll, yaw, z; the intervals by under 1 %).
+SENSITIVITY_MAX_REF = 4_000
+#: Sequential surrogate test: stop once this many surrogates reach the data.  A
+#: non-significant exponent (the usual case on flight data) then costs about ten
+#: surrogates instead of 19; a significant one is unaffected.
+SURROGATE_STOP_AFTER = 5
 
 
 @dataclass
@@ -361,15 +372,29 @@ class SurrogatePlan:
     lambda_data: float
     warn_pos: int = 0
     noise_d2: float = 0.0
+    stop_after: int | None = None
+
+    def stop_index(self, lams) -> int | None:
+        """Draws the sequential test needs (the index after the ``stop_after``-th surrogate at or
+        above the data, in index order), or None when ``lams`` never get there."""
+        if not self.stop_after:
+            return None
+        la = np.asarray(list(lams), dtype=np.float64)
+        hits = np.flatnonzero(~(la < self.lambda_data))  # NaN counts as reaching the data
+        return int(hits[self.stop_after - 1]) + 1 if hits.size >= self.stop_after else None
 
 
-def surrogate_exponents(plan: SurrogatePlan, indices=None) -> list[float]:
-    """Exponents (per unit time) of the surrogates ``indices`` (default all) of ``plan``; NaN where the curve fails."""
+def surrogate_exponents(plan: SurrogatePlan, indices=None, sequential: bool = False) -> list[float]:
+    """Exponents (per unit time) of the surrogates ``indices`` (default all) of ``plan``; NaN where the curve fails.
+
+    With ``sequential`` (and ``plan.stop_after``) the draws stop as soon as the
+    sequential test is decided (see :func:`finish_surrogate_test`).
+    """
     from .surrogates import make_surrogates
 
     idx = list(range(plan.n)) if indices is None else [int(i) for i in indices]
     np_dtype = np.float32 if str(plan.dtype) == "float32" else np.float64
-    lams = []
+    lams: list[float] = []
     gen = make_surrogates(plan.src, plan.n, kind=plan.kind, seed=np.random.SeedSequence([int(plan.seed), 1]), indices=idx)
     for s in gen:
         s = s - s.mean(axis=0)
@@ -382,6 +407,8 @@ def surrogate_exponents(plan: SurrogatePlan, indices=None) -> list[float]:
             lams.append(f.slope / plan.dt)
         except ValueError:
             lams.append(math.nan)
+        if sequential and plan.stop_index(lams) is not None:
+            break
     return lams
 
 
@@ -390,14 +417,20 @@ def finish_surrogate_test(est: LyapunovEstimate, lams, plan: SurrogatePlan | Non
     plan = plan if plan is not None else est.surrogate_plan
     la = np.asarray(list(lams), dtype=np.float64)
     lam_data = plan.lambda_data
+    stop = plan.stop_index(la)
+    if stop is not None:
+        # Besag & Clifford (1991): the test stopped at the stop_after-th surrogate reaching the data
+        la = la[:stop]
     # a NaN surrogate counts against significance (conservative)
     ge = int(np.sum(~(la < lam_data)))
-    est.surrogate_p = (1.0 + ge) / (la.size + 1)
+    est.surrogate_p = ge / la.size if stop is not None else (1.0 + ge) / (la.size + 1)
     est.parameters["surrogate_n_at_or_above"] = ge
+    est.parameters["surrogate_n_drawn"] = int(la.size)
+    est.parameters["surrogate_sequential_stop"] = plan.stop_after
     # the tiny tolerance keeps 1/20 <= 0.05 true in floating point
     est.surrogate_significant = bool(est.surrogate_p <= 0.05 + 1e-12)
     est.surrogate_lambdas = [float(v) for v in la]
-    if la.size < 19:
+    if plan.n < 19:
         # at the place the warning had when the test was planned (the order does not depend on deferral)
         est.warnings.insert(min(plan.warn_pos, len(est.warnings)), f"only {la.size} surrogates: p cannot reach 0.05")
     est.surrogate_plan = None
@@ -557,6 +590,8 @@ def estimate_lle(
     max_dim: int = 6,
     max_ref: int | None = MAX_REF,
     surrogate_max_ref: int | None = SURROGATE_MAX_REF,
+    sensitivity_max_ref: int | None = SENSITIVITY_MAX_REF,
+    surrogate_stop_after: int | None = SURROGATE_STOP_AFTER,
     surrogate_end_match: bool = True,
     dtype: str = "float64",
     workers: int = -1,
@@ -606,6 +641,15 @@ def estimate_lle(
         Cap on reference points (None = all); see :data:`MAX_REF`.
     surrogate_max_ref : int or None
         Cap on reference points in the surrogate test (None = as ``max_ref``).
+    sensitivity_max_ref : int or None
+        Cap on reference points of the m +- 1 and noise-smoothing variants
+        (:data:`SENSITIVITY_MAX_REF`; None = as the estimate).
+    surrogate_stop_after : int or None
+        Sequential surrogate test (Besag & Clifford 1991): stop drawing once this
+        many surrogates reach the data's exponent, with ``p = stop_after / draws``
+        (:data:`SURROGATE_STOP_AFTER`); None draws all ``n_surrogates`` and gives
+        ``p = (1 + #reaching) / (n + 1)``.  A stopped test has ``p >= stop_after /
+        n_surrogates``, so it never stops a test that could still reach 0.05.
         The data's statistic for the test is recomputed with the *same*
         reference points, so data and surrogates stay exchangeable under the
         null hypothesis; see :data:`SURROGATE_MAX_REF`.
@@ -654,6 +698,8 @@ def estimate_lle(
         "surrogate_kind": surrogate_kind,
         "surrogate_end_match": bool(surrogate_end_match),
         "surrogate_max_ref": surrogate_max_ref,
+        "sensitivity_max_ref": sensitivity_max_ref,
+        "surrogate_stop_after": surrogate_stop_after,
         "n_boot": int(n_boot),
         "max_dim": int(max_dim),
         "max_ref": max_ref,
@@ -897,10 +943,11 @@ def estimate_lle(
             m=int(m_v), theiler=int(w), horizon=int(fit_h), ref_stride=int(t_stride), fit_start=int(fit.start),
             fit_end=int(fit.end), dt=dt, dtype=str(dtype), workers=int(workers), lambda_data=float(lam_data),
             warn_pos=len(est.warnings), noise_d2=float(nd2(m_v)),
+            stop_after=int(surrogate_stop_after) if surrogate_stop_after else None,
         )
         est.surrogate_plan = plan
         if not defer_surrogates:
-            finish_surrogate_test(est, surrogate_exponents(plan), plan)
+            finish_surrogate_test(est, surrogate_exponents(plan, sequential=True), plan)
     # ---- sensitivity ----
     if sensitivity:
         sens: dict[str, Any] = {}
@@ -912,22 +959,35 @@ def estimate_lle(
             f = _ros.fit_linear_region(curve.mean, skip=skip, sat_frac=0.7 if noise_width else NOISY_SAT_FRAC)
             sens["fit_rule_alt"] = f.slope / dt if f.ok else None
         if not states:
+            # Variants are run on a common subset of at most SENSITIVITY_MAX_REF reference points and
+            # reported as the estimate plus the change they make on that subset (a paired difference).
+            s_stride, shift = stride, 0.0
+            if sensitivity_max_ref and not fixed_pairs and nv > int(sensitivity_max_ref) * stride:
+                s_stride = int(math.ceil(nv / int(sensitivity_max_ref)))
+                refs = np.arange(0, nv, s_stride)
+                known = _ros.subsegment_neighbors(curve, 0, nv, refs)
+                c = _ros.divergence_curve(
+                    emb_input, lag=lag_v, m=m_v, theiler=w, max_horizon=fit_h, ref_stride=s_stride,
+                    block_len=0, dtype=np_dtype, workers=workers, neighbors=known, noise_d2=nd2(m_v),
+                )
+                shift = est.lambda_max - _ros.fit_fixed(c.mean, fit.start, fit.end).slope / dt
+            params["sensitivity_ref_stride"] = int(s_stride)
             for name, mm in (("m_minus_1", m_v - 1), ("m_plus_1", m_v + 1)):
                 if mm < 1 or a.shape[0] - (mm - 1) * lag_v < 4 * (2 * w + 1):
                     sens[name] = None
                     continue
                 c = _ros.divergence_curve(
-                    scalar, lag=lag_v, m=mm, theiler=w, max_horizon=fit_h, ref_stride=stride,
+                    scalar, lag=lag_v, m=mm, theiler=w, max_horizon=fit_h, ref_stride=s_stride,
                     block_len=0, dtype=np_dtype, workers=workers, noise_d2=nd2(mm),
                 )
-                sens[name] = _ros.fit_fixed(c.mean, fit.start, fit.end).slope / dt
+                sens[name] = _ros.fit_fixed(c.mean, fit.start, fit.end).slope / dt + shift
             if noise_width:
                 for name, fac in (("noise_smoothing_half", 0.5), ("noise_smoothing_1.5x", 1.5)):
                     c = _ros.divergence_curve(
                         _smooth(raw_scalar, fac * noise_width), lag=lag_v, m=m_v, theiler=w, max_horizon=fit_h,
-                        ref_stride=stride, block_len=0, dtype=np_dtype, workers=workers, noise_d2=nd2(m_v, fac),
+                        ref_stride=s_stride, block_len=0, dtype=np_dtype, workers=workers, noise_d2=nd2(m_v, fac),
                     )
-                    sens[name] = _ros.fit_fixed(c.mean, fit.start, fit.end).slope / dt
+                    sens[name] = _ros.fit_fixed(c.mean, fit.start, fit.end).slope / dt + shift
 
         def _maxrel(keys):
             vals = [sens[k] for k in keys if sens.get(k) is not None and math.isfinite(sens[k])]

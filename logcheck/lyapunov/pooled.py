@@ -72,6 +72,7 @@ __all__ = [
     "estimate_local_stability",
     "ar_residual_surrogate",
     "fit_ar",
+    "pooled_mean_period",
     "MIN_REFERENCE_POINTS",
 ]
 
@@ -83,11 +84,17 @@ MAX_LAG = 500
 MAX_HORIZON_STEPS = 2000
 #: Reference points used at most for the estimate and for each surrogate (evenly spaced);
 #: beyond them more references only shrink an interval that the data's own variability dominates.
+#: A surrogate needs only its mean slope: on the analyze benchmark's 540 s hover (p, z, yaw;
+#: 39-99 surrogates per null) 1,500 instead of 3,000 moved the surrogates' mean lambda_S by
+#: under 0.5 % and the p-values within their Monte Carlo error, at 20-30 % less cost.
 MAX_REFERENCE_POINTS = 8_000
-SURROGATE_REFERENCE_POINTS = 3_000
-#: IAAFT iterations per surrogate: on a 27,000-sample hover the amplitude spectrum is within 2e-4
-#: (relative) after 15-25 iterations, as after 50, at a quarter of the cost.
-IAAFT_ITERATIONS = 20
+SURROGATE_REFERENCE_POINTS = 1_500
+#: IAAFT iterations per surrogate: on the benchmark's 26,500-sample 50 Hz roll series the
+#: relative amplitude-spectrum error is 2.68e-3 after 10 iterations, 2.67e-3 after 20 or 50
+#: (the rank-order step keeps the amplitudes exact), at 60 % of the cost of 20.
+IAAFT_ITERATIONS = 10
+#: Reference points of Cao's E1 when the dimension is chosen (a mean ratio: 1,000 suffice).
+CAO_REFERENCE_POINTS = 1_000
 #: Sequential surrogate test: a null stops once this many surrogates reach the data.
 SEQUENTIAL_STOP = 5
 #: Long horizon in characteristic times (start, end).
@@ -197,7 +204,7 @@ def _segments(segments) -> list[np.ndarray]:
     return out
 
 
-def _pooled_mean_period(segs: list[np.ndarray]) -> float:
+def pooled_mean_period(segs: list[np.ndarray]) -> float:
     """Mean period in samples from the length-weighted average of the segments' mean frequencies."""
     num = den = 0.0
     for a in segs:
@@ -260,7 +267,7 @@ def choose_parameters(segments: Sequence, dt: float, *, m: int | None = None, la
     lens = np.array([a.size for a in segs])
     med = int(np.median(lens))
     longest = int(lens.max())
-    T = _pooled_mean_period(segs)
+    T = pooled_mean_period(segs)
     if not math.isfinite(T):
         T = 4.0
     # One characteristic time must fit a median segment several times over, or no pair
@@ -275,7 +282,8 @@ def choose_parameters(segments: Sequence, dt: float, *, m: int | None = None, la
         conc = np.concatenate([a - a.mean() for a in segs])
         if conc.size >= 200:
             try:
-                m, _ = auto_dimension(conc, lag, max_dim=6, theiler=int(math.ceil(T)), min_dim=2, workers=1)
+                m, _ = auto_dimension(conc, lag, max_dim=6, theiler=int(math.ceil(T)), min_dim=2, workers=1,
+                                      n_ref=CAO_REFERENCE_POINTS)
             except (ValueError, IndexError):
                 m = 4
         else:
@@ -624,8 +632,6 @@ def ar_residual_surrogate(x, rng, max_order: int = 10, fit=None) -> np.ndarray:
     noise-driven closed loop.  Without a stable AR fit it is a random permutation.
     ``fit`` (from :func:`fit_ar`) avoids refitting for every surrogate.
     """
-    from scipy.signal import lfilter, lfiltic
-
     a = np.asarray(x, dtype=np.float64)
     mu, coef, res = fit if fit is not None else fit_ar(a, max_order)
     p = coef.size
@@ -634,11 +640,34 @@ def ar_residual_surrogate(x, rng, max_order: int = 10, fit=None) -> np.ndarray:
     n = a.size
     y = np.empty(n)
     y[:p] = a[:p] - mu
-    den = np.r_[1.0, -coef]
-    # y[t] = sum_i coef[i] y[t-1-i] + e[t] for t >= p, continuing from the data's first p values
-    zi = lfiltic([1.0], den, y[:p][::-1])
-    y[p:], _ = lfilter([1.0], den, rng.permutation(res)[: n - p], zi=zi)
+    y[p:] = ar_recursion(coef, y[:p], rng.permutation(res)[: n - p])
     return y + mu
+
+
+def ar_recursion(coef, start, e) -> np.ndarray:
+    """``y[t] = sum_i coef[i] y[t-1-i] + e[t]``, continuing from the ``p`` values ``start``.
+
+    The recursion is a unit lower-triangular banded system, solved by LAPACK
+    (``scipy.linalg.solve_banded``, already loaded with the neighbour search),
+    which spares worker processes the 1.5 s import of ``scipy.signal``.  It
+    agrees with ``scipy.signal.lfilter`` to rounding (``tests/test_lyapunov_pooled.py``).
+    """
+    from scipy.linalg import solve_banded
+
+    coef = np.asarray(coef, dtype=np.float64)
+    start = np.asarray(start, dtype=np.float64)
+    b = np.array(e, dtype=np.float64)
+    p, n = coef.size, b.size
+    if n == 0:
+        return b
+    for t in range(min(p, n)):  # what the known start values contribute to the first p steps
+        for i in range(t, p):  # y[t - 1 - i] with t - 1 - i < 0 is start[p + t - 1 - i]
+            b[t] += coef[i] * start[p + t - 1 - i]
+    ab = np.zeros((p + 1, n))
+    ab[0] = 1.0
+    for k in range(1, p + 1):
+        ab[k] = -coef[k - 1]
+    return solve_banded((p, 0), ab, b, check_finite=False)
 
 
 def _surrogate_lambda_s(segs, choice, kind, rng, workers, min_pairs, fits):
