@@ -1146,11 +1146,12 @@ def _run_all(lle_tasks, model_tasks, jobs: int, progress, total, local_tasks=())
     results: dict[str, dict] = {}
     times: dict[str, float] = {}
     done = 0
-    _tick(progress, "estimate", 0, total)
     splittable = any(len(t[1]) >= SPLIT_MIN_SAMPLES for t in lle_tasks)
     if callable(local_tasks) and (jobs <= 1 or not (lle_tasks or model_tasks)):
         local_tasks = local_tasks()
         total += len(local_tasks)
+    if not callable(local_tasks):
+        _tick(progress, "estimate", 0, total)
     if jobs <= 1 or (total <= 1 and not splittable and not callable(local_tasks)):
         for mt in model_tasks:
             key, out, sec = run_model_task(*mt)
@@ -1185,6 +1186,7 @@ def _run_all(lle_tasks, model_tasks, jobs: int, progress, total, local_tasks=())
         if callable(local_tasks):
             local_tasks = local_tasks()
             total += len(local_tasks)
+            _tick(progress, "estimate", 0, total)
         for lt in sorted(local_tasks, key=lambda t: -sum(len(a) for a in t[1])):
             futs[pool.submit(run_local_task, *lt)] = "local"
         while futs:
