@@ -166,6 +166,11 @@ class AnalysisOptions:
         parameters per (phase, channel) (:func:`logcheck.stability.read_estimator_config`).
     segment : dict, optional
         Segmentation thresholds (:class:`logcheck.phases.SegmentParams` keys).
+    spectrum : bool
+        Also measure the Lyapunov spectrum in the logged state space per phase and
+        set it against the closed-loop model's spectrum for the log's cable
+        (:func:`logcheck.spectrum_log.log_spectrum`; ``results.json`` key
+        ``spectrum``).  Off by default: the closed-loop model costs 5-15 s per phase.
     jobs : int
         Worker processes for the per-(phase, channel) tasks (0 or None: all
         cores).  Does not change the numbers, so it is not part of :meth:`to_dict`.
@@ -191,6 +196,7 @@ class AnalysisOptions:
     local_surrogates: int | None = None
     estimator_config: str | dict | None = None
     segment: dict[str, Any] | None = None
+    spectrum: bool = False
     jobs: int = 1
 
     def __post_init__(self) -> None:
@@ -474,6 +480,8 @@ def _finish_deferred(est, plan, lams) -> dict:
 #: (in chunks of about ``SURROGATE_CHUNK`` surrogates) when ``jobs > 1``.
 SPLIT_MIN_SAMPLES = 2000
 SURROGATE_CHUNK = 5
+#: Bootstrap resamples of the measured state-space spectrum in ``analyze --spectrum``.
+SPECTRUM_BOOT = 200
 #: Surrogate chunks of one estimate queued at a time (more are queued as the test goes on).
 CHUNKS_IN_FLIGHT = 2
 
@@ -493,6 +501,31 @@ def run_model_task(key: str, preset, path, phase: str, density: float, method: s
     except LogcheckError as exc:
         return key, {"reason": " ".join(str(exc).split())}, time.perf_counter() - t0
     out = ms.to_dict(history=True, parameters=False)
+    return key, _jsonable(out), time.perf_counter() - t0
+
+
+def run_spectrum_task(key: str, path, state: bytes, phase: str, density, preset, seed: int,
+                      n_boot: int) -> tuple[str, dict, float]:
+    """Measured and closed-loop model spectra of one phase (:func:`logcheck.spectrum_log.log_spectrum`);
+    top-level for worker processes.
+
+    ``state`` is the pickled ``(flight, segmentation)``, made in the caller before submission: the
+    pool pickles arguments in a background thread, and the flight's caches fill while the main
+    process goes on using it.
+    """
+    import pickle
+
+    from .spectrum_log import log_spectrum
+
+    t0 = time.perf_counter()
+    flight, segmentation = pickle.loads(state)
+    try:
+        ls = log_spectrum(path, phases=(phase,), cable_density_g_cm3=density, preset=preset, seed=seed,
+                          n_boot=n_boot, flight=flight, segmentation=segmentation)
+        out = ls.phases[0].to_dict()
+        out["warnings"] = list(ls.warnings) + list(out.get("warnings") or [])
+    except (LogcheckError, ValueError) as exc:
+        out = {"phase": phase, "reason": " ".join(str(exc).split())}
     return key, _jsonable(out), time.perf_counter() - t0
 
 
@@ -702,6 +735,23 @@ def _local_stage(flight, seg_flights, opts: AnalysisOptions, prep: dict):
         entry["native_rate_hz"] = None if data is None else data.rate_hz
         entry["has_data"] = data is not None and len(data.t) > 1
     return tasks, plan, choices
+
+
+def _spectrum_out(opts: AnalysisOptions, tasks, results: dict, density) -> dict:
+    """The ``spectrum`` entry of results.json: per phase, measured against closed-loop model."""
+    if not opts.spectrum:
+        return {"requested": False, "reason": "not requested (analyze --spectrum)", "phases": {}}
+    phases = {}
+    for _, args in tasks:
+        key = args[0]
+        phases[key.split("/", 1)[1]] = results.get(key) or {"reason": "the spectrum task gave no result"}
+    out = {"requested": True, "density_g_cm3": density, "phases": phases,
+           "definition": "measured: Lyapunov spectrum of the logged rigid-body state (local linear maps on nearest "
+                         "neighbours, QR; every occurrence of the phase pooled); model_closed_loop: spectrum of the "
+                         "tethered model flown by the ArduCopter-like controller (Benettin/QR), sorted"}
+    if not phases:
+        out["reason"] = "no takeoff, hover or landing phase"
+    return out
 
 
 def _no_local_reason(entry: dict, phase: str, ch: str) -> str:
@@ -984,6 +1034,16 @@ def analyze_flight(flight, options: AnalysisOptions | dict | None = None, progre
     elif opts.model:
         warnings.append("no cable density known: the model prediction is skipped")
 
+    spectrum_tasks = []
+    if opts.spectrum:
+        import pickle
+
+        present = [n for n in ANALYSED_PHASES if n in model_phases]
+        state = pickle.dumps((flight, seg), protocol=pickle.HIGHEST_PROTOCOL) if present else b""
+        for name in present:
+            spectrum_tasks.append((run_spectrum_task, (f"spectrum/{name}", str(log_path), state, name, density,
+                                                       opts.params_preset, int(opts.seed), SPECTRUM_BOOT)))
+
     # -- local stability: pooled segments, shared parameters -------------------------------
     # Chosen while the workers already run the per-phase estimates (see _run_all).
     stage: dict[str, Any] = {}
@@ -994,8 +1054,9 @@ def analyze_flight(flight, options: AnalysisOptions | dict | None = None, progre
 
     # -- run ------------------------------------------------------------------------------
     t0 = time.perf_counter()
-    total = len(lle_tasks) + len(model_tasks)
-    results, task_times = _run_all(lle_tasks, model_tasks, opts.jobs, progress, total, local_stage)
+    total = len(lle_tasks) + len(model_tasks) + len(spectrum_tasks)
+    results, task_times = _run_all(lle_tasks, model_tasks, opts.jobs, progress, total, local_stage,
+                                   other_tasks=spectrum_tasks)
     plan, choices = stage["plan"], stage["choices"]
     timings["estimate"] = time.perf_counter() - t0
     timings["tasks_cpu_s"] = {k: v for k, v in sorted(task_times.items())}
@@ -1081,6 +1142,7 @@ def analyze_flight(flight, options: AnalysisOptions | dict | None = None, progre
         },
         "flights": flights_out,
         "pooled": pooled_out,
+        "spectrum": _spectrum_out(opts, spectrum_tasks, results, density),
         "estimator_config": config_dict(choices),
         "model": dict(model_info, density_g_cm3=density,
                       phases={k: _trim_history(v) for k, v in model_out.items()}),
@@ -1137,15 +1199,17 @@ def _submit_chunk(pool, futs: dict, key: str, st: dict) -> None:
     st["next"] = c + 1
 
 
-def _run_all(lle_tasks, model_tasks, jobs: int, progress, total, local_tasks=()):
+def _run_all(lle_tasks, model_tasks, jobs: int, progress, total, local_tasks=(), other_tasks=()):
     """Run every task; ``local_tasks`` may be a callable that makes them (called once the others
     are running, so that the main process chooses the local estimators while the workers work;
-    ``total`` then counts the other tasks only)."""
+    ``total`` then counts the other tasks only).  ``other_tasks`` are ``(function, args)`` whose
+    function returns ``(key, result, seconds)``; they are started first (they are the longest)."""
     from .stability import run_local_task
 
     results: dict[str, dict] = {}
     times: dict[str, float] = {}
     done = 0
+    model_tasks = [(run_model_task, tuple(mt)) for mt in model_tasks] + list(other_tasks)
     splittable = any(len(t[1]) >= SPLIT_MIN_SAMPLES for t in lle_tasks)
     if callable(local_tasks) and (jobs <= 1 or not (lle_tasks or model_tasks)):
         local_tasks = local_tasks()
@@ -1153,8 +1217,8 @@ def _run_all(lle_tasks, model_tasks, jobs: int, progress, total, local_tasks=())
     if not callable(local_tasks):
         _tick(progress, "estimate", 0, total)
     if jobs <= 1 or (total <= 1 and not splittable and not callable(local_tasks)):
-        for mt in model_tasks:
-            key, out, sec = run_model_task(*mt)
+        for fn, args in model_tasks:
+            key, out, sec = fn(*args)
             results[key], times[key] = out, sec
             done += 1
             _tick(progress, "estimate", done, total)
@@ -1180,7 +1244,7 @@ def _run_all(lle_tasks, model_tasks, jobs: int, progress, total, local_tasks=())
         # The surrogates of long series run as separate chunks (submitted when the estimate
         # itself is done), so a few long series do not leave workers idle at the end.
         # Results are keyed and each surrogate has its own seed, so the order changes nothing.
-        futs = {pool.submit(run_model_task, *mt): "model" for mt in model_tasks}
+        futs = {pool.submit(fn, *args): "model" for fn, args in reversed(model_tasks)}
         for key, x, dt, kw in sorted(lle_tasks, key=lambda t: -len(t[1])):
             futs[pool.submit(run_lle_task, key, x, dt, kw, len(x) >= SPLIT_MIN_SAMPLES)] = "lle"
         if callable(local_tasks):
@@ -1686,6 +1750,9 @@ def _build_report(d: dict, jobs: int | None = 1):
                     "so there is nothing to estimate. The summary above still describes the file.", style="warning")
 
     _local_section(r, d)
+    from .report.spectrum_section import spectrum_section
+
+    spectrum_section(r, d, F)
 
     # -- per flight
     for f in flights:

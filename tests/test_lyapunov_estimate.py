@@ -231,7 +231,7 @@ def test_deferred_surrogates_split_in_pieces_equal_one_call(lorenz_x):
     from logcheck.lyapunov.estimate import finish_surrogate_test, surrogate_exponents
 
     x = lorenz_x[:3000] + 0.05 * np.random.default_rng(4).standard_normal(3000)
-    kw = dict(n_surrogates=7, n_boot=40, seed=11)
+    kw = dict(n_surrogates=7, n_boot=40, seed=11, surrogate_stop_after=None)
     whole = estimate_lle(x, 0.01, **kw)
     part = estimate_lle(x, 0.01, defer_surrogates=True, **kw)
     plan = part.surrogate_plan
@@ -243,6 +243,33 @@ def test_deferred_surrogates_split_in_pieces_equal_one_call(lorenz_x):
     assert part.to_dict(versions=False) == whole.to_dict(versions=False)
     assert whole.surrogate_lambdas[4:] == late
     assert "only 7 surrogates: p cannot reach 0.05" in whole.warnings
+
+
+def test_sequential_surrogate_test_stops_at_the_same_draw_however_it_is_split():
+    # Besag & Clifford: the test stops at the stop_after-th surrogate reaching the data, p = stop_after / draws;
+    # a deferred run that computed every surrogate is cut at the same draw, so both give the same estimate.
+    from logcheck.lyapunov.estimate import finish_surrogate_test, surrogate_exponents
+
+    from scipy.signal import lfilter
+
+    # a noise-driven damped oscillator (linear, stochastic): its surrogates reach it often
+    r, w = 0.98, 2 * np.pi / 40
+    x = lfilter([1.0], [1.0, -2 * r * np.cos(w), r * r], np.random.default_rng(0).standard_normal(4000))
+    kw = dict(n_surrogates=19, n_boot=0, seed=5, surrogate_stop_after=2)
+    seq = estimate_lle(x, 1.0, **kw)
+    full = estimate_lle(x, 1.0, **dict(kw, surrogate_stop_after=None))
+    assert full.ok and len(full.surrogate_lambdas) == 19
+    lam = full.parameters["surrogate_lambda_data"]
+    reach = [i for i, v in enumerate(full.surrogate_lambdas) if not v < lam]
+    assert len(reach) >= 2, "a linear stochastic series should be reached by its surrogates"
+    stop = reach[1] + 1
+    assert seq.surrogate_lambdas == full.surrogate_lambdas[:stop]
+    assert seq.surrogate_p == pytest.approx(2 / stop)
+    assert seq.parameters["surrogate_n_drawn"] == stop and not seq.surrogate_significant
+    part = estimate_lle(x, 1.0, defer_surrogates=True, **kw)
+    plan = part.surrogate_plan
+    finish_surrogate_test(part, surrogate_exponents(plan, range(10)) + surrogate_exponents(plan, range(10, 19)), plan)
+    assert part.to_dict(versions=False) == seq.to_dict(versions=False)
 
 
 def test_surrogate_statistic_reuses_the_data_neighbours(lorenz_x):

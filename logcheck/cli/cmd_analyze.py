@@ -39,6 +39,8 @@ def analyze_cmd(
     surrogates: int = typer.Option(19, "--surrogates", min=0, max=999, help="Surrogates per estimate."),
     boot: int = typer.Option(200, "--boot", min=0, max=10000, help="Bootstrap resamples per estimate."),
     no_model: bool = typer.Option(False, "--no-model", help="Skip the model prediction."),
+    spectrum: bool = typer.Option(False, "--spectrum", help="Also measure the Lyapunov spectrum of the logged state "
+                                  "per phase and set it against the closed-loop model's (5-15 s per phase)."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress display, no warnings."),
     force: bool = typer.Option(False, "--force", help="Replace an existing non-empty report directory."),
     json_out: bool = typer.Option(False, "--json", help="Also print results.json to stdout (its summary.cells "
@@ -68,7 +70,7 @@ def analyze_cmd(
         cable_density_g_cm3=cable_density, cable_path=str(cable) if cable else None,
         params_preset=preset, params_path=str(params) if params else None,
         phases_override=str(phases) if phases else None, seed=seed, n_surrogates=surrogates, n_boot=boot,
-        model=not no_model, jobs=jobs, min_samples=min_samples,
+        model=not no_model, spectrum=spectrum, jobs=jobs, min_samples=min_samples,
         estimator_config=str(estimator_config) if estimator_config else None, segment=seg_params,
     )
     show = not quiet and sys.stderr.isatty()
@@ -100,6 +102,10 @@ def segment_options(config: Optional[Path], set_: Optional[List[str]]) -> Option
     return asdict(params)
 
 
+def _g(v) -> str:
+    return "n/a" if v is None else f"{v:.3g}"
+
+
 def cell_summary_text(d: dict) -> str:
     """A few lines: phases analysed, cells with a number / significant / refused, the top reasons."""
     s = d.get("summary") or {}
@@ -114,4 +120,13 @@ def cell_summary_text(d: dict) -> str:
                      f"{c.get('refused', 0)} refused, {c.get('no_data', 0)} without data")
         for r in c.get("top_reasons") or []:
             lines.append(f"  refused x{r['cells']}: {r['reason']}")
+    sp = d.get("spectrum") or {}
+    for ph, e in (sp.get("phases") or {}).items():
+        ex, mdl = e.get("exponents") or [], e.get("model_closed_loop") or []
+        if ex:
+            lo, hi = (e.get("ci_low") or [None])[0], (e.get("ci_high") or [None])[0]
+            lines.append(f"spectrum, {ph}: measured lambda_1 = {_g(ex[0])} 1/s [{_g(lo)}, {_g(hi)}]"
+                         + (f", closed-loop model lambda_1 = {_g(mdl[0])} 1/s" if mdl else ""))
+        else:
+            lines.append(f"spectrum, {ph}: no measured spectrum ({e.get('reason') or '; '.join(e.get('warnings') or [])})")
     return "\n".join(lines)

@@ -1,0 +1,62 @@
+"""``analyze --spectrum``: the measured state-space spectrum beside the closed-loop model's, per phase."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from logcheck.analysis import AnalysisOptions, analyze_log, build_report, write_report
+
+ROOT = Path(__file__).resolve().parents[1]
+SAMPLE = ROOT / "sample_logs" / "sim_d138_s1.bin"
+
+
+@pytest.fixture(scope="module")
+def with_spectrum():
+    return analyze_log(SAMPLE, AnalysisOptions(spectrum=True, n_surrogates=0, n_boot=20, local_surrogates=0, jobs=2))
+
+
+def test_results_set_measured_against_closed_loop_model_per_phase(with_spectrum):
+    sp = with_spectrum.to_dict()["spectrum"]
+    assert sp["requested"] is True
+    assert sp["density_g_cm3"] == pytest.approx(1.38)  # from the sample's truth sidecar
+    assert set(sp["phases"]) == {"takeoff", "hover", "landing"}
+    hover = sp["phases"]["hover"]
+    ex, lo, hi = hover["exponents"], hover["ci_low"], hover["ci_high"]
+    assert len(ex) == len(hover["states"]) == 12
+    assert ex == sorted(ex, reverse=True)
+    assert all(a <= e <= b for a, e, b in zip(lo, ex, hi))
+    model = hover["model_closed_loop"]
+    assert model == sorted(model, reverse=True) and len(model) > len(ex)  # 23 closed-loop states
+    # A simulated hover is a stable closed loop: both leading exponents are below zero.
+    assert ex[0] < 0 and model[0] < 0
+
+
+def test_report_shows_the_spectrum_section_and_the_terminal_summary(with_spectrum, tmp_path):
+    from logcheck.cli.cmd_analyze import cell_summary_text
+
+    d = with_spectrum.to_dict()
+    r = build_report(d, jobs=1)
+    headings = [getattr(b, "text", "") for b in r.blocks]
+    assert "Lyapunov spectrum: flight against the closed-loop model" in headings
+    text = cell_summary_text(d)
+    assert "spectrum, hover: measured lambda_1 =" in text and "closed-loop model lambda_1 =" in text
+    write_report(with_spectrum, tmp_path / "r", ("json",))
+    again = json.loads((tmp_path / "r" / "results.json").read_text())
+    assert again["spectrum"]["phases"]["hover"]["exponents"] == d["spectrum"]["phases"]["hover"]["exponents"]
+
+
+def test_without_the_option_the_entry_says_it_was_not_requested():
+    from logcheck.analysis import analyze_flight
+
+    from test_analysis import synthetic_flight
+
+    res = analyze_flight(synthetic_flight(hover_s=40.0),
+                         AnalysisOptions(cable_density_g_cm3=0.92, model=False, n_surrogates=0, n_boot=0,
+                                         local_surrogates=0))
+    sp = res.to_dict()["spectrum"]
+    assert sp == {"requested": False, "reason": "not requested (analyze --spectrum)", "phases": {}}
+    headings = [getattr(b, "text", "") for b in build_report(res, jobs=1).blocks]
+    assert "Lyapunov spectrum: flight against the closed-loop model" not in headings
