@@ -60,3 +60,36 @@ def test_without_the_option_the_entry_says_it_was_not_requested():
     assert sp == {"requested": False, "reason": "not requested (analyze --spectrum)", "phases": {}}
     headings = [getattr(b, "text", "") for b in build_report(res, jobs=1).blocks]
     assert "Lyapunov spectrum: flight against the closed-loop model" not in headings
+
+
+def test_compare_sets_each_cable_group_measured_spectrum_beside_its_model(with_spectrum, tmp_path):
+    from logcheck.compare.core import group_spectra
+    from logcheck.compare.inputs import Group, LogEntry
+    from logcheck.compare.runner import Task, TaskOutcome
+    from logcheck.report import figures
+    from logcheck.report.compare_report import Report
+    from logcheck.report.spectrum_section import compare_spectrum_section
+
+    d = with_spectrum.to_dict()
+    a, b = tmp_path / "a.bin", tmp_path / "b.bin"
+    shifted = json.loads(json.dumps(d))
+    for e in shifted["spectrum"]["phases"].values():
+        e["exponents"] = [v - 0.1 for v in e["exponents"]]
+    groups = [Group("light", 1.38, entries=[LogEntry(a, "test")]),
+              Group("heavy", 1.38, entries=[LogEntry(a, "test"), LogEntry(b, "test")])]
+    outs = [TaskOutcome(Task(a, "light", None), "analysed", d), TaskOutcome(Task(a, "heavy", None), "analysed", d),
+            TaskOutcome(Task(b, "heavy", None), "analysed", shifted)]
+    sp = group_spectra(groups, outs)
+    hv = sp["groups"]["heavy"]["phases"]["hover"]
+    own = d["spectrum"]["phases"]["hover"]["exponents"]
+    assert hv["n_logs"] == 2 and len(hv["logs"]) == 2
+    assert hv["mean"] == pytest.approx([v - 0.05 for v in own])
+    assert hv["min"] == pytest.approx([v - 0.1 for v in own]) and hv["max"] == pytest.approx(own)
+    assert hv["model_closed_loop"] == d["spectrum"]["phases"]["hover"]["model_closed_loop"]
+    assert sp["groups"]["light"]["phases"]["hover"]["mean"] == pytest.approx(own)
+    r = Report(title="t")
+    compare_spectrum_section(r, {"spectrum": sp}, figures)
+    heads = [getattr(x, "text", "") for x in r.blocks]
+    assert "Lyapunov spectrum per cable: measured and closed-loop model" in heads
+    tables = [x for x in r.blocks if hasattr(x, "rows")]
+    assert len(tables) == 1 and len(tables[0].rows) == 2 * 3  # two cables x three phases

@@ -45,6 +45,8 @@ def compare_cmd(
     n_perm: int = typer.Option(2000, "--n-perm", min=100, max=100000, help="Relabellings of the permutation test."),
     alpha: float = typer.Option(0.05, "--alpha", min=1e-6, max=0.5, help="Significance level."),
     no_model: bool = typer.Option(False, "--no-model", help="Skip the model prediction."),
+    spectrum: bool = typer.Option(False, "--spectrum", help="Also measure each log's Lyapunov spectrum and set it, "
+                                  "per cable, beside the closed-loop model's (5-15 s per phase and log)."),
     json_out: bool = typer.Option(False, "--json", help="Also print the comparison JSON on stdout."),
     analyzer: Optional[str] = typer.Option(None, "--analyzer", hidden=True,
                                            help="module:function used instead of analyze_log (testing)."),
@@ -83,7 +85,7 @@ def compare_cmd(
         from logcheck.analysis import AnalysisOptions
 
         # model=False: compare predicts once per cable, not once per log
-        kwargs = {"seed": seed, "model": False}
+        kwargs = {"seed": seed, "model": False, "spectrum": spectrum}
         if preset is not None:
             kwargs["params_preset"] = preset
         if params is not None:

@@ -167,9 +167,54 @@ def compare_groups(
         jobs=1 if scheduler is not None else (jobs or os.cpu_count()),
     )
     data["group_pooled"] = _group_pooled(groups, kept, options, seed, jobs if scheduler is None else 1)
+    data["spectrum"] = group_spectra(groups, outcomes) if _opt(options, "spectrum") else {
+        "requested": False, "reason": "not requested (compare --spectrum)", "groups": {}}
     data["run"] = run
     data["warnings"].extend(o.extra["warning"] for o in outcomes if o.extra.get("warning"))
     return ComparisonResult(data=data, outcomes=outcomes)
+
+
+def group_spectra(groups: Sequence[Group], outcomes: Sequence[TaskOutcome]) -> dict:
+    """Per cable group and phase: the measured state-space spectra of its logs and the closed-loop model's.
+
+    Each log's analysis (``analyze --spectrum``) measured its spectrum and computed the
+    closed-loop model for its cable; here they are set side by side: per exponent the mean,
+    minimum and maximum over the group's logs, each log's values and CI, and the model's
+    spectrum (the same for every log of a group with one density; the first is kept and a
+    differing one is flagged).
+    """
+    out: dict[str, Any] = {}
+    for g in groups:
+        phases: dict[str, dict] = {}
+        for o in outcomes:
+            if o.task.group != g.label or o.result is None:
+                continue
+            for ph, e in (((o.result.get("spectrum") or {}).get("phases")) or {}).items():
+                rec = phases.setdefault(ph, {"logs": [], "model_closed_loop": None, "model_density_g_cm3": None,
+                                             "notes": []})
+                ex = [float(v) for v in (e.get("exponents") or [])]
+                rec["logs"].append({"name": o.task.path.name, "exponents": ex,
+                                    "ci_low": e.get("ci_low") or [], "ci_high": e.get("ci_high") or [],
+                                    "n_reference_points": e.get("n_reference_points"),
+                                    "reason": e.get("reason") or (None if ex else "; ".join(e.get("warnings") or []))})
+                mdl = e.get("model_closed_loop")
+                if mdl and rec["model_closed_loop"] is None:
+                    rec["model_closed_loop"], rec["model_density_g_cm3"] = list(mdl), e.get("density_g_cm3")
+                elif mdl and e.get("density_g_cm3") != rec["model_density_g_cm3"]:
+                    rec["notes"].append(f"{o.task.path.name}: its model used {e.get('density_g_cm3')} g/cm^3")
+        for rec in phases.values():
+            sets = [lg["exponents"] for lg in rec["logs"] if lg["exponents"]]
+            n = min((len(v) for v in sets), default=0)
+            cols = [[v[i] for v in sets] for i in range(n)]
+            rec["n_logs"] = len(sets)
+            rec["mean"] = [sum(c) / len(c) for c in cols]
+            rec["min"] = [min(c) for c in cols]
+            rec["max"] = [max(c) for c in cols]
+        out[g.label] = {"density_g_cm3": g.density_g_cm3, "phases": phases}
+    return {"requested": True, "groups": out,
+            "definition": "measured: each log's Lyapunov spectrum of the logged rigid-body state (analyze --spectrum), "
+                          "sorted; mean/min/max over the group's logs per exponent; model_closed_loop: the tethered "
+                          "model flown by the ArduCopter-like controller for the group's cable"}
 
 
 def _with_shared_parameters(groups: Sequence[Group], options: Any) -> Any:

@@ -416,6 +416,11 @@ def build_report(data: dict) -> Report:
     for w in model.get("warnings") or []:
         r.paragraph(w, style="small")
 
+    from . import figures
+    from .spectrum_section import compare_spectrum_section
+
+    compare_spectrum_section(r, data, figures)
+
     r.heading("Logs", anchor="logs")
     if data.get("failed"):
         r.table(["cable", "log", "error"], [[f["group"], f["name"], Cell(f["error"], mark="fail")] for f in data["failed"]],

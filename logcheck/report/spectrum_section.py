@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from typing import Any
 
-__all__ = ["spectrum_section", "READING"]
+__all__ = ["spectrum_section", "compare_spectrum_section", "READING"]
 
 #: Exponents shown per phase: the log's state has 12, the model's closed loop 23.
 SHOWN = 12
@@ -98,3 +98,52 @@ def spectrum_section(r, d: dict, figures: Any) -> None:
                 note="Every field, the model's convergence history and the linear identification of the closed "
                      "loop are in results.json (spectrum.phases).",
                 align=["l", "l", "r", "r", "r", "r"])
+
+
+#: Leading exponents shown per cable in the comparison.
+COMPARE_SHOWN = 3
+
+
+def compare_spectrum_section(r, data: dict, figures: Any) -> None:
+    """Append, for a comparison, the measured spectrum per cable group beside the closed-loop model's."""
+    sp = data.get("spectrum") or {}
+    if not sp.get("requested"):
+        return
+    r.heading("Lyapunov spectrum per cable: measured and closed-loop model", anchor="spectrum")
+    r.paragraph(READING, style="note")
+    groups = sp.get("groups") or {}
+    labels = list(groups)
+    phases = [ph for ph in ("takeoff", "hover", "landing")
+              if any(ph in (groups[g].get("phases") or {}) for g in labels)]
+    if not phases:
+        r.paragraph("No log of any group has a measured spectrum.", style="warning")
+        return
+    rows = []
+    for ph in phases:
+        recs = [(groups[g].get("phases") or {}).get(ph) or {} for g in labels]
+        series = [{"label": "measured \u03bb1 (mean; bar: range over the logs)",
+                   "values": [(rc.get("mean") or [None])[0] for rc in recs],
+                   "lo": [(rc.get("min") or [None])[0] for rc in recs],
+                   "hi": [(rc.get("max") or [None])[0] for rc in recs]},
+                  {"label": "closed-loop model \u03bb1", "marker": "s",
+                   "values": [(rc.get("model_closed_loop") or [None])[0] for rc in recs]}]
+        fig = figures.exponent_errorbars(labels, series, title=f"{ph}: leading exponent per cable")
+        r.figure(fig, caption=f"{ph.capitalize()}: the leading Lyapunov exponent (1/s) of the logged state per cable "
+                              "group beside the closed-loop model's for that cable.")
+        for g, rc in zip(labels, recs):
+            mean, mdl = rc.get("mean") or [], rc.get("model_closed_loop") or []
+            cells = [ph, g, _num(groups[g].get("density_g_cm3")), str(rc.get("n_logs", 0))]
+            for i in range(COMPARE_SHOWN):
+                m = mean[i] if i < len(mean) else None
+                rng = "" if m is None or (rc.get("n_logs") or 0) < 2 else \
+                    f" [{_num(rc['min'][i])}, {_num(rc['max'][i])}]"
+                cells.append(_num(m) + rng)
+                cells.append(_num(mdl[i] if i < len(mdl) else None))
+            rows.append(cells)
+    cols = ["phase", "cable", "density (g/cm\u00b3)", "logs"]
+    for i in range(COMPARE_SHOWN):
+        cols += [f"\u03bb{i + 1} measured", f"\u03bb{i + 1} model"]
+    r.table(cols, rows, caption="Leading Lyapunov exponents (1/s) per cable: measured (mean over logs, [range]) "
+                                "and closed-loop model",
+            note="Each log's full spectrum with its CI is in comparison.json (spectrum.groups).",
+            align=["l", "l", "r", "r"] + ["r"] * (2 * COMPARE_SHOWN))
