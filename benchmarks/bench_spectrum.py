@@ -82,7 +82,7 @@ def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
     args = ap.parse_args()
-    from logcheck.flight import read_flight
+    from logcheck.logs import read_flight
     from logcheck.lyapunov.statespace import statespace_spectrum
     from logcheck.phases import segment
     from logcheck.spectrum_log import state_segments

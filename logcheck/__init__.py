@@ -16,8 +16,8 @@ def read_log(path, **kwargs):
     """Read an ArduPilot log (DataFlash .bin/.log or MAVLink .tlog) into a :class:`~logcheck.flight.Flight`.
 
     The format is detected from the content, not the extension.  See
-    :func:`logcheck.flight.read_flight` for the keyword arguments.
+    :func:`logcheck.logs.read_flight` for the keyword arguments.
     """
-    from .flight import read_flight
+    from .logs import read_flight
 
     return read_flight(path, **kwargs)

@@ -15,8 +15,10 @@ Conventions (every table follows them):
   finite are NaN, non-finite parameters are left out of ``params``; each is
   counted in ``warnings``.
 
-This module owns the *contract*; the readers in :mod:`logcheck.logs` produce
-raw per-message tables and :func:`read_flight` turns them into a ``Flight``.
+This module owns the *contract* and nothing else: it knows no message type
+and imports nothing of the reading side.  The readers in :mod:`logcheck.logs`
+produce raw per-message tables, and :func:`logcheck.logs.read_flight` turns
+them into a ``Flight``.
 """
 
 from __future__ import annotations
@@ -126,14 +128,3 @@ class Flight:
             return None
         return self.end_s - self.start_s
 
-
-def read_flight(path, **kwargs) -> Flight:
-    """Read ``path`` (any supported format, detected from content) into a :class:`Flight`.
-
-    Keyword arguments go to :func:`logcheck.logs.tidy.build_flight` (``raw=`` an
-    already-read :class:`~logcheck.logs.RawLog`).  Raises
-    :class:`~logcheck.errors.LogFormatError` for files that are not logs.
-    """
-    from .logs.tidy import build_flight
-
-    return build_flight(Path(path), **kwargs)

@@ -298,7 +298,7 @@ def log_spectrum(path, *, phases: Sequence[str] = PHASE_CHOICES, states: Sequenc
     """
     import numpy as np
 
-    from logcheck.flight import read_flight
+    from logcheck.logs import read_flight
     from logcheck.lyapunov.statespace import statespace_spectrum
     from logcheck.model.params import load_params
 

@@ -3,7 +3,8 @@
 The entry point is :func:`read_raw`, which detects the format from the file's
 *content* (never its name) and returns a :class:`RawLog`: one table of scaled
 columns per message type, exact message counts, warnings and metadata.  The
-tidy SI model is built on top of it by :mod:`logcheck.logs.tidy`.
+tidy SI model is built on top of it by :mod:`logcheck.logs.tidy`;
+:func:`read_flight` does both steps for one file.
 
 Formats and their readers:
 
@@ -24,7 +25,7 @@ from typing import Any
 
 from ..errors import LogFormatError, input_error
 
-__all__ = ["RawLog", "read_raw", "sniff_format", "FORMATS"]
+__all__ = ["RawLog", "read_raw", "read_flight", "sniff_format", "FORMATS"]
 
 FORMATS = ("dataflash-bin", "dataflash-text", "tlog")
 
@@ -226,3 +227,28 @@ def read_raw(path: str | os.PathLike, data: bytes | None = None) -> RawLog:
     if raw.n_messages == 0:
         raise input_error(path, f"looks like {fmt} but no whole message could be recovered", LogFormatError)
     return raw
+
+
+def read_flight(path, **kwargs):
+    """Read one log file into the tidy :class:`~logcheck.flight.Flight`.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The log; its format is detected from the content, not the name.
+    **kwargs
+        Passed to :func:`logcheck.logs.tidy.build_flight`: ``raw=`` an
+        already-read :class:`RawLog` of the same file, to skip reading it again.
+
+    Returns
+    -------
+    logcheck.flight.Flight
+
+    Raises
+    ------
+    LogFormatError
+        When the file is not a log (see :func:`read_raw`).
+    """
+    from .tidy import build_flight  # numpy/pandas only when a flight is built
+
+    return build_flight(Path(path), **kwargs)
