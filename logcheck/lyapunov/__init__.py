@@ -2,9 +2,10 @@
 
 Public entry points (imported lazily, so ``import logcheck.lyapunov`` is cheap):
 
-* :func:`estimate_lle` -> :class:`LyapunovEstimate` (``estimate.py``);
-* :func:`resample_uniform` for irregularly timed series;
-* submodules ``embedding``, ``rosenstein``, ``surrogates``, ``bootstrap``,
+* :func:`estimate_lle` (``estimate.py``) -> :class:`LyapunovEstimate` (``result.py``);
+* :func:`resample_uniform` (``resample.py``) for irregularly timed series;
+* submodules ``embedding``, ``rosenstein`` (with ``neighbors`` and ``fit``), ``surrogates``
+  and ``surrogate_test``, ``bootstrap``,
   ``systems`` (reference systems) and ``spectrum`` (Benettin/QR model spectra).
 """
 
@@ -16,10 +17,11 @@ __all__ = ["estimate_lle", "LyapunovEstimate", "resample_uniform"]
 
 _LAZY = {
     "estimate_lle": ("estimate", "estimate_lle"),
-    "LyapunovEstimate": ("estimate", "LyapunovEstimate"),
-    "resample_uniform": ("estimate", "resample_uniform"),
+    "LyapunovEstimate": ("result", "LyapunovEstimate"),
+    "resample_uniform": ("resample", "resample_uniform"),
 }
-_SUBMODULES = {"embedding", "rosenstein", "surrogates", "bootstrap", "estimate", "systems", "spectrum"}
+_SUBMODULES = {"embedding", "rosenstein", "neighbors", "fit", "surrogates", "surrogate_test", "bootstrap", "estimate",
+               "result", "resample", "systems", "spectrum"}
 
 
 def __getattr__(name: str):

@@ -45,13 +45,21 @@ Kunsch (1989), Ann. Statist. 17, 1217 (block bootstrap).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from . import embedding as _emb
 from . import rosenstein as _ros
+
+# The result type, the resampler and the surrogate test have modules of their own;
+# everything callers have imported from here stays importable from here.
+from .resample import resample_uniform
+from .result import LyapunovEstimate, _refuse
+from .surrogate_test import (  # noqa: F401
+    SURROGATE_MAX_REF, SURROGATE_STOP_AFTER, SurrogatePlan, finish_surrogate_test, plan_surrogate_test,
+    surrogate_exponents,
+)
 
 __all__ = ["LyapunovEstimate", "estimate_lle", "resample_uniform", "SurrogatePlan", "surrogate_exponents",
            "finish_surrogate_test"]
@@ -61,11 +69,6 @@ __all__ = ["LyapunovEstimate", "estimate_lle", "resample_uniform", "SurrogatePla
 #: neighbour candidates, so neighbour distances are those of the full set).
 MAX_REF = 100_000
 
-#: Default cap on reference points for each surrogate (and the data's test
-#: statistic).  The surrogate exponents are far below a deterministic
-#: signal's, so a few thousand reference points decide the test; this keeps
-#: 19 surrogates at about the cost of four full estimates.
-SURROGATE_MAX_REF = 4_000
 #: Reference points of each sensitivity variant (m +- 1, noise smoothing).  A variant is
 #: reported as the estimate plus the change it makes on this common subset of reference
 #: points (a paired difference, so the subset's own sampling error cancels).  On a
@@ -73,368 +76,6 @@ SURROGATE_MAX_REF = 4_000
 #: surrogates from 4.3 to 1.6 s (roll) and 4.8 to 2.4 s (yaw), and moved every variant by
 #: under 0.5 % of the estimate (roll, yaw, z; the intervals by under 1 %).
 SENSITIVITY_MAX_REF = 4_000
-#: Sequential surrogate test: stop once this many surrogates reach the data.  A
-#: non-significant exponent (the usual case on flight data) then costs about ten
-#: surrogates instead of 19; a significant one is unaffected.
-SURROGATE_STOP_AFTER = 5
-
-
-@dataclass
-class LyapunovEstimate:
-    """Result of :func:`estimate_lle`.
-
-    Attributes
-    ----------
-    lambda_max : float
-        Largest Lyapunov exponent per unit time (NaN when refused; see ``reason``).
-    lambda_per_sample : float
-        The fitted slope per sample (``lambda_max * dt``).
-    ci_low, ci_high : float
-        Interval for the exponent, per unit time: the 95 % moving-block-bootstrap
-        percentile interval widened by the method's own uncertainty (the spread of
-        the fit-window, m + 1 and noise-smoothing variants, in quadrature, plus a
-        bias allowance measured on the catalogue benchmark; see
-        ``_method_interval``).  Covered the Benettin truth in 82-100 % of the
-        estimates on 24 catalogue flows (N = 5,000 and 20,000, 0-10 % noise;
-        ``docs/lyapunov.md``), against 0-41 % for the bootstrap-only interval of the
-        estimator before issue 17.
-    ci_boot_low, ci_boot_high : float
-        The bootstrap's interval alone (sampling noise of the reference points).
-    stderr : float
-        Standard deviation of the bootstrap slopes, per unit time (the OLS
-        standard error of the fit is ``parameters["fit_stderr"]``).
-    lag, embedding_dimension, theiler_window : int
-        Delay, dimension and Theiler window (samples).
-    fit_range : tuple of float
-        Fit window (start, end) in time units (``k * dt``).
-    fit_start, fit_end : int
-        The same as indices into ``times`` / ``divergence`` (inclusive).
-    r_squared : float
-        R^2 of the fit.
-    surrogate_p : float
-        One-sided rank p-value ``(1 + c) / (n_s + 1)`` where ``c`` is the number
-        of surrogates whose exponent is at least the data's (a NaN surrogate
-        counts as at least).  With 19 surrogates the smallest possible value is
-        0.05, reached exactly when no surrogate reaches the data: the exact rank
-        test at level 0.05 (Theiler et al. 1992) rejects when
-        ``surrogate_p <= 0.05``.
-    surrogate_significant : bool or None
-        ``surrogate_p <= 0.05`` (None when not run).
-    surrogate_lambdas : list of float
-        The surrogates' exponents (per unit time), same fit window.
-    n, dt : int, float
-        Samples used and sampling interval.
-    times, divergence, pairs : numpy.ndarray
-        The mean log-divergence curve: ``divergence[k]`` at ``times[k] = k * dt``
-        from ``pairs[k]`` neighbour pairs.
-    sensitivity : dict
-        Exponents (per unit time) with the fit window shifted/narrowed/widened
-        by 25 % and with ``m - 1``, ``m + 1`` (same window), and the largest
-        relative change.
-    lambda_short_term : float
-        Short-term divergence rate per unit time (the "lambda_S" of the gait
-        literature): the least-squares slope over the curve's initial rise,
-        ``short_term_range`` (from k = 0 to 70 % of the rise or the first
-        turning point of an oscillating curve).  Descriptive only: it includes
-        the initial transient and is not surrogate-tested; it is reported
-        even when ``lambda_max`` is refused for lack of a scaling region.
-    reason : str or None
-        Why no estimate was possible (None when ``lambda_max`` is finite).
-    warnings : list of str
-    parameters : dict
-        Everything needed to reproduce the result (including the seed).
-    """
-
-    lambda_max: float = math.nan
-    lambda_per_sample: float = math.nan
-    ci_low: float = math.nan
-    ci_high: float = math.nan
-    stderr: float = math.nan
-    lag: int | None = None
-    embedding_dimension: int | None = None
-    theiler_window: int | None = None
-    fit_range: tuple[float, float] | None = None
-    fit_start: int | None = None
-    fit_end: int | None = None
-    r_squared: float = math.nan
-    surrogate_p: float = math.nan
-    surrogate_significant: bool | None = None
-    surrogate_lambdas: list = field(default_factory=list)
-    n: int = 0
-    dt: float = math.nan
-    times: np.ndarray = field(default_factory=lambda: np.array([]))
-    divergence: np.ndarray = field(default_factory=lambda: np.array([]))
-    pairs: np.ndarray = field(default_factory=lambda: np.array([], dtype=np.int64))
-    sensitivity: dict = field(default_factory=dict)
-    lambda_short_term: float = math.nan
-    short_term_range: tuple[float, float] | None = None
-    reason: str | None = None
-    warnings: list = field(default_factory=list)
-    ci_boot_low: float = math.nan
-    ci_boot_high: float = math.nan
-    parameters: dict = field(default_factory=dict)
-    #: With ``estimate_lle(..., defer_surrogates=True)``: the surrogate test still to
-    #: run (:func:`surrogate_exponents`, then :func:`finish_surrogate_test`).
-    surrogate_plan: Any = field(default=None, repr=False, compare=False)
-
-    @property
-    def ok(self) -> bool:
-        """True when an exponent was estimated."""
-        return self.reason is None and math.isfinite(self.lambda_max)
-
-    def to_dict(self, curves: bool = False, versions: bool = True) -> dict[str, Any]:
-        """Plain, strict-JSON-able dict (NaN -> None).
-
-        Parameters
-        ----------
-        curves : bool
-            Include ``times``, ``divergence`` and ``pairs`` (lists).
-        versions : bool
-            Include the versions of logcheck and its dependencies.
-        """
-        from logcheck._jsonutil import to_jsonable
-
-        d: dict[str, Any] = {
-            "lambda_max": self.lambda_max,
-            "lambda_per_sample": self.lambda_per_sample,
-            "ci_low": self.ci_low,
-            "ci_high": self.ci_high,
-            "stderr": self.stderr,
-            "lag": self.lag,
-            "embedding_dimension": self.embedding_dimension,
-            "theiler_window": self.theiler_window,
-            "fit_range": list(self.fit_range) if self.fit_range is not None else None,
-            "fit_start": self.fit_start,
-            "fit_end": self.fit_end,
-            "r_squared": self.r_squared,
-            "surrogate_p": self.surrogate_p,
-            "surrogate_significant": self.surrogate_significant,
-            "surrogate_lambdas": list(self.surrogate_lambdas),
-            "n": self.n,
-            "dt": self.dt,
-            "sensitivity": self.sensitivity,
-            "lambda_short_term": self.lambda_short_term,
-            "short_term_range": list(self.short_term_range) if self.short_term_range is not None else None,
-            "ci_boot_low": self.ci_boot_low,
-            "ci_boot_high": self.ci_boot_high,
-            "reason": self.reason,
-            "warnings": list(self.warnings),
-            "parameters": self.parameters,
-        }
-        if curves:
-            d["times"] = np.asarray(self.times).tolist()
-            d["divergence"] = np.asarray(self.divergence).tolist()
-            d["pairs"] = np.asarray(self.pairs).tolist()
-        if versions:
-            from logcheck._versions import versions as _v
-
-            d["versions"] = _v()
-        return to_jsonable(d)
-
-
-def resample_uniform(t, x, dt: float | None = None, max_gap: float = 5.0, max_growth: float = 20.0):
-    """Resample an irregularly timed series onto a uniform grid by linear interpolation.
-
-    Never sample-and-hold: held values create zero neighbour distances and
-    fake smoothness.  Duplicate timestamps are merged (their values averaged);
-    unsorted timestamps are sorted (stable).
-
-    Parameters
-    ----------
-    t : array_like, shape (N,)
-        Timestamps (seconds, or any unit; the output uses the same).
-    x : array_like, shape (N,) or (N, d)
-        Values.
-    dt : float, optional
-        Grid step; default the median positive timestamp difference (the native rate).
-    max_gap : float
-        Intervals longer than ``max_gap * dt`` are reported as gaps (they are
-        still interpolated across; split the series there if it matters).
-    max_growth : float
-        Refuse (ValueError) when the grid would have more than
-        ``max_growth * N + 1000`` points (a timestamp glitch or a wrong ``dt``
-        must not make us allocate without bound).
-
-    Returns
-    -------
-    t_uniform : numpy.ndarray
-        ``t[0] + dt * arange(M)``.
-    x_uniform : numpy.ndarray
-    info : dict
-        ``dt, n_in, n_out, n_duplicates, n_unsorted, n_gaps, max_gap_s, n_nonfinite, method, warnings``.
-    """
-    tt = np.asarray(t, dtype=np.float64)
-    xx = np.asarray(x, dtype=np.float64)
-    if tt.ndim != 1 or xx.shape[0] != tt.size:
-        raise ValueError(f"t and x must have the same length (got {tt.shape} and {xx.shape})")
-    warnings: list[str] = []
-    finite = np.isfinite(tt) & (np.isfinite(xx) if xx.ndim == 1 else np.isfinite(xx).all(axis=1))
-    n_nonfinite = int((~finite).sum())
-    if n_nonfinite:
-        warnings.append(f"{n_nonfinite} samples with non-finite time or value dropped")
-        tt = tt[finite]
-        xx = xx[finite]
-    n_unsorted = int(np.sum(np.diff(tt) < 0)) if tt.size > 1 else 0
-    if n_unsorted:
-        order = np.argsort(tt, kind="stable")
-        tt = tt[order]
-        xx = xx[order]
-        warnings.append(f"{n_unsorted} timestamps out of order (sorted)")
-    n_dup = 0
-    if tt.size > 1:
-        uniq, inv, counts = np.unique(tt, return_inverse=True, return_counts=True)
-        n_dup = int(tt.size - uniq.size)
-        if n_dup:
-            if xx.ndim == 1:
-                xx = np.bincount(inv, weights=xx) / counts
-            else:
-                xx = np.column_stack([np.bincount(inv, weights=xx[:, c]) / counts for c in range(xx.shape[1])])
-            tt = uniq
-            warnings.append(f"{n_dup} duplicate timestamps merged (values averaged)")
-    if tt.size < 2:
-        raise ValueError("fewer than 2 distinct finite timestamps")
-    diffs = np.diff(tt)
-    if dt is None:
-        dt = float(np.median(diffs))
-    dt = float(dt)
-    if not dt > 0:
-        raise ValueError(f"dt must be > 0 (got {dt})")
-    # already uniform (to rounding of the written timestamps): keep the samples as they are,
-    # so a time column of step 1 gives exactly the series that --dt 1 gives
-    if np.all(np.abs(diffs - dt) <= 1e-6 * dt):
-        info = {"dt": dt, "n_in": int(np.asarray(t).size), "n_out": int(tt.size), "n_duplicates": n_dup,
-                "n_unsorted": n_unsorted, "n_gaps": 0, "max_gap_s": float(diffs.max()), "n_nonfinite": n_nonfinite,
-                "method": "uniform (no interpolation)", "warnings": warnings}
-        return tt[0] + dt * np.arange(tt.size), xx.copy(), info
-    span = (tt[-1] - tt[0]) / dt
-    limit = max_growth * tt.size + 1000
-    if not span < limit:
-        raise ValueError(f"a uniform grid at dt={dt:g} over {tt[-1] - tt[0]:g} would need {span:.3g} points "
-                         f"for {tt.size} samples (timestamp glitch or wrong dt?)")
-    m = int(math.floor(span + 1e-9)) + 1
-    grid = tt[0] + dt * np.arange(m)
-    if xx.ndim == 1:
-        out = np.interp(grid, tt, xx)
-    else:
-        out = np.column_stack([np.interp(grid, tt, xx[:, c]) for c in range(xx.shape[1])])
-    gaps = diffs > max_gap * dt
-    n_gaps = int(gaps.sum())
-    if n_gaps:
-        warnings.append(f"{n_gaps} gaps longer than {max_gap:g} x dt (longest {diffs.max():.3g}) interpolated linearly")
-    info = {
-        "dt": dt,
-        "n_in": int(np.asarray(t).size),
-        "n_out": int(m),
-        "n_duplicates": n_dup,
-        "n_unsorted": n_unsorted,
-        "n_gaps": n_gaps,
-        "max_gap_s": float(diffs.max()),
-        "n_nonfinite": n_nonfinite,
-        "method": "linear",
-        "warnings": warnings,
-    }
-    return grid, out, info
-
-
-def _refuse(est: LyapunovEstimate, reason: str) -> LyapunovEstimate:
-    est.reason = reason
-    est.lambda_max = math.nan
-    est.lambda_per_sample = math.nan
-    return est
-
-
-@dataclass
-class SurrogatePlan:
-    """Everything the surrogate test of one estimate needs (picklable, so it can run elsewhere).
-
-    ``src`` is the (end-matched, de-meaned) series the surrogates are made from;
-    each surrogate goes through Rosenstein's curve with the estimate's lag, m,
-    Theiler window, reference stride and horizon, and is fitted over the
-    estimate's window ``[fit_start, fit_end]``.  Surrogate ``i`` is seeded by
-    child ``i`` of ``SeedSequence([seed, 1])``, so any subset of indices can be
-    computed separately (e.g. in several processes) with the same result.
-    """
-
-    src: np.ndarray
-    n: int
-    kind: str
-    seed: int
-    lag: int
-    m: int
-    theiler: int
-    horizon: int
-    ref_stride: int
-    fit_start: int
-    fit_end: int
-    dt: float
-    dtype: str
-    workers: int
-    lambda_data: float
-    warn_pos: int = 0
-    noise_d2: float = 0.0
-    stop_after: int | None = None
-
-    def stop_index(self, lams) -> int | None:
-        """Draws the sequential test needs (the index after the ``stop_after``-th surrogate at or
-        above the data, in index order), or None when ``lams`` never get there."""
-        if not self.stop_after:
-            return None
-        la = np.asarray(list(lams), dtype=np.float64)
-        hits = np.flatnonzero(~(la < self.lambda_data))  # NaN counts as reaching the data
-        return int(hits[self.stop_after - 1]) + 1 if hits.size >= self.stop_after else None
-
-
-def surrogate_exponents(plan: SurrogatePlan, indices=None, sequential: bool = False) -> list[float]:
-    """Exponents (per unit time) of the surrogates ``indices`` (default all) of ``plan``; NaN where the curve fails.
-
-    With ``sequential`` (and ``plan.stop_after``) the draws stop as soon as the
-    sequential test is decided (see :func:`finish_surrogate_test`).
-    """
-    from .surrogates import make_surrogates
-
-    idx = list(range(plan.n)) if indices is None else [int(i) for i in indices]
-    np_dtype = np.float32 if str(plan.dtype) == "float32" else np.float64
-    lams: list[float] = []
-    gen = make_surrogates(plan.src, plan.n, kind=plan.kind, seed=np.random.SeedSequence([int(plan.seed), 1]), indices=idx)
-    for s in gen:
-        s = s - s.mean(axis=0)
-        try:
-            c = _ros.divergence_curve(
-                s, lag=plan.lag, m=plan.m, theiler=plan.theiler, max_horizon=plan.horizon, ref_stride=plan.ref_stride,
-                block_len=0, dtype=np_dtype, workers=plan.workers, noise_d2=float(plan.noise_d2),
-            )
-            f = _ros.fit_fixed(c.mean, plan.fit_start, plan.fit_end)
-            lams.append(f.slope / plan.dt)
-        except ValueError:
-            lams.append(math.nan)
-        if sequential and plan.stop_index(lams) is not None:
-            break
-    return lams
-
-
-def finish_surrogate_test(est: LyapunovEstimate, lams, plan: SurrogatePlan | None = None) -> LyapunovEstimate:
-    """Put the surrogates' exponents (all of them, in index order) into ``est``: p-value, flag, warning."""
-    plan = plan if plan is not None else est.surrogate_plan
-    la = np.asarray(list(lams), dtype=np.float64)
-    lam_data = plan.lambda_data
-    stop = plan.stop_index(la)
-    if stop is not None:
-        # Besag & Clifford (1991): the test stopped at the stop_after-th surrogate reaching the data
-        la = la[:stop]
-    # a NaN surrogate counts against significance (conservative)
-    ge = int(np.sum(~(la < lam_data)))
-    est.surrogate_p = ge / la.size if stop is not None else (1.0 + ge) / (la.size + 1)
-    est.parameters["surrogate_n_at_or_above"] = ge
-    est.parameters["surrogate_n_drawn"] = int(la.size)
-    est.parameters["surrogate_sequential_stop"] = plan.stop_after
-    # the tiny tolerance keeps 1/20 <= 0.05 true in floating point
-    est.surrogate_significant = bool(est.surrogate_p <= 0.05 + 1e-12)
-    est.surrogate_lambdas = [float(v) for v in la]
-    if plan.n < 19:
-        # at the place the warning had when the test was planned (the order does not depend on deferral)
-        est.warnings.insert(min(plan.warn_pos, len(est.warnings)), f"only {la.size} surrogates: p cannot reach 0.05")
-    est.surrogate_plan = None
-    return est
 
 
 def _shifted_windows(a: int, b: int, kmax: int) -> dict[str, tuple[int, int]]:
@@ -907,105 +548,95 @@ def estimate_lle(
         if bs.n_blocks < 20:
             est.warnings.append(f"only {bs.n_blocks} bootstrap blocks: the interval is coarse")
     # ---- surrogates ----
-    fit_h = int(fit.end)
     if n_surrogates and n_surrogates > 0:
-        from .surrogates import end_match
-
-        src = a if states else scalar
-        cut = (0, src.shape[0])
-        if surrogate_end_match:
-            c0, c1 = end_match(src)
-            nv_cut = (c1 - c0) - (0 if states else (m_v - 1) * lag_v)
-            if nv_cut - fit_h >= 4 * (2 * w + 1):  # the trimmed segment must still support the curve
-                cut = (c0, c1)
-                src = src[c0:c1]
-                src = src - src.mean(axis=0)
-        params["surrogate_segment"] = [int(cut[0]), int(cut[1])]
-        nv_s = src.shape[0] - (0 if states else (m_v - 1) * lag_v)
-        cap = surrogate_max_ref or max_ref
-        t_stride = stride if not cap else int(max(stride, math.ceil(nv_s / int(cap))))
-        lam_data = est.lambda_max
-        if t_stride != stride or cut != (0, a.shape[0]):
-            known = None
-            if not fixed_pairs:
-                # the data curve's neighbours are exact for the segment wherever they fall inside it
-                known = _ros.subsegment_neighbors(curve, cut[0], nv_s, np.arange(0, nv_s, t_stride))
-                params["surrogate_data_neighbors_reused"] = int(np.sum(known[0] >= 0))
-            c = _ros.divergence_curve(
-                src, lag=lag_v, m=m_v, theiler=w, max_horizon=fit_h, ref_stride=t_stride,
-                block_len=0, dtype=np_dtype, workers=workers, neighbors=known, noise_d2=nd2(m_v),
-            )
-            lam_data = _ros.fit_fixed(c.mean, fit.start, fit.end).slope / dt
-        params["surrogate_ref_stride"] = int(t_stride)
-        params["surrogate_lambda_data"] = float(lam_data)
-        plan = SurrogatePlan(
-            src=np.ascontiguousarray(src), n=int(n_surrogates), kind=surrogate_kind, seed=int(seed), lag=int(lag_v),
-            m=int(m_v), theiler=int(w), horizon=int(fit_h), ref_stride=int(t_stride), fit_start=int(fit.start),
-            fit_end=int(fit.end), dt=dt, dtype=str(dtype), workers=int(workers), lambda_data=float(lam_data),
-            warn_pos=len(est.warnings), noise_d2=float(nd2(m_v)),
-            stop_after=int(surrogate_stop_after) if surrogate_stop_after else None,
+        plan = plan_surrogate_test(
+            est, curve, fit, a if states else scalar, states=states, full_n=a.shape[0], lag=lag_v, m=m_v, theiler=w,
+            stride=stride, n_surrogates=n_surrogates, kind=surrogate_kind, seed=seed,
+            end_match_ends=surrogate_end_match, max_ref=max_ref, surrogate_max_ref=surrogate_max_ref,
+            fixed_pairs=fixed_pairs, dtype=dtype, workers=workers, noise_d2=nd2(m_v), stop_after=surrogate_stop_after,
         )
-        est.surrogate_plan = plan
         if not defer_surrogates:
             finish_surrogate_test(est, surrogate_exponents(plan, sequential=True), plan)
     # ---- sensitivity ----
     if sensitivity:
-        sens: dict[str, Any] = {}
-        for name, (s0, e0) in _shifted_windows(fit.start, fit.end, int(curve.k[-1])).items():
-            f = _ros.fit_fixed(curve.mean, s0, e0)
-            sens[name] = f.slope / dt
-        if fit_idx is None:
-            # the other eligibility rule of the automatic window (0.7 / 0.4 of the rise)
-            f = _ros.fit_linear_region(curve.mean, skip=skip, sat_frac=0.7 if noise_width else NOISY_SAT_FRAC)
-            sens["fit_rule_alt"] = f.slope / dt if f.ok else None
-        if not states:
-            # Variants are run on a common subset of at most SENSITIVITY_MAX_REF reference points and
-            # reported as the estimate plus the change they make on that subset (a paired difference).
-            s_stride, shift = stride, 0.0
-            if sensitivity_max_ref and not fixed_pairs and nv > int(sensitivity_max_ref) * stride:
-                s_stride = int(math.ceil(nv / int(sensitivity_max_ref)))
-                refs = np.arange(0, nv, s_stride)
-                known = _ros.subsegment_neighbors(curve, 0, nv, refs)
-                c = _ros.divergence_curve(
-                    emb_input, lag=lag_v, m=m_v, theiler=w, max_horizon=fit_h, ref_stride=s_stride,
-                    block_len=0, dtype=np_dtype, workers=workers, neighbors=known, noise_d2=nd2(m_v),
-                )
-                shift = est.lambda_max - _ros.fit_fixed(c.mean, fit.start, fit.end).slope / dt
-            params["sensitivity_ref_stride"] = int(s_stride)
-            for name, mm in (("m_minus_1", m_v - 1), ("m_plus_1", m_v + 1)):
-                if mm < 1 or a.shape[0] - (mm - 1) * lag_v < 4 * (2 * w + 1):
-                    sens[name] = None
-                    continue
-                c = _ros.divergence_curve(
-                    scalar, lag=lag_v, m=mm, theiler=w, max_horizon=fit_h, ref_stride=s_stride,
-                    block_len=0, dtype=np_dtype, workers=workers, noise_d2=nd2(mm),
-                )
-                sens[name] = _ros.fit_fixed(c.mean, fit.start, fit.end).slope / dt + shift
-            if noise_width:
-                for name, fac in (("noise_smoothing_half", 0.5), ("noise_smoothing_1.5x", 1.5)):
-                    c = _ros.divergence_curve(
-                        _smooth(raw_scalar, fac * noise_width), lag=lag_v, m=m_v, theiler=w, max_horizon=fit_h,
-                        ref_stride=s_stride, block_len=0, dtype=np_dtype, workers=workers, noise_d2=nd2(m_v, fac),
-                    )
-                    sens[name] = _ros.fit_fixed(c.mean, fit.start, fit.end).slope / dt + shift
-
-        def _maxrel(keys):
-            vals = [sens[k] for k in keys if sens.get(k) is not None and math.isfinite(sens[k])]
-            if not vals or est.lambda_max == 0:
-                return None
-            return float(max(abs(v / est.lambda_max - 1.0) for v in vals))
-
-        win_keys = [k for k in sens if k.startswith("fit_") and k != "fit_rule_alt"]
-        sens["max_rel_change_window"] = _maxrel(win_keys)
-        sens["max_rel_change_m"] = _maxrel(["m_minus_1", "m_plus_1"])
-        sens["max_rel_change"] = _maxrel(win_keys + ["m_minus_1", "m_plus_1"])
-        est.sensitivity = sens
-        # m - 1 below the minimal embedding dimension is expected to differ (it is reported, not warned about)
-        warn_rel = _maxrel(win_keys + ["m_plus_1"])
-        if warn_rel is not None and warn_rel > 0.25:
-            est.warnings.append(f"the estimate moves by {100 * warn_rel:.0f}% when the fit window changes by 25% or m by +1")
+        _sensitivity(est, curve, fit, fit_idx=fit_idx, skip=skip, noise_width=noise_width, states=states,
+                     emb_input=emb_input, scalar=scalar, raw_scalar=raw_scalar, n=a.shape[0], nv=nv, lag=lag_v,
+                     m=m_v, theiler=w, stride=stride, fixed_pairs=fixed_pairs, max_ref=sensitivity_max_ref,
+                     np_dtype=np_dtype, workers=workers, nd2=nd2)
     _method_interval(est, params)
     return est
+
+
+def _sensitivity(est: LyapunovEstimate, curve, fit, *, fit_idx, skip: int, noise_width: float, states: bool,
+                 emb_input, scalar, raw_scalar, n: int, nv: int, lag: int, m: int, theiler: int, stride: int,
+                 fixed_pairs: bool, max_ref, np_dtype, workers: int, nd2) -> None:
+    """Fill ``est.sensitivity``: the exponent under the method's variants (in place).
+
+    Variants: the fit window shifted, narrowed and widened by 25 %
+    (:func:`_shifted_windows`), the automatic window's other eligibility rule,
+    and for a scalar series m - 1, m + 1 and the noise smoothing halved and
+    1.5x.  The embedding variants run on a common subset of at most
+    ``max_ref`` reference points and are reported as the estimate plus the
+    change they make on that subset.  Warns when the window or m + 1 move the
+    estimate by more than 25 %.
+    """
+    params = est.parameters
+    dt = est.dt
+    fit_h = int(fit.end)
+    sens: dict[str, Any] = {}
+    for name, (s0, e0) in _shifted_windows(fit.start, fit.end, int(curve.k[-1])).items():
+        f = _ros.fit_fixed(curve.mean, s0, e0)
+        sens[name] = f.slope / dt
+    if fit_idx is None:
+        # the other eligibility rule of the automatic window (0.7 / 0.4 of the rise)
+        f = _ros.fit_linear_region(curve.mean, skip=skip, sat_frac=0.7 if noise_width else NOISY_SAT_FRAC)
+        sens["fit_rule_alt"] = f.slope / dt if f.ok else None
+    if not states:
+        # Variants are run on a common subset of at most SENSITIVITY_MAX_REF reference points and
+        # reported as the estimate plus the change they make on that subset (a paired difference).
+        s_stride, shift = stride, 0.0
+        if max_ref and not fixed_pairs and nv > int(max_ref) * stride:
+            s_stride = int(math.ceil(nv / int(max_ref)))
+            refs = np.arange(0, nv, s_stride)
+            known = _ros.subsegment_neighbors(curve, 0, nv, refs)
+            c = _ros.divergence_curve(
+                emb_input, lag=lag, m=m, theiler=theiler, max_horizon=fit_h, ref_stride=s_stride,
+                block_len=0, dtype=np_dtype, workers=workers, neighbors=known, noise_d2=nd2(m),
+            )
+            shift = est.lambda_max - _ros.fit_fixed(c.mean, fit.start, fit.end).slope / dt
+        params["sensitivity_ref_stride"] = int(s_stride)
+        for name, mm in (("m_minus_1", m - 1), ("m_plus_1", m + 1)):
+            if mm < 1 or n - (mm - 1) * lag < 4 * (2 * theiler + 1):
+                sens[name] = None
+                continue
+            c = _ros.divergence_curve(
+                scalar, lag=lag, m=mm, theiler=theiler, max_horizon=fit_h, ref_stride=s_stride,
+                block_len=0, dtype=np_dtype, workers=workers, noise_d2=nd2(mm),
+            )
+            sens[name] = _ros.fit_fixed(c.mean, fit.start, fit.end).slope / dt + shift
+        if noise_width:
+            for name, fac in (("noise_smoothing_half", 0.5), ("noise_smoothing_1.5x", 1.5)):
+                c = _ros.divergence_curve(
+                    _smooth(raw_scalar, fac * noise_width), lag=lag, m=m, theiler=theiler, max_horizon=fit_h,
+                    ref_stride=s_stride, block_len=0, dtype=np_dtype, workers=workers, noise_d2=nd2(m, fac),
+                )
+                sens[name] = _ros.fit_fixed(c.mean, fit.start, fit.end).slope / dt + shift
+
+    def _maxrel(keys):
+        vals = [sens[k] for k in keys if sens.get(k) is not None and math.isfinite(sens[k])]
+        if not vals or est.lambda_max == 0:
+            return None
+        return float(max(abs(v / est.lambda_max - 1.0) for v in vals))
+
+    win_keys = [k for k in sens if k.startswith("fit_") and k != "fit_rule_alt"]
+    sens["max_rel_change_window"] = _maxrel(win_keys)
+    sens["max_rel_change_m"] = _maxrel(["m_minus_1", "m_plus_1"])
+    sens["max_rel_change"] = _maxrel(win_keys + ["m_minus_1", "m_plus_1"])
+    est.sensitivity = sens
+    # m - 1 below the minimal embedding dimension is expected to differ (it is reported, not warned about)
+    warn_rel = _maxrel(win_keys + ["m_plus_1"])
+    if warn_rel is not None and warn_rel > 0.25:
+        est.warnings.append(f"the estimate moves by {100 * warn_rel:.0f}% when the fit window changes by 25% or m by +1")
 
 
 def _method_interval(est: LyapunovEstimate, params: dict) -> None:
