@@ -14,7 +14,7 @@ import pytest
 
 import logcheck
 from logcheck.flight import Flight
-from logcheck.logs.tidy import EARTH_RADIUS_M, _interp_gappy, _wrap_pi
+from logcheck.logs.kinematics import EARTH_RADIUS_M, _interp_gappy, _wrap_pi
 from conftest import real_log, real_log_paths
 
 ALL = [p.name for p in real_log_paths()] or ["(absent)"]
