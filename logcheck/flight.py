@@ -23,12 +23,50 @@ them into a ``Flight``.
 
 from __future__ import annotations
 
+import html
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from ._textsafe import escape_control
 
-@dataclass
+#: The tidy tables, in the order the summary lists them.
+_TABLES = ("position", "attitude", "rates", "velocity", "altitude", "throttle", "modes", "events", "armed",
+          "landed_state", "errors")
+
+#: Longest value shown in the summary (characters); longer text is cut with an ellipsis.
+_SUMMARY_WIDTH = 80
+
+
+def _short(value, keep_end: bool = False) -> str:
+    """``value`` as one printable line of at most ``_SUMMARY_WIDTH`` characters.
+
+    Parameters
+    ----------
+    value : object
+        Anything; log strings are untrusted, so control characters are shown as escapes.
+    keep_end : bool
+        Cut the start instead of the end (for paths, whose end names the file).
+
+    Returns
+    -------
+    str
+    """
+    text = escape_control("-" if value is None else value)
+    if len(text) <= _SUMMARY_WIDTH:
+        return text
+    return "..." + text[3 - _SUMMARY_WIDTH:] if keep_end else text[:_SUMMARY_WIDTH - 3] + "..."
+
+
+def _table_size(table) -> str:
+    """``"<rows> rows x <columns> columns"`` of a DataFrame, ``"-"`` for a missing table."""
+    shape = getattr(table, "shape", None)
+    if shape is None or len(shape) != 2:
+        return "-"
+    return f"{shape[0]} rows x {shape[1]} columns"
+
+
+@dataclass(repr=False)
 class Flight:
     """Everything logcheck knows about one log, in tidy tables.
 
@@ -128,3 +166,43 @@ class Flight:
             return None
         return self.end_s - self.start_s
 
+    def _summary(self) -> list[tuple[str, str]]:
+        """The flight in a few lines: ``(field, value)`` pairs, values short and printable.
+
+        Returns
+        -------
+        list of tuple of str
+            Path, format, vehicle, firmware, frame, duration, each tidy table's
+            size, the raw message types, parameters and the number of warnings.
+            Text from the log has its control characters escaped and is cut to
+            80 characters, so the whole summary stays around a kilobyte.
+        """
+        duration = self.duration_s
+        rows = [
+            ("path", _short(self.path, keep_end=True)),
+            ("format", _short(self.format)),
+            ("vehicle", _short(self.vehicle)),
+            ("firmware", _short(self.firmware)),
+            ("frame", _short(self.frame)),
+            ("duration", "-" if duration is None else f"{duration:.1f} s"),
+        ]
+        rows += [(name, _table_size(getattr(self, name, None))) for name in _TABLES]
+        n_messages = sum(int(v) for v in self.message_counts.values())
+        rows += [
+            ("messages", f"{len(self.message_counts)} types, {n_messages} messages"),
+            ("params", str(len(self.params))),
+            ("warnings", str(len(self.warnings))),
+        ]
+        return rows
+
+    def __repr__(self) -> str:
+        rows = self._summary()
+        width = max(len(k) for k, _ in rows)
+        lines = [f"  {k:<{width}}  {v}" for k, v in rows]
+        return f"<Flight {_short(Path(str(self.path)).name)}>\n" + "\n".join(lines)
+
+    def _repr_html_(self) -> str:
+        """The summary as a small HTML table (Jupyter); every value is HTML-escaped."""
+        name = html.escape(_short(Path(str(self.path)).name))
+        cells = "".join(f"<tr><th>{html.escape(k)}</th><td>{html.escape(v)}</td></tr>" for k, v in self._summary())
+        return f"<table><caption>Flight {name}</caption>{cells}</table>"
