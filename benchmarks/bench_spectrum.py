@@ -34,9 +34,10 @@ import numpy as np
 
 
 def make_log(hover_s: float, out: Path) -> Path:
-    from logcheck.model.mission import load_mission, mission_from_dict
     from logcheck.model.params import load_params
-    from logcheck.model.simulate import simulate, write_simulation
+    from logcheck.sim.mission import load_mission, mission_from_dict
+    from logcheck.sim.render import write_simulation
+    from logcheck.sim.run import simulate
 
     doc = load_mission(name="hover").to_dict()
     doc = {k: v for k, v in doc.items() if k != "source" and v is not None}

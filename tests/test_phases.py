@@ -707,9 +707,10 @@ def test_simulated_gusty_long_hover_is_one_hover(tmp_path):
     hold threshold of ~0.12 m/s on this quiet flight), which used to cut the hover into six.
     Both logs give one hover, every boundary within 1 s of the simulator's truth."""
     from logcheck import read_log
-    from logcheck.model.mission import mission_from_dict
     from logcheck.model.params import load_params
-    from logcheck.model.simulate import simulate, write_simulation
+    from logcheck.sim.mission import mission_from_dict
+    from logcheck.sim.render import write_simulation
+    from logcheck.sim.run import simulate
 
     doc = {"name": "gusty-hover", "ground_before_s": 5.0, "arm_to_takeoff_s": 2.0, "takeoff_altitude_m": 12.0,
            "hover_s": 240.0, "climb_rate_m_s": 1.0, "descent_rate_m_s": 0.5, "ground_after_s": 3.0,

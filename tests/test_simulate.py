@@ -10,11 +10,11 @@ import pytest
 
 from logcheck.errors import ParameterError
 from logcheck.model.controller import Airframe, mix_and_saturate
-from logcheck.model.mission import load_mission, mission_from_dict
 from logcheck.model.params import load_params
-from logcheck.model.simulate import (
-    EV_ID, regenerate_samples, render, sample_name, simulate, to_dataflash, write_simulation,
-)
+from logcheck.sim.mission import load_mission, mission_from_dict
+from logcheck.sim.render import EV_ID, render, to_dataflash, write_simulation
+from logcheck.sim.run import simulate
+from logcheck.sim.samples import regenerate_samples, sample_name
 
 from pathlib import Path
 
@@ -321,7 +321,7 @@ def test_committed_sample_regenerates_identically(tmp_path):
     name = sample_name(0.92, 1, "bin")
     committed = SAMPLE_LOGS / name
     if not committed.is_file():
-        pytest.skip(f"{committed} not generated yet (python -m logcheck.model.simulate --regenerate-samples)")
+        pytest.skip(f"{committed} not generated yet (python -m logcheck.cli.cmd_simulate --regenerate-samples)")
     out = regenerate_samples(tmp_path, densities=(0.92,), seeds=(1,), formats=("bin", "tlog"))
     for p in out:
         assert p.read_bytes() == (SAMPLE_LOGS / p.name).read_bytes(), p.name

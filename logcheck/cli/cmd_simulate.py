@@ -32,9 +32,10 @@ def simulate_cmd(
     the truth sidecar, logcheck's own file, is replaced.
     """
     from logcheck.errors import ParameterError
-    from logcheck.model.mission import load_mission
     from logcheck.model.params import load_params
-    from logcheck.model.simulate import log_format_for, simulate, write_simulation
+    from logcheck.sim.mission import load_mission
+    from logcheck.sim.render import log_format_for, write_simulation
+    from logcheck.sim.run import simulate
 
     log_format_for(output)  # refuse a bad suffix before simulating
     check_output_file(output, force=force, option="-o")
@@ -57,3 +58,38 @@ def simulate_cmd(
     for f in res.truth["flights"]:
         parts = ", ".join(f"{ph['phase']} {ph['start_s']:.2f}-{ph['end_s']:.2f} s" for ph in f["phases"])
         typer.echo(f"flight {f['index']}: {parts}")
+
+
+def samples_main(argv=None) -> int:
+    """Maintainer entry point: ``python -m logcheck.cli.cmd_simulate --regenerate-samples [DIR] | --excursions``."""
+    import argparse
+
+    from logcheck.sim.samples import excursion_study, regenerate_samples
+
+    ap = argparse.ArgumentParser(prog="python -m logcheck.cli.cmd_simulate")
+    ap.add_argument("--regenerate-samples", nargs="?", const="sample_logs", metavar="DIR",
+                    help="rewrite the sample logs (default directory: sample_logs)")
+    ap.add_argument("--excursions", action="store_true",
+                    help="print the density study of docs/simulator.md (horizontal excursions per phase)")
+    args = ap.parse_args(argv)
+    if args.excursions:
+        st = excursion_study()
+        keys = list(next(iter(st["summary"].values())))
+        print(f"mission {st['mission']}, preset {st['params']}, seeds {st['seeds']}")
+        print("density  " + "  ".join(f"{k:>22s}" for k in keys))
+        for d, row in st["summary"].items():
+            print(f"{d:7.2f}  " + "  ".join(f"{m:12.4f} +- {s:7.4f}" for m, s in row.values()))
+        print("paired difference against the first density (mean, sd, fraction of seeds > 0):")
+        for d, row in st["paired"].items():
+            print(f"{d:7.2f}  " + "  ".join(f"{m:+9.4f} {s:6.4f} {f:4.2f}" for m, s, f in row.values()))
+        return 0
+    if args.regenerate_samples:
+        for p in regenerate_samples(args.regenerate_samples):
+            print(f"{p} ({p.stat().st_size} bytes)")
+        return 0
+    ap.print_help()
+    return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(samples_main())

@@ -1,7 +1,7 @@
 """The tethered-UAV model of Tang et al. 2024: dynamics, catenary cable, parameter sets, spectra.
 
-Everything is re-exported lazily so that ``import logcheck.model`` (and the
-simulator's modules in this package) stay cheap::
+Everything is re-exported lazily so that ``import logcheck.model`` (and
+the simulator in :mod:`logcheck.sim`, which builds on it) stay cheap::
 
     from logcheck.model import load_params, TetheredUAV, phase_spectrum
     p = load_params("f450-tethered")

@@ -62,16 +62,6 @@ def _log_g(s: float) -> float:
     return _LN2 + 2.0 * ln_sinh - math.log(s)
 
 
-def _dlog_g(s: float) -> float:
-    """d/ds of :func:`_log_g`: coth(s/2) - 1/s (positive for s > 0)."""
-    y = 0.5 * s
-    if y < 1e-4:
-        # coth y - 1/(2y) = 1/(2y) + y/3 - ...  ->  total = y/3 - y^3/45 + 1/s - 1/s ... handled exactly:
-        # coth(y) - 1/s = 1/y + y/3 - y^3/45 - 1/(2y) = 1/(2y) + y/3 - y^3/45
-        return 1.0 / (2.0 * y) + y / 3.0 - y ** 3 / 45.0
-    return 1.0 / math.tanh(y) - 1.0 / s
-
-
 def solve_span_parameter(d: float, h: float, s_guess: float | None = None) -> float:
     """Solve ``h = (d/s) * (cosh(s) - 1)`` for ``s = d / a`` (dimensionless).
 

@@ -1,6 +1,6 @@
 """The closed loop as one autonomous ODE: tethered airframe plus the ArduCopter-like cascade, and its spectrum.
 
-What the simulator flies (:mod:`logcheck.model.simulate`) is the tethered
+What the simulator flies (:mod:`logcheck.sim.run`) is the tethered
 model of :mod:`logcheck.model.dynamics` under the cascade of
 :mod:`logcheck.model.controller`, sampled at 100 Hz with a zero-order hold.
 With sensor noise and gusts off and the estimate equal to the true state,
@@ -119,7 +119,7 @@ class ClosedLoopSystem:
         from .controller import ControllerGains
         from .dynamics import TetheredUAV
         from .params import PHASES
-        from .simulate import airframe_from_params
+        from .controller import airframe_from_params
 
         if phase not in PHASES:
             raise ParameterError(f"phase: unknown phase {phase!r} (known: {', '.join(PHASES)})")

@@ -124,6 +124,17 @@ class Airframe:
         return 4.0 * self.f_max_n
 
 
+def airframe_from_params(params, variant: str = "consistent") -> Airframe:
+    """The controller's view of a :class:`~logcheck.model.params.ModelParams` (idle thrust 3% of maximum)."""
+    fmax = params.rotor.max_thrust_per_rotor_n
+    return Airframe(
+        mass_kg=params.uav.mass_kg, g=params.environment.g_m_s2,
+        ixx=params.uav.ixx_kg_m2, iyy=params.uav.iyy_kg_m2, izz=params.uav.izz_kg_m2,
+        torque_arm_m=params.uav.arm_length_m if variant == "consistent" else 1.0, yaw_k=params.rotor.k_m,
+        f_max_n=fmax, f_idle_n=0.03 * fmax,
+    )
+
+
 def mix_and_saturate(U, af: Airframe):
     """Convert ``U`` to rotor thrusts, clip them to ``[f_idle, f_max]``, and return ``(U_applied, F, saturated)``.
 

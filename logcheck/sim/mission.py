@@ -21,7 +21,7 @@ A mission file is a flat TOML document plus optional tables::
     position_m = [0.0, 0.0]    # hover position north, east of home (m)
     home_m = [0.0, 0.0]        # take-off point in the model's ground frame (x north, y west; the
                                # cable anchor is the parameter set's cable.anchor_m); default: above
-                               # the anchor (see logcheck.model.simulate.home_xy)
+                               # the anchor (see logcheck.sim.run.home_xy)
 
     [[hover]]                  # several altitudes instead of takeoff_altitude_m / hover_s
     altitude_m = 10.0
@@ -33,7 +33,8 @@ A mission file is a flat TOML document plus optional tables::
 
 Unknown keys and non-physical values raise :class:`~logcheck.errors.ParameterError`
 naming the key.  :func:`check_feasible` refuses, before any simulation, a
-mission the aircraft cannot fly with its cable.
+mission the aircraft cannot fly with its cable.  :func:`vertical_profile` is
+the trapezoidal altitude reference the simulator commands between legs.
 """
 
 from __future__ import annotations
@@ -45,9 +46,10 @@ from pathlib import Path
 
 from logcheck.errors import ParameterError
 
-from .controller import ControllerGains
+from logcheck.model.controller import ControllerGains
 
-MISSIONS_DIR = Path(__file__).with_name("missions")
+#: The built-in missions ship as package data beside the model's presets.
+MISSIONS_DIR = Path(__file__).resolve().parent.parent / "model" / "missions"
 #: Bounds on what one mission may make the simulator allocate (100 Hz state, noise and log buffers).
 MAX_LOG_S = 3600.0
 MAX_LEGS = 50
@@ -314,7 +316,7 @@ def _toml_load(path: Path) -> dict:
 
 
 def builtin_missions() -> list[str]:
-    """Names of the missions shipped in ``logcheck/model/missions/``."""
+    """Names of the missions shipped in ``logcheck/model/missions/`` (:data:`MISSIONS_DIR`)."""
     return sorted(p.stem for p in MISSIONS_DIR.glob("*.toml"))
 
 
@@ -374,3 +376,34 @@ def check_feasible(mission: Mission, airframe, cable_load_at, cable_length_m: fl
                 f"{src}: hover at {h:g} m needs {100 * need / airframe.thrust_max_n:.0f}% of maximum thrust "
                 "(little margin for control)")
     return warnings
+
+
+def vertical_profile(z0, z1, vmax, amax):
+    """Vertical reference from z0 to z1: returns (duration, f(t) -> (z, vz)) with |v| <= vmax, |a| <= amax."""
+    dz = z1 - z0
+    s = 1.0 if dz >= 0 else -1.0
+    D = abs(dz)
+    if D == 0.0:
+        return 0.0, lambda t: (z1, 0.0)
+    ta = vmax / amax
+    if amax * ta * ta >= D:  # triangular profile
+        ta = math.sqrt(D / amax)
+        vmax = amax * ta
+        tc = 0.0
+    else:
+        tc = (D - amax * ta * ta) / vmax
+    T = 2 * ta + tc
+
+    def f(t):
+        if t <= 0:
+            return z0, 0.0
+        if t < ta:
+            return z0 + s * 0.5 * amax * t * t, s * amax * t
+        if t < ta + tc:
+            return z0 + s * (0.5 * amax * ta * ta + vmax * (t - ta)), s * vmax
+        if t < T:
+            r = T - t
+            return z1 - s * 0.5 * amax * r * r, s * amax * r
+        return z1, 0.0
+
+    return T, f
