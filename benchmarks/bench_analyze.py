@@ -73,7 +73,8 @@ def simulated_log(folder: Path) -> Path:
 
 
 def run(log: Path, jobs: int, outdir: Path) -> dict:
-    from logcheck.analysis import AnalysisOptions, analyze_log, write_report
+    from logcheck.analysis import AnalysisOptions, analyze_log
+    from logcheck.report.analysis_report import write_report
 
     import resource
 
@@ -129,7 +130,11 @@ def _run_other(checkout: Path, log: Path, jobs: int) -> float:
 
     code = (
         "import sys, time, shutil, tempfile, pathlib\n"
-        "from logcheck.analysis import AnalysisOptions, analyze_log, write_report\n"
+        "from logcheck.analysis import AnalysisOptions, analyze_log\n"
+        "try:\n"
+        "    from logcheck.report.analysis_report import write_report\n"
+        "except ImportError:  # a checkout from before the analysis package\n"
+        "    from logcheck.analysis import write_report\n"
         "t0 = time.perf_counter()\n"
         f"res = analyze_log({str(log)!r}, AnalysisOptions(jobs={int(jobs)}))\n"
         "d = pathlib.Path(tempfile.mkdtemp()) / 'r'\n"

@@ -20,9 +20,9 @@ from logcheck.analysis import (
     preprocess,
     resolve_cable_density,
     task_seed,
-    write_report,
 )
 from logcheck.errors import LogcheckError
+from logcheck.report.analysis_report import write_report
 from logcheck.flight import Flight
 
 # Fast estimator settings for most tests (the defaults are exercised in test_analysis_cli.py).
@@ -297,7 +297,7 @@ def test_results_do_not_depend_on_jobs():
 
 def test_surrogates_split_over_workers_give_identical_results(monkeypatch):
     # long series have their surrogates computed in chunks by the worker pool: same numbers as serial
-    import logcheck.analysis as A
+    import logcheck.analysis.tasks as A
 
     monkeypatch.setattr(A, "SPLIT_MIN_SAMPLES", 300)
     monkeypatch.setattr(A, "SURROGATE_CHUNK", 2)
@@ -314,7 +314,7 @@ def test_surrogates_split_over_workers_give_identical_results(monkeypatch):
 
 
 def test_report_figures_rendered_in_parallel_are_identical():
-    from logcheck.analysis import build_report
+    from logcheck.report.analysis_report import build_report
 
     fl = synthetic_flight(hover_s=60.0)
     d = analyze_flight(fl, AnalysisOptions(cable_density_g_cm3=0.92, model=False, **FAST)).to_dict()

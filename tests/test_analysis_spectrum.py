@@ -7,7 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from logcheck.analysis import AnalysisOptions, analyze_log, build_report, write_report
+from logcheck.analysis import AnalysisOptions, analyze_log
+from logcheck.report.analysis_report import build_report, write_report
 
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLE = ROOT / "sample_logs" / "sim_d138_s1.bin"

@@ -55,7 +55,8 @@ def analyze_cmd(
         None, "--set", help="Override one segmentation threshold, e.g. --set min_hover_s=5 (repeatable)."),
 ) -> None:
     """Analyse one flight log: phases, per-channel Lyapunov exponents, model prediction, HTML/PDF/JSON report."""
-    from logcheck.analysis import AnalysisOptions, analyze_log, write_report
+    from logcheck.analysis import AnalysisOptions, analyze_log
+    from logcheck.report.analysis_report import write_report
     from logcheck.report import parse_formats
 
     fmts = parse_formats(formats)

@@ -1,0 +1,268 @@
+"""The work of an analysis as tasks for worker processes, and the scheduler that runs them.
+
+Every task function is top-level (picklable) and returns ``(key, result, seconds)``;
+:func:`_run_all` runs them serially or over a process pool, longest first, with the
+surrogate tests of long series spread over the pool in chunks.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import time
+
+from ..errors import LogcheckError
+from .result import _jsonable
+
+
+def task_seed(base_seed: int, key: str) -> int:
+    """A 32-bit seed from the base seed and a task key; identical in every process."""
+    h = hashlib.sha256(f"{int(base_seed)}:{key}".encode()).digest()
+    return int.from_bytes(h[:4], "little")
+
+
+def _est_to_dict(est) -> dict:
+    d = dict(est.to_dict(curves=False, versions=False))
+    for name in ("lambda_max", "ci_low", "ci_high", "stderr", "lag", "embedding_dimension", "theiler_window",
+                 "fit_range", "r_squared", "surrogate_p", "n", "dt", "reason", "fit_start", "fit_end", "warnings",
+                 "sensitivity"):
+        if hasattr(est, name):
+            d[name] = getattr(est, name)
+    for name in ("times", "divergence"):
+        v = getattr(est, name, None)
+        d[name] = None if v is None else [float(a) for a in v]
+    return d
+
+
+def run_lle_task(key: str, x, dt: float, kwargs: dict, defer: bool = False):
+    """Estimate one exponent; top-level so that it runs in a worker process.
+
+    Returns ``(key, out, seconds)`` with ``out`` the result dict.  With
+    ``defer`` the surrogate test is left for :func:`run_surrogate_chunk`: the
+    return value is then ``(key, estimate, seconds, plan)`` when there is a test
+    to run (finish with :func:`_finish_deferred`), else as without ``defer``
+    plus ``None``.
+    """
+    from ..lyapunov import estimate_lle
+
+    t0 = time.perf_counter()
+    try:
+        est = estimate_lle(x, dt, defer_surrogates=defer, **kwargs)
+        plan = est.surrogate_plan
+        if defer and plan is not None:
+            est.surrogate_plan = None
+            return key, est, time.perf_counter() - t0, plan
+        out = _jsonable(_est_to_dict(est))  # NaN -> None: "no value" has one spelling downstream
+    except (LogcheckError, ValueError) as exc:
+        out = {"lambda_max": None, "reason": f"no estimate: {' '.join(str(exc).split())}"}
+    sec = time.perf_counter() - t0
+    return (key, out, sec, None) if defer else (key, out, sec)
+
+
+def run_surrogate_chunk(key: str, chunk: int, plan, indices) -> tuple[str, int, list, float]:
+    """Exponents of the surrogates ``indices`` of one deferred estimate; top-level for worker processes."""
+    from ..lyapunov.estimate import surrogate_exponents
+
+    t0 = time.perf_counter()
+    lams = surrogate_exponents(plan, indices)
+    return key, chunk, lams, time.perf_counter() - t0
+
+
+def _finish_deferred(est, plan, lams) -> dict:
+    from ..lyapunov.estimate import finish_surrogate_test
+
+    finish_surrogate_test(est, lams, plan)
+    return _jsonable(_est_to_dict(est))
+
+
+#: Series at least this long have their surrogates spread over the worker pool
+#: (in chunks of about ``SURROGATE_CHUNK`` surrogates) when ``jobs > 1``.
+SPLIT_MIN_SAMPLES = 2000
+
+
+SURROGATE_CHUNK = 5
+
+
+#: Bootstrap resamples of the measured state-space spectrum in ``analyze --spectrum``.
+SPECTRUM_BOOT = 200
+
+
+#: Surrogate chunks of one estimate queued at a time (more are queued as the test goes on).
+CHUNKS_IN_FLIGHT = 2
+
+
+def run_model_task(key: str, preset, path, phase: str, density: float, method: str) -> tuple[str, dict, float]:
+    """The model's spectrum for one phase; top-level for worker processes.
+
+    A parameter set under which the model cannot fly the phase (e.g. the rotors
+    cannot lift the cable) gives ``{"reason": ...}`` instead of a spectrum.
+    """
+    from ..model import load_params, phase_spectrum
+
+    t0 = time.perf_counter()
+    params = load_params(preset=preset, path=path)
+    try:
+        ms = phase_spectrum(params, phase, density, method=method)
+    except LogcheckError as exc:
+        return key, {"reason": " ".join(str(exc).split())}, time.perf_counter() - t0
+    out = ms.to_dict(history=True, parameters=False)
+    return key, _jsonable(out), time.perf_counter() - t0
+
+
+def run_spectrum_task(key: str, path, state: bytes, phase: str, density, preset, seed: int,
+                      n_boot: int) -> tuple[str, dict, float]:
+    """Measured and closed-loop model spectra of one phase (:func:`logcheck.spectrum_log.log_spectrum`);
+    top-level for worker processes.
+
+    ``state`` is the pickled ``(flight, segmentation)``, made in the caller before submission: the
+    pool pickles arguments in a background thread, and the flight's caches fill while the main
+    process goes on using it.
+    """
+    import pickle
+
+    from ..spectrum_log import log_spectrum
+
+    t0 = time.perf_counter()
+    flight, segmentation = pickle.loads(state)
+    try:
+        ls = log_spectrum(path, phases=(phase,), cable_density_g_cm3=density, preset=preset, seed=seed,
+                          n_boot=n_boot, flight=flight, segmentation=segmentation)
+        out = ls.phases[0].to_dict()
+        out["warnings"] = list(ls.warnings) + list(out.get("warnings") or [])
+    except (LogcheckError, ValueError) as exc:
+        out = {"phase": phase, "reason": " ".join(str(exc).split())}
+    return key, _jsonable(out), time.perf_counter() - t0
+
+
+def _tick(progress, stage, done, total) -> None:
+    if progress is not None:
+        progress(stage, done, total)
+
+
+#: Thread-count variables of the BLAS / OpenMP runtimes numpy and scipy may load.
+_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "BLIS_NUM_THREADS",
+                "VECLIB_MAXIMUM_THREADS", "NUMEXPR_NUM_THREADS")
+
+
+def _worker_init() -> None:
+    """Worker start-up: one BLAS/OpenMP thread per worker process (the pool provides the parallelism).
+
+    Effective where the worker imports numpy itself (``spawn``/``forkserver``
+    start methods); a forked worker keeps the parent's runtime, whose hot paths
+    here use no BLAS (einsum without ``optimize``, cKDTree with one thread).
+    """
+    for var in _THREAD_VARS:
+        os.environ[var] = "1"
+
+
+def _submit_chunk(pool, futs: dict, key: str, st: dict) -> None:
+    """Submit the next surrogate chunk of the deferred estimate ``st``."""
+    c = st["next"]
+    a, b = st["bounds"][c], st["bounds"][c + 1]
+    f = pool.submit(run_surrogate_chunk, key, c, st["plan"], list(range(a, b)))
+    futs[f] = "chunk"
+    st["futs"].append(f)
+    st["next"] = c + 1
+
+
+def _run_all(lle_tasks, model_tasks, jobs: int, progress, total, local_tasks=(), other_tasks=()):
+    """Run every task; ``local_tasks`` may be a callable that makes them (called once the others
+    are running, so that the main process chooses the local estimators while the workers work;
+    ``total`` then counts the other tasks only).  ``other_tasks`` are ``(function, args)`` whose
+    function returns ``(key, result, seconds)``; they are started first (they are the longest)."""
+    from ..stability import run_local_task
+
+    results: dict[str, dict] = {}
+    times: dict[str, float] = {}
+    done = 0
+    model_tasks = [(run_model_task, tuple(mt)) for mt in model_tasks] + list(other_tasks)
+    splittable = any(len(t[1]) >= SPLIT_MIN_SAMPLES for t in lle_tasks)
+    if callable(local_tasks) and (jobs <= 1 or not (lle_tasks or model_tasks)):
+        local_tasks = local_tasks()
+        total += len(local_tasks)
+    if not callable(local_tasks):
+        _tick(progress, "estimate", 0, total)
+    if jobs <= 1 or (total <= 1 and not splittable and not callable(local_tasks)):
+        for fn, args in model_tasks:
+            key, out, sec = fn(*args)
+            results[key], times[key] = out, sec
+            done += 1
+            _tick(progress, "estimate", done, total)
+        for key, x, dt, kw in lle_tasks:
+            key, out, sec = run_lle_task(key, x, dt, kw)
+            results[key], times[key] = out, sec
+            done += 1
+            _tick(progress, "estimate", done, total)
+        for lt in local_tasks:
+            key, out, sec = run_local_task(*lt)
+            results[key], times[key] = out, sec
+            done += 1
+            _tick(progress, "estimate", done, total)
+        return results, times
+    from concurrent.futures import FIRST_COMPLETED, wait
+
+    from .._parallel import process_pool
+
+    chunks: dict[str, dict] = {}  # deferred estimates waiting for their surrogate chunks
+    with process_pool(jobs if splittable or callable(local_tasks) else min(jobs, total),
+                      initializer=_worker_init) as pool:
+        # Longest tasks first (model spectra, then the longest series), so the pool's tail is short.
+        # The surrogates of long series run as separate chunks (submitted when the estimate
+        # itself is done), so a few long series do not leave workers idle at the end.
+        # Results are keyed and each surrogate has its own seed, so the order changes nothing.
+        futs = {pool.submit(fn, *args): "model" for fn, args in reversed(model_tasks)}
+        for key, x, dt, kw in sorted(lle_tasks, key=lambda t: -len(t[1])):
+            futs[pool.submit(run_lle_task, key, x, dt, kw, len(x) >= SPLIT_MIN_SAMPLES)] = "lle"
+        if callable(local_tasks):
+            local_tasks = local_tasks()
+            total += len(local_tasks)
+            _tick(progress, "estimate", 0, total)
+        for lt in sorted(local_tasks, key=lambda t: -sum(len(a) for a in t[1])):
+            futs[pool.submit(run_local_task, *lt)] = "local"
+        while futs:
+            finished, _ = wait(list(futs), return_when=FIRST_COMPLETED)
+            for fut in finished:
+                kind = futs.pop(fut)
+                res = fut.result()
+                if kind in ("model", "local"):
+                    key, out, sec = res
+                elif kind == "lle":
+                    key, out, sec, *rest = res
+                    plan = rest[0] if rest else None
+                    if plan is not None:
+                        n = int(plan.n)
+                        bounds = list(range(0, n, SURROGATE_CHUNK)) + [n]
+                        st = {"est": out, "plan": plan, "lams": {}, "n_chunks": len(bounds) - 1, "sec": sec,
+                              "futs": [], "bounds": bounds, "next": 0}
+                        chunks[key] = st
+                        # Two chunks in flight per estimate: the sequential test usually ends after
+                        # one or two (a non-significant exponent), and a chunk not submitted costs nothing.
+                        for _ in range(min(CHUNKS_IN_FLIGHT, st["n_chunks"])):
+                            _submit_chunk(pool, futs, key, st)
+                        continue
+                else:
+                    key, c, lams, sec = res
+                    st = chunks.get(key)
+                    if st is None:  # a chunk still running when its test was already decided
+                        continue
+                    st["lams"][c] = lams
+                    st["sec"] += sec
+                    prefix = []  # the chunks done so far, in index order, up to the first missing one
+                    for i in range(st["n_chunks"]):
+                        if i not in st["lams"]:
+                            break
+                        prefix.extend(st["lams"][i])
+                    complete = len(st["lams"]) == st["n_chunks"]
+                    if not complete and st["plan"].stop_index(prefix) is None:
+                        if st["next"] < st["n_chunks"]:
+                            _submit_chunk(pool, futs, key, st)
+                        continue
+                    for f in st["futs"]:  # the sequential test is decided: drop the chunks not started
+                        if f in futs and f.cancel():
+                            del futs[f]
+                    out, sec = _finish_deferred(st["est"], st["plan"], prefix), st["sec"]
+                    del chunks[key]
+                results[key], times[key] = out, sec
+                done += 1
+                _tick(progress, "estimate", done, total)
+    return results, times
