@@ -39,7 +39,6 @@ rows give the same bytes.
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -227,10 +226,3 @@ class DataFlashLog:
         out_start = np.concatenate(([0], np.cumsum(ls)[:-1]))
         idx = np.repeat(ss - out_start, ls) + np.arange(int(ls.sum()), dtype=np.int64)
         return head + big[idx].tobytes()
-
-
-def write_dataflash(path: str | os.PathLike, log: DataFlashLog) -> None:
-    """Write ``log`` to ``path`` atomically."""
-    from logcheck._atomic import atomic_write_bytes
-
-    atomic_write_bytes(path, log.to_bytes())

@@ -12,7 +12,6 @@ and messages are sorted by their receive time with a stable sort.
 
 from __future__ import annotations
 
-import os
 import struct
 
 
@@ -55,10 +54,3 @@ class TlogWriter:
             out += msg.pack(mav)
             mav.seq = (mav.seq + 1) % 256  # what MAVLink.send() does after packing
         return bytes(out)
-
-
-def write_tlog(path: str | os.PathLike, writer: TlogWriter) -> None:
-    """Write ``writer``'s packets to ``path`` atomically."""
-    from logcheck._atomic import atomic_write_bytes
-
-    atomic_write_bytes(path, writer.to_bytes())
