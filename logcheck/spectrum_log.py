@@ -31,7 +31,6 @@ for what agreed on the simulator and what did not.
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -44,7 +43,6 @@ __all__ = ["ALL_STATES", "PhaseSpectrum", "LogSpectrum", "log_spectrum", "state_
 ALL_STATES = ("x", "y", "z", "vx", "vy", "vz", "roll", "pitch", "yaw", "p", "q", "r")
 PHASE_CHOICES = ("takeoff", "hover", "landing")
 _GAP_S = 1.5
-_MAX_TRUTH_BYTES = 4 << 20
 
 
 @dataclass
@@ -96,15 +94,10 @@ class LogSpectrum:
 
 
 def read_truth(log_path: Path) -> dict | None:
-    """The simulator's ``<stem>.truth.json`` beside the log, parsed, or None (bounded size)."""
-    p = Path(log_path)
-    for cand in (p.with_name(p.name + ".truth.json"), p.with_suffix(".truth.json")):
-        try:
-            if cand.is_file() and cand.stat().st_size <= _MAX_TRUTH_BYTES:
-                return json.loads(cand.read_text(encoding="utf-8"))
-        except (OSError, ValueError):
-            return None
-    return None
+    """The simulator's truth sidecar of the log, parsed, or None (see :mod:`logcheck.truth`)."""
+    from logcheck.truth import read_sidecar
+
+    return read_sidecar(log_path)[1]
 
 
 def _series(df, col):

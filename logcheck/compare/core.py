@@ -417,7 +417,7 @@ def summarize(
         flight_ids[g.label] = ids
 
     # the .bin and .tlog of one simulated flight share a truth sidecar: counting both would count a flight twice
-    from .inputs import sidecar_path
+    from ..truth import sidecar_path
 
     for g in groups:
         seen: dict[str, str] = {}

@@ -40,7 +40,6 @@ from __future__ import annotations
 
 import csv
 import glob as _glob
-import json
 import math
 import os
 from dataclasses import dataclass, field
@@ -48,6 +47,7 @@ from pathlib import Path
 from typing import Any, Iterable
 
 from ..errors import LogcheckError
+from ..truth import sidecar_path, truth_density
 
 __all__ = ["Group", "LogEntry", "groups_from_specs", "read_manifest", "sidecar_path", "truth_density"]
 
@@ -57,7 +57,6 @@ _NUMERIC = ("density_g_cm3", "length_m", "cross_section_m2")
 _MAX_ROWS = 100_000
 _MAX_LABEL = 80
 _MAX_NOTES = 2000
-_MAX_SIDECAR = 4 << 20
 
 
 @dataclass
@@ -263,56 +262,6 @@ def _parse_assign(spec: str, option: str) -> tuple[str, str]:
         raise LogcheckError(f"{option} {spec}: expected LABEL=VALUE")
     label, value = spec.split("=", 1)
     return _check_label(label, f"{option} {spec}"), value.strip()
-
-
-def sidecar_path(log_path: Path) -> Path | None:
-    """The truth sidecar of a log (``<stem>.truth.json`` or ``<name>.truth.json`` beside it), or None."""
-    for cand in (log_path.with_suffix(".truth.json"), log_path.with_name(log_path.name + ".truth.json")):
-        if cand.is_file():
-            return cand
-    return None
-
-
-def truth_density(log_path: Path) -> float | None:
-    """Cable density recorded in the simulator's truth sidecar of ``log_path``, or None.
-
-    The sidecar is ``<log>.truth.json`` beside the log (``flight.bin`` ->
-    ``flight.truth.json``, or ``flight.bin.truth.json``).  Any key named
-    ``density_g_cm3`` or ``cable_density_g_cm3`` (searched depth-first, at most
-    6 levels deep) gives the density.  Oversized or unparsable sidecars are
-    ignored.
-    """
-    for cand in (log_path.with_suffix(".truth.json"), log_path.with_name(log_path.name + ".truth.json")):
-        try:
-            if not cand.is_file() or cand.stat().st_size > _MAX_SIDECAR:
-                continue
-            doc = json.loads(cand.read_text(encoding="utf-8"))
-        except (OSError, ValueError, UnicodeDecodeError):
-            continue
-        found = _find_density(doc, 0)
-        if found is not None:
-            return found
-    return None
-
-
-def _find_density(node: Any, depth: int) -> float | None:
-    if depth > 6:
-        return None
-    if isinstance(node, dict):
-        for k in ("density_g_cm3", "cable_density_g_cm3"):
-            v = node.get(k)
-            if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0:
-                return float(v)
-        for v in node.values():
-            r = _find_density(v, depth + 1)
-            if r is not None:
-                return r
-    elif isinstance(node, list):
-        for v in node[:50]:
-            r = _find_density(v, depth + 1)
-            if r is not None:
-                return r
-    return None
 
 
 def _fill_density(g: Group, where: str) -> None:
