@@ -25,6 +25,7 @@ import os
 from pathlib import Path
 from typing import Any, Sequence
 
+from .._textsafe import safe_cell
 from . import Cell, Details, Report, fmt_num, write_report_dir
 
 __all__ = ["build_report", "comparison_csv", "flights_csv", "write_comparison_report",
@@ -453,13 +454,8 @@ def _csv(rows: Sequence[Sequence[Any]]) -> str:
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     for row in rows:
-        w.writerow(["" if v is None else (_safe_csv(v) if isinstance(v, str) else v) for v in row])
+        w.writerow(["" if v is None else (safe_cell(v) if isinstance(v, str) else v) for v in row])
     return buf.getvalue()
-
-
-def _safe_csv(s: str) -> str:
-    """Neutralise spreadsheet formula injection in strings taken from inputs."""
-    return "'" + s if s[:1] in ("=", "+", "-", "@", "\t", "\r") else s
 
 
 def comparison_csv(data: dict) -> str:
