@@ -43,8 +43,8 @@ from typing import Any, Iterable, Sequence
 
 import numpy as np
 
-CHANNELS = ("x", "y", "z", "roll", "pitch", "yaw")
-PHASES = ("takeoff", "hover", "landing")
+from ..vocabulary import ANALYSED_PHASES as PHASES  # noqa: E402
+from ..vocabulary import CHANNELS  # noqa: E402
 UNCHANGED = "─"  # U+2500, as in the paper's tables
 UP, DOWN = "↑", "↓"
 

@@ -43,7 +43,7 @@ __all__ = [
 
 PRESET_DIR = Path(__file__).resolve().parent / "presets"
 DEFAULT_PRESET = "f450-tethered"
-PHASES = ("takeoff", "hover", "landing")
+from ..vocabulary import ANALYSED_PHASES as PHASES  # noqa: E402  (the model's phases are the analysed ones)
 
 # key -> (kind, constraint); kind in {"float", "int", "str", "vec2", "vec3", "floatlist"}
 # constraint in {"pos" (> 0), "nonneg" (>= 0), "any", "unit" (0 < x <= 1)}

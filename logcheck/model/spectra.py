@@ -55,8 +55,8 @@ from .cable import catenary, force_scalar
 __all__ = ["PhaseSystem", "ModelSpectrum", "phase_spectrum", "spectrum_table", "format_table", "CHANNELS",
            "PER_CHANNEL_LABEL", "table_rows"]
 
-CHANNELS = ("x", "y", "z", "roll", "pitch", "yaw")
-_CHANNEL_SYMBOL = {"x": "λ(x)", "y": "λ(y)", "z": "λ(z)", "roll": "λ(φ)", "pitch": "λ(θ)", "yaw": "λ(ψ)"}
+from ..vocabulary import CHANNEL_SYMBOLS as _CHANNEL_SYMBOL  # noqa: E402
+from ..vocabulary import CHANNELS  # noqa: E402  (re-exported: the model's per-channel table uses the paper's six)
 PER_CHANNEL_LABEL = ("paper's Eq. (25) reading: exponents of the unsorted Gram-Schmidt columns that started as the "
                      "unit vectors of x, y, z, phi, theta, psi (not a per-channel exponent in the usual sense)")
 PAPER_METHOD = dict(method="RK45", rtol=1e-3, atol=1e-6, dt_reorth=0.5, t_end=100.0, t_transient=0.0)

@@ -11,13 +11,7 @@ from .params import SegmentParams
 from .types import Segmentation
 
 
-PHASE_COLOURS = {
-    "takeoff": "#4daf4a",
-    "hover": "#377eb8",
-    "landing": "#e41a1c",
-    "maneuver": "#ff7f00",
-    "ground": "#bdbdbd",
-}
+from ..vocabulary import PHASE_COLORS as PHASE_COLOURS  # noqa: E402  (one colour per phase everywhere)
 
 
 def format_table(seg: Segmentation, name: str = "log") -> str:

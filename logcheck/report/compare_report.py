@@ -31,8 +31,8 @@ from . import Cell, Details, Report, fmt_num, write_report_dir
 __all__ = ["build_report", "comparison_csv", "flights_csv", "write_comparison_report",
            "strip_figure", "displacement_figure"]
 
-_SYMBOL = {"x": "λ(x)", "y": "λ(y)", "z": "λ(z)", "roll": "λ(φ)", "pitch": "λ(θ)", "yaw": "λ(ψ)"}
-_COLORS = ["#2357a5", "#c0392b", "#2e8b57", "#8e44ad", "#d68910", "#17a2b8", "#6c757d", "#e83e8c"]
+from ..vocabulary import CHANNEL_SYMBOLS as _SYMBOL  # noqa: E402
+from ..vocabulary import SERIES_COLORS as _COLORS  # noqa: E402
 
 
 def _pct(v, arrow=None) -> str:

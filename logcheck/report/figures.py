@@ -62,15 +62,8 @@ __all__ = [
     "exponent_errorbars",
 ]
 
-PHASE_COLORS = {
-    "takeoff": "#f4a259",
-    "hover": "#5b8e7d",
-    "landing": "#bc4b51",
-    "maneuver": "#8cb3d9",
-    "ground": "#c8c8c8",
-}
-
-_SERIES_COLORS = ["#2357a5", "#c0392b", "#2e8b57", "#8e44ad", "#d68910", "#17a2b8", "#6c757d", "#e83e8c"]
+from ..vocabulary import PHASE_COLORS  # noqa: E402  (re-exported)
+from ..vocabulary import SERIES_COLORS as _SERIES_COLORS  # noqa: E402
 
 
 def plain(text, limit: int = 120) -> str:
