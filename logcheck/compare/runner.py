@@ -76,6 +76,11 @@ def analyzer_name(analyzer: str | Callable) -> str:
 def _resolve(analyzer: str | Callable) -> Callable:
     if callable(analyzer):
         return analyzer
+    if analyzer == DEFAULT_ANALYZER:  # our own analysis: a plain import, not a lookup by name
+        from ..analysis import analyze_log
+
+        return analyze_log
+    # a user's analyzer given as "module:function" (``compare --analyzer``)
     mod, _, name = analyzer.partition(":")
     return getattr(importlib.import_module(mod), name)
 
