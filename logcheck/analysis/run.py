@@ -134,12 +134,14 @@ def analyze_log(path, options: AnalysisOptions | dict | None = None, progress: P
 
 def analyze_flight(flight, options: AnalysisOptions | dict | None = None, progress: ProgressFn | None = None,
                    input_info: dict | None = None, _t_read: float | None = None) -> AnalysisResult:
-    """Analyse an already-read :class:`~logcheck.flight.Flight` (see :func:`analyze_log`)."""
-    import numpy as np
+    """Analyse an already-read :class:`~logcheck.flight.Flight` (see :func:`analyze_log`).
 
-    from .. import __version__
-    from .._versions import versions
-    from ..phases import load_override, segment
+    The steps, each a function of this module: segment the log; find the model
+    parameters and the cable; make the per-phase tasks (:func:`_flight_entries`)
+    and the model and spectrum tasks; run them with the pooled local-stability
+    tasks (:func:`~logcheck.analysis.tasks._run_all`); merge the results into
+    the flight entries (:func:`_merge_estimates`); assemble ``results.json``.
+    """
     from ..stability import config_dict
 
     opts = _coerce_options(options)
@@ -149,19 +151,63 @@ def analyze_flight(flight, options: AnalysisOptions | dict | None = None, progre
     warnings: list[str] = [str(w) for w in (getattr(flight, "warnings", None) or [])]
     log_path = Path(input_info["path"]) if input_info and input_info.get("path") else Path(str(flight.path))
 
-    # -- segmentation -------------------------------------------------------------
+    seg, seg_flights = _segment(flight, opts, progress, timings, warnings)
+    model_info, cable = _model_and_cable(opts, log_path, warnings)
+    density = cable.get("density_g_cm3")
+
+    prep = opts.channel_preprocessing()
+    lle_kwargs = {"lag": opts.lag, "m": opts.embedding_dimension, "theiler": opts.theiler,
+                  "n_surrogates": opts.n_surrogates, "n_boot": opts.n_boot, "min_n": opts.linear_region_min_samples,
+                  # One KD-tree thread per task when tasks run in parallel processes.
+                  "workers": 1 if opts.jobs > 1 else -1}
+    flights_out, lle_tasks, model_phases = _flight_entries(flight, seg_flights, opts, prep, lle_kwargs)
+    if not seg_flights:
+        warnings.append("no flight found in this log (never airborne): no exponents to estimate")
+    model_tasks = _model_tasks(opts, density, model_phases, warnings)
+    spectrum_tasks = _spectrum_tasks(opts, flight, seg, log_path, density, model_phases)
+
+    # Local stability: chosen while the workers already run the per-phase estimates (see _run_all).
+    stage: dict[str, Any] = {}
+
+    def local_stage():
+        stage["tasks"], stage["plan"], stage["choices"] = _local_stage(flight, seg_flights, opts, prep)
+        return stage["tasks"]
+
+    t0 = time.perf_counter()
+    total = len(lle_tasks) + len(model_tasks) + len(spectrum_tasks)
+    results, task_times = _run_all(lle_tasks, model_tasks, opts.jobs, progress, total, local_stage,
+                                   other_tasks=spectrum_tasks)
+    plan, choices = stage["plan"], stage["choices"]
+    timings["estimate"] = time.perf_counter() - t0
+    timings["tasks_cpu_s"] = {k: v for k, v in sorted(task_times.items())}
+
+    model_out = _model_results(model_tasks, results, warnings)
+    _merge_estimates(flights_out, results, model_out, density)
+    pooled_out = _assemble_local(flights_out, plan, results)
+    data = _results_document(
+        flight, opts, input_info, seg, seg_flights, warnings, cable, model_info, density, prep, lle_kwargs,
+        flights_out, pooled_out, _spectrum_out(opts, spectrum_tasks, results, density), config_dict(choices),
+        model_out)
+    return AnalysisResult(data=_jsonable(data), timings=timings)
+
+
+def _segment(flight, opts: AnalysisOptions, progress, timings: dict, warnings: list):
+    """The segmentation of ``flight`` (``opts.segment`` thresholds, an override file): ``(seg, flights)``."""
+    from ..phases import load_override, segment
+
     t0 = time.perf_counter()
     _tick(progress, "segment", 0, 1)
     override = load_override(opts.phases_override) if opts.phases_override else None
     seg = segment(flight, opts.segment or None, override=override)
     timings["segment"] = time.perf_counter() - t0
     _tick(progress, "segment", 1, 1)
-    seg_params = _attr(seg, "parameters", {}) or {}
-    seg_flights = list(_attr(seg, "flights", []) or [])
     for w in (_attr(seg, "warnings", None) or []):
         warnings.append(str(w))
+    return seg, list(_attr(seg, "flights", []) or [])
 
-    # -- model parameters and cable -------------------------------------------------
+
+def _model_and_cable(opts: AnalysisOptions, log_path: Path, warnings: list) -> tuple[dict, dict]:
+    """``(model_info, cable)``: the model parameter set (when needed) and where the density comes from."""
     params = None
     model_info: dict[str, Any] = {"preset": opts.params_preset, "path": opts.params_path, "method": opts.model_method}
     if opts.model or opts.cable_density_g_cm3 is None:
@@ -183,14 +229,15 @@ def analyze_flight(flight, options: AnalysisOptions | dict | None = None, progre
     warnings.extend(str(c.message) for c in caught)
     if cable.get("warning"):
         warnings.append(cable["warning"])
-    density = cable.get("density_g_cm3")
+    return model_info, cable
 
-    # -- build the tasks --------------------------------------------------------------
-    prep = opts.channel_preprocessing()
-    lle_kwargs = {"lag": opts.lag, "m": opts.embedding_dimension, "theiler": opts.theiler,
-                  "n_surrogates": opts.n_surrogates, "n_boot": opts.n_boot, "min_n": opts.linear_region_min_samples,
-                  # One KD-tree thread per task when tasks run in parallel processes.
-                  "workers": 1 if opts.jobs > 1 else -1}
+
+def _flight_entries(flight, seg_flights, opts: AnalysisOptions, prep: dict, lle_kwargs: dict):
+    """The ``flights`` entries before estimation, the per-phase tasks and the analysed phase names.
+
+    Returns ``(flights_out, lle_tasks, model_phases)``; a channel entry with a task
+    carries its key under ``_key`` until :func:`_merge_estimates` fills it in.
+    """
     flights_out: list[dict] = []
     lle_tasks: list[tuple[str, Any, float, dict]] = []
     model_phases: set[str] = set()
@@ -211,73 +258,68 @@ def analyze_flight(flight, options: AnalysisOptions | dict | None = None, progre
             "phases": [],
         }
         for pj, ph in enumerate(phases):
-            name = str(_attr(ph, "phase"))
-            ps, pe = float(_attr(ph, "start_s")), float(_attr(ph, "end_s"))
-            pout: dict[str, Any] = {"phase": name, "index": pj, "start_s": ps, "end_s": pe, "duration_s": pe - ps}
-            for k in ("alt_min_m", "alt_max_m", "mean_climb_m_s"):
-                v = _attr(ph, k)
-                if v is not None:
-                    pout[k] = _finite_float(v)
-            if name in ANALYSED_PHASES:
-                disp = _displacement(flight, ps, pe, origin, 0)
-                pout["displacement_stats"] = {k: v for k, v in disp.items() if k.endswith("_m") and not isinstance(v, list)}
-                channels: dict[str, dict] = {}
-                for ch in CHANNELS:
-                    pre = prepare_channel(flight, ch, ps, pe, prep[ch], opts.linear_region_min_samples)
-                    entry = {"lambda_max": None, "ci_low": None, "ci_high": None, "surrogate_p": None,
-                             "reason": pre["reason"], "preprocessing": pre["preprocessing"],
-                             "n_raw": pre["n_raw"], "hold_removed": pre["hold_removed"], "dt": pre["dt"],
-                             "n": pre.get("n"), "unit": _UNITS[ch]}
-                    channels[ch] = entry
-                    if pre["x"] is not None:
-                        key = f"f{f_index}/p{pj}/{name}/{ch}"
-                        kw = dict(lle_kwargs, seed=task_seed(opts.seed, key))
-                        entry["seed"] = kw["seed"]
-                        entry["_key"] = key
-                        lle_tasks.append((key, pre["x"], pre["dt"], kw))
-                pout["channels"] = channels
-                model_phases.add(name)
+            pout = _phase_entry(flight, ph, pj, f_index, origin, opts, prep, lle_kwargs, lle_tasks)
+            if "channels" in pout:
+                model_phases.add(pout["phase"])
             fout["phases"].append(pout)
         flights_out.append(fout)
-    if not seg_flights:
-        warnings.append("no flight found in this log (never airborne): no exponents to estimate")
+    return flights_out, lle_tasks, model_phases
 
-    model_tasks = []
+
+def _phase_entry(flight, ph, pj: int, f_index: int, origin: float, opts: AnalysisOptions, prep: dict,
+                 lle_kwargs: dict, lle_tasks: list) -> dict:
+    """One phase's entry; an analysed phase gets its channels and appends their tasks to ``lle_tasks``."""
+    name = str(_attr(ph, "phase"))
+    ps, pe = float(_attr(ph, "start_s")), float(_attr(ph, "end_s"))
+    pout: dict[str, Any] = {"phase": name, "index": pj, "start_s": ps, "end_s": pe, "duration_s": pe - ps}
+    for k in ("alt_min_m", "alt_max_m", "mean_climb_m_s"):
+        v = _attr(ph, k)
+        if v is not None:
+            pout[k] = _finite_float(v)
+    if name not in ANALYSED_PHASES:
+        return pout
+    disp = _displacement(flight, ps, pe, origin, 0)
+    pout["displacement_stats"] = {k: v for k, v in disp.items() if k.endswith("_m") and not isinstance(v, list)}
+    channels: dict[str, dict] = {}
+    for ch in CHANNELS:
+        pre = prepare_channel(flight, ch, ps, pe, prep[ch], opts.linear_region_min_samples)
+        entry = {"lambda_max": None, "ci_low": None, "ci_high": None, "surrogate_p": None,
+                 "reason": pre["reason"], "preprocessing": pre["preprocessing"],
+                 "n_raw": pre["n_raw"], "hold_removed": pre["hold_removed"], "dt": pre["dt"],
+                 "n": pre.get("n"), "unit": _UNITS[ch]}
+        channels[ch] = entry
+        if pre["x"] is not None:
+            key = f"f{f_index}/p{pj}/{name}/{ch}"
+            kw = dict(lle_kwargs, seed=task_seed(opts.seed, key))
+            entry["seed"] = kw["seed"]
+            entry["_key"] = key
+            lle_tasks.append((key, pre["x"], pre["dt"], kw))
+    pout["channels"] = channels
+    return pout
+
+
+def _model_tasks(opts: AnalysisOptions, density, model_phases: set, warnings: list) -> list:
     if opts.model and density is not None:
-        for name in ANALYSED_PHASES:
-            if name in model_phases:
-                model_tasks.append((f"model/{name}", opts.params_preset, opts.params_path, name, density, opts.model_method))
-    elif opts.model:
+        return [(f"model/{name}", opts.params_preset, opts.params_path, name, density, opts.model_method)
+                for name in ANALYSED_PHASES if name in model_phases]
+    if opts.model:
         warnings.append("no cable density known: the model prediction is skipped")
+    return []
 
-    spectrum_tasks = []
-    if opts.spectrum:
-        import pickle
 
-        present = [n for n in ANALYSED_PHASES if n in model_phases]
-        state = pickle.dumps((flight, seg), protocol=pickle.HIGHEST_PROTOCOL) if present else b""
-        for name in present:
-            spectrum_tasks.append((run_spectrum_task, (f"spectrum/{name}", str(log_path), state, name, density,
-                                                       opts.params_preset, int(opts.seed), SPECTRUM_BOOT)))
+def _spectrum_tasks(opts: AnalysisOptions, flight, seg, log_path: Path, density, model_phases: set) -> list:
+    if not opts.spectrum:
+        return []
+    import pickle
 
-    # -- local stability: pooled segments, shared parameters -------------------------------
-    # Chosen while the workers already run the per-phase estimates (see _run_all).
-    stage: dict[str, Any] = {}
+    present = [n for n in ANALYSED_PHASES if n in model_phases]
+    state = pickle.dumps((flight, seg), protocol=pickle.HIGHEST_PROTOCOL) if present else b""
+    return [(run_spectrum_task, (f"spectrum/{name}", str(log_path), state, name, density, opts.params_preset,
+                                 int(opts.seed), SPECTRUM_BOOT)) for name in present]
 
-    def local_stage():
-        stage["tasks"], stage["plan"], stage["choices"] = _local_stage(flight, seg_flights, opts, prep)
-        return stage["tasks"]
 
-    # -- run ------------------------------------------------------------------------------
-    t0 = time.perf_counter()
-    total = len(lle_tasks) + len(model_tasks) + len(spectrum_tasks)
-    results, task_times = _run_all(lle_tasks, model_tasks, opts.jobs, progress, total, local_stage,
-                                   other_tasks=spectrum_tasks)
-    plan, choices = stage["plan"], stage["choices"]
-    timings["estimate"] = time.perf_counter() - t0
-    timings["tasks_cpu_s"] = {k: v for k, v in sorted(task_times.items())}
-
-    # -- assemble ---------------------------------------------------------------------------
+def _model_results(model_tasks: list, results: dict, warnings: list) -> dict[str, dict]:
+    """The model's spectrum per phase, its refusals and warnings added to ``warnings``."""
     model_out: dict[str, dict] = {}
     for key, *_ in model_tasks:
         name = key.split("/", 1)[1]
@@ -287,6 +329,11 @@ def analyze_flight(flight, options: AnalysisOptions | dict | None = None, progre
         for w in model_out[name].get("warnings") or []:
             if w not in warnings:
                 warnings.append(f"model: {w}" if not str(w).startswith("model") else str(w))
+    return model_out
+
+
+def _merge_estimates(flights_out: list, results: dict, model_out: dict, density) -> None:
+    """Fill each per-phase channel entry with its estimate, and each phase with the model's prediction."""
     for fout in flights_out:
         for pout in fout["phases"]:
             if "channels" not in pout:
@@ -311,36 +358,45 @@ def analyze_flight(flight, options: AnalysisOptions | dict | None = None, progre
                 pout["model"] = {"density_g_cm3": density, "per_channel": per, "spectrum": ms.get("spectrum")}
                 pout["comparison"] = {ch: _compare_channel(pout["channels"][ch], per.get(ch)) for ch in CHANNELS}
 
-    pooled_out = _assemble_local(flights_out, plan, results)
-    cells = _cell_summary(pooled_out)
 
-    # Timeline (altitude, flight modes, the autopilot's events) for the report.
+def _timeline(flight, seg, seg_flights) -> dict:
+    """Altitude, phases, flight modes and the autopilot's events, bounded, for the report's timeline."""
+    import numpy as np
+
     seg_dict = seg.to_dict() if hasattr(seg, "to_dict") else {}
     tz, z = _table_column(flight, "position", "z_m")
     okz = np.isfinite(tz) & np.isfinite(z)
     keep = _decimate(int(okz.sum()), MAX_TIMELINE_POINTS)
-    timeline = {"t_s": tz[okz][keep].tolist(), "alt_m": z[okz][keep].tolist(),
-                "phases": sorted([{"flight": int(_attr(sf, "index", i)), "phase": str(_attr(p, "phase")),
-                                   "start_s": float(_attr(p, "start_s")), "end_s": float(_attr(p, "end_s"))}
-                                  for i, sf in enumerate(seg_flights) for p in _phase_list(sf)]
-                                 + [{"flight": None, "phase": "ground", "start_s": float(_attr(g, "start_s")),
-                                     "end_s": float(_attr(g, "end_s"))} for g in (_attr(seg, "ground", []) or [])],
-                                 key=lambda q: q["start_s"]),
-                "modes": _jsonable(seg_dict.get("modes") or [])[:MAX_TIMELINE_POINTS],
-                "events": _jsonable(seg_dict.get("events") or [])[:MAX_TIMELINE_POINTS]}
+    return {"t_s": tz[okz][keep].tolist(), "alt_m": z[okz][keep].tolist(),
+            "phases": sorted([{"flight": int(_attr(sf, "index", i)), "phase": str(_attr(p, "phase")),
+                               "start_s": float(_attr(p, "start_s")), "end_s": float(_attr(p, "end_s"))}
+                              for i, sf in enumerate(seg_flights) for p in _phase_list(sf)]
+                             + [{"flight": None, "phase": "ground", "start_s": float(_attr(g, "start_s")),
+                                 "end_s": float(_attr(g, "end_s"))} for g in (_attr(seg, "ground", []) or [])],
+                             key=lambda q: q["start_s"]),
+            "modes": _jsonable(seg_dict.get("modes") or [])[:MAX_TIMELINE_POINTS],
+            "events": _jsonable(seg_dict.get("events") or [])[:MAX_TIMELINE_POINTS]}
 
-    duration = getattr(flight, "duration_s", None)
+
+def _results_document(flight, opts: AnalysisOptions, input_info, seg, seg_flights, warnings, cable, model_info,
+                      density, prep, lle_kwargs, flights_out, pooled_out, spectrum, estimator_config,
+                      model_out) -> dict:
+    """The ``results.json`` document (schema :data:`SCHEMA`; layout in ``docs/analysis.md``)."""
+    from .. import __version__
+    from .._versions import versions
+
     summary = {
         "vehicle": getattr(flight, "vehicle", None), "firmware": getattr(flight, "firmware", None),
         "frame": getattr(flight, "frame", None), "format": getattr(flight, "format", None),
-        "duration_s": duration, "n_flights": len(seg_flights), "position_source": getattr(flight, "position_source", None),
-        "cable": cable, "warnings": warnings, "cells": cells,
+        "duration_s": getattr(flight, "duration_s", None), "n_flights": len(seg_flights),
+        "position_source": getattr(flight, "position_source", None),
+        "cable": cable, "warnings": warnings, "cells": _cell_summary(pooled_out),
     }
     lyap_params = dict({k: v for k, v in lle_kwargs.items() if k != "workers"}, seed=opts.seed,
                        seed_derivation="sha256(f'{seed}:{task key}')[:4] little-endian",
                        hold_fraction=HOLD_FRACTION, hold_regularity=HOLD_REGULARITY,
                        resampling="uniform at the native rate (median sampling interval within the phase)")
-    data = {
+    return {
         "schema": SCHEMA,
         "generator": f"logcheck {__version__}",
         "versions": versions(),
@@ -349,7 +405,7 @@ def analyze_flight(flight, options: AnalysisOptions | dict | None = None, progre
         "summary": summary,
         "options": opts.to_dict(),
         "parameters": {
-            "segmentation": _jsonable(seg_params),
+            "segmentation": _jsonable(_attr(seg, "parameters", {}) or {}),
             "lyapunov": lyap_params,
             "preprocessing": {ch: (f"unwrap+{m}" if ch == "yaw" else m) for ch, m in prep.items()},
             "preprocessing_why": dict(_PREPROCESSING_WHY),
@@ -358,12 +414,11 @@ def analyze_flight(flight, options: AnalysisOptions | dict | None = None, progre
         },
         "flights": flights_out,
         "pooled": pooled_out,
-        "spectrum": _spectrum_out(opts, spectrum_tasks, results, density),
-        "estimator_config": config_dict(choices),
+        "spectrum": spectrum,
+        "estimator_config": estimator_config,
         "model": dict(model_info, density_g_cm3=density,
                       phases={k: _trim_history(v) for k, v in model_out.items()}),
-        "timeline": timeline,
+        "timeline": _timeline(flight, seg, seg_flights),
         "log_messages": _log_messages(flight),
         "message_counts": dict(sorted((getattr(flight, "message_counts", {}) or {}).items())),
     }
-    return AnalysisResult(data=_jsonable(data), timings=timings)
