@@ -118,7 +118,7 @@ CASES = [
     ("compare-path-a-number", ["compare", "pathnum.toml", "-o", "new"], "path must be a string"),
     ("compare-label-a-boolean", ["compare", "labelbool.toml", "-o", "new"], "cable must be a string or a number"),
     ("compare-manifest-fifo", ["compare", "fifo", "-o", "new"], "fifo"),
-    ("compare-zero-jobs", ["compare", "-g", f"0.92={LOG}", "-g", "1.38=t.bin", "--jobs", "0"], "--jobs"),
+    ("compare-negative-jobs", ["compare", "-g", f"0.92={LOG}", "-g", "1.38=t.bin", "--jobs", "-1"], "--jobs"),
     ("compare-huge-jobs", ["compare", "-g", f"0.92={LOG}", "-g", "1.38=t.bin", "--jobs", "100000"], "--jobs"),
     ("compare-huge-n-boot", ["compare", "-g", f"0.92={LOG}", "-g", "1.38=t.bin", "--n-boot", "1000000000"],
      "--n-boot"),

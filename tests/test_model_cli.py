@@ -16,7 +16,7 @@ def test_json_layout(capsys):
     out = capsys.readouterr().out
     assert code == 0
     d = json.loads(out)
-    assert set(d) == {"preset", "parameters", "results"}
+    assert set(d) == {"schema", "preset", "parameters", "results"} and d["schema"] == "logcheck.model/1"
     assert d["preset"] == "f450-tethered"
     assert d["parameters"]["cable"]["cross_section_m2"] == pytest.approx(7.07e-6)
     assert d["parameters"]["spectrum_method"] == "spectrum" and d["parameters"]["model"]["variant"] == "consistent"

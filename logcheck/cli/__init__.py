@@ -28,8 +28,13 @@ _COMMAND_MODULES = (
 
 
 def _register() -> None:
+    from .app import DEBUG_EPILOG
+
     for name in _COMMAND_MODULES:
         importlib.import_module(f"{__name__}.{name}")
+    for info in app.registered_commands:  # every command's help names --debug
+        if not info.epilog:
+            info.epilog = DEBUG_EPILOG
 
 
 def _click_exception_types() -> tuple[tuple, tuple, tuple]:

@@ -1,6 +1,7 @@
 """``logcheck analyze LOG``: the whole validation of one log, written as a report directory.
 
-Outputs (``-o DIR``, default ``reports/<log stem>/``): ``index.html`` (self-contained),
+Outputs (``-o DIR``, default :func:`default_report_dir`: ``reports/<log stem>/`` for a
+``.bin``, ``reports/<log stem>-<suffix>/`` otherwise): ``index.html`` (self-contained),
 ``report.pdf``, ``results.json`` and the CSV tables ``exponents.csv``,
 ``flight_vs_model.csv``, ``phases.csv`` (the CSVs come with ``json``).
 """
@@ -14,7 +15,7 @@ from typing import List, Optional
 import typer
 
 from ._checks import MAX_SEED, bounded_float, check_input_file, check_output_dir
-from .app import ProgressDisplay, app, emit_warnings, print_json
+from .app import ProgressDisplay, app, emit_warnings, jobs_option, print_json, quiet_option, with_schema
 
 
 _STAGES = {"read": "reading log", "segment": "segmenting", "estimate": "estimating exponents",
@@ -30,18 +31,18 @@ def analyze_cmd(
         None, "--cable", help="Cable TOML: density_g_cm3 at top level or in its cable table."),
     params: Optional[Path] = typer.Option(None, "--params", help="Model parameter TOML (default: the built-in preset)."),
     preset: Optional[str] = typer.Option(None, "--preset", help="Model parameter preset name."),
-    output: Optional[Path] = typer.Option(None, "-o", "--output", help="Report directory (default reports/<log stem>)."),
+    output: Optional[Path] = typer.Option(None, "-o", "--output", help="Report directory (default reports/<log stem>/ for a .bin, reports/<log stem>-<suffix>/ "
+                                                 "for other logs, e.g. reports/x-tlog/)."),
     formats: str = typer.Option("html,pdf,json", "--format", help="Comma-separated: html, pdf, json (json adds CSVs)."),
     phases: Optional[Path] = typer.Option(None, "--phases", help="TOML with manual phase boundaries."),
-    jobs: int = typer.Option(0, "--jobs", "-j", min=0, max=64,
-                             help="Worker processes (0 = all cores; results do not depend on it)."),
+    jobs: int = jobs_option(0),
     seed: int = typer.Option(0, "--seed", min=0, max=MAX_SEED, help="Base random seed."),
     surrogates: int = typer.Option(19, "--surrogates", min=0, max=999, help="Surrogates per estimate."),
     boot: int = typer.Option(200, "--boot", min=0, max=10000, help="Bootstrap resamples per estimate."),
     no_model: bool = typer.Option(False, "--no-model", help="Skip the model prediction."),
     spectrum: bool = typer.Option(False, "--spectrum", help="Also measure the Lyapunov spectrum of the logged state "
                                   "per phase and set it against the closed-loop model's (5-15 s per phase)."),
-    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress display, no warnings."),
+    quiet: bool = quiet_option(),
     force: bool = typer.Option(False, "--force", help="Replace an existing non-empty report directory."),
     json_out: bool = typer.Option(False, "--json", help="Also print results.json to stdout (its summary.cells "
                                   "is the terminal summary)."),
@@ -65,7 +66,7 @@ def analyze_cmd(
     check_input_file(estimator_config, "estimator configuration")
     seg_params = segment_options(config, set_)
     check_input_file(log, "log")
-    outdir = output if output is not None else Path("reports") / log.stem
+    outdir = output if output is not None else default_report_dir(log)
     check_output_dir(outdir, force)  # before the (long) analysis, not after it
     opts = AnalysisOptions(
         cable_density_g_cm3=cable_density, cable_path=str(cable) if cable else None,
@@ -81,11 +82,29 @@ def analyze_cmd(
         paths = write_report(res, outdir, fmts, force=force, progress=prog)
     emit_warnings(res.warnings, quiet=quiet)
     if json_out:
-        print_json(res.to_dict())
+        print_json(with_schema("analyze", res.to_dict()))  # keeps its own "logcheck.analysis/<n>"
     elif not quiet:
         typer.echo(cell_summary_text(res.to_dict()))
         main = next((p for p in paths if p.name == "index.html"), paths[0] if paths else outdir)
         typer.echo(f"report written to {outdir}/ ({', '.join(p.name for p in paths)}); open {main}")
+
+
+def default_report_dir(log: Path) -> Path:
+    """The report directory of ``log`` when no ``-o`` is given.
+
+    ``reports/<stem>/`` for a ``.bin`` (DataFlash, the usual case) and
+    ``reports/<stem>-<suffix>/`` for any other suffix, so ``x.bin``, ``x.tlog``
+    and ``x.log`` (often the same flight in two formats) get three directories:
+    ``reports/x/``, ``reports/x-tlog/``, ``reports/x-log/``.  A name without a
+    suffix gets ``reports/<name>-nosuffix/`` (it would otherwise meet ``<name>.bin``).
+    """
+    name = Path(log).name
+    stem, dot, suffix = name.rpartition(".")
+    if not dot or not stem:  # "x" or ".hidden": no suffix
+        return Path("reports") / f"{name}-nosuffix"
+    if suffix == "bin":
+        return Path("reports") / stem
+    return Path("reports") / f"{stem}-{suffix}"
 
 
 def segment_options(config: Optional[Path], set_: Optional[List[str]]) -> Optional[dict]:

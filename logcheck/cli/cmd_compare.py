@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import re
 import sys
 from pathlib import Path
@@ -11,7 +10,8 @@ from typing import List, Optional
 import typer
 
 from ._checks import MAX_SEED, check_input_file, check_output_dir
-from .app import ProgressDisplay, app, emit_warnings, print_json
+from .app import (ProgressDisplay, app, emit_warnings, jobs_option, pick_alias, print_json, quiet_option,
+                  resolve_jobs, with_schema)
 
 
 def _default_outdir(labels: list[str]) -> Path:
@@ -32,8 +32,8 @@ def compare_cmd(
     output: Optional[Path] = typer.Option(None, "--output", "-o", help="Output directory "
                                                                        "(default reports/compare-<labels>/)."),
     force: bool = typer.Option(False, "--force", help="Replace a non-empty output directory."),
-    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar, warnings or summary."),
-    jobs: Optional[int] = typer.Option(None, "--jobs", "-j", min=1, max=64, help="Parallel analyses (default: all cores)."),
+    quiet: bool = quiet_option(),
+    jobs: int = jobs_option(0, "Parallel analyses"),
     no_cache: bool = typer.Option(False, "--no-cache", help="Neither read nor write the per-log result cache."),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", metavar="ADDRESS",
                                             help="Run the analyses on a Dask distributed scheduler (tcp://host:8786)."),
@@ -41,7 +41,10 @@ def compare_cmd(
     preset: Optional[str] = typer.Option(None, "--preset", help="Model parameter preset for the analyses."),
     params: Optional[Path] = typer.Option(None, "--params", help="Model parameter TOML for the analyses."),
     seed: int = typer.Option(0, "--seed", min=0, max=MAX_SEED, help="Seed of the analyses and of the comparison's bootstrap/permutations."),
-    n_boot: int = typer.Option(2000, "--n-boot", min=100, max=100000, help="Bootstrap resamples for CIs."),
+    boot: Optional[int] = typer.Option(None, "--boot", min=100, max=100000, show_default=False,
+                                       help="Bootstrap resamples for CIs (default 2000)."),
+    n_boot: Optional[int] = typer.Option(None, "--n-boot", min=100, max=100000, hidden=True,
+                                         help="Old spelling of --boot."),
     n_perm: int = typer.Option(2000, "--n-perm", min=100, max=100000, help="Relabellings of the permutation test."),
     alpha: float = typer.Option(0.05, "--alpha", min=1e-6, max=0.5, help="Significance level."),
     no_model: bool = typer.Option(False, "--no-model", help="Skip the model prediction."),
@@ -60,6 +63,8 @@ def compare_cmd(
     from logcheck.report.compare_report import write_comparison_report
 
     fmts = parse_formats(formats)
+    boot = pick_alias(boot, n_boot, "--boot", "--n-boot")
+    boot = 2000 if boot is None else boot
     if manifest is not None and group:
         raise LogcheckError("compare: give either a manifest or --group options, not both")
     check_input_file(manifest, "manifest")
@@ -100,8 +105,8 @@ def compare_cmd(
         def bar(done: int, total: int, name: str) -> None:
             display.update("analyse", done, total, name)
 
-        res = compare_groups(groups, baseline, options, analyzer=name, cache=cache, jobs=jobs or os.cpu_count(),
-                             scheduler=scheduler, progress=bar, seed=seed, n_boot=n_boot, n_perm=n_perm,
+        res = compare_groups(groups, baseline, options, analyzer=name, cache=cache, jobs=resolve_jobs(jobs),
+                             scheduler=scheduler, progress=bar, seed=seed, n_boot=boot, n_perm=n_perm,
                              alpha=alpha, model=not no_model)
     data = res.to_dict()
     failed = data["failed"]
@@ -114,7 +119,7 @@ def compare_cmd(
         raise LogcheckError(f"compare: none of the {len(failed)} logs could be analysed (first: {failed[0]['error']})")
     written = write_comparison_report(outdir, data, fmts, force=force)
     if json_out:
-        print_json(data)
+        print_json(with_schema("compare", data))  # already "logcheck.compare/<n>"
     elif not quiet:
         run = data["run"]
         typer.echo(f"compared {len(groups)} cables ({', '.join(labels)}) against {data['baseline']}: "

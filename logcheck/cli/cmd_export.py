@@ -8,7 +8,7 @@ from typing import List, Optional
 import typer
 
 from ._checks import check_input_file, check_output_dir
-from .app import app, emit_warnings
+from .app import app, emit_warnings, pick_alias, print_json, quiet_option, with_schema
 
 
 def _safe_name(name: str) -> str:
@@ -118,22 +118,36 @@ def export_flight(flight, out_dir: Path, fmt: str = "csv", types: list[str] | No
 
 @app.command("export")
 def export_cmd(
+    ctx: typer.Context,
     log: Path = typer.Argument(..., help="Log file (DataFlash .bin/.log or MAVLink .tlog)."),
-    out: Path = typer.Option(..., "--out", "-o", help="Output directory (created; must be empty unless --force)."),
+    output: Optional[Path] = typer.Option(None, "-o", "--output",
+                                          help="Output directory (created; must be empty unless --force).  [required]"),
+    out: Optional[Path] = typer.Option(None, "--out", hidden=True, help="Old spelling of --output."),
     fmt: str = typer.Option("csv", "--format", help="csv or parquet."),
     types: Optional[List[str]] = typer.Option(None, "--types", help="Raw message types to export too (repeat or comma-separate; 'all' for every type)."),
     force: bool = typer.Option(False, "--force", help="Replace a non-empty output directory."),
-    quiet: bool = typer.Option(False, "--quiet", "-q", help="Do not print warnings."),
+    json_out: bool = typer.Option(False, "--json", help="Print the written files and the warnings as one JSON object."),
+    quiet: bool = quiet_option(),
 ) -> None:
-    """Export position.csv, attitude.csv, modes.csv, events.csv and raw message tables."""
+    """Export position.csv, attitude.csv, modes.csv, events.csv and raw message tables.
+
+    Prints the written files, one a line (none with --quiet).
+    """
     from logcheck import read_log
 
+    out = pick_alias(output, out, "--output", "--out")
+    if out is None:
+        ctx.fail("Missing option '-o' / '--output'.")
     check_input_file(log, "log")
     check_output_dir(out, force)
     flight = read_log(log)
     paths = export_flight(flight, out, fmt=fmt, types=types, force=force)
     from logcheck._textsafe import escape_control
 
-    for p in paths:
-        typer.echo(escape_control(str(p)))
+    if json_out:
+        print_json(with_schema("export", {"log": str(log), "output": str(out), "format": fmt,
+                                          "files": [str(p) for p in paths], "warnings": list(flight.warnings)}))
+    elif not quiet:
+        for p in paths:
+            typer.echo(escape_control(str(p)))
     emit_warnings([escape_control(w) for w in flight.warnings], quiet=quiet)

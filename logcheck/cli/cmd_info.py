@@ -9,7 +9,7 @@ import typer
 from ._checks import check_input_file
 from logcheck._textsafe import escape_control
 
-from .app import app, emit_warnings, print_json
+from .app import app, emit_warnings, print_json, quiet_option, with_schema
 
 
 def info_dict(flight) -> dict:
@@ -54,7 +54,7 @@ def _fmt_s(v) -> str:
 def info_cmd(
     log: Path = typer.Argument(..., help="Log file: DataFlash .bin/.log or MAVLink .tlog (format detected from content)."),
     json_out: bool = typer.Option(False, "--json", help="Print one JSON object."),
-    quiet: bool = typer.Option(False, "--quiet", "-q", help="Do not print warnings."),
+    quiet: bool = quiet_option(),
 ) -> None:
     """Show a log's format, firmware, duration, message counts, modes and events."""
     from logcheck import read_log
@@ -63,7 +63,7 @@ def info_cmd(
     flight = read_log(log)
     d = info_dict(flight)
     if json_out:
-        print_json(d)
+        print_json(with_schema("info", d))
         emit_warnings([escape_control(w) for w in d["warnings"]], quiet=quiet)
         return
     e = escape_control  # every string below may come from the log (or a hostile file name)

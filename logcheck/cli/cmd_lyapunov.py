@@ -8,7 +8,7 @@ from typing import Optional
 import typer
 
 from ._checks import MAX_SEED, bounded_float, check_input_file, check_output_file
-from .app import app, emit_warnings, print_json
+from .app import app, emit_warnings, print_json, quiet_option, with_schema
 
 #: refuse CSV files larger than this (bytes) instead of trying to load them
 MAX_CSV_BYTES = 2 * 1024**3
@@ -140,7 +140,7 @@ def lyapunov_cmd(
     boot: int = typer.Option(200, "--boot", min=0, max=10_000, help="Block-bootstrap replicates."),
     seed: int = typer.Option(0, "--seed", min=0, max=MAX_SEED, help="Random seed."),
     curves: bool = typer.Option(False, "--curves", help="Include the divergence curve in the JSON."),
-    quiet: bool = typer.Option(False, "--quiet", "-q", help="No warnings on stderr."),
+    quiet: bool = quiet_option(),
 ) -> None:
     """Largest Lyapunov exponent (Rosenstein) with bootstrap CI and surrogate test; --spectrum: the whole spectrum of a state."""
     from logcheck.errors import input_error
@@ -177,7 +177,7 @@ def lyapunov_cmd(
     if json_out:
         d = est.to_dict(curves=curves)
         d["input"] = info
-        print_json(d)
+        print_json(with_schema("lyapunov", d))
         return
     if not est.ok:
         typer.echo(f"no estimate: {est.reason}")

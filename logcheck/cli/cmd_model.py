@@ -8,7 +8,7 @@ from typing import List, Optional
 import typer
 
 from ._checks import bounded_float, check_input_file, check_output_file
-from .app import app, emit_warnings, print_json
+from .app import app, emit_warnings, jobs_option, print_json, quiet_option, resolve_jobs
 
 
 #: most densities one run computes (each is a full spectrum per phase)
@@ -26,12 +26,12 @@ def model_cmd(
     variant: str = typer.Option("consistent", "--variant", help="Model variant: consistent (Newton-Euler) or paper (Eq. (23) as printed)."),
     json_out: bool = typer.Option(False, "--json", help="Print JSON."),
     plot: Optional[Path] = typer.Option(None, "--plot", help="Write the convergence of the exponents (the paper's Figs. 8-10) to this PNG/PDF/SVG file."),
-    jobs: int = typer.Option(1, "--jobs", min=1, max=64, help="Worker processes."),
+    jobs: int = jobs_option(1, "Worker processes, one per phase and density"),
     t_end: Optional[float] = typer.Option(None, "--t-end", help="Override the averaging time in s."),
     switch: Optional[List[str]] = typer.Option(None, "--switch", help="Model switch KEY=VALUE (repeatable): vertical_cable_sign=physical|printed, horizontal_cable_sign=physical|reversed, gyroscopic=physical|printed, arm_in_torque=true|false, cable=true|false."),
     set_: Optional[List[str]] = typer.Option(None, "--set", help="Parameter override SECTION.KEY=VALUE in TOML syntax (repeatable), e.g. phase.hover.speed_gain_1_s=0 or cable.anchor_m=[1,0,0]."),
     list_presets_flag: bool = typer.Option(False, "--list-presets", help="List the bundled presets and exit."),
-    quiet: bool = typer.Option(False, "--quiet", help="No warnings on stderr."),
+    quiet: bool = quiet_option(),
     closed_loop: bool = typer.Option(False, "--closed-loop", help="Also the closed loop's spectrum (airframe + ArduCopter-like cascade, 23 states, Benettin/QR; 10-30 s per phase and density)."),
 ) -> None:
     """Lyapunov spectra of the tethered-UAV model for each phase and cable density.
@@ -79,7 +79,7 @@ def model_cmd(
     kwargs = {"variant": variant, "switches": switches or None}
     if t_end is not None:
         kwargs["t_end"] = t_end
-    results = spectrum_table(params, phases, dens, method, jobs=jobs, **kwargs)
+    results = spectrum_table(params, phases, dens, method, jobs=resolve_jobs(jobs), **kwargs)
     warnings = list(params.warnings)
     for r in results:
         warnings.extend(w for w in r.warnings if w not in warnings)
@@ -96,6 +96,7 @@ def model_cmd(
     if json_out:
         first = results[0].parameters
         out = {
+            "schema": "logcheck.model/1",
             "preset": params.name if params.source.startswith("preset:") else None,
             "parameters": {
                 **params.to_dict(),

@@ -8,7 +8,7 @@ from typing import List, Optional
 import typer
 
 from ._checks import check_input_file, check_output_file
-from .app import app, emit_warnings, print_json
+from .app import app, emit_warnings, print_json, quiet_option, with_schema
 
 
 @app.command("segment")
@@ -24,7 +24,7 @@ def segment_cmd(
     set_: Optional[List[str]] = typer.Option(
         None, "--set", help="Override one threshold, e.g. --set liftoff_height_m=1.2 (repeatable; see docs/phases.md)."
     ),
-    quiet: bool = typer.Option(False, "--quiet", "-q", help="Do not print warnings."),
+    quiet: bool = quiet_option(),
 ) -> None:
     """Find every flight in LOG and label takeoff, hover, landing, maneuver and ground phases."""
     from logcheck import read_log
@@ -45,6 +45,6 @@ def segment_cmd(
     if plot is not None:
         plot_segmentation(flight, seg, plot)
     if json_out:
-        print_json(seg.to_dict())
+        print_json(with_schema("segment", seg.to_dict()))
     else:
         typer.echo(format_table(seg, log.name))

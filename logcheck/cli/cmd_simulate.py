@@ -8,7 +8,7 @@ from typing import Optional
 import typer
 
 from ._checks import check_input_file, check_output_file
-from .app import app, emit_warnings, print_json
+from .app import app, emit_warnings, print_json, quiet_option, with_schema
 
 
 @app.command("simulate")
@@ -22,7 +22,7 @@ def simulate_cmd(
     seed: int = typer.Option(0, "--seed", help="Seed for sensor noise and gusts (same seed, same bytes)."),
     variant: str = typer.Option("consistent", "--variant", help="Dynamics variant: consistent or paper."),
     as_json: bool = typer.Option(False, "--json", help="Print a JSON summary (paths, phases) instead of text."),
-    quiet: bool = typer.Option(False, "--quiet", "-q", help="No warnings on stderr."),
+    quiet: bool = quiet_option(),
     force: bool = typer.Option(False, "--force", help="Overwrite an existing output file (it may be a real flight log)."),
 ) -> None:
     """Simulate a tethered flight and write FILE.bin|FILE.tlog plus FILE.truth.json (true phase boundaries).
@@ -51,8 +51,10 @@ def simulate_cmd(
     log_path, truth_path = write_simulation(res, output)
     emit_warnings(list(p.warnings) + list(res.info["warnings"]), quiet=quiet or as_json)
     if as_json:
-        print_json({"log": str(log_path), "truth": str(truth_path), "seed": seed, "density_g_cm3": density,
+        print_json({"schema": "logcheck.simulate/1", "log": str(log_path), "truth": str(truth_path), "seed": seed, "density_g_cm3": density,
                     "flights": res.truth["flights"]})
+        return
+    if quiet:
         return
     typer.echo(f"wrote {log_path} ({log_path.stat().st_size} bytes) and {truth_path}")
     for f in res.truth["flights"]:

@@ -10,7 +10,7 @@ from typing import Optional
 
 import typer
 
-from .app import app, emit_warnings, print_json
+from .app import app, emit_warnings, print_json, quiet_option, with_schema
 
 #: refuse CSV files larger than this (bytes)
 MAX_CSV_BYTES = 2 * 1024**3
@@ -80,7 +80,7 @@ def csv_spectrum(series: Path, columns: Optional[str], column: Optional[str], ti
     if json_out:
         d = res.to_dict()
         d["input"] = {"path": str(series), "columns": names, "rows": int(len(df))}
-        print_json(d)
+        print_json(with_schema("lyapunov-spectrum", d))  # another shape than plain lyapunov's
         return
     typer.echo(f"Lyapunov spectrum of ({', '.join(names)}), 1/time unit, {int(res.ci_level * 100)}% CI ({res.ci_method})")
     for name, lam, lo, hi in zip(range(1, len(names) + 1), res.exponents, res.ci_low, res.ci_high):
@@ -101,7 +101,7 @@ def spectrum_cmd(
     boot: int = typer.Option(500, "--boot", min=0, max=10_000, help="Bootstrap resamples of the CI."),
     seed: int = typer.Option(0, "--seed", min=0, max=2**32 - 1, help="Random seed."),
     json_out: bool = typer.Option(False, "--json", help="Print JSON."),
-    quiet: bool = typer.Option(False, "--quiet", "-q", help="No warnings on stderr."),
+    quiet: bool = quiet_option(),
 ) -> None:
     """Lyapunov spectrum of the flight in its logged state, per phase, beside the closed-loop model's."""
     import math
@@ -125,7 +125,7 @@ def spectrum_cmd(
     warns = list(res.warnings) + [f"{p.phase}: {w}" for p in res.phases for w in p.warnings]
     emit_warnings(warns, quiet)
     if json_out:
-        print_json(res.to_dict())
+        print_json(with_schema("spectrum", res.to_dict()))
         return
     typer.echo(f"{log.name}: cable {res.density_g_cm3:g} g/cm^3 ({res.density_source}); exponents in 1/s, sorted")
     for p in res.phases:

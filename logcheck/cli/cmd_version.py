@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import typer
 
-from .app import app, print_json
+from .app import app, print_json, with_schema
 
 
 @app.command("version")
@@ -14,7 +14,7 @@ def version_cmd(json_out: bool = typer.Option(False, "--json", help="Print JSON.
 
     v = versions()
     if json_out:
-        print_json(v)
+        print_json(with_schema("version", v))
     else:
         for k, val in v.items():
             print(f"{k:12s} {val}")
