@@ -384,7 +384,7 @@ def _render_pending(r, jobs: int | None):
 
 def _build_report(d: dict, jobs: int | None = 1):
     """Assemble the analysis report from a results dict (so a cached results.json can be re-rendered)."""
-    from . import Details, Report
+    from . import Report
 
     F = _LAZY_FIGURES
 
@@ -397,7 +397,6 @@ def _build_report(d: dict, jobs: int | None = 1):
     inp = d.get("input", {}) or {}
     s = d.get("summary", {}) or {}
     cable = s.get("cable", {}) or {}
-    opts = d.get("options", {}) or {}
     flights = d.get("flights", []) or []
     name = inp.get("name") or "log"
     r = _DeferredReport(
@@ -410,7 +409,32 @@ def _build_report(d: dict, jobs: int | None = 1):
                         "Every number shown is in results.json."},
     )
 
-    # -- summary
+    _summary_section(r, d)
+    _timeline_section(r, d, F)
+    _local_section(r, d)
+    from .spectrum_section import spectrum_section
+
+    spectrum_section(r, d, F)
+
+    for f in flights:
+        _flight_section(r, d, f, F)
+    _model_section(r, d, F)
+    _flight_vs_model_section(r, d)
+    _log_contents_section(r, d)
+    # -- methods
+    _methods(r, d)
+    _render_pending(r, jobs)
+    return Report(title=r.title, subtitle=r.subtitle, blocks=r.blocks, meta=r.meta)
+
+
+def _summary_section(r, d: dict) -> None:
+    """The summary: the file, the aircraft, the cable, the settings, the warnings."""
+    s = d.get("summary", {}) or {}
+    cable = s.get("cable", {}) or {}
+    opts = d.get("options", {}) or {}
+    flights = d.get("flights", []) or []
+    inp = d.get("input", {}) or {}
+    name = inp.get("name") or "log"
     r.heading("Summary")
     dur = s.get("duration_s")
     r.kv([
@@ -434,7 +458,11 @@ def _build_report(d: dict, jobs: int | None = 1):
             r.paragraph(f"... and {len(warns) - 100} more (all in results.json).", style="small")
     r.paragraph(_READING, style="note")
 
-    # -- timeline
+
+
+def _timeline_section(r, d: dict, F) -> None:
+    """The phase timeline and the table of segmented phases."""
+    flights = d.get("flights", []) or []
     r.heading("Phase timeline")
     tl = d.get("timeline", {}) or {}
     phases_tl = [(p["phase"], p["start_s"], p["end_s"]) for p in tl.get("phases", [])]
@@ -460,69 +488,71 @@ def _build_report(d: dict, jobs: int | None = 1):
         r.paragraph("No flight was found in this log (the vehicle never left the ground according to the segmentation), "
                     "so there is nothing to estimate. The summary above still describes the file.", style="warning")
 
-    _local_section(r, d)
-    from .spectrum_section import spectrum_section
 
-    spectrum_section(r, d, F)
 
-    # -- per flight
-    for f in flights:
-        r.heading(f"Flight {f['index']}", new_page=True)
-        r.paragraph(f"From {_fmt(f['start_s'], 4)} s to {_fmt(f['end_s'], 4)} s "
-                    f"({_fmt(f.get('duration_s'), 3)} s), ended: {f.get('ended') or 'unknown'}. Displacements are "
-                    f"in metres from the takeoff point (position at {_fmt(f.get('origin_s'), 4)} s).")
-        phase_spans = [(p["phase"], p["start_s"], p["end_s"]) for p in f.get("phases", [])]
-        disp = f.get("displacement") or {}
-        fig = F.displacement(disp.get("t_s", []), disp.get("x_m", []), disp.get("y_m", []),
-                             f"Flight {f['index']}: x and y displacement from the takeoff point", phases=phase_spans)
-        r.figure(fig, "x (north) and y (east) displacement over the whole flight (cf. Tang et al. 2024, Figs. 13-14)."
-                 + (f" {disp['reason']}." if disp.get("reason") else ""))
-        td = f.get("takeoff_displacement") or {}
-        if td.get("t_s"):
-            fig = F.displacement(td.get("t_s", []), td.get("x_m", []), td.get("y_m", []),
-                                 f"Flight {f['index']}: x and y displacement during takeoff",
-                                 phases=[p for p in phase_spans if p[0] == "takeoff"])
-            r.figure(fig, "x and y displacement during the takeoff phase, from the takeoff point (cf. Fig. 15). "
-                          f"Range x {_fmt(td.get('x_range_m'))} m, y {_fmt(td.get('y_range_m'))} m; largest horizontal "
-                          f"distance {_fmt(td.get('max_horizontal_m'))} m.")
-        else:
-            r.paragraph(f"Takeoff displacement: {td.get('reason', 'not available')}.", style="small")
+def _flight_section(r, d: dict, f: dict, F) -> None:
+    """One flight: its displacements, then per analysed phase its exponents."""
+    opts = d.get("options", {}) or {}
+    r.heading(f"Flight {f['index']}", new_page=True)
+    r.paragraph(f"From {_fmt(f['start_s'], 4)} s to {_fmt(f['end_s'], 4)} s "
+                f"({_fmt(f.get('duration_s'), 3)} s), ended: {f.get('ended') or 'unknown'}. Displacements are "
+                f"in metres from the takeoff point (position at {_fmt(f.get('origin_s'), 4)} s).")
+    phase_spans = [(p["phase"], p["start_s"], p["end_s"]) for p in f.get("phases", [])]
+    disp = f.get("displacement") or {}
+    fig = F.displacement(disp.get("t_s", []), disp.get("x_m", []), disp.get("y_m", []),
+                         f"Flight {f['index']}: x and y displacement from the takeoff point", phases=phase_spans)
+    r.figure(fig, "x (north) and y (east) displacement over the whole flight (cf. Tang et al. 2024, Figs. 13-14)."
+             + (f" {disp['reason']}." if disp.get("reason") else ""))
+    td = f.get("takeoff_displacement") or {}
+    if td.get("t_s"):
+        fig = F.displacement(td.get("t_s", []), td.get("x_m", []), td.get("y_m", []),
+                             f"Flight {f['index']}: x and y displacement during takeoff",
+                             phases=[p for p in phase_spans if p[0] == "takeoff"])
+        r.figure(fig, "x and y displacement during the takeoff phase, from the takeoff point (cf. Fig. 15). "
+                      f"Range x {_fmt(td.get('x_range_m'))} m, y {_fmt(td.get('y_range_m'))} m; largest horizontal "
+                      f"distance {_fmt(td.get('max_horizontal_m'))} m.")
+    else:
+        r.paragraph(f"Takeoff displacement: {td.get('reason', 'not available')}.", style="small")
 
-        analysed = [p for p in f.get("phases", []) if p.get("channels")]
-        if not analysed:
-            r.paragraph("This flight has no takeoff, hover or landing phase to analyse.", style="warning")
-        empty = [p for p in analysed if not any(c.get("lambda_max") is not None or c.get("lambda_s") is not None
-                                                for c in p["channels"].values())]
-        if empty:
-            rows = []
-            for p in empty:
-                rows.append([p["phase"], _fmt(p["start_s"], 4), _fmt(p["duration_s"], 3),
-                             "; ".join(_channel_group_reasons(p["channels"], opts.get("min_samples")))])
-            r.heading(f"Flight {f['index']}: phases without any estimate", level=3)
-            r.table(["phase", "start (s)", "duration (s)", "why no exponent"], rows,
-                    caption="Phases where no channel could be estimated", align=["l", "r", "r", "l"],
-                    note="Every channel of these phases is listed with its reason in results.json and exponents.csv.")
-        for p in analysed:
-            if p in empty:
-                continue
-            r.heading(f"Flight {f['index']}: {p['phase']}", level=3)
-            _exponent_table(r, f, p)
-            comp = p.get("comparison")
-            cats = [_CHANNEL_LABELS[c] for c in CHANNELS]
-            chans = p.get("channels", {})
-            series = [{"label": "flight (95% CI)", "values": [chans[c].get("lambda_max") for c in CHANNELS],
-                       "lo": [chans[c].get("ci_low") for c in CHANNELS], "hi": [chans[c].get("ci_high") for c in CHANNELS],
-                       "hollow": [surrogate_fails(chans[c]) for c in CHANNELS]}]
-            if comp:
-                series.append({"label": "model", "values": [comp[c].get("model") for c in CHANNELS], "marker": "s"})
-            if any(v is not None for v in series[0]["values"]) or comp:
-                fig = F.exponent_errorbars(cats, series, title=f"Flight {f['index']} {p['phase']}: \u03bb_max per channel")
-                r.figure(fig, "Largest exponent per channel with its 95% bootstrap interval (hollow: not significant "
-                              "in the surrogate test)" + (", and the model's value for the same phase and cable." if comp else "."),
-                         dpi=100)
-            _divergence_figure(r, f, p)
+    analysed = [p for p in f.get("phases", []) if p.get("channels")]
+    if not analysed:
+        r.paragraph("This flight has no takeoff, hover or landing phase to analyse.", style="warning")
+    empty = [p for p in analysed if not any(c.get("lambda_max") is not None or c.get("lambda_s") is not None
+                                            for c in p["channels"].values())]
+    if empty:
+        rows = []
+        for p in empty:
+            rows.append([p["phase"], _fmt(p["start_s"], 4), _fmt(p["duration_s"], 3),
+                         "; ".join(_channel_group_reasons(p["channels"], opts.get("min_samples")))])
+        r.heading(f"Flight {f['index']}: phases without any estimate", level=3)
+        r.table(["phase", "start (s)", "duration (s)", "why no exponent"], rows,
+                caption="Phases where no channel could be estimated", align=["l", "r", "r", "l"],
+                note="Every channel of these phases is listed with its reason in results.json and exponents.csv.")
+    for p in analysed:
+        if p in empty:
+            continue
+        r.heading(f"Flight {f['index']}: {p['phase']}", level=3)
+        _exponent_table(r, f, p)
+        comp = p.get("comparison")
+        cats = [_CHANNEL_LABELS[c] for c in CHANNELS]
+        chans = p.get("channels", {})
+        series = [{"label": "flight (95% CI)", "values": [chans[c].get("lambda_max") for c in CHANNELS],
+                   "lo": [chans[c].get("ci_low") for c in CHANNELS], "hi": [chans[c].get("ci_high") for c in CHANNELS],
+                   "hollow": [surrogate_fails(chans[c]) for c in CHANNELS]}]
+        if comp:
+            series.append({"label": "model", "values": [comp[c].get("model") for c in CHANNELS], "marker": "s"})
+        if any(v is not None for v in series[0]["values"]) or comp:
+            fig = F.exponent_errorbars(cats, series, title=f"Flight {f['index']} {p['phase']}: \u03bb_max per channel")
+            r.figure(fig, "Largest exponent per channel with its 95% bootstrap interval (hollow: not significant "
+                          "in the surrogate test)" + (", and the model's value for the same phase and cable." if comp else "."),
+                     dpi=100)
+        _divergence_figure(r, f, p)
 
-    # -- model
+
+
+def _model_section(r, d: dict, F) -> None:
+    """The model's spectra per phase (convergence figures) and its per-channel table."""
+    opts = d.get("options", {}) or {}
     model = d.get("model") or {}
     mph = model.get("phases") or {}
     r.heading("Model prediction", new_page=True)
@@ -556,6 +586,11 @@ def _build_report(d: dict, jobs: int | None = 1):
         r.table(["channel"] + [f"{ph} (1/s)" for ph in ANALYSED_PHASES], rows,
                 caption="Model exponents per channel and phase", align=["l", "r", "r", "r"])
 
+
+
+def _flight_vs_model_section(r, d: dict) -> None:
+    """The per-channel flight exponents against the model's."""
+    flights = d.get("flights", []) or []
     r.heading("Flight against model")
     mrows = _model_table_rows(d)
     has_model = any(p.get("comparison") for f in flights for p in f.get("phases", []))
@@ -574,7 +609,12 @@ def _build_report(d: dict, jobs: int | None = 1):
     else:
         r.paragraph("No comparison is available (no model prediction or no analysed phase).", style="small")
 
-    # -- log contents
+
+
+def _log_contents_section(r, d: dict) -> None:
+    """The log's text messages and message counts."""
+    from . import Details
+
     r.heading("Log contents")
     msgs = d.get("log_messages") or []
     counts = d.get("message_counts") or {}
@@ -597,10 +637,6 @@ def _build_report(d: dict, jobs: int | None = 1):
                                 note=None if len(counts) <= 40 else f"{len(counts) - 40} rarer types in results.json."))
         r.add(det)
 
-    # -- methods
-    _methods(r, d)
-    _render_pending(r, jobs)
-    return Report(title=r.title, subtitle=r.subtitle, blocks=r.blocks, meta=r.meta)
 
 
 def _channel_group_reasons(channels: dict, min_samples=None) -> list[str]:
