@@ -176,7 +176,7 @@ def test_strict_json_turns_nan_into_null():
     (["simulate", "-o", "x.bin"], "--density"),
     (["lyapunov", "s.csv", "--column"], "--column"),
     (["info", "x.bin", "--no-such-option"], "--no-such-option"),
-    (["compare", "--jobs", "0"], "--jobs"),
+    (["compare", "--jobs", "-1"], "--jobs"),
 ])
 def test_cli_usage_errors_are_one_line_exit_2(capsys, args, names):
     assert main(args) == 2
