@@ -25,11 +25,13 @@ from __future__ import annotations
 
 import json
 import math
+import warnings
 
 import numpy as np
 import pytest
 
 from logcheck.lyapunov import estimate_lle, resample_uniform
+from logcheck.lyapunov.estimate import index_interval
 from logcheck.lyapunov import systems as S
 
 LORENZ = S.REFERENCE["lorenz"]
@@ -311,3 +313,24 @@ def test_interval_contains_bootstrap_and_method_variants(lorenz_x):
     # without the bootstrap the interval is still there (variants and allowance)
     e2 = estimate_lle(lorenz_x[:5000], 0.01, n_surrogates=0, n_boot=0, seed=2)
     assert math.isnan(e2.ci_boot_low) and e2.ci_low < e2.lambda_max < e2.ci_high
+
+
+def test_dt_is_checked_against_the_series_own_time_base():
+    import pandas as pd
+
+    rng = np.random.default_rng(2)
+    t = np.arange(3000) * 0.1  # a 10 Hz series, as ArduCopter 3.x logs attitude
+    x = pd.Series(np.sin(2 * np.pi * 0.3 * t) + 0.05 * rng.standard_normal(t.size), index=pd.Index(t, name="time_s"))
+    kw = dict(n_surrogates=0, n_boot=0, sensitivity=False)
+    est = estimate_lle(x, **kw)  # no dt: the index's spacing
+    assert est.dt == pytest.approx(0.1)
+    with pytest.warns(UserWarning, match=r"dt = 0.02 does not match the series' own sampling interval 0.1"):
+        wrong = estimate_lle(x, 0.02, **kw)
+    assert any("does not match" in w for w in wrong.warnings)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        estimate_lle(x, 0.1, **kw)  # the right dt: silent
+    jittered = pd.Series(x.to_numpy(), index=t + rng.uniform(-0.03, 0.03, t.size))
+    assert "irregular" in (index_interval(jittered)[1] or "")
+    with pytest.raises(ValueError, match="dt is needed"):
+        estimate_lle(x.to_numpy(), **kw)

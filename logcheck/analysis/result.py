@@ -31,7 +31,7 @@ MAX_LOG_MESSAGES = 300
 MAX_MESSAGE_CHARS = 300
 
 
-@dataclass
+@dataclass(repr=False)
 class AnalysisResult:
     """The analysis of one log; :meth:`to_dict` is the ``results.json`` layout (schema ``logcheck.analysis/2``)."""
 
@@ -56,6 +56,56 @@ class AnalysisResult:
         from .._jsonutil import to_jsonable
 
         return to_jsonable(self.data)
+
+    def _summary_lines(self) -> list[tuple[str, str]]:
+        d = self.data
+        s = d.get("summary") or {}
+        c = s.get("cells") or {}
+        cable = s.get("cable") or {}
+        phases = sorted({p.get("phase") for f in d.get("flights") or [] for p in f.get("phases") or []
+                         if p.get("channels")})
+        dens = cable.get("density_g_cm3")
+        return [
+            ("log", str((d.get("input") or {}).get("name") or "?")),
+            ("flights", str(s.get("n_flights", 0))),
+            ("analysed phases", ", ".join(phases) or "none"),
+            ("pooled cells", f"{c.get('with_lambda_s', 0)} of {c.get('total', 0)} with lambda_S, "
+                             f"{c.get('significant', 0)} significant after FDR, {c.get('refused', 0)} refused"),
+            ("cable", "unknown" if dens is None else f"{dens:g} g/cm^3 ({cable.get('source')})"),
+            ("warnings", str(len(s.get("warnings") or []))),
+            ("schema", str(d.get("schema"))),
+        ]
+
+    def __repr__(self) -> str:
+        from .._textsafe import escape_control
+
+        body = "\n".join(f"  {k:16s}{escape_control(v)[:160]}" for k, v in self._summary_lines())
+        return f"<AnalysisResult>\n{body}"
+
+    def _repr_html_(self) -> str:
+        """A notebook summary: the key facts and the pooled lambda_S per phase and channel (log text escaped)."""
+        import html
+
+        rows = "".join(f"<tr><th style='text-align:left'>{html.escape(k)}</th><td>{html.escape(v[:300])}</td></tr>"
+                       for k, v in self._summary_lines())
+        pooled = self.data.get("pooled") or {}
+        grid = ""
+        chans = [c for c in ("x", "y", "z", "roll", "pitch", "yaw", "vx", "vy", "vz", "p", "q", "r")
+                 if any(c in (pooled.get(ph) or {}) for ph in pooled)]
+        if pooled and chans:
+            head = "".join(f"<th>{html.escape(c)}</th>" for c in chans)
+            body = ""
+            for ph, cells in pooled.items():
+                tds = []
+                for c in chans:
+                    v = (cells.get(c) or {}).get("lambda_s")
+                    sig = (cells.get(c) or {}).get("significant")
+                    txt = "&mdash;" if v is None else f"{v:.3g}" + ("*" if sig else "")
+                    tds.append(f"<td style='text-align:right'>{txt}</td>")
+                body += f"<tr><th style='text-align:left'>{html.escape(str(ph))}</th>{''.join(tds)}</tr>"
+            grid = (f"<p>pooled &lambda;<sub>S</sub> (1/s; * significant after FDR)</p>"
+                    f"<table><tr><th></th>{head}</tr>{body}</table>")
+        return f"<div><strong>AnalysisResult</strong><table>{rows}</table>{grid}</div>"
 
     @classmethod
     def from_dict(cls, d: dict) -> "AnalysisResult":

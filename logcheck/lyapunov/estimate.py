@@ -45,6 +45,7 @@ Kunsch (1989), Ann. Statist. 17, 1217 (block bootstrap).
 from __future__ import annotations
 
 import math
+import warnings as _warnings
 from typing import Any
 
 import numpy as np
@@ -61,7 +62,7 @@ from .surrogate_test import (  # noqa: F401
     surrogate_exponents,
 )
 
-__all__ = ["LyapunovEstimate", "estimate_lle", "resample_uniform", "SurrogatePlan", "surrogate_exponents",
+__all__ = ["LyapunovEstimate", "estimate_lle", "index_interval", "resample_uniform", "SurrogatePlan", "surrogate_exponents",
            "finish_surrogate_test"]
 
 #: Default cap on the number of reference points of the divergence curve.
@@ -212,9 +213,44 @@ def _slowest_time_scale(x, power_share: float = 0.10) -> float:
     return float(1.0 / f[i])
 
 
+def index_interval(x) -> tuple[float | None, str | None]:
+    """Median spacing of the time index of a pandas Series/DataFrame ``x`` and a note when it is irregular.
+
+    ``(None, None)`` for anything without a numeric, increasing index (a numpy
+    array, a default ``RangeIndex``).  Irregular means that more than 10 % of the
+    intervals differ from the median by more than 1 %: such a series should be
+    resampled first (:func:`resample_uniform`).
+    """
+    index = getattr(x, "index", None)
+    if index is None or type(index).__name__ == "RangeIndex":
+        return None, None
+    try:
+        t = np.asarray(index, dtype=np.float64)
+    except (TypeError, ValueError):
+        return None, None
+    if t.ndim != 1 or t.size < 3 or not np.isfinite(t).all():
+        return None, None
+    d = np.diff(t)
+    if not (d > 0).all():
+        return None, "the series' time index is not increasing"
+    med = float(np.median(d))
+    off = float(np.mean(np.abs(d / med - 1.0) > 0.01))
+    note = None if off <= 0.10 else (f"the series' time index is irregular ({100 * off:.0f}% of its intervals differ "
+                                     f"from the median {med:.4g} by more than 1%): resample it first (resample_uniform)")
+    return med, note
+
+
+def _dt_notes(dt: float, idx_dt: float | None, idx_note: str | None) -> list[str]:
+    notes = [idx_note] if idx_note else []
+    if idx_dt is not None and abs(dt / idx_dt - 1.0) > 0.05:
+        notes.append(f"dt = {dt:.4g} does not match the series' own sampling interval {idx_dt:.4g} "
+                     f"({1.0 / idx_dt:.4g} Hz): the exponent's time unit is wrong by a factor {idx_dt / dt:.3g}")
+    return notes
+
+
 def estimate_lle(
     x,
-    dt: float,
+    dt: float | None = None,
     *,
     lag: int | None = None,
     m: int | None = None,
@@ -248,8 +284,12 @@ def estimate_lle(
         Scalar series (delay-embedded) or state matrix (columns z-scored, used
         as the embedding; ``lag``/``m`` do not apply).  Must be finite and
         uniformly sampled (see :func:`resample_uniform`).
-    dt : float
+    dt : float, optional
         Sampling interval (seconds, or the unit the exponent should use; 1 for maps).
+        May be omitted when ``x`` is a pandas Series or DataFrame indexed by time
+        (e.g. ``flight.attitude["roll_rad"]``): the median spacing of its index is
+        used.  When both are given and differ by more than 5 %, or the index is
+        irregular, a warning says so (:func:`index_interval`).
     lag : int, optional
         Delay in samples; default :func:`~logcheck.lyapunov.embedding.auto_lag`.
     m : int, optional
@@ -329,8 +369,13 @@ def estimate_lle(
         too short, non-finite or constant input, Theiler window too long, no
         linear region.
     """
+    idx_dt, idx_note = index_interval(x)
+    if dt is None:
+        if idx_dt is None:
+            raise ValueError("dt is needed: x has no time index to take the sampling interval from")
+        dt = idx_dt
     a = np.asarray(x, dtype=np.float64)
-    est = LyapunovEstimate(dt=float(dt))
+    est = LyapunovEstimate(dt=float(dt) if isinstance(dt, (int, float, np.floating, np.integer)) else math.nan)
     params: dict[str, Any] = {
         "method": "rosenstein1993",
         "seed": int(seed),
@@ -358,6 +403,9 @@ def estimate_lle(
     if not (isinstance(dt, (int, float, np.floating, np.integer)) and math.isfinite(float(dt)) and float(dt) > 0):
         raise ValueError(f"dt must be a positive finite number (got {dt!r})")
     dt = float(dt)
+    for note in _dt_notes(dt, idx_dt, idx_note):
+        _warnings.warn(note, stacklevel=2)
+        est.warnings.append(note)
     if a.ndim not in (1, 2) or (a.ndim == 2 and a.shape[1] < 1):
         raise ValueError(f"x must be 1-D (series) or 2-D (states), got shape {a.shape}")
     est.n = int(a.shape[0])
