@@ -55,6 +55,17 @@ def write_report(result: AnalysisResult | dict, outdir, formats=("html", "pdf", 
 from ..vocabulary import CHANNEL_LABELS as _CHANNEL_LABELS  # noqa: E402
 
 
+def _fmt_s(v) -> str:
+    """A time or duration in seconds with two decimals (1159.8 s must not read as "1160")."""
+    if v is None:
+        return "\u2014"
+    try:
+        f = float(v)
+    except (TypeError, ValueError):
+        return "\u2014"
+    return f"{f:.2f}" if f == f else "\u2014"
+
+
 def _fmt(v, digits=3):
     from . import fmt_num
 
@@ -222,7 +233,7 @@ def _exponent_table(report, flight: dict, phase: dict) -> None:
          "fit (s)", "sens.", "reason / note"],
         rows,
         caption=f"Flight {flight['index']}, {phase['phase']} "
-                f"({_fmt(phase['start_s'], 4)}\u2013{_fmt(phase['end_s'], 4)} s): "
+                f"({_fmt_s(phase['start_s'])}\u2013{_fmt_s(phase['end_s'])} s): "
                 "largest Lyapunov exponent per channel",
         note="sens.: largest relative change of \u03bb when the fit window is shifted, narrowed or widened by 25% "
              "or m changes by \u00b11. "
@@ -477,8 +488,8 @@ def _timeline_section(r, d: dict, F) -> None:
         for f in flights:
             for p in f.get("phases", []):
                 ds = p.get("displacement_stats") or {}
-                rows.append([str(f["index"]), p["phase"], _fmt(p["start_s"], 4), _fmt(p["end_s"], 4),
-                             _fmt(p["duration_s"], 3), _fmt(p.get("alt_min_m")), _fmt(p.get("alt_max_m")),
+                rows.append([str(f["index"]), p["phase"], _fmt_s(p["start_s"]), _fmt_s(p["end_s"]),
+                             _fmt_s(p["duration_s"]), _fmt(p.get("alt_min_m")), _fmt(p.get("alt_max_m")),
                              _fmt(p.get("mean_climb_m_s")), _fmt(ds.get("x_rms_m")), _fmt(ds.get("y_rms_m"))])
         r.table(["flight", "phase", "start (s)", "end (s)", "duration (s)", "alt min (m)", "alt max (m)",
                  "climb (m/s)", "x RMS (m)", "y RMS (m)"], rows, caption="Segmented phases",
@@ -494,9 +505,9 @@ def _flight_section(r, d: dict, f: dict, F) -> None:
     """One flight: its displacements, then per analysed phase its exponents."""
     opts = d.get("options", {}) or {}
     r.heading(f"Flight {f['index']}", new_page=True)
-    r.paragraph(f"From {_fmt(f['start_s'], 4)} s to {_fmt(f['end_s'], 4)} s "
-                f"({_fmt(f.get('duration_s'), 3)} s), ended: {f.get('ended') or 'unknown'}. Displacements are "
-                f"in metres from the takeoff point (position at {_fmt(f.get('origin_s'), 4)} s).")
+    r.paragraph(f"From {_fmt_s(f['start_s'])} s to {_fmt_s(f['end_s'])} s "
+                f"({_fmt_s(f.get('duration_s'))} s), ended: {f.get('ended') or 'unknown'}. Displacements are "
+                f"in metres from the takeoff point (position at {_fmt_s(f.get('origin_s'))} s).")
     phase_spans = [(p["phase"], p["start_s"], p["end_s"]) for p in f.get("phases", [])]
     disp = f.get("displacement") or {}
     fig = F.displacement(disp.get("t_s", []), disp.get("x_m", []), disp.get("y_m", []),
@@ -522,7 +533,7 @@ def _flight_section(r, d: dict, f: dict, F) -> None:
     if empty:
         rows = []
         for p in empty:
-            rows.append([p["phase"], _fmt(p["start_s"], 4), _fmt(p["duration_s"], 3),
+            rows.append([p["phase"], _fmt_s(p["start_s"]), _fmt_s(p["duration_s"]),
                          "; ".join(_channel_group_reasons(p["channels"], opts.get("min_samples")))])
         r.heading(f"Flight {f['index']}: phases without any estimate", level=3)
         r.table(["phase", "start (s)", "duration (s)", "why no exponent"], rows,
@@ -623,7 +634,7 @@ def _log_contents_section(r, d: dict) -> None:
         from . import Table
 
         det.blocks.append(Table(["time (s)", "type", "text"],
-                                [[_fmt(m.get("time_s"), 5), m.get("type", ""), m.get("text", "")] for m in msgs],
+                                [[_fmt_s(m.get("time_s")), m.get("type", ""), m.get("text", "")] for m in msgs],
                                 align=["r", "l", "l"]))
         r.add(det)
     else:
