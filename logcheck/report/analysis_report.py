@@ -7,6 +7,7 @@ figures are drawn in worker processes (:func:`_render_pending`).
 from __future__ import annotations
 
 import json
+import math
 import os
 from dataclasses import dataclass
 from typing import Any
@@ -57,13 +58,9 @@ from ..vocabulary import CHANNEL_LABELS as _CHANNEL_LABELS  # noqa: E402
 
 def _fmt_s(v) -> str:
     """A time or duration in seconds with two decimals (1159.8 s must not read as "1160")."""
-    if v is None:
-        return "\u2014"
-    try:
-        f = float(v)
-    except (TypeError, ValueError):
-        return "\u2014"
-    return f"{f:.2f}" if f == f else "\u2014"
+    if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v):
+        return f"{float(v):.2f}"
+    return _fmt(v)
 
 
 def _fmt(v, digits=3):

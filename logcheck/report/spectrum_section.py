@@ -31,15 +31,9 @@ READING = (
 
 
 def _num(v, digits: int = 3) -> str:
-    if v is None:
-        return "\u2014"
-    try:
-        f = float(v)
-    except (TypeError, ValueError):
-        return "\u2014"
-    if f != f:
-        return "\u2014"
-    return f"{f:.{digits}g}"
+    from . import fmt_num
+
+    return fmt_num(v, digits)
 
 
 def spectrum_section(r, d: dict, figures: Any) -> None:
