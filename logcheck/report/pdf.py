@@ -71,6 +71,7 @@ class _Pager:
         self.pdf = pdf
         self.report = report
         self.page_no = 0
+        self.outline: list[tuple[int, str, int]] = []  # (level, heading, page) for the bookmarks
         self.fig = None
         self.y = 0.0
         self.W, self.H = PAGE_SIZE_IN
@@ -154,6 +155,7 @@ class _Pager:
             w = min(self.col_w, following.width_in)
             keep = min(w * following.height_in / following.width_in + 0.45, self.H - _MARGIN_TOP - _MARGIN_BOTTOM - 1.0)
         self.ensure(len(lines) * lh + keep)  # keep with what follows
+        self.outline.append((level, b.text, self.page_no))
         self.y += 0.16 if level == 2 else 0.1
         self.lines(lines, size, bold=True, lead=1.3)
         if level == 2:
@@ -411,4 +413,7 @@ def render_pdf(report: Report, path) -> int:
                 pager.block(b, report.blocks[i + 1] if i + 1 < len(report.blocks) else None)
             pager.close()
             n = pager.page_no
+    from .pdf_outline import add_outline
+
+    add_outline(path, pager.outline)
     return n
