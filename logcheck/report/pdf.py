@@ -64,6 +64,26 @@ def _wrap(text: str, width_in: float, size_pt: float, bold: bool = False) -> lis
     return lines
 
 
+#: Smallest type in the PDF (points): a table too wide at this size is split by columns.
+MIN_TABLE_PT = 7.0
+
+
+def _column_groups(widths: list[float], room: float) -> list[list[int]]:
+    """Consecutive column groups (each shown with column 0 in front) that fit ``room`` inches."""
+    groups: list[list[int]] = []
+    cur: list[int] = []
+    used = widths[0]
+    for j in range(1, len(widths)):
+        if cur and used + widths[j] > room:
+            groups.append(cur)
+            cur, used = [], widths[0]
+        cur.append(j)
+        used += widths[j]
+    if cur:
+        groups.append(cur)
+    return groups or [[0]]
+
+
 class _Pager:
     """Flow layout on A4 pages; ``y`` is the distance from the page top in inches."""
 
@@ -241,7 +261,7 @@ class _Pager:
         # A text column that cannot get long_floor characters even at a small font becomes
         # numbered notes under the table (identical texts share a number).
         footnotes: list[str] = []
-        while long_cols and not fits(6.4):
+        while long_cols and not fits(MIN_TABLE_PT):
             j = long_cols.pop()
             index: dict[str, int] = {}
             for r in rows:
@@ -253,12 +273,29 @@ class _Pager:
                     r[j] = Cell(f"[{index[txt]}]", mark=r[j].mark)
             longest[j] = max([int(len(str(t.columns[j])) * 1.1) + 1] + [len(r[j].text) for r in rows])
         size = 7.6
-        for size in (7.6, 7.0, 6.4, 5.8):
+        for size in (7.6, MIN_TABLE_PT):
             cw = _char_w(size)
             need = sum((longest[j] + 1) * cw + 2 * pad for j in range(ncol) if j not in long_cols)
             need += sum(min(longest[j], long_floor) * cw + 2 * pad for j in long_cols)
             if need <= self.col_w:
                 break
+        else:
+            # Too wide even at the smallest type: split the columns into groups that fit,
+            # each repeating the first column (the row's key).
+            widths_min = [(min(longest[j], long_floor) if j in long_cols else longest[j] + 1) * _char_w(MIN_TABLE_PT)
+                          + 2 * pad for j in range(ncol)]
+            groups = _column_groups(widths_min, self.col_w)
+            if len(groups) > 1:
+                for k, g in enumerate(groups):
+                    cols = [0] + [j for j in g if j != 0]
+                    sub = Table([t.columns[j] for j in cols], [[r[j] for j in cols] for r in rows],
+                                caption=(f"{t.caption} ({k + 1}/{len(groups)})" if t.caption else None),
+                                note=t.note if k == len(groups) - 1 else None,
+                                align=[(t.align or [])[j] if j < len(t.align or []) else "l" for j in cols])
+                    self.table(sub)
+                for i, txt in enumerate(footnotes, 1):
+                    self.lines(_wrap(f"[{i}] {txt}", self.col_w, 7.6), 7.6)
+                return
         cw = _char_w(size)
         widths = [0.0] * ncol
         for j in range(ncol):
