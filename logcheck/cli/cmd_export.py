@@ -63,7 +63,8 @@ def _write(df, path: Path, fmt: str) -> Path:
     except ImportError as exc:
         from logcheck.errors import LogcheckError
 
-        raise LogcheckError(f"--format parquet: needs pyarrow ({exc})") from None
+        raise LogcheckError(f"--format parquet: needs pyarrow, the parquet extra: pip install 'logcheck[parquet]' "
+                            f"({' '.join(str(exc).split())[:120]})") from None
     return path.with_suffix(".parquet")
 
 
