@@ -29,6 +29,8 @@ MAX_LOG_MESSAGES = 300
 
 
 MAX_MESSAGE_CHARS = 300
+#: Bound on the log parameters kept in results.json (ArduCopter 4.x has about 1,200).
+MAX_LOG_PARAMETERS = 5000
 
 
 @dataclass(repr=False)

@@ -17,7 +17,8 @@ from .cable import resolve_cable_density
 from .channel import _table_column, prepare_channel
 from .local import _assemble_local, _cell_summary, _local_parameters, _local_stage
 from .options import AnalysisOptions, ProgressFn, _coerce_options
-from .result import (MAX_CURVE_POINTS, MAX_LOG_MESSAGES, MAX_MESSAGE_CHARS, MAX_TIMELINE_POINTS, MODEL_ZERO, SCHEMA,
+from .result import (MAX_CURVE_POINTS, MAX_LOG_MESSAGES, MAX_LOG_PARAMETERS, MAX_MESSAGE_CHARS,
+                     MAX_TIMELINE_POINTS, MODEL_ZERO, SCHEMA,
                      AnalysisResult, _decimate, _finite_float, _jsonable, _trim_history)
 from .tasks import SPECTRUM_BOOT, _run_all, _tick, run_spectrum_task, task_seed
 
@@ -76,6 +77,16 @@ def _log_messages(flight) -> list[dict]:
             out.append({"time_s": _finite_float(ti), "type": typ, "text": s})
     out.sort(key=lambda m: (m["time_s"] is None, m["time_s"] or 0.0))
     return out[:MAX_LOG_MESSAGES]
+
+
+def _log_parameters(flight) -> dict[str, float | None]:
+    """The log's parameters (name -> value), sorted, bounded (:data:`MAX_LOG_PARAMETERS` names of at most 32
+    characters); a value that is not a finite number is None."""
+    params = getattr(flight, "params", None) or {}
+    out: dict[str, float | None] = {}
+    for k in sorted(str(k) for k in params)[:MAX_LOG_PARAMETERS]:
+        out[k[:32]] = _finite_float(params.get(k))
+    return out
 
 
 def _compare_channel(fl: dict, model_value) -> dict:
@@ -420,5 +431,6 @@ def _results_document(flight, opts: AnalysisOptions, input_info, seg, seg_flight
                       phases={k: _trim_history(v) for k, v in model_out.items()}),
         "timeline": _timeline(flight, seg, seg_flights),
         "log_messages": _log_messages(flight),
+        "log_parameters": _log_parameters(flight),
         "message_counts": dict(sorted((getattr(flight, "message_counts", {}) or {}).items())),
     }

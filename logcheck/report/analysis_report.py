@@ -511,6 +511,10 @@ def _flight_section(r, d: dict, f: dict, F) -> None:
                          f"Flight {f['index']}: x and y displacement from the takeoff point", phases=phase_spans)
     r.figure(fig, "x (north) and y (east) displacement over the whole flight (cf. Tang et al. 2024, Figs. 13-14)."
              + (f" {disp['reason']}." if disp.get("reason") else ""))
+    fig = F.plan_view(disp.get("t_s", []), disp.get("x_m", []), disp.get("y_m", []),
+                      f"Flight {f['index']}: track seen from above", phases=phase_spans)
+    r.figure(fig, "The flight's horizontal track from above (east across, north up, equal scales), coloured by "
+                  "phase, from the takeoff point; triangle: start, square: touchdown or the end of the log.", dpi=100)
     td = f.get("takeoff_displacement") or {}
     if td.get("t_s"):
         fig = F.displacement(td.get("t_s", []), td.get("x_m", []), td.get("y_m", []),
@@ -636,6 +640,16 @@ def _log_contents_section(r, d: dict) -> None:
         r.add(det)
     else:
         r.paragraph("The log has no text messages.", style="small")
+    params = d.get("log_parameters") or {}
+    if params:
+        from . import Table
+
+        det = Details(f"Log parameters ({len(params)}; your browser's find searches them)")
+        det.blocks.append(Table(["parameter", "value"], [[k, _fmt(v, 7)] for k, v in params.items()],
+                                align=["l", "r"]))
+        r.add(det)
+    else:
+        r.paragraph("The log records no parameters.", style="small")
     if counts:
         top = sorted(counts.items(), key=lambda kv: (-int(kv[1] or 0), kv[0]))[:40]
         det = Details(f"Message types ({len(counts)}; most frequent first)")

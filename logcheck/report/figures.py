@@ -60,6 +60,7 @@ __all__ = [
     "spectrum_convergence",
     "spectrum_convergence_multi",
     "exponent_errorbars",
+    "plan_view",
 ]
 
 from ..vocabulary import PHASE_COLORS  # noqa: E402  (re-exported)
@@ -208,6 +209,41 @@ def displacement(t_s, x_m, y_m, title, phases=()):
     if handles:
         axes[0].legend(fontsize=7.5, loc="upper right", ncols=min(len(handles), 5), framealpha=0.85)
     _margins(fig, hspace=0.12)
+    return fig
+
+
+def plan_view(t_s, x_m, y_m, title, phases=()):
+    """The flight's track seen from above: east (y) across, north (x) up, coloured by phase, equal scales.
+
+    ``phases`` are ``(name, start_s, end_s)``; the first sample is marked as the start,
+    the last as the touchdown.  Static: no map tiles, nothing fetched.
+    """
+    fig = new_figure(5.6, 5.0)
+    ax = fig.add_subplot(1, 1, 1)
+    t, xn, ye = _finite(t_s), _finite(x_m), _finite(y_m)
+    ok = np.isfinite(t) & np.isfinite(xn) & np.isfinite(ye) if t.size == xn.size == ye.size else np.zeros(0, bool)
+    if ok.sum() < 2:
+        ax.text(0.5, 0.5, "no horizontal position in this flight", transform=ax.transAxes, ha="center", va="center")
+        ax.set_axis_off()
+        return fig
+    t, xn, ye = t[ok], xn[ok], ye[ok]
+    ax.plot(ye, xn, color="#b0b7c3", lw=0.8, zorder=1)
+    seen = set()
+    for name, a, b in phases:
+        sel = (t >= float(a)) & (t <= float(b))
+        if sel.sum() >= 2:
+            ax.plot(ye[sel], xn[sel], color=PHASE_COLORS.get(str(name), "#888888"), lw=1.6, zorder=2,
+                    label=plain(str(name)) if name not in seen else None)
+            seen.add(name)
+    ax.plot(ye[0], xn[0], marker="^", color="#1d2430", ms=8, ls="none", zorder=3, label="start")
+    ax.plot(ye[-1], xn[-1], marker="s", color="#c0392b", ms=7, ls="none", zorder=3, label="touchdown / log end")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("y, east of the takeoff point (m)")
+    ax.set_ylabel("x, north of the takeoff point (m)")
+    ax.grid(alpha=0.3)
+    ax.set_title(plain(title), fontsize=10)
+    ax.legend(fontsize=7.5, loc="lower left", bbox_to_anchor=(0.0, 1.06), ncols=4, frameon=False, borderaxespad=0.2)
+    _margins(fig, top=0.75)
     return fig
 
 
