@@ -178,3 +178,22 @@ def test_compare_groups_of_real_logs_lists_failures(tmp_path, capsys, real_logs_
     for ph in f0["phases_present"]:
         for c in CHANNELS:
             assert (f0["exponents"][ph][c] is None) == (c in f0["reasons"].get(ph, {}))
+
+
+def test_model_convergence_per_cable_is_kept_and_drawn_like_figs_8_to_10(tmp_path):
+    from logcheck.model import load_params, phase_spectrum
+    from logcheck.report import FigureBlock
+    from logcheck.report.compare_report import build_report
+
+    groups = _synthetic_groups(tmp_path)
+    m = model_predictions(groups, "PE", {}, phases=("hover",), cache=None, jobs=1)
+    direct = phase_spectrum(load_params(), "hover", groups[1].density_g_cm3)
+    rec = m["groups"]["PVC"]["hover"]
+    assert len(rec["history_t"]) == len(rec["history"]) <= 300 and len(rec["history"][0]) == len(CHANNELS)
+    assert rec["history_t"][-1] == pytest.approx(float(direct.history_t[-1]))
+    assert rec["history"][-1] == pytest.approx([float(v) for v in direct.history[-1][:len(CHANNELS)]])
+    data = compare_groups(groups, "PE", {"seed": 0}, analyzer=SYNTH, cache=None, jobs=1, n_boot=50, n_perm=50,
+                          model=False).to_dict()
+    data["model"] = m
+    figs = [b for b in build_report(data).blocks if isinstance(b, FigureBlock) and "Figs. 8-10" in b.caption]
+    assert len(figs) == 1 and "Hover" in figs[0].caption

@@ -632,10 +632,31 @@ def model_task(preset, path, overrides: dict, phase: str, density: float, method
 
         params = M.load_params(preset=preset, path=path, overrides=overrides or None)
         spec = M.phase_spectrum(params, phase, density, method=method)
-        return "ok", {"per_channel": to_jsonable(dict(spec.per_channel)), "status": getattr(spec, "status", None),
-                      "warnings": [str(w)[:300] for w in (getattr(spec, "warnings", None) or [])][:10]}
+        out = {"per_channel": to_jsonable(dict(spec.per_channel)), "status": getattr(spec, "status", None),
+               "warnings": [str(w)[:300] for w in (getattr(spec, "warnings", None) or [])][:10]}
+        out.update(_history(spec))
+        return "ok", out
     except Exception as exc:  # noqa: BLE001 - reported as a warning, the comparison goes on
         return "error", " ".join(f"{type(exc).__name__}: {exc}".split())[:300]
+
+
+#: Rows of a model's convergence history kept per cable and phase (for the Figs. 8-10 panels).
+MAX_HISTORY_ROWS = 300
+
+
+def _history(spec) -> dict:
+    """The running estimates of the paper's six per-channel exponents (``history_t``, ``history``), decimated."""
+    import numpy as np
+
+    ht, h = getattr(spec, "history_t", None), getattr(spec, "history", None)
+    if ht is None or h is None:
+        return {}
+    ht, h = np.asarray(ht, dtype=float), np.asarray(h, dtype=float)
+    if h.ndim != 2 or h.shape[0] != ht.size or ht.size == 0:
+        return {}
+    keep = np.unique(np.linspace(0, ht.size - 1, min(ht.size, MAX_HISTORY_ROWS)).round().astype(int))
+    return {"history_t": to_jsonable(ht[keep].tolist()),
+            "history": to_jsonable(h[keep][:, :len(S.CHANNELS)].tolist())}
 
 
 def model_predictions(groups: Sequence[Group], baseline: str, options: Any = None, *,
@@ -710,6 +731,8 @@ def model_predictions(groups: Sequence[Group], baseline: str, options: Any = Non
             if p not in phs:
                 continue
             rec = {"per_channel": phs[p]["per_channel"], "status": phs[p].get("status")}
+            if phs[p].get("history_t") is not None:
+                rec["history_t"], rec["history"] = phs[p]["history_t"], phs[p]["history"]
             if lab != baseline and p in per.get(baseline, {}):
                 b = per[baseline][p]["per_channel"]
                 pct = {c: S.pct_change(rec["per_channel"].get(c), b.get(c), S.PCT_FLOOR) for c in S.CHANNELS}

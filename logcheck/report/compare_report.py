@@ -412,6 +412,22 @@ def build_report(data: dict) -> Report:
         r.table(["cable", "channel"] + list(data["phases"]), mrows,
                 caption="Model exponents (1/s) per phase and channel, (% change) against the baseline cable",
                 align=["l", "l"] + ["r"] * len(data["phases"]))
+        from . import figures
+
+        for ph in data["phases"]:
+            runs = [(g["label"], (mg.get(g["label"]) or {}).get(ph, {}).get("history_t"),
+                     (mg.get(g["label"]) or {}).get(ph, {}).get("history")) for g in groups]
+            runs = [run for run in runs if run[1] is not None and run[2] is not None]
+            if runs:
+                fig = figures.spectrum_convergence_multi(
+                    runs, [_SYMBOL.get(c, c) for c in data["channels"]],
+                    title=f"Model, {ph}: convergence of the per-channel exponents, every cable")
+                r.figure(fig, caption=f"{ph.capitalize()}: running estimates of the model's per-channel exponents "
+                                      "(1/s) against integration time (s), one line per cable (cf. Tang et al. 2024, "
+                                      "Figs. 8-10).")
+            else:
+                r.paragraph(f"{ph.capitalize()}: no convergence history (the model's predictions come from a cache "
+                            "written before histories were kept, or the model did not run).", style="small")
     else:
         r.paragraph(f"No model prediction: {model.get('reason') or 'not available'}.", style="note")
     for w in model.get("warnings") or []:
