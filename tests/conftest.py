@@ -45,6 +45,17 @@ def real_log(name: str) -> Path:
     return p
 
 
+def chromium_executable() -> str | None:
+    """A headless-capable Chromium on this machine (``.ci/run`` installs Debian's), or None."""
+    import shutil
+
+    for name in ("chromium", "chromium-browser", "google-chrome"):
+        p = shutil.which(name)
+        if p:
+            return p
+    return None
+
+
 @pytest.fixture
 def real_logs_dir() -> Path:
     if not REAL_LOGS.is_dir():

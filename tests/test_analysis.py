@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from conftest import chromium_executable
 
 from logcheck.analysis import (
     ALL_CHANNELS,
@@ -416,20 +417,10 @@ def test_report_can_be_rebuilt_from_results_json(report_dir, tmp_path):
     assert a == b  # figures are rendered deterministically from the JSON
 
 
-def _chromium():
-    import shutil
-
-    for name in ("chromium", "chromium-browser", "google-chrome"):
-        p = shutil.which(name)
-        if p:
-            return p
-    return None
-
-
 def test_report_renders_in_headless_chromium(report_dir, tmp_path):
     import subprocess
 
-    exe = _chromium()
+    exe = chromium_executable()
     if exe is None:
         pytest.skip("headless Chromium not installed (apt-get install chromium; .ci/run does it)")
     base = [exe, "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",

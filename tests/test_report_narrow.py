@@ -13,17 +13,10 @@ import subprocess
 from pathlib import Path
 
 import pytest
+from conftest import chromium_executable
 
 ROOT = Path(__file__).resolve().parents[1]
 ANALYSIS = ROOT / "reports" / "sim_d092_s1" / "results.json"
-
-
-def _chromium():
-    for name in ("chromium", "chromium-browser", "google-chrome"):
-        p = shutil.which(name)
-        if p:
-            return p
-    return None
 
 
 def _overflow(exe: str, page: Path, width: int, tmp: Path) -> tuple[int, int, str]:
@@ -50,7 +43,7 @@ def _overflow(exe: str, page: Path, width: int, tmp: Path) -> tuple[int, int, st
 
 @pytest.mark.parametrize("width", [390, 1280])
 def test_analysis_and_comparison_reports_do_not_overflow(tmp_path, width):
-    exe = _chromium()
+    exe = chromium_executable()
     if exe is None:
         pytest.skip("headless Chromium not installed (apt-get install chromium; .ci/run does it)")
     if not ANALYSIS.is_file():
