@@ -26,7 +26,8 @@ def _walk(reader, items, depth=0, out=None):
 def test_every_heading_is_a_bookmark_on_its_page(tmp_path):
     r = Report(title="t")
     r.heading("Summary")
-    r.paragraph("x " * 50)
+    for _ in range(12):  # more than a third of the page, so the next section starts a new one
+        r.paragraph("x " * 50)
     r.heading(HOSTILE, new_page=True)
     r.add(Heading("detail", level=3))
     for _ in range(120):

@@ -64,6 +64,9 @@ def _wrap(text: str, width_in: float, size_pt: float, bold: bool = False) -> lis
     return lines
 
 
+#: A heading that asks for a new page gets one only when the current page is fuller than this
+#: (otherwise the page would hold just the previous section's last lines).
+NEW_PAGE_MIN_FILL = 0.35
 #: Smallest type in the PDF (points): a table too wide at this size is split by columns.
 MIN_TABLE_PT = 7.0
 
@@ -92,6 +95,7 @@ class _Pager:
         self.report = report
         self.page_no = 0
         self.outline: list[tuple[int, str, int]] = []  # (level, heading, page) for the bookmarks
+        self.fills: list[float] = []  # share of each finished page's text area in use
         self.fig = None
         self.y = 0.0
         self.W, self.H = PAGE_SIZE_IN
@@ -102,6 +106,7 @@ class _Pager:
     def _finish(self) -> None:
         if self.fig is None:
             return
+        self.fills.append(self.filled())
         foot = plain(f"{self.report.title}  \u2014  page {self.page_no}", 160)
         self.fig.text(_MARGIN_X / self.W, 0.45 / self.H, foot, fontsize=7, color="#5b6573")
         self.pdf.savefig(self.fig)
@@ -116,6 +121,10 @@ class _Pager:
         FigureCanvasAgg(self.fig)
         self.page_no += 1
         self.y = _MARGIN_TOP
+
+    def filled(self) -> float:
+        """Share of the current page's text area used so far."""
+        return (self.y - _MARGIN_TOP) / (self.H - _MARGIN_TOP - _MARGIN_BOTTOM)
 
     def room(self) -> float:
         return self.H - _MARGIN_BOTTOM - self.y
@@ -166,8 +175,8 @@ class _Pager:
     def heading(self, b: Heading, following=None) -> None:
         level = min(max(int(b.level), 2), 4)
         size = _HEAD_SIZES[level]
-        if b.new_page and self.y > _MARGIN_TOP + 1e-6:
-            self.new_page()
+        if b.new_page and self.filled() > NEW_PAGE_MIN_FILL:
+            self.new_page()  # a section starts a page, unless the page so far holds only a spill-over
         lines = _wrap(b.text, self.col_w, size, True)
         lh = 1.3 * size / 72
         keep = 1.1
@@ -430,8 +439,11 @@ class _Pager:
             raise TypeError(f"unknown report block {type(b).__name__}")
 
 
-def render_pdf(report: Report, path) -> int:
-    """Lay ``report`` out on A4 pages and write it to ``path``; return the page count."""
+def render_pdf(report: Report, path, fills: list | None = None) -> int:
+    """Lay ``report`` out on A4 pages and write it to ``path``; return the page count.
+
+    ``fills``, when given, receives the share of each page's text area in use.
+    """
     import matplotlib
     from matplotlib.backends.backend_pdf import PdfPages
 
@@ -453,4 +465,6 @@ def render_pdf(report: Report, path) -> int:
     from .pdf_outline import add_outline
 
     add_outline(path, pager.outline)
+    if fills is not None:
+        fills.extend(pager.fills)
     return n
