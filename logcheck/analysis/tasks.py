@@ -203,6 +203,12 @@ def _run_all(lle_tasks, model_tasks, jobs: int, progress, total, local_tasks=(),
 
     from .._parallel import process_pool
 
+    if callable(local_tasks):
+        # The local stage runs here while the workers work: load its compiled neighbour search first, so
+        # that the workers inherit it and a Ctrl-C never lands inside that import (an import interrupted
+        # there made the interpreter exit by SIGINT after the clean exit 130).
+        import scipy.spatial  # noqa: F401
+
     chunks: dict[str, dict] = {}  # deferred estimates waiting for their surrogate chunks
     with process_pool(jobs if splittable or callable(local_tasks) else min(jobs, total),
                       initializer=_worker_init) as pool:

@@ -8,6 +8,7 @@ the command line shows the traceback).
 from __future__ import annotations
 
 import importlib
+import os
 import sys
 
 from .app import app
@@ -148,4 +149,12 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def run() -> None:  # pragma: no cover - thin wrapper for ``python -m logcheck``
-    sys.exit(main())
+    code = main()
+    if code == 130:
+        # A Ctrl-C that interrupted an import can leave CPython's "unhandled KeyboardInterrupt" mark set
+        # although it was handled here, and the interpreter would then end itself by SIGINT instead of
+        # the documented 130; the run is over (children ended, outputs atomic), so leave directly.
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(130)
+    sys.exit(code)
