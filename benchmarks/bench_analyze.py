@@ -22,6 +22,11 @@ Measured (2-core shared VM, 2026-12-13, the default simulated log: takeoff, one
 and 18.5 s serially, ratio 0.69; before the neighbour-search, IAAFT,
 surrogate-chunking and parallel-figure changes 16.8 s and 22.4 s (ratio 0.75).
 See ``docs/analysis.md`` (Performance) for the table.
+
+2026-12-17, after the pooled local-stability estimates (36 cells, two surrogate nulls each),
+``--jobs 2 --compare-with <worktree of 18bf034>``: 52.4 s against 21.1 s (ratio 2.48) before the
+speed work of that day, 32.6-34.9 s against 18.3-21.1 s (1.69-1.83) after it, 40.0 s against
+21.8 s (1.84) with the richer report on a loaded machine; the issue's target is 1.5.
 """
 
 from __future__ import annotations
