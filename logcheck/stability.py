@@ -101,8 +101,8 @@ def collect_segments(channels: dict, flights, phases=ANALYSED_PHASES, names=ALL_
     return out
 
 
-def uniform_segments(sset: SegmentSet, choice, method: str) -> tuple[list, list, list[str]]:
-    """The usable segments of ``sset`` resampled to ``choice.dt`` and preprocessed.
+def uniform_segments(sset: SegmentSet, dt: float, method: str) -> tuple[list, list, list[str]]:
+    """The usable segments of ``sset`` resampled to ``dt`` (s) and preprocessed.
 
     Returns ``(arrays, keys, notes)``: ``keys[i] = (flight, phase index)``; notes
     say which segments could not be resampled and why.
@@ -112,7 +112,7 @@ def uniform_segments(sset: SegmentSet, choice, method: str) -> tuple[list, list,
     arrays, keys, notes = [], [], []
     for fi, pj, s in sset.usable:
         try:
-            y, _ = s.uniform(choice.dt, method)
+            y, _ = s.uniform(dt, method)
         except ValueError as exc:
             notes.append(f"flight {fi}, phase {pj}: {exc}")
             continue
@@ -151,21 +151,14 @@ def choose_estimators(segsets: dict, preprocessing: dict, config: dict | None = 
         if dt is None:
             out[key] = (None, False)
             continue
-        probe = EstimatorChoice(dt=dt, lag=1, m=2, theiler=0, period_s=dt * 4, horizon_s=(0, 2 * dt),
-                                horizon_l=(2 * dt, 4 * dt))
-        arrays, _, _ = uniform_segments(sset, probe, preprocessing[key[1]])
+        arrays, _, _ = uniform_segments(sset, dt, preprocessing[key[1]])
+        factor = decimation_factor(arrays) if arrays else 1
+        if factor > 1:
+            dt = dt * factor
+            arrays, _, _ = uniform_segments(sset, dt, preprocessing[key[1]])
         if not arrays:
             out[key] = (None, False)
             continue
-        factor = decimation_factor(arrays)
-        if factor > 1:
-            dt = dt * factor
-            probe = dataclasses.replace(probe, dt=dt, horizon_s=(0, 2 * dt), horizon_l=(2 * dt, 4 * dt),
-                                        period_s=4 * dt)
-            arrays, _, _ = uniform_segments(sset, probe, preprocessing[key[1]])
-            if not arrays:
-                out[key] = (None, False)
-                continue
         out[key] = (choose_parameters(arrays, dt, min_reference_points=floor, chosen_from=chosen_from), False)
     return out
 
@@ -212,7 +205,7 @@ def local_tasks(segsets: dict, choices: dict, preprocessing: dict, *, seed_for, 
         plan[key] = entry
         if choice is None:
             continue
-        arrays, keys, notes = uniform_segments(sset, choice, preprocessing[ch])
+        arrays, keys, notes = uniform_segments(sset, choice.dt, preprocessing[ch])
         entry["notes"] = notes
         if not arrays:
             continue
@@ -385,7 +378,7 @@ def group_tasks(group_paths: dict, kept: dict, config: dict, preprocessing: dict
                 got = (kept.get(str(path)) or {}).get((phase, ch))
                 if got is not None:
                     sset.items.extend(got.items)
-            arrays, _, _ = uniform_segments(sset, choice, preprocessing[ch])
+            arrays, _, _ = uniform_segments(sset, choice.dt, preprocessing[ch])
             if not arrays:
                 continue
             key = f"group/{label}/{phase}/{ch}"

@@ -92,7 +92,9 @@ class AnalysisResult:
                        for k, v in self._summary_lines())
         pooled = self.data.get("pooled") or {}
         grid = ""
-        chans = [c for c in ("x", "y", "z", "roll", "pitch", "yaw", "vx", "vy", "vz", "p", "q", "r")
+        from ..vocabulary import ALL_CHANNELS
+
+        chans = [c for c in ALL_CHANNELS
                  if any(c in (pooled.get(ph) or {}) for ph in pooled)]
         if pooled and chans:
             head = "".join(f"<th>{html.escape(c)}</th>" for c in chans)

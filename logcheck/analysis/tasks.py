@@ -175,14 +175,17 @@ def _run_all(lle_tasks, model_tasks, jobs: int, progress, total, local_tasks=(),
     results: dict[str, dict] = {}
     times: dict[str, float] = {}
     done = 0
-    model_tasks = [(run_model_task, tuple(mt)) for mt in model_tasks] + list(other_tasks)
+    # the other tasks (the longest) first, then the model's; each as (function, args)
+    model_tasks = list(other_tasks) + [(run_model_task, tuple(mt)) for mt in model_tasks]
     splittable = any(len(t[1]) >= SPLIT_MIN_SAMPLES for t in lle_tasks)
-    if callable(local_tasks) and (jobs <= 1 or not (lle_tasks or model_tasks)):
+    # the local tasks are made while the pool runs the others, when there is a pool and something to run
+    deferred = callable(local_tasks) and jobs > 1 and bool(lle_tasks or model_tasks)
+    if callable(local_tasks) and not deferred:
         local_tasks = local_tasks()
         total += len(local_tasks)
-    if not callable(local_tasks):
+    if not deferred:
         _tick(progress, "estimate", 0, total)
-    if jobs <= 1 or (total <= 1 and not splittable and not callable(local_tasks)):
+    if jobs <= 1 or (total <= 1 and not splittable and not deferred):
         for fn, args in model_tasks:
             key, out, sec = fn(*args)
             results[key], times[key] = out, sec
@@ -203,23 +206,23 @@ def _run_all(lle_tasks, model_tasks, jobs: int, progress, total, local_tasks=(),
 
     from .._parallel import process_pool
 
-    if callable(local_tasks):
+    if deferred:
         # The local stage runs here while the workers work: load its compiled neighbour search first, so
         # that the workers inherit it and a Ctrl-C never lands inside that import (an import interrupted
         # there made the interpreter exit by SIGINT after the clean exit 130).
         import scipy.spatial  # noqa: F401
 
     chunks: dict[str, dict] = {}  # deferred estimates waiting for their surrogate chunks
-    with process_pool(jobs if splittable or callable(local_tasks) else min(jobs, total),
+    with process_pool(jobs if splittable or deferred else min(jobs, total),
                       initializer=_worker_init) as pool:
         # Longest tasks first (model spectra, then the longest series), so the pool's tail is short.
         # The surrogates of long series run as separate chunks (submitted when the estimate
         # itself is done), so a few long series do not leave workers idle at the end.
         # Results are keyed and each surrogate has its own seed, so the order changes nothing.
-        futs = {pool.submit(fn, *args): "model" for fn, args in reversed(model_tasks)}
+        futs = {pool.submit(fn, *args): "model" for fn, args in model_tasks}
         for key, x, dt, kw in sorted(lle_tasks, key=lambda t: -len(t[1])):
             futs[pool.submit(run_lle_task, key, x, dt, kw, len(x) >= SPLIT_MIN_SAMPLES)] = "lle"
-        if callable(local_tasks):
+        if deferred:
             local_tasks = local_tasks()
             total += len(local_tasks)
             _tick(progress, "estimate", 0, total)

@@ -8,7 +8,7 @@ from typing import Optional
 import typer
 
 from ._checks import check_input_file, check_output_file
-from .app import app, emit_warnings, print_json, quiet_option, with_schema
+from .app import app, emit_warnings, print_json, quiet_option
 
 
 @app.command("simulate")

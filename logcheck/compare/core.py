@@ -654,7 +654,9 @@ def _history(spec) -> dict:
     ht, h = np.asarray(ht, dtype=float), np.asarray(h, dtype=float)
     if h.ndim != 2 or h.shape[0] != ht.size or ht.size == 0:
         return {}
-    keep = np.unique(np.linspace(0, ht.size - 1, min(ht.size, MAX_HISTORY_ROWS)).round().astype(int))
+    from ..analysis.result import _decimate
+
+    keep = _decimate(ht.size, MAX_HISTORY_ROWS)
     return {"history_t": to_jsonable(ht[keep].tolist()),
             "history": to_jsonable(h[keep][:, :len(S.CHANNELS)].tolist())}
 

@@ -48,11 +48,8 @@ import numpy as np
 
 # The neighbour search and the line fits live in sibling modules; they are
 # re-exported here, where callers have always found them.
-from .fit import LinearFit, _first_turning_point, _ols, fit_fixed, fit_linear_region, initial_rise  # noqa: F401
-from .neighbors import (  # noqa: F401
-    _COST_A, _COST_B, _COST_TIME_TREE, _PROBE_K, _PROBE_N, _nn_time_tree, _pair_dist, _plan_k, _query_valid,
-    nearest_neighbors,
-)
+from .fit import LinearFit, _first_turning_point, fit_fixed, fit_linear_region, initial_rise  # noqa: F401
+from .neighbors import _plan_k, nearest_neighbors  # noqa: F401
 
 __all__ = [
     "nearest_neighbors",

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 from typing import Any
 
+from . import fmt_num as _num
+
 __all__ = ["spectrum_section", "compare_spectrum_section", "READING"]
 
 #: Exponents shown per phase: the log's state has 12, the model's closed loop 23.
@@ -28,12 +30,6 @@ READING = (
     "This is the like-for-like comparison of flight and model; the per-channel exponents elsewhere in the "
     "report follow the paper's per-channel convention and are not the same quantity."
 )
-
-
-def _num(v, digits: int = 3) -> str:
-    from . import fmt_num
-
-    return fmt_num(v, digits)
 
 
 def spectrum_section(r, d: dict, figures: Any) -> None:
