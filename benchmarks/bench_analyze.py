@@ -3,7 +3,7 @@
 Usage::
 
     .venv/bin/python benchmarks/bench_analyze.py [--jobs N] [--baseline serial|none] [--log FILE]
-        [--compare-with CHECKOUT]
+        [--compare-with CHECKOUT [--repeat N]]
 
 1. Simulates (once, cached in a temporary folder) a 10-minute tethered flight:
    ``logcheck simulate --density 0.92`` with a mission of a 12 m hover for 540 s
@@ -27,6 +27,10 @@ See ``docs/analysis.md`` (Performance) for the table.
 ``--jobs 2 --compare-with <worktree of 18bf034>``: 52.4 s against 21.1 s (ratio 2.48) before the
 speed work of that day, 32.6-34.9 s against 18.3-21.1 s (1.69-1.83) after it, 40.0 s against
 21.8 s (1.84) with the richer report on a loaded machine; the issue's target is 1.5.
+After the decision-preserving sequential stop, the figures drawn while the PDF is laid out,
+numbers kept in PDF table cells and no ``scipy.ndimage`` in the workers, ``--repeat 3``
+(alternating fresh processes): 26.0-27.9 s against 17.9-20.0 s, median pair ratio 1.45,
+fastest-run ratio 1.46.  Single runs scatter by 10-15 % here (1.48-1.88 for the same code).
 """
 
 from __future__ import annotations
@@ -152,6 +156,21 @@ def _run_other(checkout: Path, log: Path, jobs: int) -> float:
     return float(out.stdout.strip().splitlines()[-1])
 
 
+def _repeat(here: Path, other: Path, log: Path, jobs: int, n: int) -> None:
+    """Alternate fresh-process runs of this checkout and ``other``; print the robust ratios."""
+    import statistics
+
+    mine, theirs = [], []
+    for i in range(n):
+        mine.append(_run_other(here, log, jobs))
+        theirs.append(_run_other(other, log, jobs))
+        print(f"  pair {i + 1}: this checkout {mine[-1]:.1f} s, baseline {theirs[-1]:.1f} s, "
+              f"ratio {mine[-1] / theirs[-1]:.2f}")
+    pairs = [a / b for a, b in zip(mine, theirs)]
+    print(f"ratio of the fastest runs ({n} each, fresh processes): {min(mine) / min(theirs):.2f} "
+          f"({min(mine):.1f} s / {min(theirs):.1f} s); median of the pairs {statistics.median(pairs):.2f}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
@@ -160,6 +179,10 @@ def main() -> None:
     ap.add_argument("--compare-with", type=Path, default=None, metavar="CHECKOUT",
                     help="also time the same analysis with another logcheck checkout (e.g. a git worktree of an "
                          "earlier commit), in a child process, in this run, and print the ratio")
+    ap.add_argument("--repeat", type=int, default=1, metavar="N",
+                    help="with --compare-with: also time both checkouts N times more, alternating, each in a "
+                         "fresh process, and print the ratio of the fastest runs and the median of the pairs "
+                         "(a shared machine's speed drifts by 10-15 %% between runs)")
     args = ap.parse_args()
     print(f"cpus: {os.cpu_count()}, load average: {', '.join(f'{x:.1f}' for x in os.getloadavg())}")
     with tempfile.TemporaryDirectory(prefix="bench_analyze_") as tmp:
@@ -172,6 +195,8 @@ def main() -> None:
             other = _run_other(args.compare_with, log, args.jobs)
             print(f"\nbaseline: {args.compare_with} (same log, --jobs {args.jobs}): total {other:.1f} s wall")
             print(f"ratio this checkout / baseline checkout: {r['total'] / other:.2f}")
+            if args.repeat > 1:
+                _repeat(Path(__file__).resolve().parents[1], args.compare_with, log, args.jobs, args.repeat)
         if args.baseline == "serial" and args.jobs != 1:
             b = run(log, 1, tmp / "report1")
             report("baseline: logcheck analyze --jobs 1 (serial, same run)", b)

@@ -24,7 +24,7 @@ to 5,000 samples, 39 up to 20,000, 19 beyond, so p can go down to 0.01 where the
 data are small enough for that to be cheap; at most 19 for the per-flight cells,
 none for a phase that is one of several of its type in a flight (its own entry
 has lambda_S and its interval; significance is judged on the pooled cells).  Each null is a sequential test (Besag & Clifford 1991) that
-stops once 5 surrogates reach the data's lambda_S.
+stops once 3 surrogates reach the data's lambda_S (5 of 99: no decision at 0.05 changes).
 """
 
 from __future__ import annotations

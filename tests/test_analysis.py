@@ -309,9 +309,26 @@ def test_surrogates_split_over_workers_give_identical_results(monkeypatch):
     assert a["flights"] == res.to_dict()["flights"]
     hover = res.phase(0, "hover")
     tested = [c for c in hover["channels"].values() if c.get("surrogate_p") is not None]
-    assert tested and all(len(c["surrogate_lambdas"]) == 5 for c in tested)
+    assert tested
+    for c in tested:  # every draw the sequential test made is there: all 5, or up to the 3rd at or above the data
+        prm = c["parameters"]
+        lams = c["surrogate_lambdas"]
+        assert len(lams) == prm["surrogate_n_drawn"] <= 5
+        hits = sum(v >= prm["surrogate_lambda_data"] for v in lams)
+        assert len(lams) == 5 or hits == prm["surrogate_sequential_stop"] == 3
     # every task key has its time, chunks included
     assert all(t > 0 for t in res.timings["tasks_cpu_s"].values())
+
+
+def test_report_files_are_the_same_whether_figures_are_drawn_while_the_pdf_is_laid_out(tmp_path):
+    # jobs=2: the figures are drawn in a pool while the PDF reads them one by one; jobs=1: in this process
+    fl = synthetic_flight(hover_s=60.0)
+    d = analyze_flight(fl, AnalysisOptions(cable_density_g_cm3=0.92, model=False, **FAST)).to_dict()
+    write_report(d, tmp_path / "one", ("html", "pdf"), jobs=1)
+    write_report(d, tmp_path / "two", ("html", "pdf"), jobs=2)
+    for name in ("index.html", "report.pdf"):
+        assert (tmp_path / "one" / name).read_bytes() == (tmp_path / "two" / name).read_bytes(), name
+    assert (tmp_path / "one" / "index.html").read_text().count("data:image/png;base64,") >= 4
 
 
 def test_report_figures_rendered_in_parallel_are_identical():

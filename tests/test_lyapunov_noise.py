@@ -101,3 +101,19 @@ def test_noisy_flow_still_passes_the_surrogate_test():
     y = C.add_noise(st[:, 0], 0.05, seed=9)
     e = estimate_lle(y, dt, n_boot=0, sensitivity=False, seed=0)
     assert e.ok and e.surrogate_significant
+
+
+def test_the_noise_smoothing_matches_scipys_gaussian_filter_with_edges_held():
+    from scipy.ndimage import gaussian_filter1d
+
+    from logcheck.lyapunov.estimate import gaussian_smooth
+
+    rng = np.random.default_rng(7)
+    for n in (1, 5, 40, 3001):
+        x = rng.standard_normal(n).cumsum()
+        for sigma in (0.4, 1.0, 4.7, 12.0, 60.0):  # 60: a kernel far longer than the short series
+            got = gaussian_smooth(x, sigma)
+            want = gaussian_filter1d(x, sigma, mode="nearest")
+            assert got.shape == x.shape
+            np.testing.assert_allclose(got, want, rtol=0, atol=1e-12 * max(1.0, np.abs(x).max()))
+    assert np.array_equal(gaussian_smooth(np.arange(4.0), 0.0), np.arange(4.0))

@@ -184,21 +184,38 @@ def test_table_max_rows_is_stated():
     assert "Showing the first 10 of 50 rows." in html
 
 
-def test_pdf_turns_a_squeezed_text_column_into_numbered_notes(tmp_path):
-    pypdf = pytest.importorskip("pypdf")
+def _squeezed_table(n_short: int):
     long_reason = "phase too short for x: 241 samples at the native 10 Hz (the estimator needs at least 500)"
     cols = ["channel", "preprocessing", "n", "dt (s)", "lambda (1/s)", "95% CI", "surrogate p", "R2", "m / lag",
-            "fit (s)", "sens.", "reason / note"]
+            "fit (s)", "sens."][:n_short] + ["reason / note"]
     rows = [[f"ch{i}", "unwrap+detrend", "1201", "0.020", "no estimate", "[2.14, 3.02]", "0.125", "0.999", "6 / 36",
-             "0.040-0.180", "13%", long_reason if i % 2 else "another reason"] for i in range(6)]
+             "0.040-0.180", "13%"][:n_short] + [long_reason if i % 2 else "another reason"] for i in range(6)]
     r = Report("notes")
     r.table(cols, rows)
+    return r, long_reason
+
+
+def test_pdf_turns_a_squeezed_text_column_into_numbered_notes_when_the_table_then_fits(tmp_path):
+    pypdf = pytest.importorskip("pypdf")
+    r, long_reason = _squeezed_table(9)
     out = tmp_path / "n.pdf"
     render_pdf(r, out)
     text = pypdf.PdfReader(str(out)).pages[0].extract_text()
     assert "[1] another reason" in text  # numbered in order of first appearance
     assert "[2] " + long_reason in text.replace("\n", " ")
-    assert "unwrap+detrend" in text and "no estimate" in text  # short cells are never wrapped
+    assert "unwrap+detrend" in text and "no estimate" in text and "[2.14, 3.02]" in text  # never wrapped
     assert text.count(long_reason[:30]) == 1  # each distinct note once
-    # The HTML keeps the text in the table itself.
+    assert text.count("ch3") == 1  # one table, not split
+
+
+def test_pdf_keeps_a_text_column_in_the_table_when_the_table_is_split_anyway(tmp_path):
+    pypdf = pytest.importorskip("pypdf")
+    r, long_reason = _squeezed_table(11)
+    out = tmp_path / "n.pdf"
+    render_pdf(r, out)
+    text = pypdf.PdfReader(str(out)).pages[0].extract_text()
+    assert "[1]" not in text  # no notes: the part holding the reasons has room for them
+    assert text.count(long_reason[:30]) == 3 and text.count("another reason") == 3
+    assert text.count("ch3") == 2  # the key column repeated in both parts
+    assert "[2.14, 3.02]" in text and "0.040-0.180" in text
     assert render_html(r).count(long_reason) == 3

@@ -80,7 +80,7 @@ def _finish_deferred(est, plan, lams) -> dict:
 SPLIT_MIN_SAMPLES = 2000
 
 
-SURROGATE_CHUNK = 5
+SURROGATE_CHUNK = 4
 
 
 #: Bootstrap resamples of the measured state-space spectrum in ``analyze --spectrum``.

@@ -58,6 +58,11 @@ __all__ = [
 #: series use their leading part (AMI, mean period) or a strided subset of
 #: reference points (Cao); the statistics converge long before this.
 SELECTION_MAX_N = 200_000
+#: Reference vectors of Cao's statistics (evenly spaced; every vector is a candidate neighbour).
+#: E1 is a mean distance ratio, so 1,000 references settle it: on the benchmark log's nine per-phase
+#: series (5,400-27,000 samples) 1,000 and 2,000 chose the same dimension everywhere, and the
+#: reference systems (logistic, Henon, Lorenz) keep theirs.
+CAO_REFERENCE_POINTS = 1_000
 
 
 def _as_1d(x) -> np.ndarray:
@@ -249,7 +254,7 @@ def theiler_window(x, minimum: int = 2) -> int:
     return int(max(minimum, math.ceil(mp)))
 
 
-def cao_e1e2(x, lag: int, max_dim: int = 10, theiler: int = 0, n_ref: int = 2000, seed: int = 0, workers: int = -1,
+def cao_e1e2(x, lag: int, max_dim: int = 10, theiler: int = 0, n_ref: int = CAO_REFERENCE_POINTS, seed: int = 0, workers: int = -1,
              stop_at: float | None = None):
     """Cao's averaged false-neighbour statistics.
 
@@ -319,7 +324,7 @@ def auto_dimension(
     theiler: int = 0,
     threshold: float = 0.9,
     min_dim: int = 2,
-    n_ref: int = 2000,
+    n_ref: int = CAO_REFERENCE_POINTS,
     workers: int = -1,
 ) -> tuple[int, dict]:
     """Embedding dimension from Cao's E1 statistic.

@@ -190,10 +190,28 @@ def _residual_noise_var(params: dict, raw, width: float) -> float:
     return v
 
 
-def _smooth(x, width: float):
-    from scipy.ndimage import gaussian_filter1d
+def gaussian_smooth(x, sigma: float, truncate: float = 4.0) -> np.ndarray:
+    """Gaussian smoothing of a series with edge values held (``scipy.ndimage.gaussian_filter1d``
+    with ``mode="nearest"``), in numpy alone.
 
-    y = gaussian_filter1d(np.asarray(x, dtype=np.float64), float(width), mode="nearest")
+    The kernel is ``exp(-k**2 / (2 sigma**2))`` for ``|k| <= int(truncate * sigma + 0.5)``,
+    normalised to sum 1.  It matches scipy to 1e-12 (``tests/test_lyapunov_noise.py``) and spares
+    each worker process the 0.7 s import of ``scipy.ndimage``.
+    """
+    a = np.asarray(x, dtype=np.float64)
+    sigma = float(sigma)
+    if a.size == 0 or not sigma > 0:
+        return a.copy()
+    r = int(truncate * sigma + 0.5)
+    k = np.arange(-r, r + 1, dtype=np.float64)
+    w = np.exp(-0.5 * (k / sigma) ** 2)
+    w /= w.sum()
+    padded = np.concatenate([np.full(r, a[0]), a, np.full(r, a[-1])])
+    return np.convolve(padded, w, mode="valid")
+
+
+def _smooth(x, width: float):
+    y = gaussian_smooth(x, float(width))
     return y - y.mean()
 
 
@@ -327,10 +345,12 @@ def estimate_lle(
         (:data:`SENSITIVITY_MAX_REF`; None = as the estimate).
     surrogate_stop_after : int or None
         Sequential surrogate test (Besag & Clifford 1991): stop drawing once this
-        many surrogates reach the data's exponent, with ``p = stop_after / draws``
-        (:data:`SURROGATE_STOP_AFTER`); None draws all ``n_surrogates`` and gives
-        ``p = (1 + #reaching) / (n + 1)``.  A stopped test has ``p >= stop_after /
-        n_surrogates``, so it never stops a test that could still reach 0.05.
+        many surrogates reach the data's exponent (:data:`SURROGATE_STOP_AFTER`, 3),
+        or more where the test could otherwise still reach 0.05 (5 for 99 surrogates;
+        :func:`~logcheck.lyapunov.surrogate_test.sequential_stop`), with
+        ``p = stop / draws``; None draws all ``n_surrogates`` and gives
+        ``p = (1 + #reaching) / (n + 1)``.  A stopped test has ``p > 0.05``, so every
+        decision at 0.05 is the full test's.
         The data's statistic for the test is recomputed with the *same*
         reference points, so data and surrogates stay exchangeable under the
         null hypothesis; see :data:`SURROGATE_MAX_REF`.

@@ -135,11 +135,15 @@ def _plan_k(rank: np.ndarray, kmax: int) -> list[int]:
     ``k``).  A schedule ``[k1, k2]`` queries every point with ``k1``, the points
     still unresolved with ``k2``, and sends the rest to the time-halving search.
     """
-    r = np.asarray(rank, dtype=np.float64)
+    r = np.sort(np.asarray(rank, dtype=np.float64))
     grid = [k for k in (1, 2, 4, 8, 12, 16, 24, 32, 48, 64, 96, 128) if k <= kmax] or [max(1, kmax)]
+    # share of the probe whose first valid neighbour lies beyond k, for every k the schedule may use
+    ks = sorted(set(grid) | {_PROBE_K})
+    shares = (r.size - np.searchsorted(r, ks, side="right")) / r.size if r.size else np.ones(len(ks))
+    share = dict(zip(ks, (float(v) for v in shares)))
 
     def tail(k):
-        return float(np.mean(r > k)) if r.size else 1.0
+        return share[k]
 
     best = None
     for i, k1 in enumerate(grid):

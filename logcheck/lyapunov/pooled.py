@@ -93,10 +93,9 @@ SURROGATE_REFERENCE_POINTS = 1_500
 #: relative amplitude-spectrum error is 2.68e-3 after 10 iterations, 2.67e-3 after 20 or 50
 #: (the rank-order step keeps the amplitudes exact), at 60 % of the cost of 20.
 IAAFT_ITERATIONS = 10
-#: Reference points of Cao's E1 when the dimension is chosen (a mean ratio: 1,000 suffice).
-CAO_REFERENCE_POINTS = 1_000
-#: Sequential surrogate test: a null stops once this many surrogates reach the data.
-SEQUENTIAL_STOP = 5
+#: Sequential surrogate test: a null stops once this many surrogates reach the data, or more
+#: where the test could still reach 0.05 (5 of 99; :func:`.surrogate_test.sequential_stop`).
+SEQUENTIAL_STOP = 3
 #: Long horizon in characteristic times (start, end).
 LONG_HORIZON_PERIODS = (2.0, 5.0)
 
@@ -259,7 +258,7 @@ def choose_parameters(segments: Sequence, dt: float, *, m: int | None = None, la
     * Theiler window: ``ceil(T)``, at most a quarter of the median segment;
     * horizons: short ``[0, T]``, long ``[2 T, 5 T]`` (seconds).
     """
-    from .embedding import auto_dimension
+    from .embedding import CAO_REFERENCE_POINTS, auto_dimension
 
     segs = _segments(segments)
     if not segs:
@@ -728,11 +727,14 @@ def estimate_local_stability(segments: Sequence, choice: EstimatorChoice, *, n_b
         each is ``(1 + #{lambda_S(surrogate) >= lambda_S}) / (n + 1)``; ``surrogate_p``
         is the larger of the two (the estimate must beat both nulls).
     stop_after : int, optional
-        Sequential test: stop a null once this many surrogates reach ``lambda_S``
-        (``p = stop_after / draws``), so clearly non-significant cells cost a few
-        surrogates instead of ``n_surrogates``; None draws them all.
+        Sequential test: stop a null once this many surrogates reach ``lambda_S``, or once
+        the null can no longer be rejected at 0.05 if that takes more
+        (:func:`~logcheck.lyapunov.surrogate_test.sequential_stop`; ``p = stop / draws``), so
+        clearly non-significant cells cost a few surrogates instead of ``n_surrogates`` and
+        no decision at 0.05 changes; None draws them all.
     """
     from .rosenstein import fit_linear_region
+    from .surrogate_test import sequential_stop
 
     rng = np.random.default_rng(seed)
     segs = _segments(segments)
@@ -785,7 +787,8 @@ def estimate_local_stability(segments: Sequence, choice: EstimatorChoice, *, n_b
         fits = [fit_ar(a) if "ar" in surrogate_kinds else None for a in segs]
         for kind in surrogate_kinds:
             vals, p = _sequential_test(lambda: _surrogate_lambda_s(segs, choice, kind, rng, workers, min_pairs, fits),
-                                       out.lambda_s, n_surrogates, stop_after)
+                                       out.lambda_s, n_surrogates,
+                                       sequential_stop(n_surrogates, stop_after) if stop_after else None)
             if vals.size == 0:
                 continue
             ps[kind] = p

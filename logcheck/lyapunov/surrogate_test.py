@@ -20,7 +20,7 @@ import numpy as np
 from . import rosenstein as _ros
 from .result import LyapunovEstimate
 
-__all__ = ["SURROGATE_MAX_REF", "SURROGATE_STOP_AFTER", "SurrogatePlan", "plan_surrogate_test",
+__all__ = ["SURROGATE_MAX_REF", "SURROGATE_STOP_AFTER", "sequential_stop", "SurrogatePlan", "plan_surrogate_test",
            "surrogate_exponents", "finish_surrogate_test"]
 
 #: Default cap on reference points for each surrogate (and the data's test
@@ -28,10 +28,26 @@ __all__ = ["SURROGATE_MAX_REF", "SURROGATE_STOP_AFTER", "SurrogatePlan", "plan_s
 #: signal's, so a few thousand reference points decide the test; this keeps
 #: 19 surrogates at about the cost of four full estimates.
 SURROGATE_MAX_REF = 4_000
-#: Sequential surrogate test: stop once this many surrogates reach the data.  A
-#: non-significant exponent (the usual case on flight data) then costs about ten
-#: surrogates instead of 19; a significant one is unaffected.
-SURROGATE_STOP_AFTER = 5
+#: Sequential surrogate test (Besag & Clifford 1991): a test stops once this many surrogates
+#: reach the data, or once the test can no longer be significant at level 0.05 if that
+#: takes more (:func:`sequential_stop`).  A non-significant exponent (the usual case on
+#: flight data) then costs about seven surrogates instead of 19; a significant one is
+#: unaffected, and so is every decision at 0.05.
+SURROGATE_STOP_AFTER = 3
+#: The level at which the sequential test keeps the decision of the full test.
+SEQUENTIAL_ALPHA = 0.05
+
+
+def sequential_stop(n: int, at_least: int | None = SURROGATE_STOP_AFTER, alpha: float = SEQUENTIAL_ALPHA) -> int:
+    """Surrogates reaching the data after which a test of ``n`` surrogates stops.
+
+    The full test rejects when ``(1 + c) / (n + 1) <= alpha``, i.e. while ``c`` stays below
+    ``floor(alpha (n + 1))``; stopping at that count or later never changes a decision at
+    ``alpha`` (19 or 39 surrogates: 1 or 2; 99: 5).  ``at_least`` more keep the stopped
+    ``p = stop / draws`` a usable number rather than a single draw's verdict.
+    """
+    need = max(1, int(math.floor(alpha * (int(n) + 1) + 1e-9)))
+    return max(need, int(at_least or 0))
 
 
 @dataclass
@@ -183,7 +199,7 @@ def plan_surrogate_test(est: LyapunovEstimate, curve, fit, src, *, states: bool,
         m=int(m), theiler=int(theiler), horizon=int(fit_h), ref_stride=int(t_stride), fit_start=int(fit.start),
         fit_end=int(fit.end), dt=dt, dtype=str(dtype), workers=int(workers), lambda_data=float(lam_data),
         warn_pos=len(est.warnings), noise_d2=float(noise_d2),
-        stop_after=int(stop_after) if stop_after else None,
+        stop_after=sequential_stop(n_surrogates, stop_after) if stop_after else None,
     )
     est.surrogate_plan = plan
     return plan

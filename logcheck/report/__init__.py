@@ -291,16 +291,18 @@ def write_report_dir(
     outdir = Path(outdir)
     written: list[str] = []
     with atomic_output_dir(outdir, force=force) as tmp:
-        if "html" in formats and report is not None:
-            from .html import render_html
-
-            (tmp / "index.html").write_text(render_html(report), encoding="utf-8")
-            written.append("index.html")
+        # The PDF first: its figures may still be drawing in worker processes, and the PDF
+        # reads them one at a time in document order, while the HTML needs them all at once.
         if "pdf" in formats and report is not None:
             from .pdf import render_pdf
 
             render_pdf(report, tmp / "report.pdf")
-            written.append("report.pdf")
+        if "html" in formats and report is not None:
+            from .html import render_html
+
+            (tmp / "index.html").write_text(render_html(report), encoding="utf-8")
+        written.extend(n for f, n in (("html", "index.html"), ("pdf", "report.pdf"))
+                       if f in formats and report is not None)
         for name, data in (extra_files or {}).items():
             if Path(name).name != name or name in ("", ".", ".."):
                 raise ValueError(f"extra file name must be a plain name: {name!r}")

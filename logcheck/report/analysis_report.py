@@ -6,6 +6,7 @@ figures are drawn in worker processes (:func:`_render_pending`).
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -17,6 +18,7 @@ from ..analysis.result import AnalysisResult, _finite_float
 from ..analysis.tasks import _tick
 from ..series import HOLD_FRACTION
 from ..vocabulary import ALL_CHANNELS, ANALYSED_PHASES, CHANNELS
+from . import FigureBlock
 
 
 def build_report(result: AnalysisResult | dict, jobs: int | None = None):
@@ -43,12 +45,23 @@ def write_report(result: AnalysisResult | dict, outdir, formats=("html", "pdf", 
 
     d = result.to_dict() if isinstance(result, AnalysisResult) else result
     _tick(progress, "report", 0, 1)
-    report = build_report(d, jobs=jobs) if ("html" in formats or "pdf" in formats) else None
     extra: dict[str, bytes | str] = {}
     if "json" in formats:
         extra["results.json"] = dumps(d) + "\n"
         extra.update(analysis_csv_files(d))
-    paths = write_report_dir(outdir, report, formats, extra, force=force)
+    with contextlib.ExitStack() as stack:
+        report = pool = None
+        if "html" in formats or "pdf" in formats:
+            jobs = _resolve_jobs(jobs)
+            if jobs > 1:
+                # The figures are drawn in the pool while the PDF is laid out here (the PDF is
+                # written first and waits for each figure only when it reaches it).
+                from .._parallel import process_pool
+
+                _preload_matplotlib()
+                pool = stack.enter_context(process_pool(jobs))
+            report = _build_report(d, jobs=jobs, pool=pool)
+        paths = write_report_dir(outdir, report, formats, extra, force=force)
     _tick(progress, "report", 1, 1)
     return paths
 
@@ -344,14 +357,21 @@ def _render_spec(spec: _FigSpec, dpi: int):
     return F.figure_png(fig, dpi=dpi), float(w), float(h)
 
 
-def _render_pending(r, jobs: int | None):
-    """Replace the report's pending figures by rendered :class:`~logcheck.report.FigureBlock`s.
+class _FigureFuture(FigureBlock):
+    """A figure still being drawn in a worker: a :class:`~logcheck.report.FigureBlock` whose
+    ``png``, ``width_in`` and ``height_in`` wait for the worker when first read."""
 
-    With ``jobs > 1`` (default: all cores) the figures are drawn in worker
-    processes, in order; each is independent and deterministic, so the PNGs
-    are the same as in one process.
-    """
-    from . import Details, FigureBlock
+    def __init__(self, future, caption: str, alt: str, dpi: int):
+        self._future = future
+        self.caption, self.alt, self.dpi = caption, alt, dpi
+
+    png = property(lambda self: self._future.result()[0])
+    width_in = property(lambda self: self._future.result()[1])
+    height_in = property(lambda self: self._future.result()[2])
+
+
+def _pending_figures(r) -> list:
+    from . import Details
 
     pending = []
     for b in r.blocks:
@@ -359,17 +379,41 @@ def _render_pending(r, jobs: int | None):
             pending.append(b)
         elif isinstance(b, Details):
             pending.extend(x for x in b.blocks if isinstance(x, _PendingFigure))
+    return pending
+
+
+def _swap_blocks(r, done: dict) -> None:
+    from . import Details
+
+    r.blocks = [done.get(id(b), b) for b in r.blocks]
+    for b in r.blocks:
+        if isinstance(b, Details):
+            b.blocks = [done.get(id(x), x) for x in b.blocks]
+
+
+def _render_pending(r, jobs: int | None, pool=None):
+    """Replace the report's pending figures by rendered :class:`~logcheck.report.FigureBlock`s.
+
+    With ``jobs > 1`` (default: all cores) the figures are drawn in worker
+    processes; each is independent and deterministic, so the PNGs are the same
+    as in one process.  With ``pool`` (an open process pool) the figures are
+    submitted to it in document order and the blocks become figures that wait
+    for their worker when first read, so that the caller can lay out the PDF
+    while the figures are drawn (:func:`write_report`).
+    """
+    pending = _pending_figures(r)
     if not pending:
         return r
-    jobs = (os.cpu_count() or 1) if jobs is None or int(jobs) <= 0 else int(jobs)
     work = [(p.spec, p.dpi) for p in pending]
+    if pool is not None:
+        _swap_blocks(r, {id(p): _FigureFuture(pool.submit(_render_spec, *w), p.caption, p.alt or p.caption, p.dpi)
+                         for p, w in zip(pending, work)})
+        return r
+    jobs = _resolve_jobs(jobs)
     if jobs > 1 and len(work) >= 4:
         from .._parallel import process_pool
 
-        # Workers forked from here inherit matplotlib already imported.
-        import matplotlib.backends.backend_agg  # noqa: F401
-        import matplotlib.figure  # noqa: F401
-
+        _preload_matplotlib()
         # Largest figures (most panels / points) first; results are put back in order.
         order = sorted(range(len(work)), key=lambda i: -len(repr(work[i][0].args)))
         with process_pool(min(jobs, len(work))) as pool:
@@ -377,21 +421,26 @@ def _render_pending(r, jobs: int | None):
             out = [futs[i].result() for i in range(len(work))]
     else:
         out = [_render_spec(*w) for w in work]
-    done = {id(p): FigureBlock(png=png, caption=p.caption, alt=p.alt or p.caption, width_in=wi, height_in=hi, dpi=p.dpi)
-            for p, (png, wi, hi) in zip(pending, out)}
-
-    def swap(blocks):
-        return [done.get(id(b), b) for b in blocks]
-
-    r.blocks = swap(r.blocks)
-    for b in r.blocks:
-        if isinstance(b, Details):
-            b.blocks = swap(b.blocks)
+    _swap_blocks(r, {id(p): FigureBlock(png=png, caption=p.caption, alt=p.alt or p.caption, width_in=wi,
+                                        height_in=hi, dpi=p.dpi)
+                     for p, (png, wi, hi) in zip(pending, out)})
     return r
 
 
-def _build_report(d: dict, jobs: int | None = 1):
-    """Assemble the analysis report from a results dict (so a cached results.json can be re-rendered)."""
+def _resolve_jobs(jobs: int | None) -> int:
+    return (os.cpu_count() or 1) if jobs is None or int(jobs) <= 0 else int(jobs)
+
+
+def _preload_matplotlib() -> None:
+    # Workers forked after this inherit matplotlib already imported.
+    import matplotlib.backends.backend_agg  # noqa: F401
+    import matplotlib.figure  # noqa: F401
+
+
+def _build_report(d: dict, jobs: int | None = 1, pool=None):
+    """Assemble the analysis report from a results dict (so a cached results.json can be re-rendered).
+
+    With ``pool`` the figures are left drawing in it (see :func:`_render_pending`)."""
     from . import Report
 
     F = _LAZY_FIGURES
@@ -431,7 +480,7 @@ def _build_report(d: dict, jobs: int | None = 1):
     _log_contents_section(r, d)
     # -- methods
     _methods(r, d)
-    _render_pending(r, jobs)
+    _render_pending(r, jobs, pool)
     return Report(title=r.title, subtitle=r.subtitle, blocks=r.blocks, meta=r.meta)
 
 

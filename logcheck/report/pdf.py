@@ -71,6 +71,28 @@ NEW_PAGE_MIN_FILL = 0.35
 MIN_TABLE_PT = 7.0
 
 
+#: A cell longer than this that has several words is prose (it may wrap, and may become a note
+#: under the table); shorter cells and numbers such as "0.253 [0.243, 0.263]" never wrap.
+PROSE_MIN_CHARS = 18
+#: A header wraps between words only beyond this many characters.
+HEADER_MIN_CHARS = 9
+#: A column whose cells are longer than this wraps even without spaces (paths, long names).
+NOWRAP_MAX_CHARS = 40
+
+
+def _natural_width(header, cells: list[str]) -> int:
+    """Characters a column needs without wrapping a cell: its longest cell, or its header's longest
+    word and at least :data:`HEADER_MIN_CHARS` of it (a short header such as "start (s)" stays on one line)."""
+    words = str(header).split()
+    head = max([len(w) for w in words] + [min(len(" ".join(words)), HEADER_MIN_CHARS)])
+    return max([int(head * 1.1) + 1] + [len(c) for c in cells])
+
+
+def _is_prose(cells: list[str]) -> bool:
+    """Whether a column holds running text (which may wrap) rather than numbers or names."""
+    return any((len(c) > PROSE_MIN_CHARS and c.count(" ") >= 3) or len(c) > NOWRAP_MAX_CHARS for c in cells)
+
+
 def _column_groups(widths: list[float], room: float) -> list[list[int]]:
     """Consecutive column groups (each shown with column 0 in front) that fit ``room`` inches."""
     groups: list[list[int]] = []
@@ -252,14 +274,12 @@ class _Pager:
             return
         size = 7.6
         pad = 0.06
-        # Column widths: short columns (numbers, names) keep their natural width and never wrap;
-        # long text columns share what is left, in proportion to their (capped) natural width.
-        longest = []
-        for j in range(ncol):
-            longest.append(max([int(len(str(t.columns[j])) * 1.1) + 1] + [len(r[j].text) for r in rows]))
-        short_cap = 18
+        # Column widths: short columns (numbers, intervals, names) keep their natural width and never
+        # wrap; prose columns share what is left, in proportion to their (capped) natural width.
+        # A header wraps between its words, so only its longest word sets a column's width.
+        longest = [_natural_width(t.columns[j], [r[j].text for r in rows]) for j in range(ncol)]
         long_floor = 26  # a wrapped text column gets at least this many characters per line
-        long_cols = [j for j in range(ncol) if longest[j] > short_cap]
+        long_cols = [j for j in range(ncol) if _is_prose([r[j].text for r in rows])]
 
         def fits(sz: float) -> bool:
             c = _char_w(sz)
@@ -267,10 +287,16 @@ class _Pager:
             need += sum(min(longest[j], long_floor) * c + 2 * pad for j in long_cols)
             return need <= self.col_w
 
+        def fits_as_notes() -> bool:  # the table with every prose column reduced to note numbers
+            c = _char_w(MIN_TABLE_PT)
+            return sum((longest[j] if j not in long_cols else 6) * c + c + 2 * pad for j in range(ncol)) <= self.col_w
+
         # A text column that cannot get long_floor characters even at a small font becomes
-        # numbered notes under the table (identical texts share a number).
+        # numbered notes under the table (identical texts share a number), when that makes the
+        # table fit; a table too wide even then is split by columns below instead, and each part
+        # gives its text columns the room they need.
         footnotes: list[str] = []
-        while long_cols and not fits(MIN_TABLE_PT):
+        while long_cols and not fits(MIN_TABLE_PT) and fits_as_notes():
             j = long_cols.pop()
             index: dict[str, int] = {}
             for r in rows:
@@ -280,7 +306,7 @@ class _Pager:
                         footnotes.append(txt)
                         index[txt] = len(footnotes)
                     r[j] = Cell(f"[{index[txt]}]", mark=r[j].mark)
-            longest[j] = max([int(len(str(t.columns[j])) * 1.1) + 1] + [len(r[j].text) for r in rows])
+            longest[j] = _natural_width(t.columns[j], [r[j].text for r in rows])
         size = 7.6
         for size in (7.6, MIN_TABLE_PT):
             cw = _char_w(size)
