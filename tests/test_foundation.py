@@ -182,7 +182,8 @@ def test_cli_usage_errors_are_one_line_exit_2(capsys, args, names):
     assert main(args) == 2
     cap = capsys.readouterr()
     err = cap.err.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith("logcheck: error: ") and names in err[0], cap.err
+    # the argument's name in any case (typer writes 'LOG' or 'log' depending on its version)
+    assert len(err) == 1 and err[0].startswith("logcheck: error: ") and names.lower() in err[0].lower(), cap.err
     assert "Traceback" not in cap.err and "\u256d" not in cap.err  # no box drawing
     assert cap.out == ""
 

@@ -108,7 +108,7 @@ def strip_figure(data: dict, phase: str):
     """Box + strip plot of per-flight exponents for one phase: one panel per channel, one box per cable."""
     import numpy as np
 
-    from .figures import plain
+    from .figures import empty_note, plain
 
     groups = _groups(data)
     chans = data.get("channels") or list(_SYMBOL)
@@ -127,6 +127,12 @@ def strip_figure(data: dict, phase: str):
                 ax.plot(gi + rng.uniform(-0.12, 0.12, vals.size), vals, ls="none", marker="o", ms=3.5,
                         color=_COLORS[gi % len(_COLORS)], alpha=0.8)
         nonempty = [(p, s) for p, s in zip(pos, series) if s.size]
+        if not nonempty:
+            notes = [((data["stats"].get(g["label"]) or {}).get(phase) or {}).get("channels", {}).get(c, {}).get("note")
+                     for g in groups]
+            note = next((n for n in notes if n), None)
+            empty_note(ax, f"no flight of any cable has a value for this channel in the {phase} phase"
+                           + (f": {note}" if note else ""), 30)
         if nonempty:
             ax.boxplot([s for _, s in nonempty], positions=[p for p, _ in nonempty], widths=0.5,
                        showfliers=False, medianprops={"color": "#222"}, boxprops={"color": "#555"},
@@ -144,7 +150,7 @@ def strip_figure(data: dict, phase: str):
 
 def displacement_figure(data: dict):
     """x and y displacement from the takeoff point during takeoff, every flight, coloured by cable (Fig. 15)."""
-    from .figures import plain
+    from .figures import empty_note, plain
 
     groups = _groups(data)
     color = {g["label"]: _COLORS[i % len(_COLORS)] for i, g in enumerate(groups)}
@@ -178,7 +184,9 @@ def displacement_figure(data: dict):
     if labelled:
         ax_x.legend(fontsize=7, loc="best")
     else:
-        ax_x.text(0.5, 0.5, "no takeoff displacement in any result", transform=ax_x.transAxes, ha="center")
+        for ax in (ax_x, ax_y):
+            empty_note(ax, "no flight has a takeoff with a horizontal position (the takeoff was not found, "
+                           "or the log has no position during it)", 60)
     fig.suptitle("Displacement in x and y during takeoff, per cable (cf. Tang et al. 2024, Fig. 15)", fontsize=10)
     return fig
 

@@ -11,6 +11,7 @@ Public API
 ----------
 ``new_figure(width_in=8.0, height_in=3.0) -> Figure``
 ``figure_png(fig, dpi=110) -> bytes``
+    RGB PNG at ``dpi * PNG_SCALE`` pixels per inch (shown at ``dpi``).
 ``plain(text, limit=120) -> str``
     Make a string safe for matplotlib text (escapes ``$``, clips length).
 ``PHASE_COLORS``
@@ -103,15 +104,40 @@ def _margins(fig, left=0.75, right=0.2, bottom=0.5, top=0.35, hspace=None, wspac
     fig.subplots_adjust(**kw)
 
 
+#: Pixels per display pixel of the report's PNG figures: a figure shown ``width_in * dpi`` CSS
+#: pixels wide holds twice as many (sharp on high-density screens, 200-220 dpi in the PDF).
+PNG_SCALE = 2
+
+
 def figure_png(fig, dpi: int = 110) -> bytes:
-    """Render ``fig`` to PNG bytes (metadata stripped so output is reproducible)."""
+    """Render ``fig`` to an opaque RGB PNG at ``dpi * PNG_SCALE`` (no metadata, so output is reproducible).
+
+    The figure's background is opaque, so the alpha channel is dropped: a third smaller PNG,
+    and no soft mask to write for every figure embedded in the PDF.
+    """
+    from PIL import Image
+
+    fig.set_dpi(dpi * PNG_SCALE)
+    canvas = fig.canvas
+    canvas.draw()
+    rgba = np.asarray(canvas.buffer_rgba())
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=dpi, metadata={"Software": None})
+    Image.fromarray(np.ascontiguousarray(rgba[..., :3])).save(buf, format="png")
     return buf.getvalue()
 
 
 def _finite(a) -> np.ndarray:
     return np.asarray(a, dtype=float) if a is not None else np.array([], dtype=float)
+
+
+def empty_note(ax, reason: str, width: int = 40) -> None:
+    """Say in an axes why it has nothing to show (every empty panel of a report does)."""
+    import textwrap
+
+    ax.text(0.5, 0.5, "\n".join(textwrap.wrap(plain(reason, 200), width)), transform=ax.transAxes,
+            ha="center", va="center", fontsize=7.5, color="#5b6573")
+    ax.set_xticks([])
+    ax.set_yticks([])
 
 
 def _shade_phases(ax, phases: Iterable, label: bool = True) -> None:
@@ -272,13 +298,7 @@ def divergence_grid(curves: Sequence[dict], title=None, ncols: int = 3):
                     ax.plot(tt, dm + lam * (tt - tm), color="#c0392b", lw=1.6, label=plain(f"slope {lam:.3g} /s"))
                     ax.legend(fontsize=7, loc="lower right")
         else:
-            note = c.get("note") or "no divergence curve"
-            import textwrap
-
-            ax.text(0.5, 0.5, "\n".join(textwrap.wrap(plain(note, 160), 34)), transform=ax.transAxes,
-                    ha="center", va="center", fontsize=7.5, color="#5b6573")
-            ax.set_xticks([])
-            ax.set_yticks([])
+            empty_note(ax, c.get("note") or "no divergence curve", 34)
         ax.tick_params(labelsize=7)
         ax.grid(alpha=0.3)
     for ax in axes[len(curves):]:
@@ -333,12 +353,17 @@ def spectrum_convergence_multi(runs, labels, title=None, ncols: int = 3):
         if k >= len(labels):
             ax.set_visible(False)
             continue
+        drawn = 0
         for r, (run_label, ht, h) in enumerate(runs):
             t = _finite(ht)
             hh = np.asarray(h, dtype=float)
             if hh.ndim == 2 and hh.shape[0] == t.size and k < hh.shape[1]:
                 ax.plot(t, hh[:, k], lw=1.0, color=_SERIES_COLORS[r % len(_SERIES_COLORS)],
                         label=plain(run_label) if k == 0 else None)
+                drawn += 1
+        if not drawn:
+            empty_note(ax, "no run has a convergence history for this exponent (see the table for the "
+                           "reason each cable gives)" if runs else "no model run to show", 32)
         ax.set_title(plain(labels[k]), fontsize=9)
         ax.tick_params(labelsize=7)
         ax.grid(alpha=0.3)
@@ -350,8 +375,11 @@ def spectrum_convergence_multi(runs, labels, title=None, ncols: int = 3):
     return fig
 
 
-def exponent_errorbars(categories, series, title=None, ylabel="exponent (1/s)"):
-    """Grouped estimates with CIs; hollow markers where ``hollow`` is true."""
+def exponent_errorbars(categories, series, title=None, ylabel="exponent (1/s)", empty_reason=None):
+    """Grouped estimates with CIs; hollow markers where ``hollow`` is true.
+
+    A category without any value is marked as such in its slot; a figure without any value
+    shows ``empty_reason``."""
     fig = new_figure(8.0, 3.2)
     ax = fig.add_subplot(1, 1, 1)
     cats = [plain(c) for c in categories]
@@ -379,15 +407,35 @@ def exponent_errorbars(categories, series, title=None, ylabel="exponent (1/s)"):
         if empty.any():
             ax.plot(x[empty] + off, vals[empty], ls="none", marker=marker, mfc="white", color=color,
                     label=plain(f"{s.get('label', '')} (not significant)"))
-    ax.set_xticks(x, cats)
+    crowded = sum(len(c) for c in cats) > 70  # long category names would run into each other
+    ax.set_xticks(x, cats, rotation=30 if crowded else 0, ha="right" if crowded else "center")
     ax.axhline(0.0, color="#444", lw=0.6)
     ax.set_ylabel(ylabel)
+    shown = np.zeros(len(cats), dtype=bool)
+    for s in series:
+        v = np.array([np.nan if a is None else float(a) for a in s.get("values", [])], dtype=float)
+        if v.size == len(cats):
+            shown |= np.isfinite(v)
+    if not shown.any():
+        empty_note(ax, empty_reason or "no value to show", 60)
+        ax.set_xticks(x, cats, rotation=30 if crowded else 0, ha="right" if crowded else "center")
+    else:
+        for k in np.flatnonzero(~shown):  # a category without any value says so in its own slot
+            ax.text(x[k], 0.02, "no value\n(see table)", transform=ax.get_xaxis_transform(), ha="center",
+                    va="bottom", fontsize=6.5, color="#5b6573")
     if title:
         fig.suptitle(plain(title), fontsize=10, y=1 - 0.06 / fig.get_size_inches()[1])
     ax.grid(alpha=0.3, axis="y")
     if series:
         # Above the axes, so it never hides a point.
-        ax.legend(fontsize=7.5, loc="lower left", bbox_to_anchor=(0.0, 1.0), ncols=4, frameon=False,
+        wide = sum(len(lab) for lab in ax.get_legend_handles_labels()[1]) > 90  # 4 columns would overflow
+        ax.legend(fontsize=7.5, loc="lower left", bbox_to_anchor=(0.0, 1.0), ncols=2 if wide else 4, frameon=False,
                   borderaxespad=0.2)
-    _margins(fig, bottom=0.4, top=0.65 if title else 0.4)
+        if wide:
+            top_extra = 0.25
+        else:
+            top_extra = 0.0
+    else:
+        top_extra = 0.0
+    _margins(fig, bottom=0.75 if crowded else 0.4, top=(0.65 if title else 0.4) + top_extra)
     return fig

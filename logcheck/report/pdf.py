@@ -109,6 +109,62 @@ def _column_groups(widths: list[float], room: float) -> list[list[int]]:
     return groups or [[0]]
 
 
+def _text_run_class():
+    from matplotlib.artist import Artist
+
+    class _Run(Artist):
+        """Single-line strings of one page, drawn straight through the renderer.
+
+        A matplotlib ``Text`` per string measures every string before drawing it (about
+        1 ms each, and a report has some 1,700); here a string is placed by the font's
+        line metrics ("lp", as ``Text`` does for one line set ``va="top"``) and measured
+        only when it is right-aligned or centred.  Nothing is parsed as mathtext.
+        """
+
+        def __init__(self, page_h_in: float):
+            super().__init__()
+            self.set_zorder(3)  # as figure text: above the page's shading and rules
+            self.page_h = page_h_in
+            self.items: list[tuple] = []
+
+        def draw(self, renderer) -> None:
+            from matplotlib.font_manager import FontProperties
+
+            scale = renderer.points_to_pixels(72.0)  # display units per inch
+            metrics: dict = {}
+            gc = renderer.new_gc()
+            try:
+                for x_in, y_in, s, size, bold, color, ha in self.items:
+                    if not s:
+                        continue
+                    key = (size, bold)
+                    if key not in metrics:
+                        prop = FontProperties(family="DejaVu Sans", size=size, weight="bold" if bold else "normal")
+                        _, h, d = renderer.get_text_width_height_descent("lp", prop, ismath=False)
+                        metrics[key] = (prop, h - d)
+                    prop, ascent = metrics[key]
+                    x = x_in * scale
+                    if ha != "left":
+                        w = renderer.get_text_width_height_descent(s, prop, ismath=False)[0]
+                        x -= w if ha == "right" else w / 2
+                    gc.set_foreground(color)
+                    renderer.draw_text(gc, x, (self.page_h - y_in) * scale - ascent, s, prop, 0.0, ismath=False)
+            finally:
+                gc.restore()
+
+    return _Run
+
+
+_TEXT_RUN = None
+
+
+def _TextRun(page_h_in: float):
+    global _TEXT_RUN
+    if _TEXT_RUN is None:
+        _TEXT_RUN = _text_run_class()
+    return _TEXT_RUN(page_h_in)
+
+
 class _Pager:
     """Flow layout on A4 pages; ``y`` is the distance from the page top in inches."""
 
@@ -129,8 +185,8 @@ class _Pager:
         if self.fig is None:
             return
         self.fills.append(self.filled())
-        foot = plain(f"{self.report.title}  \u2014  page {self.page_no}", 160)
-        self.fig.text(_MARGIN_X / self.W, 0.45 / self.H, foot, fontsize=7, color="#5b6573")
+        foot = plain(f"{self.report.title}  \u2014  page {self.page_no}", 160).replace("\\$", "$")
+        self.text(_MARGIN_X, self.H - 0.45 - 7 / 72 * 1.2, foot, 7, color="#5b6573")
         self.pdf.savefig(self.fig)
         self.fig = None
 
@@ -141,6 +197,7 @@ class _Pager:
         self._finish()
         self.fig = Figure(figsize=PAGE_SIZE_IN)
         FigureCanvasAgg(self.fig)
+        self._run = None  # the page's text, drawn in one artist (see _TextRun)
         self.page_no += 1
         self.y = _MARGIN_TOP
 
@@ -160,8 +217,10 @@ class _Pager:
 
     # -- primitives ------------------------------------------------------------
     def text(self, x_in: float, y_in: float, s: str, size: float, bold=False, color="#1d2430", ha="left") -> None:
-        self.fig.text(x_in / self.W, 1 - y_in / self.H, plain(s, 2000), fontsize=size,
-                      fontweight="bold" if bold else "normal", color=color, va="top", ha=ha)
+        if self._run is None:
+            self._run = _TextRun(self.H)
+            self.fig.add_artist(self._run)
+        self._run.items.append((x_in, y_in, " ".join(str(s).split())[:2000], float(size), bool(bold), color, ha))
 
     def rect(self, x_in, y_in, w_in, h_in, color, alpha=1.0) -> None:
         from matplotlib.patches import Rectangle
@@ -420,9 +479,12 @@ class _Pager:
         self.y += 0.12
 
     def figure(self, f: FigureBlock) -> None:
-        import matplotlib.image as mpimg
+        import numpy as np
+        from PIL import Image
 
-        img = mpimg.imread(io.BytesIO(f.png), format="png")
+        # 8-bit RGB as the PNG holds it (matplotlib's imread would make float RGBA of it, and the
+        # PDF writer would convert it back)
+        img = np.asarray(Image.open(io.BytesIO(f.png)).convert("RGB"))
         h_px, w_px = img.shape[:2]
         w = min(self.col_w, f.width_in)
         h = w * h_px / max(w_px, 1)
@@ -433,7 +495,7 @@ class _Pager:
             w, h = w * max_h / h, max_h
         self.ensure(h + cap_h + 0.05)
         ax = self.fig.add_axes([_MARGIN_X / self.W, 1 - (self.y + h) / self.H, w / self.W, h / self.H])
-        ax.imshow(img, interpolation="none", aspect="auto")
+        ax.imshow(img, interpolation="none", aspect="auto")  # embedded at its own resolution
         ax.set_axis_off()
         self.y += h + 0.06
         self.lines(cap, 8.0, color="#5b6573")
