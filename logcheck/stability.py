@@ -23,8 +23,9 @@ Surrogate counts (deterministic, from the pooled sample count): 99 per null up
 to 5,000 samples, 39 up to 20,000, 19 beyond, so p can go down to 0.01 where the
 data are small enough for that to be cheap; at most 19 for the per-flight cells,
 none for a phase that is one of several of its type in a flight (its own entry
-has lambda_S and its interval; significance is judged on the pooled cells).  Each null is a sequential test (Besag & Clifford 1991) that
-stops once 3 surrogates reach the data's lambda_S (5 of 99: no decision at 0.05 changes).
+has lambda_S and its interval; significance is judged on the pooled cells).  The two nulls are drawn in
+turns, a sequential test (Besag & Clifford 1991) that stops once one null has 3 surrogates at or above the
+data's lambda_S (5 of 99: no decision at 0.05 changes).
 """
 
 from __future__ import annotations

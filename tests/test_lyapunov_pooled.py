@@ -177,3 +177,33 @@ def test_ar_recursion_agrees_with_lfilter(order):
     want, _ = lfilter([1.0], np.r_[1.0, -coef], e, zi=zi)
     np.testing.assert_allclose(ar_recursion(coef, start, e), want, rtol=0, atol=1e-10)
     np.testing.assert_allclose(ar_recursion(coef, start, e[:2]), want[:2], rtol=0, atol=1e-12)
+
+
+def test_nulls_drawn_in_turns_stop_together_once_one_rules_significance_out():
+    from logcheck.lyapunov.pooled import _sequential_tests
+
+    seq = {"a": iter([0.1, 0.9, 0.8, 0.95, 0.2]), "b": iter([0.3, 0.2, 0.1, 0.4, 0.3])}
+    out = _sequential_tests({k: (lambda k=k: next(seq[k])) for k in seq}, observed=0.5, n_max=5, stop_after=3)
+    (va, pa), (vb, pb) = out["a"], out["b"]
+    assert va.tolist() == [0.1, 0.9, 0.8, 0.95] and pa == 3 / 4  # the third draw at or above 0.5 stops it
+    assert vb.tolist() == [0.3, 0.2, 0.1] and pb == 1 / 4  # drawn in turns: one draw fewer, rank p (1 + 0) / 4
+
+
+def test_the_joint_sequential_stop_never_changes_a_decision_at_005():
+    from logcheck.lyapunov.pooled import _sequential_tests
+    from logcheck.lyapunov.surrogate_test import sequential_stop
+
+    rng = np.random.default_rng(2024)
+    for n in (19, 39, 99):
+        h = sequential_stop(n)
+        for _ in range(300):
+            shift = rng.choice([0.0, 1.5, 3.0, 4.0])  # from plain noise to a clearly separated observation
+            full = {k: rng.normal(size=n) for k in ("iaaft", "ar")}
+            obs = shift + rng.normal() * 0.2
+            it = {k: iter(v) for k, v in full.items()}
+            out = _sequential_tests({k: (lambda k=k: float(next(it[k]))) for k in full}, obs, n, h)
+            p_seq = max(p for _, p in out.values())
+            p_full = max((1 + int(np.sum(v >= obs))) / (n + 1) for v in full.values())
+            assert (p_seq <= 0.05) == (p_full <= 0.05), (n, obs)
+            if p_full <= 0.05:
+                assert p_seq == p_full  # a significant cell drew everything: the full test's p

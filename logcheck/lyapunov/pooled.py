@@ -686,25 +686,39 @@ def _surrogate_lambda_s(segs, choice, kind, rng, workers, min_pairs, fits):
     return float(_slopes(c.mean[None, :], c.count[None, :], a, b, choice.dt, min_pairs)[0])
 
 
-def _sequential_test(draw, observed: float, n_max: int, stop_after: int | None):
-    """Rank p-value of ``observed`` against up to ``n_max`` draws, stopping early (Besag & Clifford 1991).
+def _sequential_tests(draws: dict, observed: float, n_max: int, stop_after: int | None) -> dict:
+    """Rank p-values of ``observed`` against several nulls drawn in turns, stopping early.
 
-    Draws are taken one at a time; once ``stop_after`` of them reach ``observed`` the
-    test stops with ``p = stop_after / draws`` (the sequential Monte Carlo p-value,
-    exact under the null), otherwise ``p = (1 + c) / (n + 1)`` after all ``n`` draws.
-    Returns ``(finite draws, p)``.
+    One surrogate of each null is drawn per round, up to ``n_max`` rounds.  A cell is
+    significant only if it beats every null, so once one null has ``stop_after`` draws at
+    or above ``observed`` the cell's verdict is settled and every null stops (Besag &
+    Clifford 1991): that null's p is ``stop_after / draws`` (the sequential Monte Carlo
+    p-value, exact under the null), each other null's ``(1 + c) / (n + 1)`` over the
+    ``n`` draws it had (its number of draws did not depend on its own values, so that is
+    a rank p-value too).  Without a stop, every p is ``(1 + c) / (n + 1)`` after all
+    draws.  With one null this is the single sequential test.  Non-finite draws are
+    skipped.  Returns ``{kind: (finite draws, p)}``.
     """
-    vals: list[float] = []
-    c = 0
+    vals: dict = {k: [] for k in draws}
+    hits = {k: 0 for k in draws}
+    stopped = None
     for _ in range(int(n_max)):
-        v = draw()
-        if not math.isfinite(v):
-            continue
-        vals.append(v)
-        c += v >= observed
-        if stop_after is not None and c >= stop_after:
-            return np.asarray(vals), c / len(vals)
-    return np.asarray(vals), (1 + c) / (len(vals) + 1)
+        for k, draw in draws.items():
+            v = draw()
+            if not math.isfinite(v):
+                continue
+            vals[k].append(v)
+            hits[k] += v >= observed
+            if stop_after is not None and hits[k] >= stop_after:
+                stopped = k
+                break
+        if stopped is not None:
+            break
+    out = {}
+    for k in draws:
+        a = np.asarray(vals[k], dtype=np.float64)
+        out[k] = (a, hits[k] / a.size if k == stopped else (1 + hits[k]) / (a.size + 1))
+    return out
 
 
 def estimate_local_stability(segments: Sequence, choice: EstimatorChoice, *, n_boot: int = 200,
@@ -727,11 +741,12 @@ def estimate_local_stability(segments: Sequence, choice: EstimatorChoice, *, n_b
         each is ``(1 + #{lambda_S(surrogate) >= lambda_S}) / (n + 1)``; ``surrogate_p``
         is the larger of the two (the estimate must beat both nulls).
     stop_after : int, optional
-        Sequential test: stop a null once this many surrogates reach ``lambda_S``, or once
-        the null can no longer be rejected at 0.05 if that takes more
-        (:func:`~logcheck.lyapunov.surrogate_test.sequential_stop`; ``p = stop / draws``), so
-        clearly non-significant cells cost a few surrogates instead of ``n_surrogates`` and
-        no decision at 0.05 changes; None draws them all.
+        Sequential test: the nulls are drawn in turns and all stop once one of them has this
+        many surrogates at or above ``lambda_S``, or as many as rule out its rejection at 0.05
+        if that takes more (:func:`~logcheck.lyapunov.surrogate_test.sequential_stop`;
+        :func:`_sequential_tests`), so clearly non-significant cells cost a few surrogates
+        instead of ``n_surrogates`` per null and no decision at 0.05 changes; None draws
+        them all.
     """
     from .rosenstein import fit_linear_region
     from .surrogate_test import sequential_stop
@@ -785,10 +800,12 @@ def estimate_local_stability(segments: Sequence, choice: EstimatorChoice, *, n_b
         ps = {}
         used = []
         fits = [fit_ar(a) if "ar" in surrogate_kinds else None for a in segs]
+        draws = {kind: (lambda kind=kind: _surrogate_lambda_s(segs, choice, kind, rng, workers, min_pairs, fits))
+                 for kind in surrogate_kinds}
+        tests = _sequential_tests(draws, out.lambda_s, n_surrogates,
+                                  sequential_stop(n_surrogates, stop_after) if stop_after else None)
         for kind in surrogate_kinds:
-            vals, p = _sequential_test(lambda: _surrogate_lambda_s(segs, choice, kind, rng, workers, min_pairs, fits),
-                                       out.lambda_s, n_surrogates,
-                                       sequential_stop(n_surrogates, stop_after) if stop_after else None)
+            vals, p = tests[kind]
             if vals.size == 0:
                 continue
             ps[kind] = p
