@@ -195,12 +195,16 @@ def _squeezed_table(n_short: int):
     return r, long_reason
 
 
-def test_pdf_turns_a_squeezed_text_column_into_numbered_notes_when_the_table_then_fits(tmp_path):
+def _first_page_text(r, tmp_path) -> str:
     pypdf = pytest.importorskip("pypdf")
-    r, long_reason = _squeezed_table(9)
     out = tmp_path / "n.pdf"
     render_pdf(r, out)
-    text = pypdf.PdfReader(str(out)).pages[0].extract_text()
+    return pypdf.PdfReader(str(out)).pages[0].extract_text()
+
+
+def test_pdf_turns_a_squeezed_text_column_into_numbered_notes_when_the_table_then_fits(tmp_path):
+    r, long_reason = _squeezed_table(9)
+    text = _first_page_text(r, tmp_path)
     assert "[1] another reason" in text  # numbered in order of first appearance
     assert "[2] " + long_reason in text.replace("\n", " ")
     assert "unwrap+detrend" in text and "no estimate" in text and "[2.14, 3.02]" in text  # never wrapped
@@ -209,11 +213,8 @@ def test_pdf_turns_a_squeezed_text_column_into_numbered_notes_when_the_table_the
 
 
 def test_pdf_keeps_a_text_column_in_the_table_when_the_table_is_split_anyway(tmp_path):
-    pypdf = pytest.importorskip("pypdf")
     r, long_reason = _squeezed_table(11)
-    out = tmp_path / "n.pdf"
-    render_pdf(r, out)
-    text = pypdf.PdfReader(str(out)).pages[0].extract_text()
+    text = _first_page_text(r, tmp_path)
     assert "[1]" not in text  # no notes: the part holding the reasons has room for them
     assert text.count(long_reason[:30]) == 3 and text.count("another reason") == 3
     assert text.count("ch3") == 2  # the key column repeated in both parts

@@ -448,6 +448,61 @@ def estimate_lle(
         a = a - a.mean()
         scalar = a
     # ---- embedding parameters ----
+    a, scalar, probe, w, lag_v, m_v, raw_scalar, noise_width = _choose_embedding(
+        est, params, a, scalar, states, lag=lag, m=m, theiler=theiler, noise=noise, max_dim=max_dim, workers=workers)
+    est.lag, est.embedding_dimension, est.theiler_window = int(lag_v), int(m_v), int(w)
+    nv = a.shape[0] - (0 if states else (m_v - 1) * lag_v)
+    params["n_vectors"] = int(nv)
+    if nv < 4 * (2 * w + 1) or nv < 50:
+        return _refuse(est, f"Theiler window too long: {w} samples for {nv} embedded vectors (need at least 8 w + 4)")
+    mp = _emb.mean_period(probe)
+    if math.isfinite(mp) and a.shape[0] < 10 * mp:
+        est.warnings.append(f"series covers only {a.shape[0] / mp:.1f} mean periods (< 10): the estimate is unreliable")
+    # ---- divergence curve ----
+    curve, emb_input, fit_idx, run, stride, np_dtype, nd2 = _divergence_curve(
+        est, params, a, states=states, w=w, lag_v=lag_v, m_v=m_v, nv=nv, dt=dt, block=block, max_ref=max_ref,
+        dtype=dtype, fit_range=fit_range, max_horizon=max_horizon, fixed_pairs=fixed_pairs, raw_scalar=raw_scalar,
+        noise_width=noise_width, workers=workers)
+    est.times = curve.k * dt
+    est.divergence = curve.mean
+    est.pairs = curve.counts
+    if curve.n_pairs < 10:
+        return _refuse(est, f"only {curve.n_pairs} neighbour pairs found")
+    # ---- short-term rate and fit ----
+    fit, skip = _fit_divergence(est, params, curve, fit_idx=fit_idx, states=states, m_v=m_v, lag_v=lag_v, w=w,
+                                noise_width=noise_width, dt=dt, probe=probe)
+    if fit is None:
+        return est
+    # ---- bootstrap ----
+    _bootstrap_interval(est, params, curve, fit, n_boot=n_boot, run=run, seed=seed, dt=dt)
+    # ---- surrogates ----
+    if n_surrogates and n_surrogates > 0:
+        plan = plan_surrogate_test(
+            est, curve, fit, a if states else scalar, states=states, full_n=a.shape[0], lag=lag_v, m=m_v, theiler=w,
+            stride=stride, n_surrogates=n_surrogates, kind=surrogate_kind, seed=seed,
+            end_match_ends=surrogate_end_match, max_ref=max_ref, surrogate_max_ref=surrogate_max_ref,
+            fixed_pairs=fixed_pairs, dtype=dtype, workers=workers, noise_d2=nd2(m_v), stop_after=surrogate_stop_after,
+        )
+        if not defer_surrogates:
+            finish_surrogate_test(est, surrogate_exponents(plan, sequential=True), plan)
+    # ---- sensitivity ----
+    if sensitivity:
+        _sensitivity(est, curve, fit, fit_idx=fit_idx, skip=skip, noise_width=noise_width, states=states,
+                     emb_input=emb_input, scalar=scalar, raw_scalar=raw_scalar, n=a.shape[0], nv=nv, lag=lag_v,
+                     m=m_v, theiler=w, stride=stride, fixed_pairs=fixed_pairs, max_ref=sensitivity_max_ref,
+                     np_dtype=np_dtype, workers=workers, nd2=nd2)
+    _method_interval(est, params)
+    return est
+
+
+def _choose_embedding(est: LyapunovEstimate, params: dict, a, scalar, states: bool, *, lag, m, theiler, noise,
+                      max_dim: int, workers: int):
+    """Theiler window, lag, noise treatment and embedding dimension of :func:`estimate_lle`.
+
+    Returns ``(a, scalar, probe, w, lag, m, raw_scalar, noise_width)``: the series to embed
+    (smoothed where the noise treatment says so), the one the parameters were read from, and
+    the unsmoothed scalar with the smoothing width (None and 0 for a state matrix).
+    """
     probe = scalar if scalar is not None else a[:, 0]
     if theiler is None:
         if states:
@@ -498,15 +553,17 @@ def estimate_lle(
             raise ValueError(f"m must be >= 1 (got {m_v})")
     if states:
         raw_scalar, noise_width = None, 0.0
-    est.lag, est.embedding_dimension, est.theiler_window = int(lag_v), int(m_v), int(w)
-    nv = a.shape[0] - (0 if states else (m_v - 1) * lag_v)
-    params["n_vectors"] = int(nv)
-    if nv < 4 * (2 * w + 1) or nv < 50:
-        return _refuse(est, f"Theiler window too long: {w} samples for {nv} embedded vectors (need at least 8 w + 4)")
-    mp = _emb.mean_period(probe)
-    if math.isfinite(mp) and a.shape[0] < 10 * mp:
-        est.warnings.append(f"series covers only {a.shape[0] / mp:.1f} mean periods (< 10): the estimate is unreliable")
-    # ---- divergence curve ----
+    return a, scalar, probe, w, lag_v, m_v, raw_scalar, noise_width
+
+
+def _divergence_curve(est: LyapunovEstimate, params: dict, a, *, states: bool, w: int, lag_v: int, m_v: int, nv: int,
+                      dt: float, block, max_ref, dtype, fit_range, max_horizon, fixed_pairs: bool, raw_scalar,
+                      noise_width: float, workers: int):
+    """The mean log divergence curve of :func:`estimate_lle` with its bootstrap blocks.
+
+    Returns ``(curve, emb_input, fit_idx, run, stride, np_dtype, nd2)``; ``nd2(m)`` is the squared
+    distance the residual noise adds to a pair in ``m`` dimensions.
+    """
     block_v = int(max(w, 1) if block is None else max(int(block), w, 1))
     run = 4
     base = int(max(math.ceil(block_v / run), math.ceil(nv / 4000), 1))
@@ -558,12 +615,15 @@ def estimate_lle(
         est.warnings.append(f"reference points subsampled: every {stride}th of {nv} vectors (max_ref={max_ref})")
     if curve.n_unresolved:
         est.warnings.append(f"{curve.n_unresolved} reference points have no neighbour outside the Theiler window (or only duplicates)")
-    est.times = curve.k * dt
-    est.divergence = curve.mean
-    est.pairs = curve.counts
-    if curve.n_pairs < 10:
-        return _refuse(est, f"only {curve.n_pairs} neighbour pairs found")
-    # ---- short-term rate over the initial rise (descriptive) ----
+    return curve, emb_input, fit_idx, run, stride, np_dtype, nd2
+
+
+def _fit_divergence(est: LyapunovEstimate, params: dict, curve, *, fit_idx, states: bool, m_v: int, lag_v: int, w: int,
+                    noise_width: float, dt: float, probe):
+    """The short-term rate, the fit of the linear region (or of ``fit_idx``) and its warnings.
+
+    Returns ``(fit, skip)``; ``fit`` is None when no fit was possible (``est`` is then refused).
+    """
     skip = 0 if states else (m_v - 1) * lag_v
     win = _ros.initial_rise(curve.mean, skip=skip)
     if win is not None:
@@ -583,7 +643,8 @@ def estimate_lle(
     est.fit_start, est.fit_end = int(fit.start), int(fit.end)
     est.fit_range = (fit.start * dt, fit.end * dt)
     if not fit.ok:
-        return _refuse(est, fit.reason or "fit failed")
+        _refuse(est, fit.reason or "fit failed")
+        return None, skip
     est.lambda_per_sample = float(fit.slope)
     est.lambda_max = float(fit.slope / dt)
     est.r_squared = float(fit.r_squared)
@@ -603,7 +664,12 @@ def estimate_lle(
             f"finite-time rate: the fit window ends at {fit.end * dt:.3g} time units, under "
             f"{100 * FINITE_TIME_FACTOR:.0f}% of the series' slowest time scale ({t_slow * dt:.3g} time units, "
             "10% of the power is slower); the slope may be a local divergence rate, not the asymptotic exponent")
-    # ---- bootstrap ----
+    return fit, skip
+
+
+def _bootstrap_interval(est: LyapunovEstimate, params: dict, curve, fit, *, n_boot: int, run: int, seed: int,
+                        dt: float) -> None:
+    """The block-bootstrap interval of the fitted slope (``ci_low``, ``ci_high``, ``stderr``)."""
     from .bootstrap import block_bootstrap_ci
 
     if n_boot and n_boot >= 2:
@@ -615,24 +681,6 @@ def estimate_lle(
         params["bootstrap_blocks"] = bs.n_blocks
         if bs.n_blocks < 20:
             est.warnings.append(f"only {bs.n_blocks} bootstrap blocks: the interval is coarse")
-    # ---- surrogates ----
-    if n_surrogates and n_surrogates > 0:
-        plan = plan_surrogate_test(
-            est, curve, fit, a if states else scalar, states=states, full_n=a.shape[0], lag=lag_v, m=m_v, theiler=w,
-            stride=stride, n_surrogates=n_surrogates, kind=surrogate_kind, seed=seed,
-            end_match_ends=surrogate_end_match, max_ref=max_ref, surrogate_max_ref=surrogate_max_ref,
-            fixed_pairs=fixed_pairs, dtype=dtype, workers=workers, noise_d2=nd2(m_v), stop_after=surrogate_stop_after,
-        )
-        if not defer_surrogates:
-            finish_surrogate_test(est, surrogate_exponents(plan, sequential=True), plan)
-    # ---- sensitivity ----
-    if sensitivity:
-        _sensitivity(est, curve, fit, fit_idx=fit_idx, skip=skip, noise_width=noise_width, states=states,
-                     emb_input=emb_input, scalar=scalar, raw_scalar=raw_scalar, n=a.shape[0], nv=nv, lag=lag_v,
-                     m=m_v, theiler=w, stride=stride, fixed_pairs=fixed_pairs, max_ref=sensitivity_max_ref,
-                     np_dtype=np_dtype, workers=workers, nd2=nd2)
-    _method_interval(est, params)
-    return est
 
 
 def _sensitivity(est: LyapunovEstimate, curve, fit, *, fit_idx, skip: int, noise_width: float, states: bool,

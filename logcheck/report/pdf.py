@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import io
 import textwrap
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from . import (
@@ -107,6 +108,113 @@ def _column_groups(widths: list[float], room: float) -> list[list[int]]:
     if cur:
         groups.append(cur)
     return groups or [[0]]
+
+
+#: Cell padding of PDF tables (inches), and the characters per line a wrapped text column gets at least.
+_TABLE_PAD = 0.06
+_LONG_FLOOR = 26
+
+
+@dataclass
+class _TableLayout:
+    """How a table is set: its type size and column widths (inches), the notes its prose
+    columns became, or the column groups it is split into (``groups``, then the rest is unused)."""
+
+    size: float = 7.6
+    widths: list = field(default_factory=list)
+    footnotes: list = field(default_factory=list)
+    groups: list | None = None
+
+
+def _needed_width(longest: list, long_cols: list, size: float) -> float:
+    """Width (inches) of a table whose short columns never wrap and whose prose columns get the floor."""
+    c = _char_w(size)
+    need = sum((longest[j] + 1) * c + 2 * _TABLE_PAD for j in range(len(longest)) if j not in long_cols)
+    return need + sum(min(longest[j], _LONG_FLOOR) * c + 2 * _TABLE_PAD for j in long_cols)
+
+
+def _to_notes(t: Table, rows: list, j: int, footnotes: list) -> None:
+    """Replace the texts of column ``j`` by note numbers (identical texts share one)."""
+    index: dict[str, int] = {}
+    for r in rows:
+        txt = r[j].text.strip()
+        if txt:
+            if txt not in index:
+                footnotes.append(txt)
+                index[txt] = len(footnotes)
+            r[j] = Cell(f"[{index[txt]}]", mark=r[j].mark)
+
+
+def _layout_table(t: Table, rows: list, col_w: float) -> _TableLayout:
+    """Type size, column widths and notes of a table on a ``col_w`` inch column.
+
+    Short columns (numbers, intervals, names) keep their natural width and never wrap; prose
+    columns share what is left, in proportion to their (capped) natural width.  A header wraps
+    between its words, so only its longest word sets a column's width.  A prose column that
+    cannot get ``_LONG_FLOOR`` characters even at the smallest type becomes numbered notes
+    under the table when that makes the table fit; a table too wide even then is split into
+    column groups, each of which gives its text columns the room they need.
+    """
+    ncol = len(t.columns)
+    pad = _TABLE_PAD
+    longest = [_natural_width(t.columns[j], [r[j].text for r in rows]) for j in range(ncol)]
+    long_cols = [j for j in range(ncol) if _is_prose([r[j].text for r in rows])]
+
+    def fits_as_notes() -> bool:  # the table with every prose column reduced to note numbers
+        c = _char_w(MIN_TABLE_PT)
+        return sum((longest[j] if j not in long_cols else 6) * c + c + 2 * pad for j in range(ncol)) <= col_w
+
+    lay = _TableLayout()
+    while long_cols and _needed_width(longest, long_cols, MIN_TABLE_PT) > col_w and fits_as_notes():
+        j = long_cols.pop()
+        _to_notes(t, rows, j, lay.footnotes)
+        longest[j] = _natural_width(t.columns[j], [r[j].text for r in rows])
+    for size in (7.6, MIN_TABLE_PT):
+        if _needed_width(longest, long_cols, size) <= col_w:
+            break
+    else:
+        widths_min = [(min(longest[j], _LONG_FLOOR) if j in long_cols else longest[j] + 1) * _char_w(MIN_TABLE_PT)
+                      + 2 * pad for j in range(ncol)]
+        groups = _column_groups(widths_min, col_w)
+        if len(groups) > 1:
+            lay.groups = groups
+            return lay
+    lay.size = size
+    lay.widths = _column_widths(longest, long_cols, size, col_w)
+    return lay
+
+
+def _column_widths(longest: list, long_cols: list, size: float, col_w: float) -> list:
+    """Column widths (inches): short columns at their natural width, prose columns sharing the rest."""
+    cw = _char_w(size)
+    pad = _TABLE_PAD
+    ncol = len(longest)
+    widths = [0.0] * ncol
+    for j in range(ncol):
+        if j not in long_cols:
+            widths[j] = (longest[j] + 1) * cw + 2 * pad  # +1: never wrap a fitting cell
+    left = col_w - sum(widths)
+    if long_cols:
+        want = {j: min(longest[j], 60) * cw + 2 * pad for j in long_cols}
+        total_want = sum(want.values())
+        scale = min(1.0, left / total_want) if total_want > 0 else 1.0
+        floor = min(_LONG_FLOOR, 12) * cw + 2 * pad
+        for j in long_cols:
+            widths[j] = max(want[j] * scale, floor)
+    total = sum(widths)
+    if total > col_w and long_cols:
+        # Take the excess from the wrapped text columns first (numbers must not wrap).
+        excess = total - col_w
+        room = {j: widths[j] - (6 * cw + 2 * pad) for j in long_cols}
+        avail = sum(max(v, 0.0) for v in room.values())
+        if avail > 0:
+            cut = min(1.0, excess / avail)
+            for j in long_cols:
+                widths[j] -= max(room[j], 0.0) * cut
+        total = sum(widths)
+    if total > col_w:
+        widths = [w * col_w / total for w in widths]
+    return widths
 
 
 def _text_run_class():
@@ -328,94 +436,31 @@ class _Pager:
 
     def table(self, t: Table) -> None:
         rows = t.visible_rows()
-        ncol = len(t.columns)
-        if ncol == 0:
+        if not t.columns:
             return
-        size = 7.6
-        pad = 0.06
-        # Column widths: short columns (numbers, intervals, names) keep their natural width and never
-        # wrap; prose columns share what is left, in proportion to their (capped) natural width.
-        # A header wraps between its words, so only its longest word sets a column's width.
-        longest = [_natural_width(t.columns[j], [r[j].text for r in rows]) for j in range(ncol)]
-        long_floor = 26  # a wrapped text column gets at least this many characters per line
-        long_cols = [j for j in range(ncol) if _is_prose([r[j].text for r in rows])]
+        lay = _layout_table(t, rows, self.col_w)
+        if lay.groups is not None:
+            self._table_in_parts(t, rows, lay)
+            return
+        self._table_rows(t, rows, lay)
+        self.y += 0.04
+        self._table_notes(t, lay.footnotes)
 
-        def fits(sz: float) -> bool:
-            c = _char_w(sz)
-            need = sum((longest[j] + 1) * c + 2 * pad for j in range(ncol) if j not in long_cols)
-            need += sum(min(longest[j], long_floor) * c + 2 * pad for j in long_cols)
-            return need <= self.col_w
+    def _table_in_parts(self, t: Table, rows: list, lay: "_TableLayout") -> None:
+        """A table too wide for the page: one table per column group, each repeating the key column."""
+        for k, g in enumerate(lay.groups):
+            cols = [0] + [j for j in g if j != 0]
+            sub = Table([t.columns[j] for j in cols], [[r[j] for j in cols] for r in rows],
+                        caption=(f"{t.caption} ({k + 1}/{len(lay.groups)})" if t.caption else None),
+                        note=t.note if k == len(lay.groups) - 1 else None,
+                        align=[(t.align or [])[j] if j < len(t.align or []) else "l" for j in cols])
+            self.table(sub)
+        for i, txt in enumerate(lay.footnotes, 1):
+            self.lines(_wrap(f"[{i}] {txt}", self.col_w, 7.6), 7.6)
 
-        def fits_as_notes() -> bool:  # the table with every prose column reduced to note numbers
-            c = _char_w(MIN_TABLE_PT)
-            return sum((longest[j] if j not in long_cols else 6) * c + c + 2 * pad for j in range(ncol)) <= self.col_w
-
-        # A text column that cannot get long_floor characters even at a small font becomes
-        # numbered notes under the table (identical texts share a number), when that makes the
-        # table fit; a table too wide even then is split by columns below instead, and each part
-        # gives its text columns the room they need.
-        footnotes: list[str] = []
-        while long_cols and not fits(MIN_TABLE_PT) and fits_as_notes():
-            j = long_cols.pop()
-            index: dict[str, int] = {}
-            for r in rows:
-                txt = r[j].text.strip()
-                if txt:
-                    if txt not in index:
-                        footnotes.append(txt)
-                        index[txt] = len(footnotes)
-                    r[j] = Cell(f"[{index[txt]}]", mark=r[j].mark)
-            longest[j] = _natural_width(t.columns[j], [r[j].text for r in rows])
-        size = 7.6
-        for size in (7.6, MIN_TABLE_PT):
-            cw = _char_w(size)
-            need = sum((longest[j] + 1) * cw + 2 * pad for j in range(ncol) if j not in long_cols)
-            need += sum(min(longest[j], long_floor) * cw + 2 * pad for j in long_cols)
-            if need <= self.col_w:
-                break
-        else:
-            # Too wide even at the smallest type: split the columns into groups that fit,
-            # each repeating the first column (the row's key).
-            widths_min = [(min(longest[j], long_floor) if j in long_cols else longest[j] + 1) * _char_w(MIN_TABLE_PT)
-                          + 2 * pad for j in range(ncol)]
-            groups = _column_groups(widths_min, self.col_w)
-            if len(groups) > 1:
-                for k, g in enumerate(groups):
-                    cols = [0] + [j for j in g if j != 0]
-                    sub = Table([t.columns[j] for j in cols], [[r[j] for j in cols] for r in rows],
-                                caption=(f"{t.caption} ({k + 1}/{len(groups)})" if t.caption else None),
-                                note=t.note if k == len(groups) - 1 else None,
-                                align=[(t.align or [])[j] if j < len(t.align or []) else "l" for j in cols])
-                    self.table(sub)
-                for i, txt in enumerate(footnotes, 1):
-                    self.lines(_wrap(f"[{i}] {txt}", self.col_w, 7.6), 7.6)
-                return
-        cw = _char_w(size)
-        widths = [0.0] * ncol
-        for j in range(ncol):
-            if j not in long_cols:
-                widths[j] = (longest[j] + 1) * cw + 2 * pad  # +1: never wrap a fitting cell
-        left = self.col_w - sum(widths)
-        if long_cols:
-            want = {j: min(longest[j], 60) * cw + 2 * pad for j in long_cols}
-            total_want = sum(want.values())
-            scale = min(1.0, left / total_want) if total_want > 0 else 1.0
-            floor = min(long_floor, 12) * cw + 2 * pad
-            for j in long_cols:
-                widths[j] = max(want[j] * scale, floor)
-        total = sum(widths)
-        if total > self.col_w and long_cols:
-            # Take the excess from the wrapped text columns first (numbers must not wrap).
-            excess = total - self.col_w
-            room = {j: widths[j] - (6 * cw + 2 * pad) for j in long_cols}
-            avail = sum(max(v, 0.0) for v in room.values())
-            if avail > 0:
-                cut = min(1.0, excess / avail)
-                for j in long_cols:
-                    widths[j] -= max(room[j], 0.0) * cut
-            total = sum(widths)
-        if total > self.col_w:
-            widths = [w * self.col_w / total for w in widths]
+    def _table_rows(self, t: Table, rows: list, lay: "_TableLayout") -> None:
+        """The caption, the header (again on every new page) and the rows, each cell wrapped in its column."""
+        size, widths, pad = lay.size, lay.widths, _TABLE_PAD
         lh = 1.3 * size / 72
         align = t.align or []
 
@@ -424,7 +469,6 @@ class _Pager:
 
         head = [wrapped(c, j, True) for j, c in enumerate(t.columns)]
         head_h = max(len(h) for h in head) * lh + 2 * pad * 0.8
-
         if t.caption:
             cap = _wrap(t.caption, self.col_w, 9.0, True)
             self.ensure(len(cap) * 0.17 + head_h + lh * 2)
@@ -453,19 +497,25 @@ class _Pager:
             for j, c in enumerate(r):
                 if c.mark in _MARK_FILL:
                     self.rect(x, self.y, widths[j], rh, _MARK_FILL[c.mark])
-                color = _MARK_TEXT.get(c.mark, "#1d2430")
-                a = align[j] if j < len(align) else "l"
-                for k, ln in enumerate(cells[j]):
-                    if a == "r":
-                        self.text(x + widths[j] - pad, self.y + pad * 0.7 + k * lh, ln, size, color=color, ha="right")
-                    elif a == "c":
-                        self.text(x + widths[j] / 2, self.y + pad * 0.7 + k * lh, ln, size, color=color, ha="center")
-                    else:
-                        self.text(x + pad, self.y + pad * 0.7 + k * lh, ln, size, color=color)
+                self._cell_lines(x, widths[j], cells[j], align[j] if j < len(align) else "l",
+                                 _MARK_TEXT.get(c.mark, "#1d2430"), size, lh)
                 x += widths[j]
             self.y += rh
             self.hline(_MARGIN_X, _MARGIN_X + sum(widths), self.y)
-        self.y += 0.04
+
+    def _cell_lines(self, x: float, w: float, lines: list, a: str, color: str, size: float, lh: float) -> None:
+        pad = _TABLE_PAD
+        for k, ln in enumerate(lines):
+            y = self.y + pad * 0.7 + k * lh
+            if a == "r":
+                self.text(x + w - pad, y, ln, size, color=color, ha="right")
+            elif a == "c":
+                self.text(x + w / 2, y, ln, size, color=color, ha="center")
+            else:
+                self.text(x + pad, y, ln, size, color=color)
+
+    def _table_notes(self, t: Table, footnotes: list) -> None:
+        """The numbered notes of a table's prose column, the row limit and the table's own note."""
         for k, txt in enumerate(footnotes, 1):
             self.lines(_wrap(f"[{k}] {txt}", self.col_w, 7.6), 7.6)
         notes = []
