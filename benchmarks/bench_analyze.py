@@ -31,6 +31,8 @@ After the decision-preserving sequential stop, the figures drawn while the PDF i
 numbers kept in PDF table cells and no ``scipy.ndimage`` in the workers, ``--repeat 3``
 (alternating fresh processes): 26.0-27.9 s against 17.9-20.0 s, median pair ratio 1.45,
 fastest-run ratio 1.46.  Single runs scatter by 10-15 % here (1.48-1.88 for the same code).
+With 2x figures and the pooled nulls drawn in turns, ``--repeat 5``: 27.6-31.0 s against
+19.0-19.9 s, median pair ratio 1.47, fastest-run ratio 1.45 (the issue's target is 1.5).
 """
 
 from __future__ import annotations
