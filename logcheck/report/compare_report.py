@@ -282,6 +282,24 @@ def build_report(data: dict) -> Report:
                  f"changes as in Tang et al. (2024), Tables 2-4.",
         meta={"generator": f"logcheck {(data.get('versions') or {}).get('logcheck', '')} compare"},
     )
+    _summary_section(r, data, groups, base, settings, run)
+    _cables_section(r, data, groups, base, settings)
+    for ph in data["phases"]:
+        _phase_section(r, data, groups, base, settings, ph)
+    _displacement_section(r, data, groups, base, settings)
+    _model_section(r, data, groups, base, settings)
+    from . import figures
+    from .spectrum_section import compare_spectrum_section
+
+    compare_spectrum_section(r, data, figures)
+
+    _logs_section(r, data, groups, base, settings)
+    _method_section(r, data, groups, base, settings)
+    return r
+
+
+def _summary_section(r, data: dict, groups: list, base: str, settings: dict, run: dict) -> None:
+    """The summary: groups, run counts, test settings, the overall change per cable and why a test may not be possible."""
     r.heading("Summary", anchor="summary")
     r.kv([
         ("groups", ", ".join(f"{g['label']} ({_density(g)}): {g['n_flights']} flights in {g['n_logs_ok']}/{g['n_logs']} logs"
@@ -336,41 +354,49 @@ def build_report(data: dict) -> Report:
     for w in data.get("warnings") or []:
         r.paragraph(w, style="warning")
 
+
+def _cables_section(r, data: dict, groups: list, base: str, settings: dict) -> None:
+    """The cables compared: density (and its source), length, cross-section, logs and flights."""
     r.heading("Cables", anchor="cables")
     r.table(["cable", "density", "density from", "length (m)", "cross-section (m²)", "logs", "analysed", "flights"],
             [[g["label"], _density(g), g.get("density_source") or "", fmt_num(g.get("length_m")),
               fmt_num(g.get("cross_section_m2")), str(g["n_logs"]), str(g["n_logs_ok"]), str(g["n_flights"])]
              for g in groups], align=["l", "r", "l", "r", "r", "r", "r", "r"])
 
-    for ph in data["phases"]:
-        r.heading(f"{ph.capitalize()} phase", anchor=f"phase-{ph}", new_page=True)
-        if all(data["stats"][g["label"]][ph]["channels"][c]["n"] == 0 for g in groups for c in data["channels"]):
-            why: dict[str, int] = {}
-            for f in data.get("flights") or []:
-                for c, text in ((f.get("reasons") or {}).get(ph) or {}).items():
-                    key = str(text).split(":")[0][:80]
-                    why[key] = why.get(key, 0) + 1
-            top = sorted(why.items(), key=lambda kv: -kv[1])[:3]
-            r.paragraph(f"No flight has an exponent for the {ph} phase"
-                        + (": " + "; ".join(f"{k} ({n}x)" for k, n in top) if top else
-                           " (no flight has this phase)") + ". See flights.csv for every reason.", style="warning")
-        cols, rows = _paper_table(data, ph)
-        r.table(cols, rows, caption=f"Mean per-flight {quantity_label(data)} (1/s) during {ph} and % change "
-                                    f"against {base}",
-                note="↑ exponent larger (less stable), ↓ smaller, ─ unchanged at two decimals. Green: significant "
-                     "(Holm-adjusted Mann-Whitney p < alpha); red: not significant; grey: no test possible.",
-                align=["l"] + ["r"] * len(groups))
-        r.figure(strip_figure(data, ph), caption=f"Per-flight exponents during {ph}, per cable (boxes: quartiles).")
-        lvl = int(round(100 * settings.get("ci_level", 0.95)))
-        r.table(["cable", "channel", "flights", "mean", f"{lvl}% CI", "% change", f"{lvl}% CI", "p", "p (Holm)",
-                 "signif.", "model λ", "model %"],
-                _detail_rows(data, ph),
-                caption=f"{ph}: statistics per cable and channel, with the tethered model's prediction",
-                note="n flights: group vs baseline flights with an estimate. Model: logcheck.model.phase_spectrum "
-                     "at the cable's density, percentage change against the baseline cable's density.",
-                align=["l", "l", "r", "r", "r", "r", "r", "r", "r", "c", "r", "r"])
-        _pooled_table(r, data, ph)
 
+def _phase_section(r, data: dict, groups: list, base: str, settings: dict, ph: str) -> None:
+    """One phase: the paper-style table, the per-flight strip plot, the statistics and the pooled cells."""
+    r.heading(f"{ph.capitalize()} phase", anchor=f"phase-{ph}", new_page=True)
+    if all(data["stats"][g["label"]][ph]["channels"][c]["n"] == 0 for g in groups for c in data["channels"]):
+        why: dict[str, int] = {}
+        for f in data.get("flights") or []:
+            for c, text in ((f.get("reasons") or {}).get(ph) or {}).items():
+                key = str(text).split(":")[0][:80]
+                why[key] = why.get(key, 0) + 1
+        top = sorted(why.items(), key=lambda kv: -kv[1])[:3]
+        r.paragraph(f"No flight has an exponent for the {ph} phase"
+                    + (": " + "; ".join(f"{k} ({n}x)" for k, n in top) if top else
+                       " (no flight has this phase)") + ". See flights.csv for every reason.", style="warning")
+    cols, rows = _paper_table(data, ph)
+    r.table(cols, rows, caption=f"Mean per-flight {quantity_label(data)} (1/s) during {ph} and % change "
+                                f"against {base}",
+            note="↑ exponent larger (less stable), ↓ smaller, ─ unchanged at two decimals. Green: significant "
+                 "(Holm-adjusted Mann-Whitney p < alpha); red: not significant; grey: no test possible.",
+            align=["l"] + ["r"] * len(groups))
+    r.figure(strip_figure(data, ph), caption=f"Per-flight exponents during {ph}, per cable (boxes: quartiles).")
+    lvl = int(round(100 * settings.get("ci_level", 0.95)))
+    r.table(["cable", "channel", "flights", "mean", f"{lvl}% CI", "% change", f"{lvl}% CI", "p", "p (Holm)",
+             "signif.", "model λ", "model %"],
+            _detail_rows(data, ph),
+            caption=f"{ph}: statistics per cable and channel, with the tethered model's prediction",
+            note="n flights: group vs baseline flights with an estimate. Model: logcheck.model.phase_spectrum "
+                 "at the cable's density, percentage change against the baseline cable's density.",
+            align=["l", "l", "r", "r", "r", "r", "r", "r", "r", "c", "r", "r"])
+    _pooled_table(r, data, ph)
+
+
+def _displacement_section(r, data: dict, groups: list, base: str, settings: dict) -> None:
+    """The takeoff displacement per cable (the paper's Fig. 15) and its largest excursions."""
     r.heading("Takeoff displacement", anchor="displacement", new_page=True)
     r.figure(displacement_figure(data), caption="x and y displacement from the takeoff point during takeoff, "
                                                 "one line per flight, coloured by cable (the paper's Fig. 15).")
@@ -390,6 +416,9 @@ def build_report(data: dict) -> Report:
             caption="Largest horizontal excursion during takeoff, mean over flights (Mann-Whitney p against the baseline)",
             align=["l", "r", "r"])
 
+
+def _model_section(r, data: dict, groups: list, base: str, settings: dict) -> None:
+    """The model's exponents per cable and phase, and their convergence (the paper's Figs. 8-10)."""
     model = data.get("model") or {}
     r.heading("Model prediction", anchor="model")
     if model.get("available"):
@@ -441,11 +470,9 @@ def build_report(data: dict) -> Report:
     for w in model.get("warnings") or []:
         r.paragraph(w, style="small")
 
-    from . import figures
-    from .spectrum_section import compare_spectrum_section
 
-    compare_spectrum_section(r, data, figures)
-
+def _logs_section(r, data: dict, groups: list, base: str, settings: dict) -> None:
+    """The logs: those that failed, and every log with its status in a collapsed table."""
     r.heading("Logs", anchor="logs")
     if data.get("failed"):
         r.table(["cable", "log", "error"], [[f["group"], f["name"], Cell(f["error"], mark="fail")] for f in data["failed"]],
@@ -457,6 +484,9 @@ def build_report(data: dict) -> Report:
     r.add(Details(f"All {len(log_rows)} logs", []))
     r.blocks[-1].blocks.append(_table_block(["cable", "log", "status", "flights", "note"], log_rows))
 
+
+def _method_section(r, data: dict, groups: list, base: str, settings: dict) -> None:
+    """The method: how per-flight values, changes and tests are made; the versions used."""
     r.heading("Method", anchor="method")
     r.bullets([settings.get("per_flight", ""), settings.get("pct_change", ""), settings.get("overall", ""),
                settings.get("test", ""),
@@ -464,7 +494,6 @@ def build_report(data: dict) -> Report:
                "no rank or permutation test is defined with a single observation."])
     vers = data.get("versions") or {}
     r.kv([(k, v) for k, v in vers.items()])
-    return r
 
 
 def _table_block(columns, rows):
