@@ -803,7 +803,7 @@ def estimate_local_stability(segments: Sequence, choice: EstimatorChoice, *, n_b
         draws = {kind: (lambda kind=kind: _surrogate_lambda_s(segs, choice, kind, rng, workers, min_pairs, fits))
                  for kind in surrogate_kinds}
         tests = _sequential_tests(draws, out.lambda_s, n_surrogates,
-                                  sequential_stop(n_surrogates, stop_after) if stop_after else None)
+                                  sequential_stop(n_surrogates, stop_after))
         for kind in surrogate_kinds:
             vals, p = tests[kind]
             if vals.size == 0:

@@ -38,16 +38,20 @@ SURROGATE_STOP_AFTER = 3
 SEQUENTIAL_ALPHA = 0.05
 
 
-def sequential_stop(n: int, at_least: int | None = SURROGATE_STOP_AFTER, alpha: float = SEQUENTIAL_ALPHA) -> int:
-    """Surrogates reaching the data after which a test of ``n`` surrogates stops.
+def sequential_stop(n: int, at_least: int | None = SURROGATE_STOP_AFTER,
+                    alpha: float = SEQUENTIAL_ALPHA) -> int | None:
+    """Surrogates reaching the data after which a test of ``n`` surrogates stops (None: never).
 
     The full test rejects when ``(1 + c) / (n + 1) <= alpha``, i.e. while ``c`` stays below
     ``floor(alpha (n + 1))``; stopping at that count or later never changes a decision at
     ``alpha`` (19 or 39 surrogates: 1 or 2; 99: 5).  ``at_least`` more keep the stopped
-    ``p = stop / draws`` a usable number rather than a single draw's verdict.
+    ``p = stop / draws`` a usable number rather than a single draw's verdict; ``at_least``
+    None or 0 asks for no sequential stop (every surrogate is drawn).
     """
+    if not at_least:
+        return None
     need = max(1, int(math.floor(alpha * (int(n) + 1) + 1e-9)))
-    return max(need, int(at_least or 0))
+    return max(need, int(at_least))
 
 
 @dataclass
@@ -199,7 +203,7 @@ def plan_surrogate_test(est: LyapunovEstimate, curve, fit, src, *, states: bool,
         m=int(m), theiler=int(theiler), horizon=int(fit_h), ref_stride=int(t_stride), fit_start=int(fit.start),
         fit_end=int(fit.end), dt=dt, dtype=str(dtype), workers=int(workers), lambda_data=float(lam_data),
         warn_pos=len(est.warnings), noise_d2=float(noise_d2),
-        stop_after=sequential_stop(n_surrogates, stop_after) if stop_after else None,
+        stop_after=sequential_stop(n_surrogates, stop_after),
     )
     est.surrogate_plan = plan
     return plan

@@ -516,7 +516,6 @@ def _summary_section(r, d: dict) -> None:
     r.paragraph(_READING, style="note")
 
 
-
 def _timeline_section(r, d: dict, F) -> None:
     """The phase timeline and the table of segmented phases."""
     flights = d.get("flights", []) or []
@@ -544,7 +543,6 @@ def _timeline_section(r, d: dict, F) -> None:
     else:
         r.paragraph("No flight was found in this log (the vehicle never left the ground according to the segmentation), "
                     "so there is nothing to estimate. The summary above still describes the file.", style="warning")
-
 
 
 def _flight_section(r, d: dict, f: dict, F) -> None:
@@ -610,7 +608,6 @@ def _flight_section(r, d: dict, f: dict, F) -> None:
         _divergence_figure(r, f, p)
 
 
-
 def _model_section(r, d: dict, F) -> None:
     """The model's spectra per phase (convergence figures) and its per-channel table."""
     opts = d.get("options", {}) or {}
@@ -648,7 +645,6 @@ def _model_section(r, d: dict, F) -> None:
                 caption="Model exponents per channel and phase", align=["l", "r", "r", "r"])
 
 
-
 def _flight_vs_model_section(r, d: dict) -> None:
     """The per-channel flight exponents against the model's."""
     flights = d.get("flights", []) or []
@@ -669,7 +665,6 @@ def _flight_vs_model_section(r, d: dict) -> None:
                     "model (the exponent tables give the reasons).", style="warning")
     else:
         r.paragraph("No comparison is available (no model prediction or no analysed phase).", style="small")
-
 
 
 def _log_contents_section(r, d: dict) -> None:
@@ -707,7 +702,6 @@ def _log_contents_section(r, d: dict) -> None:
         det.blocks.append(Table(["type", "count"], [[k, str(v)] for k, v in top], align=["l", "r"],
                                 note=None if len(counts) <= 40 else f"{len(counts) - 40} rarer types in results.json."))
         r.add(det)
-
 
 
 def _channel_group_reasons(channels: dict, min_samples=None) -> list[str]:

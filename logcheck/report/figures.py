@@ -68,14 +68,17 @@ from ..vocabulary import PHASE_COLORS  # noqa: E402  (re-exported)
 from ..vocabulary import SERIES_COLORS as _SERIES_COLORS  # noqa: E402
 
 
+def clip(text, limit: int = 120) -> str:
+    """``text`` on one line (whitespace runs become one space), cut to ``limit`` characters with an ellipsis."""
+    s = "" if text is None else " ".join(str(text).split())
+    return s[: limit - 1] + "\u2026" if len(s) > limit else s
+
+
 def plain(text, limit: int = 120) -> str:
     """Return ``text`` as a string that matplotlib draws literally (``$`` escaped, length bounded)."""
-    s = "" if text is None else " ".join(str(text).split())
-    if len(s) > limit:
-        s = s[: limit - 1] + "\u2026"
     # Outside mathtext only "\$" is special (it becomes "$"); escaping every "$"
     # means an even number of dollars can never open math mode.
-    return s.replace("$", r"\$")
+    return clip(text, limit).replace("$", r"\$")
 
 
 def new_figure(width_in: float = 8.0, height_in: float = 3.0, layout=None):
@@ -386,11 +389,13 @@ def exponent_errorbars(categories, series, title=None, ylabel="exponent (1/s)", 
     x = np.arange(len(cats), dtype=float)
     ns = max(len(series), 1)
     width = 0.7 / ns
+    shown = np.zeros(len(cats), dtype=bool)  # categories with a value in some series
     for i, s in enumerate(series):
         off = (i - (ns - 1) / 2) * width
         vals = np.array([np.nan if v is None else float(v) for v in s.get("values", [])], dtype=float)
         if vals.size != len(cats):
             continue
+        shown |= np.isfinite(vals)
         lo = np.array([np.nan if v is None else float(v) for v in (s.get("lo") or [None] * len(cats))], dtype=float)
         hi = np.array([np.nan if v is None else float(v) for v in (s.get("hi") or [None] * len(cats))], dtype=float)
         hollow = list(s.get("hollow") or [False] * len(cats))
@@ -407,35 +412,23 @@ def exponent_errorbars(categories, series, title=None, ylabel="exponent (1/s)", 
         if empty.any():
             ax.plot(x[empty] + off, vals[empty], ls="none", marker=marker, mfc="white", color=color,
                     label=plain(f"{s.get('label', '')} (not significant)"))
-    crowded = sum(len(c) for c in cats) > 70  # long category names would run into each other
-    ax.set_xticks(x, cats, rotation=30 if crowded else 0, ha="right" if crowded else "center")
-    ax.axhline(0.0, color="#444", lw=0.6)
-    ax.set_ylabel(ylabel)
-    shown = np.zeros(len(cats), dtype=bool)
-    for s in series:
-        v = np.array([np.nan if a is None else float(a) for a in s.get("values", [])], dtype=float)
-        if v.size == len(cats):
-            shown |= np.isfinite(v)
     if not shown.any():
         empty_note(ax, empty_reason or "no value to show", 60)
-        ax.set_xticks(x, cats, rotation=30 if crowded else 0, ha="right" if crowded else "center")
     else:
         for k in np.flatnonzero(~shown):  # a category without any value says so in its own slot
             ax.text(x[k], 0.02, "no value\n(see table)", transform=ax.get_xaxis_transform(), ha="center",
                     va="bottom", fontsize=6.5, color="#5b6573")
+    crowded = sum(len(c) for c in cats) > 70  # long category names would run into each other
+    ax.set_xticks(x, cats, rotation=30 if crowded else 0, ha="right" if crowded else "center")
+    ax.axhline(0.0, color="#444", lw=0.6)
+    ax.set_ylabel(ylabel)
     if title:
         fig.suptitle(plain(title), fontsize=10, y=1 - 0.06 / fig.get_size_inches()[1])
     ax.grid(alpha=0.3, axis="y")
+    wide = sum(len(lab) for lab in ax.get_legend_handles_labels()[1]) > 90  # 4 columns would overflow
     if series:
         # Above the axes, so it never hides a point.
-        wide = sum(len(lab) for lab in ax.get_legend_handles_labels()[1]) > 90  # 4 columns would overflow
         ax.legend(fontsize=7.5, loc="lower left", bbox_to_anchor=(0.0, 1.0), ncols=2 if wide else 4, frameon=False,
                   borderaxespad=0.2)
-        if wide:
-            top_extra = 0.25
-        else:
-            top_extra = 0.0
-    else:
-        top_extra = 0.0
-    _margins(fig, bottom=0.75 if crowded else 0.4, top=(0.65 if title else 0.4) + top_extra)
+    _margins(fig, bottom=0.75 if crowded else 0.4, top=(0.65 if title else 0.4) + (0.25 if series and wide else 0.0))
     return fig

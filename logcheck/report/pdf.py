@@ -25,6 +25,8 @@ import textwrap
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from matplotlib.artist import Artist
+
 from . import (
     BulletList,
     Cell,
@@ -37,7 +39,7 @@ from . import (
     Report,
     Table,
 )
-from .figures import plain
+from .figures import clip, plain
 
 __all__ = ["render_pdf", "PAGE_SIZE_IN"]
 
@@ -133,7 +135,7 @@ def _needed_width(longest: list, long_cols: list, size: float) -> float:
     return need + sum(min(longest[j], _LONG_FLOOR) * c + 2 * _TABLE_PAD for j in long_cols)
 
 
-def _to_notes(t: Table, rows: list, j: int, footnotes: list) -> None:
+def _to_notes(rows: list, j: int, footnotes: list) -> None:
     """Replace the texts of column ``j`` by note numbers (identical texts share one)."""
     index: dict[str, int] = {}
     for r in rows:
@@ -167,7 +169,7 @@ def _layout_table(t: Table, rows: list, col_w: float) -> _TableLayout:
     lay = _TableLayout()
     while long_cols and _needed_width(longest, long_cols, MIN_TABLE_PT) > col_w and fits_as_notes():
         j = long_cols.pop()
-        _to_notes(t, rows, j, lay.footnotes)
+        _to_notes(rows, j, lay.footnotes)
         longest[j] = _natural_width(t.columns[j], [r[j].text for r in rows])
     for size in (7.6, MIN_TABLE_PT):
         if _needed_width(longest, long_cols, size) <= col_w:
@@ -217,60 +219,45 @@ def _column_widths(longest: list, long_cols: list, size: float, col_w: float) ->
     return widths
 
 
-def _text_run_class():
-    from matplotlib.artist import Artist
+class _TextRun(Artist):
+    """Single-line strings of one page, drawn straight through the renderer.
 
-    class _Run(Artist):
-        """Single-line strings of one page, drawn straight through the renderer.
+    A matplotlib ``Text`` per string measures every string before drawing it (about
+    1 ms each, and a report has some 1,700); here a string is placed by the font's
+    line metrics ("lp", as ``Text`` does for one line set ``va="top"``) and measured
+    only when it is right-aligned or centred.  Nothing is parsed as mathtext.
+    """
 
-        A matplotlib ``Text`` per string measures every string before drawing it (about
-        1 ms each, and a report has some 1,700); here a string is placed by the font's
-        line metrics ("lp", as ``Text`` does for one line set ``va="top"``) and measured
-        only when it is right-aligned or centred.  Nothing is parsed as mathtext.
-        """
+    def __init__(self, page_h_in: float):
+        super().__init__()
+        self.set_zorder(3)  # as figure text: above the page's shading and rules
+        self.page_h = page_h_in
+        self.items: list[tuple] = []
 
-        def __init__(self, page_h_in: float):
-            super().__init__()
-            self.set_zorder(3)  # as figure text: above the page's shading and rules
-            self.page_h = page_h_in
-            self.items: list[tuple] = []
+    def draw(self, renderer) -> None:
+        from matplotlib.font_manager import FontProperties
 
-        def draw(self, renderer) -> None:
-            from matplotlib.font_manager import FontProperties
-
-            scale = renderer.points_to_pixels(72.0)  # display units per inch
-            metrics: dict = {}
-            gc = renderer.new_gc()
-            try:
-                for x_in, y_in, s, size, bold, color, ha in self.items:
-                    if not s:
-                        continue
-                    key = (size, bold)
-                    if key not in metrics:
-                        prop = FontProperties(family="DejaVu Sans", size=size, weight="bold" if bold else "normal")
-                        _, h, d = renderer.get_text_width_height_descent("lp", prop, ismath=False)
-                        metrics[key] = (prop, h - d)
-                    prop, ascent = metrics[key]
-                    x = x_in * scale
-                    if ha != "left":
-                        w = renderer.get_text_width_height_descent(s, prop, ismath=False)[0]
-                        x -= w if ha == "right" else w / 2
-                    gc.set_foreground(color)
-                    renderer.draw_text(gc, x, (self.page_h - y_in) * scale - ascent, s, prop, 0.0, ismath=False)
-            finally:
-                gc.restore()
-
-    return _Run
-
-
-_TEXT_RUN = None
-
-
-def _TextRun(page_h_in: float):
-    global _TEXT_RUN
-    if _TEXT_RUN is None:
-        _TEXT_RUN = _text_run_class()
-    return _TEXT_RUN(page_h_in)
+        scale = renderer.points_to_pixels(72.0)  # display units per inch
+        metrics: dict = {}
+        gc = renderer.new_gc()
+        try:
+            for x_in, y_in, s, size, bold, color, ha in self.items:
+                if not s:
+                    continue
+                key = (size, bold)
+                if key not in metrics:
+                    prop = FontProperties(family="DejaVu Sans", size=size, weight="bold" if bold else "normal")
+                    _, h, d = renderer.get_text_width_height_descent("lp", prop, ismath=False)
+                    metrics[key] = (prop, h - d)
+                prop, ascent = metrics[key]
+                x = x_in * scale
+                if ha != "left":
+                    w = renderer.get_text_width_height_descent(s, prop, ismath=False)[0]
+                    x -= w if ha == "right" else w / 2
+                gc.set_foreground(color)
+                renderer.draw_text(gc, x, (self.page_h - y_in) * scale - ascent, s, prop, 0.0, ismath=False)
+        finally:
+            gc.restore()
 
 
 class _Pager:
@@ -293,7 +280,7 @@ class _Pager:
         if self.fig is None:
             return
         self.fills.append(self.filled())
-        foot = plain(f"{self.report.title}  \u2014  page {self.page_no}", 160).replace("\\$", "$")
+        foot = clip(f"{self.report.title}  \u2014  page {self.page_no}", 160)  # drawn literally: no escaping
         self.text(_MARGIN_X, self.H - 0.45 - 7 / 72 * 1.2, foot, 7, color="#5b6573")
         self.pdf.savefig(self.fig)
         self.fig = None
@@ -328,7 +315,7 @@ class _Pager:
         if self._run is None:
             self._run = _TextRun(self.H)
             self.fig.add_artist(self._run)
-        self._run.items.append((x_in, y_in, " ".join(str(s).split())[:2000], float(size), bool(bold), color, ha))
+        self._run.items.append((x_in, y_in, clip(s, 2000), float(size), bool(bold), color, ha))
 
     def rect(self, x_in, y_in, w_in, h_in, color, alpha=1.0) -> None:
         from matplotlib.patches import Rectangle
