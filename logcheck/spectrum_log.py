@@ -58,6 +58,7 @@ class PhaseSpectrum:
     segments_s: list = field(default_factory=list)
     warnings: list = field(default_factory=list)
     sysid_ar: dict = field(default_factory=dict)   # state name -> LinearModel (AR of that channel)
+    model_logged: Any = None  # LoggedPrediction (hover): the model's prediction of the measured spectrum
 
     def to_dict(self) -> dict[str, Any]:
         """The ``logcheck spectrum --json`` per-phase layout."""
@@ -68,6 +69,7 @@ class PhaseSpectrum:
             "ci_high": m.ci_high.tolist() if m else [],
             "n_segments": m.n_segments if m else 0, "n_reference_points": m.n_reference_points if m else 0,
             "model_closed_loop": self.model.spectrum.tolist() if self.model is not None else None,
+            "model_logged": self.model_logged.to_dict() if self.model_logged is not None else None,
             "density_g_cm3": self.density_g_cm3,
             "measured": m.to_dict() if m else None,
             "sysid": self.sysid.to_dict() if self.sysid is not None else None,
@@ -260,10 +262,40 @@ def _model_inputs(truth: dict | None, phase: str, params, alt_m: float | None, c
     return kw
 
 
+def _median_alt(segmentation, phase: str) -> float | None:
+    import numpy as np
+
+    zs = [p for fl in segmentation.flights for p in fl.phases if p.phase == phase]
+    return float(np.median([0.5 * (p.alt_min_m + p.alt_max_m) for p in zs])) if zs else None
+
+
+def _logged_prediction(params, dens: float, truth: dict | None, *, alt_m, measured, lengths, states, n_draws, seed):
+    """The model's prediction of the hover's measured spectrum (:func:`logcheck.sim.linear.predict_measured`).
+
+    Disturbances and gains: the simulated log's own mission (truth sidecar), else the simulator's defaults
+    (the built-in ``hover`` mission's noise and gust levels), which is an assumption about a real aircraft.
+    """
+    from logcheck.sim.linear import linear_hover, predict_measured
+    from logcheck.sim.mission import load_mission, mission_from_dict
+
+    if truth is not None and isinstance(truth.get("mission"), dict):
+        # the sidecar records unset options as null (e.g. home_m: the default take-off point) and where the
+        # mission came from ("source"), which is not a mission key
+        doc = {k: v for k, v in truth["mission"].items() if v is not None and k != "source"}
+        mission = mission_from_dict(doc, source="truth sidecar mission")
+        source = "the simulated log's mission (truth sidecar)"
+    else:
+        mission = load_mission(name="hover")
+        source = "the simulator's default noise and gust levels (an assumption for a real aircraft)"
+    kw = _model_inputs(truth, "hover", params.with_density(dens), alt_m, None)
+    lin = linear_hover(params, mission, density_g_cm3=dens, position_m=kw["position_m"], wind_m_s=kw.get("wind_m_s"))
+    return predict_measured(lin, measured, lengths, states=states, n_draws=n_draws, seed=seed, disturbances=source)
+
+
 def log_spectrum(path, *, phases: Sequence[str] = PHASE_CHOICES, states: Sequence[str] = ALL_STATES,
                  cable_density_g_cm3: float | None = None, preset: str | None = None, model: bool = True,
                  sysid: bool = True, n_boot: int = 500, seed: int = 0, model_t_end: float | None = None,
-                 flight=None, segmentation=None) -> LogSpectrum:
+                 model_draws: int = 40, flight=None, segmentation=None) -> LogSpectrum:
     """Measured and closed-loop model spectra of a log, per phase.
 
     Parameters
@@ -282,6 +314,10 @@ def log_spectrum(path, *, phases: Sequence[str] = PHASE_CHOICES, states: Sequenc
         Bootstrap resamples of the measured spectrum's CI.
     model_t_end : float, optional
         Averaging time of the model's Benettin run (s; default that of :mod:`logcheck.model.closed_loop`).
+    model_draws : int
+        Hover only: logs drawn from the simulator's hover linearised with its disturbances
+        (:mod:`logcheck.sim.linear`) to predict what the measured spectrum should be for a log of this
+        length; 0 skips the prediction (about 0.2 s a draw for a 120 s hover).
     flight, segmentation : optional
         An already-read :class:`~logcheck.flight.Flight` and its segmentation (skip reading / segmenting).
 
@@ -301,6 +337,8 @@ def log_spectrum(path, *, phases: Sequence[str] = PHASE_CHOICES, states: Sequenc
     bad = [s for s in states if s not in ALL_STATES]
     if bad or not states:
         raise LogcheckError(f"--states: unknown state(s) {', '.join(bad) or '(none)'} (known: {', '.join(ALL_STATES)})")
+    if isinstance(model_draws, bool) or not (model_draws == 0 or 2 <= int(model_draws) <= 1000):
+        raise LogcheckError(f"model draws: must be 0 (none) or 2 .. 1000, got {model_draws!r}")
     if len(set(states)) != len(states):
         raise LogcheckError("--states: a state is listed twice")
     path = Path(path)
@@ -358,6 +396,15 @@ def log_spectrum(path, *, phases: Sequence[str] = PHASE_CHOICES, states: Sequenc
                                                   n_boot=100, seed=seed)
                         except LogcheckError as exc:
                             pw.append(f"AR of {name}: {exc}")
+        if model and ph == "hover" and meas is not None and model_draws:
+            try:
+                pred = _logged_prediction(params, dens, truth, alt_m=_median_alt(segmentation, ph), measured=meas,
+                                          lengths=[len(s) for s in segs], states=used, n_draws=model_draws, seed=seed)
+            except LogcheckError as exc:
+                pw.append(f"model prediction of the measured spectrum: {exc}")
+                pred = None
+        else:
+            pred = None
         if model:
             from logcheck.model.closed_loop import closed_loop_spectrum
 
@@ -373,6 +420,7 @@ def log_spectrum(path, *, phases: Sequence[str] = PHASE_CHOICES, states: Sequenc
             except LogcheckError as exc:
                 pw.append(f"closed-loop model: {exc}")
         out.append(PhaseSpectrum(phase=ph, states=used, measured=meas, sysid=lin, sysid_ar=ar, model=mdl,
+                                 model_logged=pred,
                                  density_g_cm3=dens,
                                  segments_s=[list(w) for w in wins], warnings=pw))
     return LogSpectrum(path=str(path), phases=out, density_g_cm3=dens, density_source=dsrc, warnings=warnings)

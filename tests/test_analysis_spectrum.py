@@ -33,6 +33,10 @@ def test_results_set_measured_against_closed_loop_model_per_phase(with_spectrum)
     assert model == sorted(model, reverse=True) and len(model) > len(ex)  # 23 closed-loop states
     # A simulated hover is a stable closed loop: both leading exponents are below zero.
     assert ex[0] < 0 and model[0] < 0
+    # the hover also carries the model's prediction of the measured spectrum, and this sample agrees with it
+    ml = hover["model_logged"]
+    assert ml["agrees"] and ml["n_draws"] == 40 and len(ml["draws_mean"]) == 12
+    assert all(sp["phases"][ph]["model_logged"] is None for ph in ("takeoff", "landing"))
 
 
 def test_report_shows_the_spectrum_section_and_the_terminal_summary(with_spectrum, tmp_path):
@@ -88,9 +92,15 @@ def test_compare_sets_each_cable_group_measured_spectrum_beside_its_model(with_s
     assert hv["min"] == pytest.approx([v - 0.1 for v in own]) and hv["max"] == pytest.approx(own)
     assert hv["model_closed_loop"] == d["spectrum"]["phases"]["hover"]["model_closed_loop"]
     assert sp["groups"]["light"]["phases"]["hover"]["mean"] == pytest.approx(own)
+    # the prediction per cable: the mean over the logs' predictions; the shifted log still carries its own
+    pred = d["spectrum"]["phases"]["hover"]["model_logged"]
+    assert hv["model_logged_mean"] == pytest.approx(pred["draws_mean"]) and hv["n_predicted"] == 2
+    assert hv["n_agree"] == 2 and hv["model_logged_limit"] == pred["exponents"]
+    assert "model_logged_mean" not in sp["groups"]["heavy"]["phases"]["takeoff"]
     r = Report(title="t")
     compare_spectrum_section(r, {"spectrum": sp}, figures)
     heads = [getattr(x, "text", "") for x in r.blocks]
     assert "Lyapunov spectrum per cable: measured and closed-loop model" in heads
     tables = [x for x in r.blocks if hasattr(x, "rows")]
-    assert len(tables) == 1 and len(tables[0].rows) == 2 * 3  # two cables x three phases
+    assert len(tables) == 2 and len(tables[1].rows) == 2 * 3  # two cables x three phases
+    assert len(tables[0].rows) == 2 and tables[0].rows[0][-1] == "1 of 1"  # the prediction: hover, per cable

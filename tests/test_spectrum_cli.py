@@ -78,14 +78,13 @@ def test_spectrum_log_json_contract(sample_hover):
 
 
 def test_simulated_hover_against_closed_loop_model(sample_hover):
-    """The simulator check (docs/lyapunov.md, "State-space spectrum"): what agrees and what does not.
+    """The simulator check (docs/lyapunov.md, "The simulator check"), part 1: the loop's own spectrum.
 
     Both say the hover is stable: every measured exponent and its CI is negative, as is every model exponent.
-    They do NOT agree exponent by exponent: the model's five slowest modes (-0.12 .. -0.40 1/s) are integrator
-    modes (yaw-rate, velocity and rate integrators) that live in controller states the log does not record; the
-    measured leading exponents sit next to the model's first modes that move the logged state (position and
-    velocity loops, -0.8 .. -1.0 1/s).  Measured on this log: -0.62, -0.70, -0.77, -0.92 against the model's
-    6th-9th: -0.81, -0.82, -0.83, -0.86.
+    They do not agree exponent by exponent, and cannot: the model's five slowest modes (-0.12 .. -0.40 1/s) are
+    integrator modes in controller states the log does not record, and the measured exponents carry the
+    disturbances' correlation times (part 2 predicts them).  Measured on this log: -0.62, -0.70, -0.77, -0.92
+    against the model's 6th-9th: -0.81, -0.82, -0.83, -0.86.
     """
     p = sample_hover["phases"][0]
     e, hi = np.array(p["exponents"]), np.array(p["ci_high"])
@@ -97,6 +96,38 @@ def test_simulated_hover_against_closed_loop_model(sample_hover):
     np.testing.assert_allclose(e[:4], m[5:9], atol=0.25)
     # the fastest model modes (filters, rate loop, -100 .. -190 1/s) are far beyond what 10 Hz samples can show
     assert e[-1] > -20 and m[-1] < -100
+
+
+def _check_prediction(phase: dict) -> None:
+    ml = phase["model_logged"]
+    e = np.array(phase["exponents"])
+    mu, sd, z = (np.array(ml[k]) for k in ("draws_mean", "draws_sd", "z"))
+    np.testing.assert_allclose(z, (e - mu) / sd, rtol=1e-9)
+    assert ml["n_compared"] == 5 and ml["n_draws"] == 40 and "truth sidecar" in ml["disturbances"]
+    assert ml["agrees"] and np.all(np.abs(z[:5]) < ml["z_bound"])
+    # the loop inside the prediction is the closed-loop model: its slowest poles are the model's exponents
+    np.testing.assert_allclose(ml["loop_rates"][:5], phase["model_closed_loop"][:5], atol=0.005)
+
+
+def test_simulated_hover_agrees_with_the_model_as_logged(sample_hover):
+    """The simulator check, part 2: the same equations, linearised with the mission's disturbances
+    (logcheck.sim.linear), predict the measured spectrum of a 120 s, 10 Hz hover log, the estimator's
+    finite-sample bias included (40 model logs of the log's length through the same estimator settings); the
+    measured leading five lie within the familywise 95 % band (|z| < 2.58 each).
+
+    Measured z of the leading five on the six sample logs: d092 s1 +0.8 +1.3 +2.2 +2.3 +1.8; s2 -0.5 +0.6 +0.6
+    -0.0 +1.5; d138 s1 +0.4 +1.1 +1.0 +2.1 +1.4; s2 -0.1 +0.1 +1.2 -0.2 +1.2; d184 s1 +0.0 +0.8 +0.5 +1.9 +0.3;
+    s2 +0.1 -0.2 +0.7 -0.1 +1.7.  The negative control is in tests/test_sim_linear.py.
+    """
+    _check_prediction(sample_hover["phases"][0])
+
+
+@pytest.mark.parametrize("name", ["sim_d138_s2", "sim_d184_s1"])
+def test_other_cables_agree_with_the_model_as_logged(name):
+    from logcheck.spectrum_log import log_spectrum
+
+    r = log_spectrum(SAMPLES / f"{name}.bin", phases=["hover"], sysid=False, n_boot=0, model_t_end=2.0)
+    _check_prediction(r.to_dict()["phases"][0])
 
 
 def test_spectrum_cli_errors(capsys, tmp_path):

@@ -109,6 +109,10 @@ def test_bad_inputs():
         statespace_spectrum(np.zeros((10, 30)), 1.0)
     with pytest.raises(LogcheckError, match="n_boot"):
         statespace_spectrum(H, 1.0, n_boot=10 ** 6)
+    # a neighbour count the data cannot give is refused, not silently replaced by the smallest one
+    with pytest.raises(LogcheckError, match="neighbours 400 too many"):
+        statespace_spectrum(H, 1.0, neighbours=400, theiler=0)
+    assert statespace_spectrum(H, 1.0, neighbours=150, theiler=0, n_boot=0).neighbours == 150
 
 
 def test_noisy_lorenz_gets_a_longer_step():

@@ -99,6 +99,8 @@ def spectrum_cmd(
     preset: Optional[str] = typer.Option(None, "--preset", help="Model parameter preset (default f450-tethered)."),
     no_model: bool = typer.Option(False, "--no-model", help="Skip the closed-loop model spectrum (10-30 s per phase)."),
     boot: int = typer.Option(500, "--boot", min=0, max=10_000, help="Bootstrap resamples of the CI."),
+    model_draws: int = typer.Option(40, "--model-draws", min=0, max=1000,
+                                    help="Hover: model logs drawn to predict the measured spectrum (0: none; 1 is refused)."),
     seed: int = typer.Option(0, "--seed", min=0, max=2**32 - 1, help="Random seed."),
     json_out: bool = typer.Option(False, "--json", help="Print JSON."),
     quiet: bool = quiet_option(),
@@ -121,7 +123,7 @@ def spectrum_cmd(
     if cable_density is not None and not (math.isfinite(cable_density) and 0 < cable_density <= 30):
         raise input_error(log, f"--cable-density must be in (0, 30] g/cm^3, got {cable_density:g}")
     res = log_spectrum(log, phases=phases, states=st, cable_density_g_cm3=cable_density, preset=preset,
-                       model=not no_model, n_boot=boot, seed=seed)
+                       model=not no_model, n_boot=boot, seed=seed, model_draws=model_draws)
     warns = list(res.warnings) + [f"{p.phase}: {w}" for p in res.phases for w in p.warnings]
     emit_warnings(warns, quiet)
     if json_out:
@@ -144,6 +146,16 @@ def spectrum_cmd(
         if p.sysid is not None:
             typer.echo(f"  VAR({p.sysid.order}) slowest pole: decay {p.sysid.slowest_decay_rate_1_s:.4f} 1/s, "
                        f"damping {p.sysid.slowest_damping:.3f}")
+        ml = d.get("model_logged")
+        if ml:
+            k = ml["n_compared"]
+            pairs = ", ".join(f"{e:.3f} vs {m:.3f}±{sd:.3f}" for e, m, sd in
+                              zip(d["exponents"][:k], ml["draws_mean"][:k], ml["draws_sd"][:k]))
+            typer.echo(f"  model as this log would show it ({ml['n_draws']} model logs of this length, "
+                       f"disturbances: {ml['disturbances']}):")
+            typer.echo(f"    leading {k}, measured vs predicted: {pairs}")
+            typer.echo(f"    {'agrees' if ml['agrees'] else 'does NOT agree'} (every |z| < {ml['z_bound']:.2f}; "
+                       f"z = {', '.join(f'{z:+.1f}' for z in ml['z'][:k])})")
         if len(model) > len(d["exponents"]) and d["exponents"]:
             typer.echo(f"  (the model's closed loop has {len(model)} states, the log {len(d['exponents'])}: "
                        "compare the leading exponents)")

@@ -191,12 +191,17 @@ def group_spectra(groups: Sequence[Group], outcomes: Sequence[TaskOutcome]) -> d
                 continue
             for ph, e in (((o.result.get("spectrum") or {}).get("phases")) or {}).items():
                 rec = phases.setdefault(ph, {"logs": [], "model_closed_loop": None, "model_density_g_cm3": None,
-                                             "notes": []})
+                                             "notes": [], "model_logged": []})
                 ex = [float(v) for v in (e.get("exponents") or [])]
                 rec["logs"].append({"name": o.task.path.name, "exponents": ex,
                                     "ci_low": e.get("ci_low") or [], "ci_high": e.get("ci_high") or [],
                                     "n_reference_points": e.get("n_reference_points"),
                                     "reason": e.get("reason") or (None if ex else "; ".join(e.get("warnings") or []))})
+                ml = e.get("model_logged")
+                if ml:
+                    rec["model_logged"].append({"name": o.task.path.name, "draws_mean": ml.get("draws_mean") or [],
+                                                "limit": ml.get("exponents") or [], "z": ml.get("z") or [],
+                                                "agrees": bool(ml.get("agrees"))})
                 mdl = e.get("model_closed_loop")
                 if mdl and rec["model_closed_loop"] is None:
                     rec["model_closed_loop"], rec["model_density_g_cm3"] = list(mdl), e.get("density_g_cm3")
@@ -210,11 +215,32 @@ def group_spectra(groups: Sequence[Group], outcomes: Sequence[TaskOutcome]) -> d
             rec["mean"] = [sum(c) / len(c) for c in cols]
             rec["min"] = [min(c) for c in cols]
             rec["max"] = [max(c) for c in cols]
+            _summarise_predictions(rec)
         out[g.label] = {"density_g_cm3": g.density_g_cm3, "phases": phases}
     return {"requested": True, "groups": out,
             "definition": "measured: each log's Lyapunov spectrum of the logged rigid-body state (analyze --spectrum), "
                           "sorted; mean/min/max over the group's logs per exponent; model_closed_loop: the tethered "
-                          "model flown by the ArduCopter-like controller for the group's cable"}
+                          "model flown by the ArduCopter-like controller for the group's cable; model_logged (hover): "
+                          "the same model linearised with the mission's disturbances, its prediction of each log's "
+                          "measured spectrum (logcheck.sim.linear)"}
+
+
+def _summarise_predictions(rec: dict) -> None:
+    """The model's predictions of the measured spectra (hover), summarised over a group's logs.
+
+    ``model_logged`` stays the per-log list; ``model_logged_mean`` is the mean over the logs of the
+    predicted measured exponents (each log's own length and estimator settings), ``model_logged_limit``
+    the first log's limit on an endless log, ``n_agree`` how many logs agree with their prediction.
+    """
+    preds = rec.get("model_logged") or []
+    if not preds:
+        rec.pop("model_logged", None)
+        return
+    n = min(len(p["draws_mean"]) for p in preds)
+    rec["model_logged_mean"] = [sum(p["draws_mean"][i] for p in preds) / len(preds) for i in range(n)]
+    rec["model_logged_limit"] = list(preds[0]["limit"])
+    rec["n_agree"] = sum(1 for p in preds if p["agrees"])
+    rec["n_predicted"] = len(preds)
 
 
 def _with_shared_parameters(groups: Sequence[Group], options: Any) -> Any:

@@ -464,7 +464,11 @@ def statespace_spectrum(segments, dt: float, *, names: Sequence[str] | None = No
         raise LogcheckError(f"state-space spectrum: step must be in [1, {max(1, max_len // 4)}] samples, got {step}")
     if neighbours is not None and not d + 2 <= int(neighbours) <= 2000:
         raise LogcheckError(f"state-space spectrum: neighbours must be in [{d + 2}, 2000], got {neighbours}")
-    k_list = [k for k in k_list if k <= MAX_NEIGHBOURS and k + 2 * w + 1 <= total // 3] or [d + 2]
+    if neighbours is not None and int(neighbours) + 2 * w + 1 > total // 3:
+        raise LogcheckError(f"state-space spectrum: neighbours {neighbours} too many for {total} points with a Theiler "
+                            f"window of {w} (at most {max(total // 3 - 2 * w - 1, 0)})")
+    if neighbours is None:
+        k_list = [k for k in k_list if k <= MAX_NEIGHBOURS and k + 2 * w + 1 <= total // 3] or [d + 2]
     best, selection = _select(pool, tree_cache, d, w, m_list, k_list, rng)
     if best is None:
         raise LogcheckError(f"state-space spectrum: too few points ({total}) for {d} states with a Theiler window "
