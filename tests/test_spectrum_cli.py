@@ -180,3 +180,20 @@ def test_climb_and_descent_have_a_near_neutral_exponent():
         m = p.measured
         assert m.ci_high[0] > -0.05 and m.exponents[0] > -0.3
         assert m.ci_high[1] < -0.3
+
+
+def test_real_loiter_hover_is_set_against_the_default_disturbance_model():
+    """A real log (ac313, a Pixhawk quad in LOITER, no tether, no truth sidecar): the spectrum is measured, the
+    prediction is made under the simulator's default disturbance levels and labelled so, and it does not agree
+    (measured lambda_1 +0.11 1/s against a predicted -0.44 +- 0.11; the real aircraft is not the simulated F450)."""
+    from conftest import real_log
+    from logcheck.spectrum_log import log_spectrum
+
+    r = log_spectrum(real_log("ac313_pixhawk_copter_loiter_circle_rtl_2014-10-18a.bin"), phases=["hover"],
+                     sysid=False, n_boot=100, model_t_end=2.0, model_draws=20)
+    (p,) = r.phases
+    assert p.measured is not None and p.measured.exponents.size == 12 and p.measured.n_reference_points > 300
+    ml = p.model_logged
+    assert ml is not None and "default" in ml.disturbances and ml.n_draws == 20
+    assert not ml.agrees and ml.z[0] > 2.576  # the measured leading exponent is far slower than predicted
+    assert r.density_source == "default" and any("no cable density" in w for w in r.warnings)
