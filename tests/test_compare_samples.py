@@ -95,7 +95,8 @@ def test_compare_on_sample_logs(tmp_path):
     # real results carry the hash of the bytes analysed, equal to ours, so they were cached
     assert all(o.result["input"]["sha256"] == o.sha256 for o in res.outcomes)
     assert d["warnings"] == [] or not any("file changed" in w for w in d["warnings"])
-    assert len(list((tmp_path / "cache").glob("results/*/*.json"))) == d["run"]["analysed"] + 3 * len(groups)
+    # per log one analysis, per cable three model phases and its pooled cells, one shared estimator choice
+    assert len(list((tmp_path / "cache").glob("results/*/*.json"))) == d["run"]["analysed"] + 4 * len(groups) + 1
     assert [g["density_source"] for g in d["groups"]] == ["truth", "truth"]
     # the analysis was told each group's density and used it
     for o in res.outcomes:
@@ -139,6 +140,37 @@ def test_compare_on_sample_logs(tmp_path):
     written = write_comparison_report(tmp_path / "rep", d, ("json",))
     assert json.loads((tmp_path / "rep" / "comparison.json").read_text(encoding="utf-8"))["stats"] == d["stats"]
     assert len(written) == 3
+    _rerun_reads_no_log(groups, opts, d, tmp_path)
+
+
+def _rerun_reads_no_log(groups, opts, first: dict, tmp_path) -> None:
+    """A cached re-run serves the shared estimator choice and the pooled cells from the cache: no log is read
+    or pooled again, and the comparison is the same (run counters aside)."""
+    import logcheck.compare.core as core
+    import logcheck.stability as stability
+
+    def refuse(*a, **k):
+        raise AssertionError("a cached re-run recomputed cross-log work")
+
+    saved = stability.shared_estimator_config, core._group_pooled
+    stability.shared_estimator_config, core._group_pooled = refuse, refuse
+    try:
+        again = compare_groups(groups, groups[0].label, opts, jobs=2, cache=ResultCache(), n_boot=300,
+                               n_perm=300).to_dict()
+    finally:
+        stability.shared_estimator_config, core._group_pooled = saved
+    assert again["run"]["cached"] == first["run"]["analysed"]
+    a, b = dict(first), dict(again)
+    a.pop("run"), b.pop("run")
+    assert json.dumps(a, sort_keys=True) == json.dumps(b, sort_keys=True)
+    # another seed is another key: the pooled cells are recomputed
+    calls = []
+    core._group_pooled = lambda *a, **k: calls.append(1) or {}
+    try:
+        compare_groups(groups, groups[0].label, opts, jobs=1, cache=ResultCache(), n_boot=50, n_perm=50, seed=1)
+    finally:
+        core._group_pooled = saved[1]
+    assert calls == [1]
 
 
 @pytest.mark.reallogs

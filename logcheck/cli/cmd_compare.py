@@ -117,7 +117,7 @@ def compare_cmd(
     emit_warnings(data["run"]["cache"].get("write_errors"), quiet)
     if failed and len(failed) == sum(len(g.entries) for g in groups):
         raise LogcheckError(f"compare: none of the {len(failed)} logs could be analysed (first: {failed[0]['error']})")
-    written = write_comparison_report(outdir, data, fmts, force=force)
+    written = write_comparison_report(outdir, data, fmts, force=force, jobs=resolve_jobs(jobs))
     if json_out:
         print_json(with_schema("compare", data))  # already "logcheck.compare/<n>"
     elif not quiet:

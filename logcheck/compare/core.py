@@ -18,6 +18,7 @@ from typing import Any, Callable, Sequence
 from .._jsonutil import to_jsonable
 from ..cache import ResultCache, cache_key
 from ..errors import LogcheckError
+from .group_cache import get_group, get_shared, put_group, put_shared, shared_keys
 from .inputs import Group
 from .runner import DEFAULT_ANALYZER, Task, TaskOutcome, analyzer_name, options_dict, run_tasks
 from . import stats as S
@@ -137,12 +138,13 @@ def compare_groups(
         # the comparison makes its own model predictions per cable, once, instead of once per log
         options = AnalysisOptions(model=False)
     kept: dict = {}
-    if share_parameters and analyzer == DEFAULT_ANALYZER and _opt(options, "estimator_config") is None:
-        options, kept = _with_shared_parameters(groups, options)
     if cache is True:
         cache = ResultCache()
     elif cache is False:
         cache = None
+    keys = pooled_cached = None
+    if share_parameters and analyzer == DEFAULT_ANALYZER and _opt(options, "estimator_config") is None:
+        options, kept, keys, pooled_cached = _shared_parameters_cached(groups, options, cache, seed)
     tasks = [Task(e.path, g.label, _with_density(options, g.density_g_cm3)) for g in groups for e in g.entries]
     outcomes = run_tasks(tasks, analyzer=analyzer, cache=cache, jobs=jobs, scheduler=scheduler, progress=progress)
     elapsed = time.perf_counter() - t0
@@ -166,7 +168,12 @@ def compare_groups(
         alpha=alpha, ci_level=ci_level, model=model, model_method=model_method, cache=cache, quantity=quantity,
         jobs=1 if scheduler is not None else (jobs or os.cpu_count()),
     )
-    data["group_pooled"] = _group_pooled(groups, kept, options, seed, jobs if scheduler is None else 1)
+    if pooled_cached is not None:
+        data["group_pooled"] = pooled_cached
+    else:
+        data["group_pooled"] = _group_pooled(groups, kept, options, seed, jobs if scheduler is None else 1)
+        for g in groups if keys is not None else ():
+            put_group(cache, keys, g.label, to_jsonable(data["group_pooled"].get(g.label, {})))
     data["spectrum"] = group_spectra(groups, outcomes) if _opt(options, "spectrum") else {
         "requested": False, "reason": "not requested (compare --spectrum)", "groups": {}}
     data["run"] = run
@@ -241,6 +248,27 @@ def _summarise_predictions(rec: dict) -> None:
     rec["model_logged_limit"] = list(preds[0]["limit"])
     rec["n_agree"] = sum(1 for p in preds if p["agrees"])
     rec["n_predicted"] = len(preds)
+
+
+def _shared_parameters_cached(groups: Sequence[Group], options: Any, cache, seed: int):
+    """``(options, kept, keys, pooled)``: the shared choice and, when every group's pooled cells are cached,
+    those cells (then no log is read here and ``kept`` is empty; see :mod:`logcheck.compare.group_cache`)."""
+    from .. import __version__
+    from ..series import DEFAULT_PREPROCESSING
+
+    prep = options.channel_preprocessing() if hasattr(options, "channel_preprocessing") else dict(DEFAULT_PREPROCESSING)
+    keys = shared_keys(groups, prep, _opt(options, "segment"), _opt(options, "min_samples"),
+                       n_boot=_opt(options, "n_boot", 200), local_surrogates=_opt(options, "local_surrogates"),
+                       seed=seed, version=f"{__version__}+{_fingerprint()}") if cache is not None else None
+    cfg = get_shared(cache, keys)
+    pooled = {g.label: get_group(cache, keys, g.label) for g in groups} if cfg is not None else {}
+    if cfg is not None and all(v is not None for v in pooled.values()):
+        opts = (dataclasses.replace(options, estimator_config=cfg) if dataclasses.is_dataclass(options)
+                and not isinstance(options, type) else dict(options or {}, estimator_config=cfg))
+        return opts, {}, keys, {k: v for k, v in pooled.items() if v}
+    options, kept = _with_shared_parameters(groups, options)
+    put_shared(cache, keys, _opt(options, "estimator_config"))
+    return options, kept, keys, None
 
 
 def _with_shared_parameters(groups: Sequence[Group], options: Any) -> Any:

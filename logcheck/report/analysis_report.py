@@ -319,12 +319,13 @@ _READING = (
 
 
 class _FigSpec:
-    """A figure to draw later: ``logcheck.report.figures.<name>(*args, **kwargs)`` (picklable)."""
+    """A figure to draw later (picklable): ``func(*args, **kwargs)`` with ``func`` a module-level function,
+    by default ``logcheck.report.figures.<name>``."""
 
-    __slots__ = ("name", "args", "kwargs")
+    __slots__ = ("name", "args", "kwargs", "func")
 
-    def __init__(self, name, args, kwargs):
-        self.name, self.args, self.kwargs = name, args, kwargs
+    def __init__(self, name, args, kwargs, func=None):
+        self.name, self.args, self.kwargs, self.func = name, args, kwargs, func
 
 
 class _LazyFigures:
@@ -352,7 +353,7 @@ def _render_spec(spec: _FigSpec, dpi: int):
     """Draw one figure and return ``(png, width_in, height_in)``; top-level for worker processes."""
     from . import figures as F
 
-    fig = getattr(F, spec.name)(*spec.args, **spec.kwargs)
+    fig = (spec.func or getattr(F, spec.name))(*spec.args, **spec.kwargs)
     w, h = fig.get_size_inches()
     return F.figure_png(fig, dpi=dpi), float(w), float(h)
 

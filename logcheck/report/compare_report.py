@@ -269,14 +269,38 @@ def _arrow(v):
     return arrow(v)
 
 
-def build_report(data: dict) -> Report:
-    """Lay out the comparison report (blocks for the HTML and PDF renderers)."""
+class _DeferredReport(Report):
+    """A report whose figures may be specs (:class:`~logcheck.report.analysis_report._FigSpec`), drawn later."""
+
+    def figure(self, fig, caption, alt=None, dpi=110):
+        from .analysis_report import _FigSpec, _PendingFigure
+
+        if isinstance(fig, _FigSpec):
+            return self.add(_PendingFigure(fig, caption, alt, int(dpi)))
+        return super().figure(fig, caption, alt, dpi)
+
+
+def _spec(func, *args):
+    from .analysis_report import _FigSpec
+
+    return _FigSpec(func.__name__, args, {}, func)
+
+
+def build_report(data: dict, jobs: int | None = 1, pool=None) -> Report:
+    """Lay out the comparison report (blocks for the HTML and PDF renderers).
+
+    The figures are drawn after the layout: in ``jobs`` processes (default 1), or left drawing in
+    ``pool`` (an open process pool), each then read when first needed (see
+    :func:`logcheck.report.analysis_report._render_pending`); the files do not depend on either.
+    """
+    from .analysis_report import _render_pending
+
     groups = _groups(data)
     labels = [g["label"] for g in groups]
     base = data["baseline"]
     settings = data.get("settings") or {}
     run = data.get("run") or {}
-    r = Report(
+    r = _DeferredReport(
         title="Cable comparison: " + " vs ".join(labels),
         subtitle=f"Baseline cable: {base}. Largest Lyapunov exponents per flight, phase and channel; "
                  f"changes as in Tang et al. (2024), Tables 2-4.",
@@ -288,14 +312,14 @@ def build_report(data: dict) -> Report:
         _phase_section(r, data, groups, base, settings, ph)
     _displacement_section(r, data, groups, base, settings)
     _model_section(r, data, groups, base, settings)
-    from . import figures
+    from .analysis_report import _LAZY_FIGURES
     from .spectrum_section import compare_spectrum_section
 
-    compare_spectrum_section(r, data, figures)
+    compare_spectrum_section(r, data, _LAZY_FIGURES)
 
     _logs_section(r, data, groups, base, settings)
     _method_section(r, data, groups, base, settings)
-    return r
+    return _render_pending(r, jobs, pool)
 
 
 def _summary_section(r, data: dict, groups: list, base: str, settings: dict, run: dict) -> None:
@@ -383,7 +407,7 @@ def _phase_section(r, data: dict, groups: list, base: str, settings: dict, ph: s
             note="↑ exponent larger (less stable), ↓ smaller, ─ unchanged at two decimals. Green: significant "
                  "(Holm-adjusted Mann-Whitney p < alpha); red: not significant; grey: no test possible.",
             align=["l"] + ["r"] * len(groups))
-    r.figure(strip_figure(data, ph), caption=f"Per-flight exponents during {ph}, per cable (boxes: quartiles).")
+    r.figure(_spec(strip_figure, data, ph), caption=f"Per-flight exponents during {ph}, per cable (boxes: quartiles).")
     lvl = int(round(100 * settings.get("ci_level", 0.95)))
     r.table(["cable", "channel", "flights", "mean", f"{lvl}% CI", "% change", f"{lvl}% CI", "p", "p (Holm)",
              "signif.", "model λ", "model %"],
@@ -398,7 +422,7 @@ def _phase_section(r, data: dict, groups: list, base: str, settings: dict, ph: s
 def _displacement_section(r, data: dict, groups: list, base: str, settings: dict) -> None:
     """The takeoff displacement per cable (the paper's Fig. 15) and its largest excursions."""
     r.heading("Takeoff displacement", anchor="displacement", new_page=True)
-    r.figure(displacement_figure(data), caption="x and y displacement from the takeoff point during takeoff, "
+    r.figure(_spec(displacement_figure, data), caption="x and y displacement from the takeoff point during takeoff, "
                                                 "one line per flight, coloured by cable (the paper's Fig. 15).")
     disp = data.get("displacement") or {}
     drows = []
@@ -449,7 +473,7 @@ def _model_section(r, data: dict, groups: list, base: str, settings: dict) -> No
         r.table(["cable", "channel"] + list(data["phases"]), mrows,
                 caption="Model exponents (1/s) per phase and channel, (% change) against the baseline cable",
                 align=["l", "l"] + ["r"] * len(data["phases"]))
-        from . import figures
+        from .analysis_report import _LAZY_FIGURES as figures
 
         for ph in data["phases"]:
             runs = [(g["label"], (mg.get(g["label"]) or {}).get(ph, {}).get("history_t"),
@@ -556,17 +580,32 @@ def flights_csv(data: dict) -> str:
 
 
 def write_comparison_report(outdir: str | os.PathLike, data: dict, formats: Sequence[str] = ("html", "pdf", "json"),
-                            force: bool = False) -> list[Path]:
+                            force: bool = False, jobs: int | None = None) -> list[Path]:
     """Write the report files into ``outdir`` atomically; returns the written paths.
 
     ``formats`` chooses among ``html``, ``pdf`` and ``json``; the CSV tables are always written.
+    ``jobs`` processes draw the figures (default: all cores); the files do not depend on it.
     """
+    import contextlib
+
     from logcheck._jsonutil import dumps
 
-    report = build_report(data) if ("html" in formats or "pdf" in formats) else None
+    from .analysis_report import _preload_matplotlib, _resolve_jobs
+
     extra: dict[str, str] = {}
     if "json" in formats:
         extra["comparison.json"] = dumps(data) + "\n"
     extra["comparison.csv"] = comparison_csv(data)
     extra["flights.csv"] = flights_csv(data)
-    return write_report_dir(outdir, report, formats, extra_files=extra, force=force)
+    with contextlib.ExitStack() as stack:
+        report = pool = None
+        if "html" in formats or "pdf" in formats:
+            jobs = _resolve_jobs(jobs)
+            if jobs > 1:
+                # the figures are drawn in the pool while the PDF is laid out here
+                from .._parallel import process_pool
+
+                _preload_matplotlib()
+                pool = stack.enter_context(process_pool(jobs))
+            report = build_report(data, jobs=jobs, pool=pool)
+        return write_report_dir(outdir, report, formats, extra_files=extra, force=force)
