@@ -350,13 +350,15 @@ def compare_poles(group: Sequence[LinearModel], baseline: Sequence[LinearModel],
     One :class:`LinearModel` per flight (same kind and channels).  Returns, for
     ``slowest_decay_rate_1_s`` and ``slowest_damping``: both groups' means, the
     difference (group - baseline), a two-sided Mann-Whitney U p-value
-    (``scipy.stats.mannwhitneyu``; None with fewer than two flights in either
+    (:func:`logcheck._ranktest.mann_whitney_u`, exact when the smaller group has at most 8 flights and no
+    ties, else asymptotic: ``scipy.stats.mannwhitneyu``'s default; None with fewer than two flights in either
     group) and ``significant`` (p < alpha).  A less negative decay rate or a
     smaller damping ratio is what "the cable harms stability" means in control
     terms.
     """
     import numpy as np
-    from scipy.stats import mannwhitneyu
+
+    from ._ranktest import mann_whitney_u
 
     out = {"n_group": len(group), "n_baseline": len(baseline), "alpha": alpha}
     for key in ("slowest_decay_rate_1_s", "slowest_damping"):
@@ -366,7 +368,9 @@ def compare_poles(group: Sequence[LinearModel], baseline: Sequence[LinearModel],
         row = {"mean_group": float(g.mean()) if g.size else None, "mean_baseline": float(b.mean()) if b.size else None}
         row["difference"] = (row["mean_group"] - row["mean_baseline"]) if g.size and b.size else None
         if g.size >= 2 and b.size >= 2:
-            p = float(mannwhitneyu(g, b, alternative="two-sided").pvalue)
+            both = np.concatenate([g, b])
+            exact = min(g.size, b.size) <= 8 and np.unique(both).size == both.size
+            p = mann_whitney_u(g, b, method="exact" if exact else "asymptotic")[1]
             row["p"] = p
             row["significant"] = p < alpha
         else:

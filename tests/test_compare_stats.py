@@ -179,3 +179,31 @@ def test_flight_values_of_the_short_horizon_exponent_come_from_the_flights_poole
     assert rec["values"]["landing"]["x"] is None and "landing" not in rec["reasons"]
     with pytest.raises(ValueError, match="quantity"):
         S.flight_values(res, quantity="lambda_q")
+
+
+def test_our_mann_whitney_equals_scipys():
+    """logcheck._ranktest.mann_whitney_u against scipy.stats.mannwhitneyu (two-sided, continuity corrected) on
+    2,000 random pairs of samples: sizes 2-60, with and without ties, exact and asymptotic: equal to 1e-12."""
+    from scipy.stats import mannwhitneyu, rankdata
+
+    from logcheck._ranktest import mann_whitney_u, rank_average
+
+    rng = np.random.default_rng(11)
+    worst = 0.0
+    for i in range(2000):
+        n1, n2 = rng.integers(2, 61, size=2)
+        if i % 3 == 0:
+            x, y = rng.integers(0, 6, n1).astype(float), rng.integers(0, 6, n2).astype(float)   # ties
+        else:
+            x, y = rng.standard_normal(n1), rng.standard_normal(n2) + rng.uniform(-1, 1)
+        np.testing.assert_array_equal(rank_average(np.r_[x, y]), rankdata(np.r_[x, y]))
+        ties = np.unique(np.r_[x, y]).size < n1 + n2
+        methods = ["asymptotic"] if ties or n1 * n2 > 2500 else ["asymptotic", "exact"]
+        for method in methods:
+            ref = mannwhitneyu(x, y, alternative="two-sided", method=method)
+            u, p, used = mann_whitney_u(x, y, method=method)
+            assert used == method and u == ref.statistic
+            worst = max(worst, abs(p - ref.pvalue))
+    assert worst < 1e-12
+    # the exact null distribution's extremes: 3 vs 3 fully separated is 2 / C(6, 3) = 0.1
+    assert mann_whitney_u([4.0, 5.0, 6.0], [1.0, 2.0, 3.0], method="exact")[1] == pytest.approx(0.1, abs=1e-15)

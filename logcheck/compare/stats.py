@@ -15,7 +15,7 @@ Definitions (all stated in the report)
   (exponent larger: less stable), ``↓`` (smaller), ``─`` (unchanged at two
   decimals).  Its CI is a percentile bootstrap resampling both groups.
 * **significance of a change**: two-sided Mann-Whitney U test of the group's
-  per-flight exponents against the baseline's (``scipy.stats.mannwhitneyu``,
+  per-flight exponents against the baseline's (:mod:`logcheck._ranktest`, the same p as scipy's,
   exact for small samples without ties, else the normal approximation with
   tie correction).  Within one group x phase the six channel p-values are
   Holm-adjusted; a change is called significant when the Holm-adjusted p is
@@ -137,7 +137,7 @@ def mann_whitney(g, b) -> dict[str, Any]:
     ``p_value`` is None (with a ``note``) when either sample has fewer than two values.
     Identical pooled values give p = 1.
     """
-    from scipy import stats
+    from .._ranktest import mann_whitney_u
 
     ga, ba = _finite(g), _finite(b)
     out: dict[str, Any] = {"n_group": int(ga.size), "n_baseline": int(ba.size), "u": None, "p_value": None,
@@ -156,8 +156,8 @@ def mann_whitney(g, b) -> dict[str, Any]:
         return out
     ties = np.unique(pooled).size < pooled.size
     method = "asymptotic" if ties or max(ga.size, ba.size) > 50 else "exact"
-    res = stats.mannwhitneyu(ga, ba, alternative="two-sided", method=method)
-    out.update(u=float(res.statistic), p_value=float(min(1.0, res.pvalue)), method=method)
+    u, p, _ = mann_whitney_u(ga, ba, method=method)
+    out.update(u=float(u), p_value=float(min(1.0, p)), method=method)
     return out
 
 
