@@ -1,7 +1,7 @@
 """The analysis report: every section of ``logcheck analyze``'s HTML/PDF, assembled from a ``results.json`` dict.
 
 Built from the results dict alone, so a cached ``results.json`` re-renders the same report;
-figures are drawn in worker processes (:func:`_render_pending`).
+figures are drawn in worker processes (:mod:`logcheck.report.deferred`).
 """
 
 from __future__ import annotations
@@ -9,8 +9,6 @@ from __future__ import annotations
 import contextlib
 import json
 import math
-import os
-from dataclasses import dataclass
 from typing import Any
 
 from ..analysis.options import ProgressFn
@@ -18,7 +16,9 @@ from ..analysis.result import AnalysisResult, _finite_float
 from ..analysis.tasks import _tick
 from ..series import HOLD_FRACTION
 from ..vocabulary import ALL_CHANNELS, ANALYSED_PHASES, CHANNELS
-from . import FigureBlock
+from .deferred import (LAZY_FIGURES as _LAZY_FIGURES, FigSpec as _FigSpec, PendingFigure as _PendingFigure,
+                       preload_matplotlib as _preload_matplotlib, render_pending as _render_pending,
+                       resolve_jobs as _resolve_jobs)
 
 
 def build_report(result: AnalysisResult | dict, jobs: int | None = None):
@@ -316,126 +316,6 @@ _READING = (
     "parameters; their absolute values describe the open-loop model, so agreement in ordering and trend across cable "
     "densities matters more than equality of numbers."
 )
-
-
-class _FigSpec:
-    """A figure to draw later (picklable): ``func(*args, **kwargs)`` with ``func`` a module-level function,
-    by default ``logcheck.report.figures.<name>``."""
-
-    __slots__ = ("name", "args", "kwargs", "func")
-
-    def __init__(self, name, args, kwargs, func=None):
-        self.name, self.args, self.kwargs, self.func = name, args, kwargs, func
-
-
-class _LazyFigures:
-    """Stands in for :mod:`logcheck.report.figures`: each call returns a :class:`_FigSpec`."""
-
-    def __getattr__(self, name):
-        def make(*args, **kwargs):
-            return _FigSpec(name, args, kwargs)
-
-        return make
-
-
-_LAZY_FIGURES = _LazyFigures()
-
-
-@dataclass
-class _PendingFigure:
-    spec: _FigSpec
-    caption: str
-    alt: str | None
-    dpi: int
-
-
-def _render_spec(spec: _FigSpec, dpi: int):
-    """Draw one figure and return ``(png, width_in, height_in)``; top-level for worker processes."""
-    from . import figures as F
-
-    fig = (spec.func or getattr(F, spec.name))(*spec.args, **spec.kwargs)
-    w, h = fig.get_size_inches()
-    return F.figure_png(fig, dpi=dpi), float(w), float(h)
-
-
-class _FigureFuture(FigureBlock):
-    """A figure still being drawn in a worker: a :class:`~logcheck.report.FigureBlock` whose
-    ``png``, ``width_in`` and ``height_in`` wait for the worker when first read."""
-
-    def __init__(self, future, caption: str, alt: str, dpi: int):
-        self._future = future
-        self.caption, self.alt, self.dpi = caption, alt, dpi
-
-    png = property(lambda self: self._future.result()[0])
-    width_in = property(lambda self: self._future.result()[1])
-    height_in = property(lambda self: self._future.result()[2])
-
-
-def _pending_figures(r) -> list:
-    from . import Details
-
-    pending = []
-    for b in r.blocks:
-        if isinstance(b, _PendingFigure):
-            pending.append(b)
-        elif isinstance(b, Details):
-            pending.extend(x for x in b.blocks if isinstance(x, _PendingFigure))
-    return pending
-
-
-def _swap_blocks(r, done: dict) -> None:
-    from . import Details
-
-    r.blocks = [done.get(id(b), b) for b in r.blocks]
-    for b in r.blocks:
-        if isinstance(b, Details):
-            b.blocks = [done.get(id(x), x) for x in b.blocks]
-
-
-def _render_pending(r, jobs: int | None, pool=None):
-    """Replace the report's pending figures by rendered :class:`~logcheck.report.FigureBlock`s.
-
-    With ``jobs > 1`` (default: all cores) the figures are drawn in worker
-    processes; each is independent and deterministic, so the PNGs are the same
-    as in one process.  With ``pool`` (an open process pool) the figures are
-    submitted to it in document order and the blocks become figures that wait
-    for their worker when first read, so that the caller can lay out the PDF
-    while the figures are drawn (:func:`write_report`).
-    """
-    pending = _pending_figures(r)
-    if not pending:
-        return r
-    work = [(p.spec, p.dpi) for p in pending]
-    if pool is not None:
-        _swap_blocks(r, {id(p): _FigureFuture(pool.submit(_render_spec, *w), p.caption, p.alt or p.caption, p.dpi)
-                         for p, w in zip(pending, work)})
-        return r
-    jobs = _resolve_jobs(jobs)
-    if jobs > 1 and len(work) >= 4:
-        from .._parallel import process_pool
-
-        _preload_matplotlib()
-        # Largest figures (most panels / points) first; results are put back in order.
-        order = sorted(range(len(work)), key=lambda i: -len(repr(work[i][0].args)))
-        with process_pool(min(jobs, len(work))) as pool:
-            futs = {i: pool.submit(_render_spec, *work[i]) for i in order}
-            out = [futs[i].result() for i in range(len(work))]
-    else:
-        out = [_render_spec(*w) for w in work]
-    _swap_blocks(r, {id(p): FigureBlock(png=png, caption=p.caption, alt=p.alt or p.caption, width_in=wi,
-                                        height_in=hi, dpi=p.dpi)
-                     for p, (png, wi, hi) in zip(pending, out)})
-    return r
-
-
-def _resolve_jobs(jobs: int | None) -> int:
-    return (os.cpu_count() or 1) if jobs is None or int(jobs) <= 0 else int(jobs)
-
-
-def _preload_matplotlib() -> None:
-    # Workers forked after this inherit matplotlib already imported.
-    import matplotlib.backends.backend_agg  # noqa: F401
-    import matplotlib.figure  # noqa: F401
 
 
 def _build_report(d: dict, jobs: int | None = 1, pool=None):

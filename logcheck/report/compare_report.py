@@ -270,20 +270,20 @@ def _arrow(v):
 
 
 class _DeferredReport(Report):
-    """A report whose figures may be specs (:class:`~logcheck.report.analysis_report._FigSpec`), drawn later."""
+    """A report whose figures may be specs (:class:`~logcheck.report.deferred.FigSpec`), drawn later."""
 
     def figure(self, fig, caption, alt=None, dpi=110):
-        from .analysis_report import _FigSpec, _PendingFigure
+        from .deferred import FigSpec, PendingFigure
 
-        if isinstance(fig, _FigSpec):
-            return self.add(_PendingFigure(fig, caption, alt, int(dpi)))
+        if isinstance(fig, FigSpec):
+            return self.add(PendingFigure(fig, caption, alt, int(dpi)))
         return super().figure(fig, caption, alt, dpi)
 
 
 def _spec(func, *args):
-    from .analysis_report import _FigSpec
+    from .deferred import FigSpec
 
-    return _FigSpec(func.__name__, args, {}, func)
+    return FigSpec(func.__name__, args, {}, func)
 
 
 def build_report(data: dict, jobs: int | None = 1, pool=None) -> Report:
@@ -291,9 +291,9 @@ def build_report(data: dict, jobs: int | None = 1, pool=None) -> Report:
 
     The figures are drawn after the layout: in ``jobs`` processes (default 1), or left drawing in
     ``pool`` (an open process pool), each then read when first needed (see
-    :func:`logcheck.report.analysis_report._render_pending`); the files do not depend on either.
+    :func:`logcheck.report.deferred.render_pending`); the files do not depend on either.
     """
-    from .analysis_report import _render_pending
+    from .deferred import render_pending
 
     groups = _groups(data)
     labels = [g["label"] for g in groups]
@@ -312,14 +312,14 @@ def build_report(data: dict, jobs: int | None = 1, pool=None) -> Report:
         _phase_section(r, data, groups, base, settings, ph)
     _displacement_section(r, data, groups, base, settings)
     _model_section(r, data, groups, base, settings)
-    from .analysis_report import _LAZY_FIGURES
+    from .deferred import LAZY_FIGURES
     from .spectrum_section import compare_spectrum_section
 
-    compare_spectrum_section(r, data, _LAZY_FIGURES)
+    compare_spectrum_section(r, data, LAZY_FIGURES)
 
     _logs_section(r, data, groups, base, settings)
     _method_section(r, data, groups, base, settings)
-    return _render_pending(r, jobs, pool)
+    return render_pending(r, jobs, pool)
 
 
 def _summary_section(r, data: dict, groups: list, base: str, settings: dict, run: dict) -> None:
@@ -473,7 +473,7 @@ def _model_section(r, data: dict, groups: list, base: str, settings: dict) -> No
         r.table(["cable", "channel"] + list(data["phases"]), mrows,
                 caption="Model exponents (1/s) per phase and channel, (% change) against the baseline cable",
                 align=["l", "l"] + ["r"] * len(data["phases"]))
-        from .analysis_report import _LAZY_FIGURES as figures
+        from .deferred import LAZY_FIGURES as figures
 
         for ph in data["phases"]:
             runs = [(g["label"], (mg.get(g["label"]) or {}).get(ph, {}).get("history_t"),
@@ -590,7 +590,7 @@ def write_comparison_report(outdir: str | os.PathLike, data: dict, formats: Sequ
 
     from logcheck._jsonutil import dumps
 
-    from .analysis_report import _preload_matplotlib, _resolve_jobs
+    from .deferred import preload_matplotlib, resolve_jobs
 
     extra: dict[str, str] = {}
     if "json" in formats:
@@ -600,12 +600,12 @@ def write_comparison_report(outdir: str | os.PathLike, data: dict, formats: Sequ
     with contextlib.ExitStack() as stack:
         report = pool = None
         if "html" in formats or "pdf" in formats:
-            jobs = _resolve_jobs(jobs)
+            jobs = resolve_jobs(jobs)
             if jobs > 1:
                 # the figures are drawn in the pool while the PDF is laid out here
                 from .._parallel import process_pool
 
-                _preload_matplotlib()
+                preload_matplotlib()
                 pool = stack.enter_context(process_pool(jobs))
             report = build_report(data, jobs=jobs, pool=pool)
         return write_report_dir(outdir, report, formats, extra_files=extra, force=force)

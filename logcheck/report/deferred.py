@@ -1,0 +1,140 @@
+"""Figures drawn after the layout: specs, pending blocks and a process pool (both reports use this).
+
+A report section asks for a figure by calling a stand-in (:data:`LAZY_FIGURES`, or
+:class:`FigSpec` for any module-level figure function); the report keeps a
+:class:`PendingFigure` and :func:`render_pending` draws them all at the end, in
+worker processes when ``jobs > 1``, or leaves them drawing in an open pool
+(:class:`FigureFuture`: read when first needed, so the PDF can be laid out
+meanwhile).  Every figure is independent and deterministic, so the PNGs do not
+depend on the number of workers.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+from . import FigureBlock
+
+__all__ = ["FigSpec", "LAZY_FIGURES", "PendingFigure", "FigureFuture", "render_pending", "resolve_jobs",
+           "preload_matplotlib"]
+
+
+class FigSpec:
+    """A figure to draw later (picklable): ``func(*args, **kwargs)`` with ``func`` a module-level function,
+    by default ``logcheck.report.figures.<name>``."""
+
+    __slots__ = ("name", "args", "kwargs", "func")
+
+    def __init__(self, name, args, kwargs, func=None):
+        self.name, self.args, self.kwargs, self.func = name, args, kwargs, func
+
+
+class LazyFigures:
+    """Stands in for :mod:`logcheck.report.figures`: each call returns a :class:`FigSpec`."""
+
+    def __getattr__(self, name):
+        def make(*args, **kwargs):
+            return FigSpec(name, args, kwargs)
+
+        return make
+
+
+LAZY_FIGURES = LazyFigures()
+
+
+@dataclass
+class PendingFigure:
+    spec: FigSpec
+    caption: str
+    alt: str | None
+    dpi: int
+
+
+def render_spec(spec: FigSpec, dpi: int):
+    """Draw one figure and return ``(png, width_in, height_in)``; top-level for worker processes."""
+    from . import figures as F
+
+    fig = (spec.func or getattr(F, spec.name))(*spec.args, **spec.kwargs)
+    w, h = fig.get_size_inches()
+    return F.figure_png(fig, dpi=dpi), float(w), float(h)
+
+
+class FigureFuture(FigureBlock):
+    """A figure still being drawn in a worker: a :class:`~logcheck.report.FigureBlock` whose
+    ``png``, ``width_in`` and ``height_in`` wait for the worker when first read."""
+
+    def __init__(self, future, caption: str, alt: str, dpi: int):
+        self._future = future
+        self.caption, self.alt, self.dpi = caption, alt, dpi
+
+    png = property(lambda self: self._future.result()[0])
+    width_in = property(lambda self: self._future.result()[1])
+    height_in = property(lambda self: self._future.result()[2])
+
+
+def pending_figures(r) -> list:
+    from . import Details
+
+    pending = []
+    for b in r.blocks:
+        if isinstance(b, PendingFigure):
+            pending.append(b)
+        elif isinstance(b, Details):
+            pending.extend(x for x in b.blocks if isinstance(x, PendingFigure))
+    return pending
+
+
+def swap_blocks(r, done: dict) -> None:
+    from . import Details
+
+    r.blocks = [done.get(id(b), b) for b in r.blocks]
+    for b in r.blocks:
+        if isinstance(b, Details):
+            b.blocks = [done.get(id(x), x) for x in b.blocks]
+
+
+def render_pending(r, jobs: int | None, pool=None):
+    """Replace the report's pending figures by rendered :class:`~logcheck.report.FigureBlock`s.
+
+    With ``jobs > 1`` (default: all cores) the figures are drawn in worker
+    processes; each is independent and deterministic, so the PNGs are the same
+    as in one process.  With ``pool`` (an open process pool) the figures are
+    submitted to it in document order and the blocks become figures that wait
+    for their worker when first read, so that the caller can lay out the PDF
+    while the figures are drawn (:func:`write_report`).
+    """
+    pending = pending_figures(r)
+    if not pending:
+        return r
+    work = [(p.spec, p.dpi) for p in pending]
+    if pool is not None:
+        swap_blocks(r, {id(p): FigureFuture(pool.submit(render_spec, *w), p.caption, p.alt or p.caption, p.dpi)
+                         for p, w in zip(pending, work)})
+        return r
+    jobs = resolve_jobs(jobs)
+    if jobs > 1 and len(work) >= 4:
+        from .._parallel import process_pool
+
+        preload_matplotlib()
+        # Largest figures (most panels / points) first; results are put back in order.
+        order = sorted(range(len(work)), key=lambda i: -len(repr(work[i][0].args)))
+        with process_pool(min(jobs, len(work))) as pool:
+            futs = {i: pool.submit(render_spec, *work[i]) for i in order}
+            out = [futs[i].result() for i in range(len(work))]
+    else:
+        out = [render_spec(*w) for w in work]
+    swap_blocks(r, {id(p): FigureBlock(png=png, caption=p.caption, alt=p.alt or p.caption, width_in=wi,
+                                        height_in=hi, dpi=p.dpi)
+                     for p, (png, wi, hi) in zip(pending, out)})
+    return r
+
+
+def resolve_jobs(jobs: int | None) -> int:
+    return (os.cpu_count() or 1) if jobs is None or int(jobs) <= 0 else int(jobs)
+
+
+def preload_matplotlib() -> None:
+    # Workers forked after this inherit matplotlib already imported.
+    import matplotlib.backends.backend_agg  # noqa: F401
+    import matplotlib.figure  # noqa: F401
