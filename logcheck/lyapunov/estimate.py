@@ -40,6 +40,10 @@ References
 Rosenstein, Collins & De Luca (1993), Physica D 65, 117.
 Theiler et al. (1992), Physica D 58, 77 (surrogate data).
 Kunsch (1989), Ann. Statist. 17, 1217 (block bootstrap).
+
+Size: about 800 lines, of which some 220 are docstrings recording what each step was validated
+against; the rest is one estimator (embedding choice, divergence curve, fit, bootstrap) whose steps
+share the refusal rules, so they stay together.
 """
 
 from __future__ import annotations

@@ -53,6 +53,10 @@ Bruijn, S. M., Meijer, O. G., Beek, P. J. & van Dieen, J. H. (2013).
 J. R. Soc. Interface 10, 20120999.
 Schreiber, T. & Schmitz, A. (1996). Phys. Rev. Lett. 77, 635.
 Besag, J. & Clifford, P. (1991). Sequential Monte Carlo p-values. Biometrika 78, 301-304.
+
+Size: about 820 lines (some 180 of docstrings): one algorithm, the pooled local-stability estimate,
+with the two surrogate nulls and the sequential stop that decide its verdict; splitting the nulls
+from the estimate would spread one decision rule over two modules.
 """
 
 from __future__ import annotations

@@ -71,6 +71,8 @@ exponents much more negative than ``-ln(noise-to-signal) / (m dt)`` are lost
 in the noise; with measurement noise the fitted maps are biased towards
 contraction (errors in the regressors).  ``docs/lyapunov.md`` gives the
 lengths and noise levels measured.
+
+Size: under 400 lines of code; the rest is the method and its validation record.
 """
 
 from __future__ import annotations

@@ -64,6 +64,9 @@ Validation (``tests/test_closed_loop.py``)
   one RK4 step per 10 ms, noise off), linearised by finite differences at its converged hover, has the same
   poles: the slowest ten (-0.125 .. -0.98 1/s) within 0.003 1/s, the faster ones within 8 % (the
   sample-and-hold).
+
+Size: about 330 lines of code; the rest is the derivation of the continuous-time controller and the
+validation record.
 """
 
 from __future__ import annotations

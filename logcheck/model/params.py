@@ -20,6 +20,9 @@ Presets (``logcheck/model/presets/*.toml``, see :func:`list_presets`):
 ``tang2024-as-computed``
     Table 1 with the cable weight per metre that the paper's arithmetic implies
     (0.92 x 0.002 x 9.8 = 0.018 N/m at 0.92 g/cm^3, i.e. s = 2 mm^2).
+
+Size: about 350 lines of code: one dataclass per parameter table with its bounds and the loader; the
+tables are checked together, so they stay in one module.
 """
 
 from __future__ import annotations

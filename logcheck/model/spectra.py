@@ -35,6 +35,9 @@ columns that started as the unit vectors of x, y, z, phi, theta, psi: the
 reading of the paper's Eq. (25) under which its Tables 2-4 (six values of a
 twelve-dimensional spectrum, with lambda(x) < lambda(y)) make sense.  It is
 labelled as the paper's quantity in every output.
+
+Size: about 330 lines of code; the rest documents the paper's per-channel convention and what was
+checked against it.
 """
 
 from __future__ import annotations

@@ -2,6 +2,10 @@
 
 Built from the results dict alone, so a cached ``results.json`` re-renders the same report;
 figures are drawn in worker processes (:mod:`logcheck.report.deferred`).
+
+Size: about 600 lines of code, one function per section of one report; the shared machinery (figures
+drawn later, in a pool) is in :mod:`logcheck.report.deferred`, the spectrum section in
+:mod:`logcheck.report.spectrum_section`.
 """
 
 from __future__ import annotations

@@ -14,6 +14,9 @@ Output directory (written atomically)::
     comparison.json   the full comparison (strict JSON)
     comparison.csv    one row per group x phase x channel (+ overall rows)
     flights.csv       one row per flight x phase x channel: the per-flight exponents
+
+Size: about 490 lines of code, one function per section of the comparison report plus its CSV
+tables.
 """
 
 from __future__ import annotations

@@ -16,6 +16,9 @@ Public API
     Write the PDF to ``path`` and return the number of pages.
 ``PAGE_SIZE_IN``
     ``(8.27, 11.69)``: A4 portrait, inches.
+
+Size: about 450 lines of code: one renderer (page layout, tables, text runs, bookmarks) whose parts
+share the page state.
 """
 
 from __future__ import annotations
