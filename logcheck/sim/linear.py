@@ -247,72 +247,102 @@ def linear_hover(params, mission, *, density_g_cm3: float | None = None, positio
         No hover trim for this cable, or the discrete loop does not settle.
     """
     from logcheck.model.closed_loop import ClosedLoopSystem
-    from logcheck.model.controller import CascadeController, mix_and_saturate
 
     if density_g_cm3 is not None:
         params = params.with_density(density_g_cm3)
-    dt = 1.0 / float(rate_hz)
     wc = mission.wind
     sys_ = ClosedLoopSystem(params, "hover", gains=mission.controller, variant=variant, position_m=position_m,
                             wind_m_s=wind_m_s, drag=(wc.air_density_kg_m3, wc.drag_area_m2), rate_hz=rate_hz)
     z_eq = sys_.equilibrium()
-    af, uav = sys_.af, sys_.uav
-    af.torque_arm_m = params.uav.arm_length_m if uav.switches.get("arm_in_torque", True) else 1.0
-    ctrl = CascadeController(af, mission.controller, dt=dt)
-    kd = 0.5 * wc.air_density_kg_m3 * wc.drag_area_m2
-    m = af.mass_kg
-    ref = {"x": float(sys_.ref[0]), "y": float(sys_.ref[1]), "z": float(sys_.ref[2]), "vx": 0.0, "vy": 0.0,
-           "vz": 0.0, "psi": 0.0}
-    wind0 = sys_.wind
-    dist = _disturbances(mission)
-    nb, nc, nd = len(_BODY), len(_CTRL), len(dist)
-    a_gm = np.array([math.exp(-dt / tau) if tau > 0 else 0.0 for _, _, tau in dist])
-    b_gm = np.array([s * math.sqrt(1.0 - a * a) for (_, s, _), a in zip(dist, a_gm)])
-    di = {name: nb + nc + j for j, (name, _, _) in enumerate(dist)}
+    step = _HoverStep(sys_, params, mission, 1.0 / float(rate_hz))
+    s = step.start(z_eq)
+    for _ in range(int(settle_steps)):
+        s = step(s)
+    resid = float(np.abs(step(s) - s).max())
+    if not np.all(np.isfinite(s)) or resid > 1e-8:
+        raise ParameterError(f"hover: the discrete loop does not settle at its trim (step residual {resid:.1e})")
+    G = np.zeros((s.size, len(step.dist)))
+    G[step.nb + step.nc:, :] = np.diag(step.b_gm)
+    dist = step.dist
+    return LinearHover(phi=_central_jacobian(step, s), gamma=G, H=_logged_output(s, step.di), dt=step.dt,
+                       names=list(_BODY) + list(_CTRL) + [d[0] for d in dist], n_loop=step.nb + step.nc, trim=s,
+                       info={"reference_m": sys_.ref.tolist(), "wind_m_s": sys_.wind.tolist(),
+                             "disturbances": [{"name": a, "sigma": b, "tau_s": c} for a, b, c in dist],
+                             "ode_eigen_real_parts": np.sort(np.linalg.eigvals(sys_.jac(0.0, z_eq)).real)[::-1].tolist()})
 
-    def step(s):
+
+class _HoverStep:
+    """One 100 Hz step of the simulator's hover, disturbances as states: ``s -> s'`` (noise innovations zero)."""
+
+    def __init__(self, sys_, params, mission, dt: float):
+        from logcheck.model.controller import CascadeController
+
+        self.af, self.uav = sys_.af, sys_.uav
+        # the simulator's rule for the roll/pitch torque arm (simulate() sets it the same way)
+        self.af.torque_arm_m = params.uav.arm_length_m if self.uav.switches.get("arm_in_torque", True) else 1.0
+        self.ctrl = CascadeController(self.af, mission.controller, dt=dt)
+        self.dt = dt
+        wc = mission.wind
+        self.kd = 0.5 * wc.air_density_kg_m3 * wc.drag_area_m2
+        self.ref = {"x": float(sys_.ref[0]), "y": float(sys_.ref[1]), "z": float(sys_.ref[2]), "vx": 0.0, "vy": 0.0,
+                    "vz": 0.0, "psi": 0.0}
+        self.wind0 = sys_.wind
+        self.dist = _disturbances(mission)
+        self.nb, self.nc = len(_BODY), len(_CTRL)
+        self.a_gm = np.array([math.exp(-dt / tau) if tau > 0 else 0.0 for _, _, tau in self.dist])
+        self.b_gm = np.array([s * math.sqrt(1.0 - a * a) for (_, s, _), a in zip(self.dist, self.a_gm)])
+        self.di = {name: self.nb + self.nc + j for j, (name, _, _) in enumerate(self.dist)}
+
+    def start(self, z_eq: np.ndarray) -> np.ndarray:
+        """The ODE's trim (integrators learnt) as a discrete-loop state, disturbances zero."""
+        nb = self.nb
+        s = np.zeros(nb + self.nc + len(self.dist))
+        s[:nb] = z_eq[:12]
+        s[nb:nb + 6] = z_eq[12:18]
+        v0 = _rot(*z_eq[3:6]) @ z_eq[6:9]
+        s[nb + 9:nb + 15] = (v0[0], v0[1], z_eq[9], z_eq[10], z_eq[11], v0[2])
+        return s
+
+    def _estimate(self, X, vg, vz_prev, e) -> dict:
+        return {"x": X[0] + e["e_pos_x"], "y": X[1] + e["e_pos_y"], "z": X[2] + e["e_alt"],
+                "vx": vg[0] + e["e_vel_x"], "vy": vg[1] + e["e_vel_y"], "vz": vg[2] + e["e_vel_z"],
+                "phi": X[3] + e["e_att_phi"], "theta": X[4] + e["e_att_theta"], "psi": X[5] + e["e_att_psi"],
+                "p": X[9] + e["e_gyro_p"], "q": X[10] + e["e_gyro_q"], "r": X[11] + e["e_gyro_r"],
+                "az": (vg[2] - vz_prev) / self.dt + e["e_acc_z"]}
+
+    def __call__(self, s: np.ndarray) -> np.ndarray:
+        from logcheck.model.controller import mix_and_saturate
+
+        nb, nc, ctrl, af, dt = self.nb, self.nc, self.ctrl, self.af, self.dt
         X = s[:nb].copy()
         (ctrl.i_vx, ctrl.i_vy, ctrl.i_az, ctrl.i_p, ctrl.i_q, ctrl.i_r, ctrl.az_f, ctrl.d_p, ctrl.d_q,
          pvx, pvy, pp, pq, pr, vz_prev) = s[nb:nb + nc].tolist()
         ctrl.prev_vx, ctrl.prev_vy, ctrl.prev_rate = pvx, pvy, (pp, pq, pr)
         R = _rot(*X[3:6])
         vg = R @ X[6:9]
-        e = {k: s[i] for k, i in di.items()}
-        est = {"x": X[0] + e["e_pos_x"], "y": X[1] + e["e_pos_y"], "z": X[2] + e["e_alt"],
-               "vx": vg[0] + e["e_vel_x"], "vy": vg[1] + e["e_vel_y"], "vz": vg[2] + e["e_vel_z"],
-               "phi": X[3] + e["e_att_phi"], "theta": X[4] + e["e_att_theta"], "psi": X[5] + e["e_att_psi"],
-               "p": X[9] + e["e_gyro_p"], "q": X[10] + e["e_gyro_q"], "r": X[11] + e["e_gyro_r"],
-               "az": (vg[2] - vz_prev) / dt + e["e_acc_z"]}
-        U = np.asarray(mix_and_saturate(ctrl.update(est, ref), af)[0])
-        rel = wind0 + np.array([e["gust_x"], e["gust_y"], e["gust_z"]]) - vg
-        c = kd * float(np.sqrt(rel @ rel)) / m
+        e = {k: s[i] for k, i in self.di.items()}
+        U = np.asarray(mix_and_saturate(ctrl.update(self._estimate(X, vg, vz_prev, e), self.ref), af)[0])
+        rel = self.wind0 + np.array([e["gust_x"], e["gust_y"], e["gust_z"]]) - vg
+        c = self.kd * float(np.sqrt(rel @ rel)) / af.mass_kg
         acc = np.zeros(nb)
         acc[6:9] = c * (R.T @ rel)
         acc[9:12] = np.array([e["torque_x"] / af.ixx, e["torque_y"] / af.iyy, e["torque_z"] / af.izz])
-        k1 = uav.rhs(0.0, X, U)
-        k2 = uav.rhs(0.0, X + 0.5 * dt * k1, U)
-        k3 = uav.rhs(0.0, X + 0.5 * dt * k2, U)
-        k4 = uav.rhs(0.0, X + dt * k3, U)
-        Xn = X + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4) + dt * acc
+        rhs = self.uav.rhs
+        k1 = rhs(0.0, X, U)
+        k2 = rhs(0.0, X + 0.5 * dt * k1, U)
+        k3 = rhs(0.0, X + 0.5 * dt * k2, U)
+        k4 = rhs(0.0, X + dt * k3, U)
         out = np.empty_like(s)
-        out[:nb] = Xn
+        out[:nb] = X + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4) + dt * acc
         # the controller's one-step memories hold what it saw (estimates); vz_prev is the true climb rate
         out[nb:nb + nc] = (ctrl.i_vx, ctrl.i_vy, ctrl.i_az, ctrl.i_p, ctrl.i_q, ctrl.i_r, ctrl.az_f, ctrl.d_p,
                            ctrl.d_q, ctrl.prev_vx, ctrl.prev_vy, *ctrl.prev_rate, vg[2])
-        out[nb + nc:] = a_gm * s[nb + nc:]
+        out[nb + nc:] = self.a_gm * s[nb + nc:]
         return out
 
-    # start from the ODE's trim (integrators learnt), then let the discrete loop settle on its own
-    s = np.zeros(nb + nc + nd)
-    s[:nb] = z_eq[:12]
-    s[nb:nb + 6] = z_eq[12:18]
-    v0 = _rot(*z_eq[3:6]) @ z_eq[6:9]
-    s[nb + 9:nb + 15] = (v0[0], v0[1], z_eq[9], z_eq[10], z_eq[11], v0[2])
-    for _ in range(int(settle_steps)):
-        s = step(s)
-    resid = float(np.abs(step(s) - s).max())
-    if not np.all(np.isfinite(s)) or resid > 1e-8:
-        raise ParameterError(f"hover: the discrete loop does not settle at its trim (step residual {resid:.1e})")
+
+def _central_jacobian(step, s: np.ndarray) -> np.ndarray:
+    """``d step / d s`` at ``s`` by central differences (relative step 1e-7)."""
     n = s.size
     J = np.zeros((n, n))
     for j in range(n):
@@ -321,13 +351,15 @@ def linear_hover(params, mission, *, density_g_cm3: float | None = None, positio
         a[j] += h
         b[j] -= h
         J[:, j] = (step(a) - step(b)) / (2.0 * h)
-    G = np.zeros((n, nd))
-    G[nb + nc:, :] = np.diag(b_gm)
-    # logged output: the estimate (truth + estimator error), the gyro (rate + its white error)
-    Hm = np.zeros((12, n))
-    R = _rot(*s[3:6])
-    for r_, c_ in ((0, 0), (1, 1), (2, 2)):
-        Hm[r_, c_] = 1.0
+    return J
+
+
+def _logged_output(s: np.ndarray, di: dict) -> np.ndarray:
+    """``H`` (12, n): the logged state at ``s``: estimates (truth + estimator error), gyro (rate + its error)."""
+    nb = len(_BODY)
+    Hm = np.zeros((12, s.size))
+    for r_ in range(3):
+        Hm[r_, r_] = 1.0
     Hm[0, di["e_pos_x"]] = Hm[1, di["e_pos_y"]] = Hm[2, di["e_alt"]] = 1.0
     # ground velocity = R(att) (u, v, w): linearised in attitude and body velocity
     eps = 1e-7
@@ -336,7 +368,7 @@ def linear_hover(params, mission, *, density_g_cm3: float | None = None, positio
         da[3 + j] += eps
         db[3 + j] -= eps
         Hm[3:6, 3 + j] = (_rot(*da[3:6]) @ da[6:9] - _rot(*db[3:6]) @ db[6:9]) / (2 * eps)
-    Hm[3:6, 6:9] = R
+    Hm[3:6, 6:9] = _rot(*s[3:6])
     Hm[3, di["e_vel_x"]] = Hm[4, di["e_vel_y"]] = Hm[5, di["e_vel_z"]] = 1.0
     for j, name in enumerate(("phi", "theta", "psi")):
         Hm[6 + j, 3 + j] = 1.0
@@ -344,11 +376,7 @@ def linear_hover(params, mission, *, density_g_cm3: float | None = None, positio
     for j, name in enumerate(("p", "q", "r")):
         Hm[9 + j, 9 + j] = 1.0
         Hm[9 + j, di[f"e_gyro_{name}"]] = 1.0
-    names = list(_BODY) + list(_CTRL) + [d[0] for d in dist]
-    return LinearHover(phi=J, gamma=G, H=Hm, dt=dt, names=names, n_loop=nb + nc, trim=s,
-                       info={"reference_m": sys_.ref.tolist(), "wind_m_s": wind0.tolist(),
-                             "disturbances": [{"name": a, "sigma": b, "tau_s": c} for a, b, c in dist],
-                             "ode_eigen_real_parts": np.sort(np.linalg.eigvals(sys_.jac(0.0, z_eq)).real)[::-1].tolist()})
+    return Hm
 
 
 def logged_spectrum_of(params, mission, *, log_dt: float = 0.1, step: int = 1, states: Sequence[str] = LOGGED_STATES,
