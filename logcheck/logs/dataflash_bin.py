@@ -295,6 +295,40 @@ def _find_headers(buf: np.ndarray, release=None) -> np.ndarray:
     return np.concatenate(parts) if parts else np.zeros(0, dt)
 
 
+def _spans(idx: np.ndarray, span: int = _CHUNK):
+    """``(a, b)`` slices of the sorted offsets ``idx`` that each cover at most ``span`` bytes of the file.
+
+    The kernel maps a page cache page in with its neighbours (64 KiB at a time), so even a few thousand
+    offsets spread over a whole mapped file make all of it resident; a gather split this way and
+    released slice by slice keeps at most ``span`` bytes of the file resident.
+    """
+    if len(idx) == 0:
+        return
+    lo, hi = int(idx[0]), int(idx[-1])
+    if hi - lo < span:
+        yield 0, len(idx)
+        return
+    # nearly sorted offsets (ends of messages) are fine too: the cuts are kept non-decreasing, so every
+    # offset still falls in exactly one slice
+    cuts = np.maximum.accumulate(np.searchsorted(idx, np.arange(lo + span, hi + 1, span))).tolist()
+    a = 0
+    for b in cuts + [len(idx)]:
+        if b > a:
+            yield a, b
+        a = b
+
+
+def _take(buf: np.ndarray, idx: np.ndarray, release=None) -> np.ndarray:
+    """``buf[idx]`` for sorted offsets ``idx``, dropping the file pages passed over (see :func:`_spans`)."""
+    if release is None:
+        return buf[idx]
+    out = np.empty(len(idx), buf.dtype)
+    for a, b in _spans(idx):
+        out[a:b] = buf[idx[a:b]]
+        release(int(idx[a]), int(idx[b - 1]) + 1)
+    return out
+
+
 def _find_byte_positions(buf: np.ndarray, value: int, offset: int, release=None) -> np.ndarray:
     """Offsets ``p`` with ``buf[p + offset] == value`` (chunked like :func:`_find_headers`)."""
     n = len(buf)
@@ -440,11 +474,10 @@ def _fmt_table(buf: np.ndarray, data: bytes, hdr: np.ndarray, htype: np.ndarray,
     p80 = _find_byte_positions(buf, FMT_TYPE, 2, release)
     p80 = p80[(p80 + FMT_LEN <= n)]
     one = np.zeros(len(p80), bool)
-    step = 1 << 18
-    for a in range(0, len(p80), step):  # chunked, dropping the pages passed over
-        q = p80[a : a + step]
-        one[a : a + step] = (buf[q] == 0xA3) ^ (buf[q + 1] == 0x95)
-        if release is not None and len(q):
+    for a, b in _spans(p80):  # slice by slice, dropping the pages passed over
+        q = p80[a:b]
+        one[a:b] = (buf[q] == 0xA3) ^ (buf[q + 1] == 0x95)
+        if release is not None:
             release(int(q[0]), int(q[-1]) + 2)
     cand = np.union1d(cand, p80[one])
     if extra is not None and len(extra):  # FMT records the chain walk found with a damaged header
@@ -452,14 +485,15 @@ def _fmt_table(buf: np.ndarray, data: bytes, hdr: np.ndarray, htype: np.ndarray,
     # cheap vectorised look at the body: first name char and first format char must be plausible
     cand = cand[cand + FMT_LEN <= n]
     if len(cand):
-        cand = cand[_FMT_FIRST[buf[cand + 5]] | _FMT_CHAR_OK[buf[cand + 9]]]
+        cand = cand[_FMT_FIRST[_take(buf, cand + 5, release)] | _FMT_CHAR_OK[_take(buf, cand + 9, release)]]
     # neighbours of candidates whose type byte was hit
     if len(cand) and len(cand) < 4 * _MAX_FMT_BODIES:
-        nb = np.concatenate([cand - FMT_LEN, cand + FMT_LEN])
+        nb = np.union1d(cand - FMT_LEN, cand + FMT_LEN)
         nb = nb[(nb >= 0) & (nb + FMT_LEN <= n)]
-        nb = nb[((buf[nb] == 0xA3).astype(np.int8) + (buf[nb + 1] == 0x95) + (buf[nb + 2] == FMT_TYPE)) == 2]
+        nb = nb[((_take(buf, nb, release) == 0xA3).astype(np.int8) + (_take(buf, nb + 1, release) == 0x95)
+                 + (_take(buf, nb + 2, release) == FMT_TYPE)) == 2]
         if len(nb):
-            nb = nb[_FMT_FIRST[buf[nb + 5]] | _FMT_CHAR_OK[buf[nb + 9]]]
+            nb = nb[_FMT_FIRST[_take(buf, nb + 5, release)] | _FMT_CHAR_OK[_take(buf, nb + 9, release)]]
         cand = np.union1d(cand, nb)
     by_body: dict[bytes, tuple[list[_Fmt], list[str]]] = {}
     seen_order: list[tuple[int, _Fmt, bool, list[str]]] = []  # (position, definition, intact, notes)
@@ -468,7 +502,11 @@ def _fmt_table(buf: np.ndarray, data: bytes, hdr: np.ndarray, htype: np.ndarray,
     declared_types: set[int] = set()  # Type byte of every FMT record examined, valid or not
     types_at: dict[int, int] = {}  # position -> Type byte of the records examined
     records = []
+    done = 0  # the bodies before this offset have been read and their pages dropped
     for p in cand.tolist():
+        if release is not None and p - done > _CHUNK:
+            release(done, p)
+            done = p
         body = data[p + 3 : p + FMT_LEN]
         got = by_body.get(body)
         if got is None:
@@ -615,7 +653,7 @@ def _fmt_table(buf: np.ndarray, data: bytes, hdr: np.ndarray, htype: np.ndarray,
     return fmts, n_bad, cand
 
 
-def _walk(buf: np.ndarray, hdr: np.ndarray, htype: np.ndarray, lens: np.ndarray, n: int):
+def _walk(buf: np.ndarray, hdr: np.ndarray, htype: np.ndarray, lens: np.ndarray, n: int, release=None):
     """Follow the chain of messages; returns (positions, types, n_repaired) of the accepted messages.
 
     A message is accepted when the byte after it starts another message.  At a
@@ -659,12 +697,12 @@ def _walk(buf: np.ndarray, hdr: np.ndarray, htype: np.ndarray, lens: np.ndarray,
     valid = succ_ok | at_end
     odd = np.flatnonzero(~succ_ok & ~at_end & (nend + 3 <= n))
     if len(odd):
-        ec = nend[odd].astype(np.int64)
-        und = (buf[ec] == 0xA3) & (buf[ec + 1] == 0x95) & common_undefined[buf[ec + 2]]
         undef_next = np.zeros(N, bool)
-        undef_next[odd[und]] = True
+        ec = nend[odd].astype(np.int64)  # ends of messages, in file order (nearly sorted)
+        undef_next[odd] = ((_take(buf, ec, release) == 0xA3) & (_take(buf, ec + 1, release) == 0x95)
+                           & common_undefined[_take(buf, ec + 2, release)])
         valid |= undef_next
-        del ec, und
+        del ec
     else:
         undef_next = None
     strong = valid.copy()
@@ -676,9 +714,12 @@ def _walk(buf: np.ndarray, hdr: np.ndarray, htype: np.ndarray, lens: np.ndarray,
     starts_ok = np.flatnonzero(strong).astype(it)
     del jj, valid, undef_next, strong, odd
     # which type usually follows which (for guessing a damaged type byte)
-    pairs = (ntyp[:-1].astype(np.uint16) * 256 + ntyp[1:])[adjacent[:-1]]
-    follow = np.bincount(pairs, minlength=65536).reshape(256, 256)
-    del pairs
+    follow = np.zeros(65536, np.int64)
+    for a in range(0, N - 1, step):  # chunked: bincount works on an intp copy of what it counts
+        b = min(N - 1, a + step)
+        follow += np.bincount((ntyp[a:b].astype(np.uint16) * 256 + ntyp[a + 1 : b + 1])[adjacent[a:b]],
+                              minlength=65536)
+    follow = follow.reshape(256, 256)
     # a type byte without definition that is common in the file (common_undefined) is an undefined type
     # (its FMT lost), not damage: its messages are never re-typed as some other type
     type_len = np.flatnonzero(lens > 0)
@@ -801,7 +842,8 @@ def _walk(buf: np.ndarray, hdr: np.ndarray, htype: np.ndarray, lens: np.ndarray,
         r = np.array(ranges, dtype=np.int64)
         np.add.at(accepted, r[:, 0], 1)
         np.add.at(accepted, r[:, 1] + 1, -1)
-    acc = np.cumsum(accepted[:-1]) > 0
+    np.cumsum(accepted, out=accepted)  # in place: no int64 array of every header
+    acc = accepted[:-1] > 0
     del accepted, nend, j, succ_ok, at_end, adjacent, brk_idx, starts_ok
     apos = npos[acc]
     atyp = ntyp[acc]
@@ -853,13 +895,12 @@ def _gather_rows(buf: np.ndarray, pos: np.ndarray, offset: int, width: int, rele
     if width <= 0 or len(pos) == 0 or len(buf) < width + offset:
         return np.zeros((len(pos), max(width, 0)), np.uint8)
     win = np.lib.stride_tricks.sliding_window_view(buf[offset:], width)
-    if release is None or len(pos) <= (1 << 16):
+    if release is None:
         return win[pos]
     out = np.empty((len(pos), width), np.uint8)
-    step = 1 << 16
-    for a in range(0, len(pos), step):
-        out[a : a + step] = win[pos[a : a + step]]
-        release(int(pos[a]) + offset, int(pos[min(a + step, len(pos)) - 1]) + offset)
+    for a, b in _spans(pos):
+        out[a:b] = win[pos[a:b]]
+        release(int(pos[a]) + offset, int(pos[b - 1]) + offset + width)
     return out
 
 
@@ -877,27 +918,71 @@ def _decode_column(buf: np.ndarray, pos: np.ndarray, f: _Fmt, cols: list[str], c
     raise KeyError(col)
 
 
-class _LazyTables(Mapping):
-    """``RawLog.tables`` of a DataFlash log: each table is decoded the first time it is used.
+class _LazyTable(Mapping):
+    """One message type's table: each column is gathered and decoded from the log when first asked for.
 
-    The time base (``time_s``) of every table is built at read time; the
-    other columns of a type are gathered and decoded from the log's bytes on
-    first access (then kept).  ``info`` and ``analyze`` touch a dozen types
-    of a log's fifty to two hundred, which keeps the memory of a read close
-    to what is used rather than to the size of the file.
+    ``tidy`` uses three to six of a type's ten to twenty columns (the gyros of
+    IMU, the angles of ATT); decoding only those keeps the columns nobody reads
+    out of memory.  Decoded columns are kept, so a column is decoded once.
+    Keys are the type's columns in format order, then ``time_s``.
+    """
+
+    def __init__(self, owner: _LazyTables, name: str):
+        self._owner, self._name = owner, name
+        self._cols = owner.columns(name) + ["time_s"]
+        self._known = set(self._cols)
+        self._got: dict[str, np.ndarray] = {}
+
+    def __getitem__(self, col: str) -> np.ndarray:
+        got = self._got.get(col)
+        if got is None:
+            if col not in self._known:
+                raise KeyError(col)
+            got = self._owner.column(self._name, col, self._got)
+            self._got[col] = got
+        return got
+
+    def __iter__(self):
+        return iter(self._cols)
+
+    def __len__(self) -> int:
+        return len(self._cols)
+
+    def __contains__(self, col) -> bool:
+        return col in self._known
+
+
+class _LazyTables(Mapping):
+    """``RawLog.tables`` of a DataFlash log: tables (and their columns) are decoded when first used.
+
+    The time base of every message is built at read time, but only a type
+    whose times are not exactly its own timestamps ``TimeUS * 1e-6`` (or
+    ``TimeMS * 1e-3``) keeps them as an array: one with messages whose
+    timestamps were dropped, filled or shifted (reboots).  The others recompute
+    ``time_s`` from their time column when it is asked for, with the same
+    expression, so the values are the same bits.  ``info`` and ``analyze``
+    touch a dozen types of a log's fifty to two hundred, which keeps the
+    memory of a read close to what is used rather than to the size of the file.
     """
 
     def __init__(self, buf: np.ndarray, release: _Release):
         self._buf = buf
         self._release = release
         self._parts: dict[str, list[tuple[_Fmt, list[str], np.ndarray]]] = {}
-        self._time: dict[str, np.ndarray] = {}
-        self._cache: dict[str, dict[str, np.ndarray]] = {}
+        self._time: dict[str, np.ndarray | tuple[str, float]] = {}
+        self._order: dict[str, np.ndarray] = {}
+        self._tables: dict[str, _LazyTable] = {}
 
     def add(self, name: str, f: _Fmt, cols: list[str], pos: np.ndarray) -> None:
         self._parts.setdefault(name, []).append((f, cols, pos))
 
-    def set_time(self, name: str, t: np.ndarray) -> None:
+    def set_time(self, name: str, t) -> None:
+        """``t``: the times as an array, or ``(column, scale, segments)`` to compute them from the column.
+
+        ``segments`` lists ``(row, shift)``: from ``row`` on (up to the next
+        segment's row) the times are ``column * scale + shift``, as
+        :func:`~logcheck.logs.timebase.make_monotonic` shifted them.
+        """
         self._time[name] = t
 
     def columns(self, name: str) -> list[str]:
@@ -909,25 +994,40 @@ class _LazyTables(Mapping):
             return parts[0][2]
         return np.sort(np.concatenate([p for _f, _c, p in parts]), kind="stable")
 
-    def __getitem__(self, name: str) -> dict[str, np.ndarray]:
-        got = self._cache.get(name)
-        if got is not None:
-            return got
+    def column(self, name: str, col: str, decoded: dict[str, np.ndarray]) -> np.ndarray:
+        """One column of table ``name``, decoded now (``decoded``: the columns already decoded)."""
+        if col == "time_s":
+            t = self._time[name]
+            if not isinstance(t, tuple):
+                return t
+            src, scale, segs = t
+            raw_t = decoded.get(src)
+            if raw_t is None:
+                raw_t = self.column(name, src, decoded)
+            out = raw_t.astype(np.float64) * scale
+            ends = [r for r, _s in segs[1:]] + [len(out)]
+            for (row, shift), end in zip(segs, ends):
+                out[row:end] += shift
+            return out
         parts = self._parts[name]
-        tabs = []
+        vals = []
         for f, cols, pos in parts:
-            plen = f.length - 3
-            tabs.append(decode_rows(_gather_rows(self._buf, pos, 3, plen, self._release), f, cols)
-                        if plen > 0 else {})
+            vals.append(_decode_column(self._buf, pos, f, cols, col, self._release))
             self._release()
-        if len(tabs) == 1:
-            table = tabs[0]
-        else:
-            order = np.argsort(np.concatenate([p for _f, _c, p in parts]), kind="stable")
-            table = {c: np.concatenate([t[c] for t in tabs])[order] for c in tabs[0]}
-        table["time_s"] = self._time[name]
-        self._cache[name] = table
-        return table
+        if len(vals) == 1:
+            return vals[0]
+        order = self._order.get(name)
+        if order is None:
+            order = self._order[name] = np.argsort(np.concatenate([p for _f, _c, p in parts]), kind="stable")
+        return np.concatenate(vals)[order]
+
+    def __getitem__(self, name: str) -> _LazyTable:
+        got = self._tables.get(name)
+        if got is None:
+            if name not in self._parts:
+                raise KeyError(name)
+            got = self._tables[name] = _LazyTable(self, name)
+        return got
 
     def __iter__(self):
         return iter(self._parts)
@@ -950,7 +1050,7 @@ def read_dataflash_bin(path: Path, data: bytes) -> RawLog:
     hdr = _find_headers(buf, release)
     hdr = hdr[hdr + 2 < n]
     htype = np.empty(len(hdr), np.uint8)
-    step = 1 << 20
+    step = 1 << 18  # headers per chunk: ~8 MB of a log (no int64 temporary of every header)
     for a in range(0, len(hdr), step):
         htype[a : a + step] = buf[hdr[a : a + step].astype(np.int64) + 2]
         release(int(hdr[a]), int(hdr[min(a + step, len(hdr)) - 1]))
@@ -965,7 +1065,7 @@ def read_dataflash_bin(path: Path, data: bytes) -> RawLog:
         lens[t] = f.length
 
     # -- chain of accepted messages, with repairs of damaged headers ------
-    apos, atyp, n_repaired = _walk(buf, hdr, htype, lens, n)
+    apos, atyp, n_repaired = _walk(buf, hdr, htype, lens, n, release)
     release()
     # an FMT record outside the FMT block (4.x writes one before the first message of its type) whose
     # header was damaged is only found by the walk: read the table again with it, and walk again
@@ -976,7 +1076,7 @@ def read_dataflash_bin(path: Path, data: bytes) -> RawLog:
         lens = np.zeros(256, dtype=np.int64)
         for t, f in fmts.items():
             lens[t] = f.length
-        apos, atyp, n_repaired = _walk(buf, hdr, htype, lens, n)
+        apos, atyp, n_repaired = _walk(buf, hdr, htype, lens, n, release)
         release()
     del examined
     if fmt_notes:
@@ -1052,7 +1152,7 @@ def read_dataflash_bin(path: Path, data: bytes) -> RawLog:
     n_out = 0
     if clock in ("boot", "gps"):
         if clock == "boot":  # GPS time of week is carried by GPS rows only: the per-type check below suffices
-            glob_t, n_out = drop_time_outliers(glob_t)
+            glob_t, n_out = drop_time_outliers(glob_t, copy=False)
         for t, (idx, _table, _cols) in per_type.items():
             if len(idx) >= 3:
                 glob_t[idx], k = drop_type_spikes(glob_t[idx])
@@ -1061,11 +1161,18 @@ def read_dataflash_bin(path: Path, data: bytes) -> RawLog:
         warnings.append(f"{n_out} corrupt timestamp(s) dropped (off the time base of their neighbours and of their "
                         "message type); those messages take the nearest earlier time")
         raw.meta["timestamps_dropped"] = n_out
+    # a type keeps its own timestamps (shifted at reboots) when none of its messages lacks one or had it
+    # dropped, and they never step back (checked below)
+    own_time = set()
+    if clock == "boot":
+        for t, (idx, _table, _cols) in per_type.items():
+            if time_field(fmts[t].name, _cols) is not None and not np.isnan(glob_t[idx]).any():
+                own_time.add(t)
     filled, n_lead = fill_forward(glob_t)
     del glob_t
     if n_lead and clock == "boot" and n_lead < len(filled):
         raw.meta["messages_before_first_timestamp"] = n_lead
-    filled, jumps = make_monotonic(filled)
+    filled, jumps = make_monotonic(filled, copy=False)
     if jumps:
         warnings.append(f"time went back {len(jumps)} time(s) (autopilot reboot or joined logs); "
                         "later segments shifted forward to keep time monotonic")
@@ -1076,6 +1183,7 @@ def read_dataflash_bin(path: Path, data: bytes) -> RawLog:
     tables = _LazyTables(buf, release)
     offsets: dict[str, np.ndarray] = {}
     times: dict[str, list[np.ndarray]] = {}
+    types_of: dict[str, list[int]] = {}
     for t, (idx, tab, cols) in per_type.items():
         f = fmts[t]
         name = f.name
@@ -1083,6 +1191,7 @@ def read_dataflash_bin(path: Path, data: bytes) -> RawLog:
             name = f"{name}#{t}"
         tables.add(name, f, cols, tab._pos)
         times.setdefault(name, []).append(idx)
+        types_of.setdefault(name, []).append(t)
         raw.counts[name] = raw.counts.get(name, 0) + len(idx)
         if name not in raw.units:
             raw.units[name] = units_fmtu.get(t) or {c: old_unit(f.name, c) for c in cols}
@@ -1090,7 +1199,16 @@ def read_dataflash_bin(path: Path, data: bytes) -> RawLog:
     for name, parts in times.items():
         idx = parts[0] if len(parts) == 1 else np.sort(np.concatenate(parts))  # file order
         tt = filled[idx]
-        tables.set_time(name, np.maximum.accumulate(tt, out=tt) if len(tt) else tt)
+        t0 = types_of[name][0]
+        if (len(jumps) <= 1000 and len(parts) == 1 and t0 in own_time
+                and (len(tt) < 2 or bool((tt[1:] >= tt[:-1]).all()))):
+            # recomputed when asked for: the type's own timestamps, each reboot segment shifted as above
+            rows = np.searchsorted(idx, [i for i, _s in jumps]).tolist()
+            segs = [(r, sh) for r, (_i, sh) in zip(rows, jumps)]
+            tables.set_time(name, time_field(fmts[t0].name, per_type[t0][2]) + (segs,))
+        else:
+            tables.set_time(name, np.maximum.accumulate(tt, out=tt) if len(tt) else tt)
+        del tt
         offsets[name] = tables.positions(name)
     fin = filled[np.isfinite(filled)]
     start_end = (float(fin.min()), float(fin.max())) if len(fin) else (None, None)

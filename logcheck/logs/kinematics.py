@@ -386,12 +386,20 @@ def _altitude_table(alts):
     """
     if not alts:
         return _empty([]), {}
-    pd = _pd()
-    frames = []
-    for col, t, v, _label in alts:
-        s = pd.Series(v, index=pd.Index(t, name="time_s"), name=col)
-        s = s[~s.index.duplicated(keep="first")]
-        frames.append(s)
-    altitude = pd.concat(frames, axis=1).sort_index()
-    altitude.index.name = "time_s"
-    return altitude, {col: label for col, _t, _v, label in alts}
+    # each source keeps the first sample of a repeated time; the table's index is the sorted union of
+    # the sources' times, a source being NaN where it has no sample (the outer join of the columns,
+    # done here on the arrays: pandas' concat and sort held several copies of the table at once)
+    firsts = []
+    for _col, t, v, _label in alts:
+        t = np.asarray(t, dtype=np.float64)
+        _u, first = np.unique(t, return_index=True)
+        keep = np.zeros(len(t), bool)
+        keep[first] = True
+        firsts.append((t[keep], np.asarray(v, dtype=np.float64)[keep]))
+    union = np.unique(np.concatenate([t for t, _v in firsts]))
+    columns = {}
+    for (col, _t, _v, _label), (t, v) in zip(alts, firsts):
+        out = np.full(len(union), np.nan)
+        out[np.searchsorted(union, t)] = v
+        columns[col] = out
+    return _frame(columns, union), {col: label for col, _t, _v, label in alts}

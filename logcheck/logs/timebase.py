@@ -37,13 +37,16 @@ def fill_forward(t: np.ndarray) -> tuple[np.ndarray, int]:
     return filled, first
 
 
-def make_monotonic(t: np.ndarray, step_s: float = REBOOT_STEP_S) -> tuple[np.ndarray, list[tuple[int, float]]]:
+def make_monotonic(t: np.ndarray, step_s: float = REBOOT_STEP_S,
+                   copy: bool = True) -> tuple[np.ndarray, list[tuple[int, float]]]:
     """Remove large backwards jumps (reboots, concatenated logs) from a file-order time array.
 
     Where the time drops by more than ``step_s`` from one message to the next,
     a new segment starts; it is shifted forward so that it begins at the
     largest time seen before it.  Smaller backwards steps (messages of
-    different types logged slightly out of order) are left alone.
+    different types logged slightly out of order) are left alone.  With
+    ``copy=False`` a float64 ``t`` is shifted in place and returned (a reader's
+    file-order array of every message is not held twice).
 
     Returns
     -------
@@ -52,12 +55,14 @@ def make_monotonic(t: np.ndarray, step_s: float = REBOOT_STEP_S) -> tuple[np.nda
         Where segments start and by how much they were shifted.
     """
     t = np.asarray(t, dtype=np.float64)
+    out = t.copy() if copy else t
     if len(t) < 2:
-        return t.copy(), []
+        return out, []
     drops = np.flatnonzero(t[1:] < t[:-1] - step_s) + 1
     if len(drops) == 0:
-        return t.copy(), []
-    out = t.copy()
+        return out, []
+    if not copy:
+        t = t.copy()  # the segment starts below read the unshifted times
     jumps: list[tuple[int, float]] = []
     bounds = [int(d) for d in drops] + [len(t)]
     prev_max = float(np.max(out[: bounds[0]]))
@@ -70,6 +75,36 @@ def make_monotonic(t: np.ndarray, step_s: float = REBOOT_STEP_S) -> tuple[np.nda
     return out, jumps
 
 
+def _mirrored(v: np.ndarray, lo: int, hi: int) -> np.ndarray:
+    """``v[lo:hi]`` with ``v`` mirrored about its first and last entries outside ``0..len(v)-1``.
+
+    Index ``-k`` reads ``v[k]`` and index ``n-1+k`` reads ``v[n-1-k]`` (the end
+    sample itself is not repeated).  Inside the array this is a view.
+    """
+    n = len(v)
+    if lo >= 0 and hi <= n:
+        return v[lo:hi]
+    i = np.arange(lo, hi)
+    i = np.where(i < 0, -i, i)
+    i = np.where(i >= n, 2 * n - 2 - i, i)
+    return v[i]
+
+
+def _median_windows(v: np.ndarray, half: int, chunk: int = 1 << 16):
+    """``(a, b, median)``: the centred running median of ``v[a:b]`` over ``2*half+1`` samples, chunk by chunk.
+
+    The window is mirrored at both ends of ``v`` (see :func:`_mirrored`); only
+    one chunk's windows exist at a time, so the temporaries stay a few MB
+    whatever the length of ``v``.  ``len(v) > 2 * half`` is required.
+    """
+    n = len(v)
+    w = 2 * half + 1
+    for a in range(0, n, chunk):
+        b = min(n, a + chunk)
+        win = np.lib.stride_tricks.sliding_window_view(_mirrored(v, a - half, b + half), w)
+        yield a, b, np.partition(win, half, axis=1)[:, half]
+
+
 def _rolling_median(v: np.ndarray, half: int, chunk: int = 1 << 16) -> np.ndarray:
     """Centred running median of ``v`` over ``2*half+1`` samples, mirrored at both ends (chunked)."""
     n = len(v)
@@ -77,17 +112,26 @@ def _rolling_median(v: np.ndarray, half: int, chunk: int = 1 << 16) -> np.ndarra
         return v.copy()
     if n <= 2 * half:
         return np.full(n, np.median(v))
-    padded = np.concatenate([v[half:0:-1], v, v[-2 : -half - 2 : -1]])
     out = np.empty(n)
-    w = 2 * half + 1
-    for a in range(0, n, chunk):
-        b = min(n, a + chunk)
-        win = np.lib.stride_tricks.sliding_window_view(padded[a : b + 2 * half], w)
-        out[a:b] = np.partition(win, half, axis=1)[:, half]
+    for a, b, med in _median_windows(v, half, chunk):
+        out[a:b] = med
     return out
 
 
-def drop_time_outliers(t: np.ndarray, step_s: float = REBOOT_STEP_S, half: int = 7) -> tuple[np.ndarray, int]:
+def _far_from_median(v: np.ndarray, half: int, step_s: float) -> np.ndarray:
+    """``abs(v - running median of v) > step_s`` (see :func:`_rolling_median`), without the median array."""
+    n = len(v)
+    if n <= 2 * half:
+        return np.abs(v - _rolling_median(v, half)) > step_s
+    far = np.empty(n, bool)
+    for a, b, med in _median_windows(v, half):
+        np.subtract(v[a:b], med, out=med)
+        far[a:b] = np.abs(med, out=med) > step_s
+    return far
+
+
+def drop_time_outliers(t: np.ndarray, step_s: float = REBOOT_STEP_S, half: int = 7,
+                       copy: bool = True) -> tuple[np.ndarray, int]:
     """Blank corrupt timestamps (file order) so they neither stretch the time base nor look like reboots.
 
     Messages are written in time order, so the timestamps of a stretch of the
@@ -104,23 +148,35 @@ def drop_time_outliers(t: np.ndarray, step_s: float = REBOOT_STEP_S, half: int =
     Checked on the real logs: no timestamp of an intact log is blanked, and
     with 1 % of bytes flipped no table's time span grows (tests/test_logs_corruption.py).
 
+    With ``copy=False`` a float64 ``t`` is blanked in place and returned.  The
+    running median is computed chunk by chunk and never held whole: besides
+    ``t``, the temporaries are the finite entries, their positions and one
+    flag per entry (about 13 bytes per message, against 60 for a median array
+    and its differences).
+
     Returns
     -------
     t_clean : ndarray
     n_outliers : int
     """
-    t = np.asarray(t, dtype=np.float64).copy()
+    t = np.asarray(t, dtype=np.float64)
+    if copy:
+        t = t.copy()
     fin = np.isfinite(t)
     if fin.sum() < 3:
         return t, 0
     if fin.all():
-        far = np.abs(t - _rolling_median(t, half)) > step_s
+        del fin
+        far = _far_from_median(t, half, step_s)
         t[far] = np.nan
         return t, int(far.sum())
     ok = np.flatnonzero(fin)
+    if len(t) < (1 << 31):
+        ok = ok.astype(np.int32)
     del fin
     v = t[ok]
-    far = np.abs(v - _rolling_median(v, half)) > step_s
+    far = _far_from_median(v, half, step_s)
+    del v
     t[ok[far]] = np.nan
     return t, int(far.sum())
 
