@@ -25,9 +25,16 @@ def _pd():
 
 
 def _frame(columns: dict[str, np.ndarray], index: np.ndarray):
+    """A table indexed by ``time_s`` that holds the given arrays themselves, not copies of them.
+
+    The tidy steps make fresh arrays for every table and never touch them
+    afterwards, so the frame can take them over: copying them into one block
+    held the arrays and their copy at once (about a tenth of the file size on
+    a 119 MB log).
+    """
     pd = _pd()
-    idx = pd.Index(np.asarray(index, dtype=np.float64), name="time_s")
-    return pd.DataFrame({k: np.asarray(v) for k, v in columns.items()}, index=idx)
+    idx = pd.Index(np.asarray(index, dtype=np.float64), name="time_s", copy=False)
+    return pd.DataFrame({k: np.asarray(v) for k, v in columns.items()}, index=idx, copy=False)
 
 
 def _empty(columns: list[str]):
