@@ -47,3 +47,24 @@ def test_help_loads_no_heavy_module(argv):
 def test_every_command_module_imports_light():
     # registering every command (what main() does before parsing) imports each cmd_*.py
     assert _loaded("import logcheck.cli as c\nc._register()") == []
+
+
+def _smallest(suffix: str) -> Path:
+    logs = sorted((ROOT / "sample_logs").glob(f"*{suffix}"), key=lambda p: p.stat().st_size)
+    if not logs:
+        pytest.skip(f"no sample {suffix} log")
+    return logs[0]
+
+
+@pytest.mark.parametrize("suffix", [".bin", ".tlog"])
+def test_info_json_runs_without_pandas_scipy_or_matplotlib(suffix):
+    # info reads the log with numpy (and pymavlink for a tlog) and builds no pandas table
+    log = _smallest(suffix)
+    setup = ("from logcheck.cli import main\n"
+             "with contextlib.redirect_stdout(io.StringIO()) as out:\n"
+             f"    code = main(['info', {str(log)!r}, '--json'])\n"
+             "assert code == 0, code\n"
+             "assert json.loads(out.getvalue())['n_messages'] > 0")
+    loaded = _loaded(setup)
+    assert "numpy" in loaded  # the probe did read the log
+    assert not {"pandas", "scipy", "matplotlib"} & set(loaded), loaded

@@ -167,3 +167,35 @@ def test_cli_start_up_does_not_import_numpy_or_pandas():
         top = [ln for ln in src.splitlines() if ln.startswith(("import ", "from "))]
         assert not any(x in ln for ln in top for x in ("numpy", "pandas", "pymavlink", "logcheck.logs"))
     assert "pymavlink" not in bad
+
+
+def _info_pair(raw):
+    from logcheck.cli.cmd_info import info_dict
+    from logcheck.logs.tidy import flight_from_raw, summary_from_raw
+
+    return info_dict(summary_from_raw(raw)), info_dict(flight_from_raw(raw))
+
+
+@pytest.mark.parametrize("log", sorted((ROOT / "sample_logs").glob("*.bin")) + sorted((ROOT / "sample_logs").glob("*.tlog")),
+                         ids=lambda p: p.name)
+def test_info_from_the_summary_equals_info_from_the_flight(log):
+    # info builds no pandas table: its summary must say exactly what the Flight says
+    from logcheck.logs import read_raw
+
+    summary, flight = _info_pair(read_raw(log))
+    assert json.dumps(summary, sort_keys=True) == json.dumps(flight, sort_keys=True)
+
+
+@pytest.mark.reallogs
+def test_info_from_the_summary_equals_info_from_the_flight_on_damaged_logs():
+    from logcheck.logs import read_raw
+
+    p = real_log(AC313)
+    data = p.read_bytes()
+    rng = np.random.default_rng(3)
+    flipped = np.frombuffer(data, np.uint8).copy()
+    flipped[rng.integers(0, len(data), 300)] = rng.integers(0, 256, 300)
+    for damaged in (data[: len(data) // 3 + 11], flipped.tobytes()):
+        summary, flight = _info_pair(read_raw(p, damaged))
+        assert summary["warnings"]  # the damage is seen
+        assert json.dumps(summary, sort_keys=True) == json.dumps(flight, sort_keys=True)

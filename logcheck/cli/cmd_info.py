@@ -13,7 +13,7 @@ from .app import app, emit_warnings, print_json, quiet_option, with_schema
 
 
 def info_dict(flight) -> dict:
-    """The ``info --json`` object for a :class:`~logcheck.flight.Flight`.
+    """The ``info --json`` object for a :class:`~logcheck.flight.Flight` or a :class:`~logcheck.logs.tidy.FlightSummary`.
 
     Keys: ``path, format, firmware, vehicle, frame, board, duration_s, start_s,
     end_s, gps_start_utc, messages`` (type -> count, every message in the
@@ -57,11 +57,12 @@ def info_cmd(
     quiet: bool = quiet_option(),
 ) -> None:
     """Show a log's format, firmware, duration, message counts, modes and events."""
-    from logcheck import read_log
+    # the summary runs the tidy steps of read_log without building its pandas tables: info starts without pandas
+    from logcheck.logs import read_raw
+    from logcheck.logs.tidy import summary_from_raw
 
     check_input_file(log, "log")
-    flight = read_log(log)
-    d = info_dict(flight)
+    d = info_dict(summary_from_raw(read_raw(log)))
     if json_out:
         print_json(with_schema("info", d))
         emit_warnings([escape_control(w) for w in d["warnings"]], quiet=quiet)

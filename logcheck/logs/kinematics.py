@@ -16,7 +16,7 @@ import math
 import numpy as np
 
 from . import RawLog
-from .frames import _empty, _frame, _pd
+from .frames import _empty, _frame
 from .states import _ground_reference_time
 
 EARTH_RADIUS_M = 6378137.0  # WGS-84 equatorial radius
@@ -318,8 +318,8 @@ def _home(gps, home_t: float) -> dict | None:
     return {"lat_deg": float(glat[h]), "lon_deg": float(glon[h]), "alt_amsl_m": float(galt[h]), "time_s": float(gt[h])}
 
 
-def _position(zsrc, xy, events, th, home_t: float):
-    """The ``position`` table: height above the take-off ground on the height source's times, x/y interpolated on them.
+def _position_columns(zsrc, xy, events, th, home_t: float):
+    """The position: height above the take-off ground on the height source's times, x/y interpolated on them.
 
     Parameters
     ----------
@@ -327,8 +327,8 @@ def _position(zsrc, xy, events, th, home_t: float):
         The chosen altitude ``(column, t, value_m, label)`` (see :func:`_z_choice`).
     xy : tuple or None
         The horizontal source ``(t, x, y, label)`` (see :func:`_xy_source`).
-    events : pandas.DataFrame
-        The events table, for the lift-off time.
+    events : dict
+        The events' columns (see :func:`~logcheck.logs.states._states`), for the lift-off time.
     th : tuple or None
         Throttle ``(t, value, label)``, for the lift-off time when no event gives it.
     home_t : float
@@ -336,8 +336,8 @@ def _position(zsrc, xy, events, th, home_t: float):
 
     Returns
     -------
-    position : pandas.DataFrame
-        Columns ``x_m, y_m, z_m``.
+    columns : tuple of ndarray or None
+        ``(t, x_m, y_m, z_m)``; None when the log has neither position nor altitude.
     source : str or None
         What the columns came from; None when the log has neither position nor altitude.
     z_meta : dict
@@ -363,11 +363,10 @@ def _position(zsrc, xy, events, th, home_t: float):
         else:
             x = y = np.full(len(zt), np.nan)
             src = f"{zsrc[3]} (z only; no GPS fix)"
-        return _frame({"x_m": x, "y_m": y, "z_m": z}, zt), src, z_meta
+        return (zt, x, y, z), src, z_meta
     if xy is not None:
-        position = _frame({"x_m": xy[1], "y_m": xy[2], "z_m": np.full(len(xy[0]), np.nan)}, xy[0])
-        return position, f"{xy[3]} (x,y); no altitude", {}
-    return _empty(["x_m", "y_m", "z_m"]), None, {}
+        return (xy[0], xy[1], xy[2], np.full(len(xy[0]), np.nan)), f"{xy[3]} (x,y); no altitude", {}
+    return None, None, {}
 
 
 def _altitude_table(alts):

@@ -18,8 +18,8 @@ from .formats import COPTER_MODES, LANDED_STATES, event_name, mode_name
 from .frames import _pd
 from .guards import _guarded
 
-def _modes(raw: RawLog, vehicle: str | None):
-    pd = _pd()
+def _modes(raw: RawLog, vehicle: str | None) -> dict[str, Any]:
+    """Mode changes as plain columns ``time_s`` (float64 array), ``mode`` and ``mode_num`` (lists)."""
     rows_t: list[float] = []
     rows_m: list[str] = []
     rows_n: list[Any] = []
@@ -55,13 +55,11 @@ def _modes(raw: RawLog, vehicle: str | None):
                 rows_t.append(float(t["time_s"][i]))
                 rows_m.append(name)
                 rows_n.append(num)
-    return pd.DataFrame({"time_s": np.asarray(rows_t, dtype=np.float64),
-                         "mode": pd.array(rows_m, dtype=object),
-                         "mode_num": pd.array(rows_n, dtype="Int64")})
+    return {"time_s": np.asarray(rows_t, dtype=np.float64), "mode": rows_m, "mode_num": rows_n}
 
 
-def _armed_and_events(raw: RawLog):
-    pd = _pd()
+def _armed_and_events(raw: RawLog) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Events (``time_s, event, id``) and armed-state changes (``time_s, armed``) as plain columns."""
     ev_t: list[float] = []
     ev_n: list[str] = []
     ev_i: list[Any] = []
@@ -97,25 +95,22 @@ def _armed_and_events(raw: RawLog):
                     if a != arm_v[-1]:
                         arm_t.append(tt)
                         arm_v.append(a)
-    events = pd.DataFrame({"time_s": np.asarray(ev_t, dtype=np.float64), "event": pd.array(ev_n, dtype=object),
-                           "id": pd.array(ev_i, dtype="Int64")})
-    armed = pd.DataFrame({"time_s": np.asarray(arm_t, dtype=np.float64), "armed": np.asarray(arm_v, dtype=bool)})
+    events = {"time_s": np.asarray(ev_t, dtype=np.float64), "event": ev_n, "id": ev_i}
+    armed = {"time_s": np.asarray(arm_t, dtype=np.float64), "armed": np.asarray(arm_v, dtype=bool)}
     return events, armed
 
 
-def _errors(raw: RawLog):
-    pd = _pd()
+def _errors(raw: RawLog) -> dict[str, Any]:
+    """ERR records as plain columns ``time_s, subsys, ecode`` (int64 arrays)."""
     t = raw.tables.get("ERR")
     if t is None or not len(t["time_s"]) or "Subsys" not in t:
-        return pd.DataFrame({"time_s": np.zeros(0), "subsys": pd.array([], dtype="Int64"),
-                             "ecode": pd.array([], dtype="Int64")})
-    return pd.DataFrame({"time_s": np.asarray(t["time_s"], np.float64),
-                         "subsys": pd.array(np.asarray(t["Subsys"]).astype(np.int64), dtype="Int64"),
-                         "ecode": pd.array(np.asarray(t["ECode"]).astype(np.int64), dtype="Int64")})
+        return {"time_s": np.zeros(0), "subsys": np.zeros(0, np.int64), "ecode": np.zeros(0, np.int64)}
+    return {"time_s": np.asarray(t["time_s"], np.float64), "subsys": np.asarray(t["Subsys"]).astype(np.int64),
+            "ecode": np.asarray(t["ECode"]).astype(np.int64)}
 
 
-def _landed(raw: RawLog):
-    pd = _pd()
+def _landed(raw: RawLog) -> dict[str, Any]:
+    """EXTENDED_SYS_STATE landed-state changes as plain columns ``time_s, landed_state``."""
     t = raw.tables.get("EXTENDED_SYS_STATE")
     rows_t, rows_s = [], []
     if t is not None and len(t["time_s"]):
@@ -123,8 +118,27 @@ def _landed(raw: RawLog):
         for i in np.concatenate([[0], np.flatnonzero(ls[1:] != ls[:-1]) + 1]):
             rows_t.append(float(t["time_s"][i]))
             rows_s.append(LANDED_STATES.get(int(ls[i]), f"STATE_{int(ls[i])}"))
-    return pd.DataFrame({"time_s": np.asarray(rows_t, dtype=np.float64),
-                         "landed_state": pd.array(rows_s, dtype=object)})
+    return {"time_s": np.asarray(rows_t, dtype=np.float64), "landed_state": rows_s}
+
+
+def _state_frames(modes, events, armed, errors, landed):
+    """The pandas tables of :func:`_states`' columns (the only step of this module that needs pandas).
+
+    Returns
+    -------
+    modes, events, armed, errors, landed : pandas.DataFrame
+    """
+    pd = _pd()
+    return (
+        pd.DataFrame({"time_s": modes["time_s"], "mode": pd.array(modes["mode"], dtype=object),
+                      "mode_num": pd.array(modes["mode_num"], dtype="Int64")}),
+        pd.DataFrame({"time_s": events["time_s"], "event": pd.array(events["event"], dtype=object),
+                      "id": pd.array(events["id"], dtype="Int64")}),
+        pd.DataFrame({"time_s": armed["time_s"], "armed": armed["armed"]}),
+        pd.DataFrame({"time_s": errors["time_s"], "subsys": pd.array(errors["subsys"], dtype="Int64"),
+                      "ecode": pd.array(errors["ecode"], dtype="Int64")}),
+        pd.DataFrame({"time_s": landed["time_s"], "landed_state": pd.array(landed["landed_state"], dtype=object)}),
+    )
 
 
 def _ground_reference_time(events, th, home_t: float):
@@ -137,9 +151,9 @@ def _ground_reference_time(events, th, home_t: float):
     altitude converges (CTUN.Alt goes from -5.3 m to +1.2 m on the ground in
     the 3.1.3 log).
     """
-    ev = events[(events["time_s"] >= home_t) & events["event"].isin(["NOT_LANDED", "TAKEOFF"])]
-    if len(ev):
-        return float(ev["time_s"].iloc[0]), "median over the 2 s before the first NOT_LANDED/TAKEOFF after arming"
+    for t, name in zip(events["time_s"], events["event"]):
+        if t >= home_t and name in ("NOT_LANDED", "TAKEOFF"):
+            return float(t), "median over the 2 s before the first NOT_LANDED/TAKEOFF after arming"
     if th is not None:
         t, v = th[0], th[1]
         k = np.flatnonzero((t >= home_t) & (v > 0.2))
@@ -153,8 +167,8 @@ def _home_time(events, start_s: float | None) -> tuple[float, str]:
 
     Parameters
     ----------
-    events : pandas.DataFrame
-        The events table (``time_s``, ``event``).
+    events : dict
+        The events' columns (``time_s``, ``event``) from :func:`_states`.
     start_s : float or None
         First timestamp of the log.
 
@@ -163,9 +177,9 @@ def _home_time(events, start_s: float | None) -> tuple[float, str]:
     home_t : float
     rule : str
     """
-    first_arm = events.loc[events["event"] == "ARMED", "time_s"]
-    if len(first_arm):
-        return float(first_arm.iloc[0]), "first ARMED"
+    for t, name in zip(events["time_s"], events["event"]):
+        if name == "ARMED":
+            return float(t), "first ARMED"
     return float(start_s if start_s is not None else 0.0), "log start (never armed)"
 
 
@@ -183,7 +197,8 @@ def _states(raw: RawLog, vehicle: str | None, warnings: list[str]):
 
     Returns
     -------
-    modes, events, armed, errors, landed : pandas.DataFrame
+    modes, events, armed, errors, landed : dict
+        Plain columns (numpy arrays and lists); :func:`_state_frames` makes the pandas tables.
     """
     bare = RawLog(path=raw.path, format=raw.format)  # no tables: what each step gives for a log without them
     modes = _guarded(lambda: _modes(raw, vehicle), lambda: _modes(bare, vehicle), "flight modes", warnings)

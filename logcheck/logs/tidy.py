@@ -45,18 +45,83 @@ read.  The choices made (all recorded in ``Flight.meta`` /
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from ..flight import Flight
 from . import RawLog, read_raw
-from .frames import _messages_frames, _table
+from .frames import _empty, _frame, _messages_frames, _table
 from .guards import _LIMITS, _blank_absurd, _blank_samples, _guarded
-from .kinematics import (_altitude_table, _altitudes, _attitude, _gps_fix, _home, _position, _rates, _throttle,
-                         _velocity, _xy_source, _z_choice)
+from .kinematics import (_altitude_table, _altitudes, _attitude, _gps_fix, _home, _position_columns, _rates,
+                         _throttle, _velocity, _xy_source, _z_choice)
 from .meta import _metadata
-from .states import _home_time, _states
+from .states import _home_time, _state_frames, _states
+
+
+@dataclass
+class _Steps:
+    """What the tidy steps make of a log before any pandas table: plain columns, choices and warnings."""
+
+    params: dict
+    firmware: str | None
+    vehicle: str | None
+    frame: str | None
+    meta: dict
+    warnings: list
+    states: tuple  # modes, events, armed, errors, landed (plain columns, see states._states)
+    position: tuple | None  # (t, x, y, z)
+    position_source: str | None
+    alts: list
+    att: tuple | None
+    rt: tuple | None
+    vel: tuple | None
+    th: tuple | None
+
+
+def _tidy_steps(raw: RawLog) -> _Steps:
+    """Every choice and conversion of the tidy layer, on numpy arrays (pandas is not imported here)."""
+    warnings = list(raw.warnings)
+    params, firmware, vehicle, frame, meta = _metadata(raw, warnings)
+    states = _states(raw, vehicle, warnings)
+    events = states[1]
+    blanked: dict[str, int] = {}  # samples out of physical range, per source label
+
+    home_t, home_rule = _home_time(events, raw.meta.get("start_s"))
+    meta["home_time_s"], meta["home_rule"] = home_t, home_rule
+    gps = _guarded(lambda: _gps_fix(raw), lambda: None, "GPS position", warnings)
+    meta["home"] = _home(gps, home_t)
+
+    alts = _guarded(lambda: _altitudes(raw), list, "altitude", warnings)
+    alts = [(c, t, _blank_absurd(v, _LIMITS["altitude"], label, blanked), label) for c, t, v, label in alts]
+    zsrc = _z_choice(alts, raw)
+    xy = _blank_samples(_guarded(lambda: _xy_source(raw, home_t, gps), lambda: None, "horizontal position", warnings),
+                        "position", blanked)
+    th = _blank_samples(_guarded(lambda: _throttle(raw), lambda: None, "throttle", warnings), "throttle", blanked)
+    position, src, z_meta = _position_columns(zsrc, xy, events, th, home_t)
+    del xy, zsrc
+    meta.update(z_meta)
+    if src is None:
+        warnings.append("no position or altitude messages in the log")
+
+    att = _guarded(lambda: _attitude(raw), lambda: None, "attitude", warnings)
+    if att is not None:  # _wrap_pi has already made damaged angles NaN; count them
+        n_bad = int(sum(np.isnan(a).sum() for a in att[1:4]))
+        if n_bad:
+            blanked[att[4]] = n_bad
+    meta["attitude_source"] = att[4] if att else None
+    rt = _blank_samples(_guarded(lambda: _rates(raw), lambda: None, "body rates", warnings), "rates", blanked)
+    meta["rates_source"] = rt[4] if rt else None
+    vel = _blank_samples(_guarded(lambda: _velocity(raw, gps is not None), lambda: None, "velocity", warnings),
+                         "velocity", blanked)
+    if blanked:
+        warnings.append("samples out of physical range (or not finite) blanked: "
+                        + ", ".join(f"{k} {v}" for k, v in sorted(blanked.items())))
+        meta["samples_blanked"] = dict(blanked)
+    meta["velocity_source"] = vel[4] if vel else None
+    meta["throttle_source"] = th[2] if th else None
+    return _Steps(params, firmware, vehicle, frame, meta, warnings, states, position, src, alts, att, rt, vel, th)
 
 
 def flight_from_raw(raw: RawLog) -> Flight:
@@ -73,59 +138,94 @@ def flight_from_raw(raw: RawLog) -> Flight:
         Its ``warnings`` start with the reader's and add every step that
         failed and every count of blanked samples.
     """
-    warnings = list(raw.warnings)
-    params, firmware, vehicle, frame, meta = _metadata(raw, warnings)
-    modes, events, armed, errors, landed = _states(raw, vehicle, warnings)
-    blanked: dict[str, int] = {}  # samples out of physical range, per source label
-
-    home_t, home_rule = _home_time(events, raw.meta.get("start_s"))
-    meta["home_time_s"], meta["home_rule"] = home_t, home_rule
-    gps = _guarded(lambda: _gps_fix(raw), lambda: None, "GPS position", warnings)
-    meta["home"] = _home(gps, home_t)
-
-    alts = _guarded(lambda: _altitudes(raw), list, "altitude", warnings)
-    alts = [(c, t, _blank_absurd(v, _LIMITS["altitude"], label, blanked), label) for c, t, v, label in alts]
-    zsrc = _z_choice(alts, raw)
-    xy = _blank_samples(_guarded(lambda: _xy_source(raw, home_t, gps), lambda: None, "horizontal position", warnings),
-                        "position", blanked)
-    th = _blank_samples(_guarded(lambda: _throttle(raw), lambda: None, "throttle", warnings), "throttle", blanked)
-    position, src, z_meta = _position(zsrc, xy, events, th, home_t)
-    meta.update(z_meta)
-    if src is None:
-        warnings.append("no position or altitude messages in the log")
-
-    att = _guarded(lambda: _attitude(raw), lambda: None, "attitude", warnings)
-    if att is not None:  # _wrap_pi has already made damaged angles NaN; count them
-        n_bad = int(sum(np.isnan(a).sum() for a in att[1:4]))
-        if n_bad:
-            blanked[att[4]] = n_bad
-    attitude = _table(att, ["roll_rad", "pitch_rad", "yaw_rad"])
-    meta["attitude_source"] = att[4] if att else None
-    rt = _blank_samples(_guarded(lambda: _rates(raw), lambda: None, "body rates", warnings), "rates", blanked)
-    rates = _table(rt, ["p_rad_s", "q_rad_s", "r_rad_s"])
-    meta["rates_source"] = rt[4] if rt else None
-    vel = _blank_samples(_guarded(lambda: _velocity(raw, gps is not None), lambda: None, "velocity", warnings),
-                         "velocity", blanked)
-    if blanked:
-        warnings.append("samples out of physical range (or not finite) blanked: "
-                        + ", ".join(f"{k} {v}" for k, v in sorted(blanked.items())))
-        meta["samples_blanked"] = dict(blanked)
-    velocity = _table(vel, ["vn_m_s", "ve_m_s", "vu_m_s"])
-    meta["velocity_source"] = vel[4] if vel else None
-    throttle = _table(th, ["throttle"])
-    meta["throttle_source"] = th[2] if th else None
-    altitude, altitude_sources = _altitude_table(alts)
+    st = _tidy_steps(raw)
+    altitude, altitude_sources = _altitude_table(st.alts)
     if altitude_sources:
-        meta["altitude_sources"] = altitude_sources
-
+        st.meta["altitude_sources"] = altitude_sources
+    modes, events, armed, errors, landed = _state_frames(*st.states)
+    if st.position is None:
+        position = _empty(["x_m", "y_m", "z_m"])
+    else:
+        t, x, y, z = st.position
+        position = _frame({"x_m": x, "y_m": y, "z_m": z}, t)
     flight = Flight(
-        path=raw.path, format=raw.format, position=position, position_source=src, attitude=attitude,
-        rates=rates, velocity=velocity, altitude=altitude, throttle=throttle, modes=modes, events=events,
-        armed=armed, landed_state=landed, messages=_messages_frames(raw), message_counts=dict(raw.counts),
-        params=params, firmware=firmware, vehicle=vehicle, frame=frame, warnings=warnings, meta=meta,
+        path=raw.path, format=raw.format, position=position, position_source=st.position_source,
+        attitude=_table(st.att, ["roll_rad", "pitch_rad", "yaw_rad"]), rates=_table(st.rt, ["p_rad_s", "q_rad_s", "r_rad_s"]),
+        velocity=_table(st.vel, ["vn_m_s", "ve_m_s", "vu_m_s"]), altitude=altitude, throttle=_table(st.th, ["throttle"]),
+        modes=modes, events=events, armed=armed, landed_state=landed, messages=_messages_frames(raw),
+        message_counts=dict(raw.counts), params=st.params, firmware=st.firmware, vehicle=st.vehicle, frame=st.frame,
+        warnings=st.warnings, meta=st.meta,
     )
     flight.errors = errors
     return flight
+
+
+@dataclass
+class FlightSummary:
+    """What a log is, without its tables: the :class:`Flight` fields that ``logcheck info`` shows.
+
+    Built by :func:`summary_from_raw` with the same steps as :func:`flight_from_raw`
+    (so the same choices and warnings), but no pandas table is made and pandas
+    is not imported: ``info`` starts without it.
+
+    Attributes
+    ----------
+    path, format, firmware, vehicle, frame, position_source, message_counts, params, warnings, meta
+        As in :class:`Flight` (``meta`` without ``altitude_sources``, which needs the altitude table).
+    modes : dict
+        Columns ``time_s`` (float64 array), ``mode`` and ``mode_num`` (lists), file order.
+    events : dict
+        Columns ``time_s`` (float64 array), ``event`` and ``id`` (lists).
+    """
+
+    path: Path
+    format: str
+    firmware: str | None
+    vehicle: str | None
+    frame: str | None
+    position_source: str | None
+    modes: dict
+    events: dict
+    message_counts: dict[str, int] = field(default_factory=dict)
+    params: dict[str, float] = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)
+    meta: dict = field(default_factory=dict)
+
+    @property
+    def start_s(self) -> float | None:
+        """First timestamp in the log (seconds since boot), or None."""
+        return self.meta.get("start_s")
+
+    @property
+    def end_s(self) -> float | None:
+        """Last timestamp in the log (seconds since boot), or None."""
+        return self.meta.get("end_s")
+
+    @property
+    def duration_s(self) -> float | None:
+        """``end_s - start_s``, or None."""
+        if self.start_s is None or self.end_s is None:
+            return None
+        return self.end_s - self.start_s
+
+
+def summary_from_raw(raw: RawLog) -> FlightSummary:
+    """The :class:`FlightSummary` of an already-read :class:`RawLog` (numpy only, no pandas).
+
+    Parameters
+    ----------
+    raw : RawLog
+        The log as a reader returned it (not modified).
+
+    Returns
+    -------
+    FlightSummary
+    """
+    st = _tidy_steps(raw)
+    modes, events = st.states[0], st.states[1]
+    return FlightSummary(path=raw.path, format=raw.format, firmware=st.firmware, vehicle=st.vehicle, frame=st.frame,
+                         position_source=st.position_source, modes=modes, events=events,
+                         message_counts=dict(raw.counts), params=st.params, warnings=st.warnings, meta=st.meta)
 
 
 def build_flight(path: Path, raw: RawLog | None = None) -> Flight:
