@@ -165,6 +165,56 @@ def test_memory_is_bounded_by_file_size():
     assert peak < 12 * len(data)
 
 
+def _fmt_block() -> bytes:
+    """A block of FMT records from a sample log (the sample logs are part of the repository)."""
+    from conftest import SAMPLE_LOGS
+
+    data = (SAMPLE_LOGS / "sim_d092_s1.bin").read_bytes()
+    first = data.find(b"\xa3\x95\x80")
+    return data[first : first + FMT_LEN * 12]
+
+
+def _hostile_bin(kind: str, size: int) -> bytes:
+    rng = np.random.default_rng(17)
+    if kind == "sync-pairs":  # A3 95 everywhere: a header candidate every 2 bytes
+        return b"\xa3\x95" * (size // 2)
+    if kind == "fmt-headers":  # A3 95 80 everywhere: FMT candidates that never validate
+        return b"\xa3\x95\x80" * (size // 3)
+    block = _fmt_block()
+    if kind == "dense-headers":  # real FMTs, then random bytes with a header of a defined type every 8 bytes
+        b = rng.integers(0, 256, size, dtype=np.uint8)
+        pos = np.sort(rng.choice(size - 3, size // 8, replace=False))
+        b[pos], b[pos + 1] = 0xA3, 0x95
+        b[pos + 2] = rng.choice(sorted(set(block[3::FMT_LEN])), len(pos))  # the Type of each FMT record
+        return block + b.tobytes()
+    if kind == "one-fmt-repeated":
+        return block[:FMT_LEN] * (size // FMT_LEN)
+    if kind == "zeros":
+        return block + bytes(size)
+    raise ValueError(kind)
+
+
+@pytest.mark.parametrize("kind", ["sync-pairs", "fmt-headers", "dense-headers", "one-fmt-repeated", "zeros"])
+def test_memory_of_a_hostile_bin_is_bounded(kind):
+    # header-like garbage makes the most index entries per byte (a header every 2 bytes at worst): the
+    # reader's peak allocation stays a small multiple of the file whatever the garbage (tracemalloc peak
+    # measured at these sizes: 1.3x for sync pairs, 7.0x for dense headers of defined types, whose chain
+    # breaks every few messages, 2.0x or less for the others)
+    data = _hostile_bin(kind, 500_000 if kind == "dense-headers" else 1_000_000)
+    tracemalloc.start()
+    try:
+        try:
+            raw = read_raw("hostile.bin", data)
+        except LogFormatError:
+            raw = None
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 8 * len(data) + 2e6, peak / len(data)
+    if kind in ("one-fmt-repeated", "zeros"):
+        assert raw is not None and raw.counts.get("FMT", 0) >= 1
+
+
 @pytest.mark.reallogs
 def test_text_log_cut_and_garbled_lines():
     p, data, full = _full("ac31_apm2_quad_fence_rtl_crash.log")
