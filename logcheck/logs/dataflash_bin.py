@@ -27,8 +27,9 @@ handful):
    almost all false headers in garbage.  A log cut at any byte keeps every
    whole message before the cut: the last whole message is followed either
    by the file end, by fewer than 3 bytes, or by a (truncated) header.
-4. **Decode.**  Accepted messages are grouped by type; each group's payloads
-   are gathered with one fancy-index over a sliding-window view of the file
+4. **Decode.**  Accepted messages are grouped by type; a column of a type
+   is decoded when it is first used: its bytes are gathered for every message
+   of the type with one fancy-index over a sliding-window view of the file
    and reinterpreted as a numpy structured array (``np.ndarray.view``).
    Format-character scaling is applied column-wise exactly as pymavlink does
    (division by 100 or 1e7, see :mod:`logcheck.logs.formats`), strings are
@@ -664,6 +665,8 @@ def _walk(buf: np.ndarray, hdr: np.ndarray, htype: np.ndarray, lens: np.ndarray,
     header (the one that most often follows the previous type); (3) the
     message itself re-typed the same way.  Otherwise the walk resumes at the
     next header whose own successor is valid, which is the next intact message.
+    ``release`` (see :class:`_Release`) drops the file pages the successor
+    checks touched.
     """
     # positions and indices are int32 when the file allows (memory: a few bytes per message)
     it = np.int32 if n < (1 << 31) - 300 else np.int64
