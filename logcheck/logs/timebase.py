@@ -84,10 +84,13 @@ def _mirrored(v: np.ndarray, lo: int, hi: int) -> np.ndarray:
     n = len(v)
     if lo >= 0 and hi <= n:
         return v[lo:hi]
-    i = np.arange(lo, hi)
-    i = np.where(i < 0, -i, i)
-    i = np.where(i >= n, 2 * n - 2 - i, i)
-    return v[i]
+    parts = []
+    if lo < 0:  # indices lo..-1 read v[-lo], ..., v[1]
+        parts.append(v[1 : 1 - lo][::-1])
+    parts.append(v[max(lo, 0) : min(hi, n)])
+    if hi > n:  # indices n..hi-1 read v[n-2], ..., v[2n-1-hi]
+        parts.append(v[2 * n - 1 - hi : n - 1][::-1])
+    return np.concatenate(parts)
 
 
 def _median_windows(v: np.ndarray, half: int, chunk: int = 1 << 16):
