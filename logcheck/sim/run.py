@@ -21,20 +21,19 @@ ArduPilot's NED / FRD.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
 from logcheck.errors import ParameterError
 from logcheck.model.controller import CascadeController, airframe_from_params, mix_and_saturate
 
-from .mission import Mission, check_feasible, load_mission, vertical_profile
+from .mission import Mission, check_feasible, load_mission
 from .result import SimResult, _truth
+from .sequencer import Sequencer
 
 __all__ = ["simulate", "feasibility", "home_xy"]
 
-#: ArduCopter 3.2 land detector: "maybe" after 0.2 s, complete after 1 s on the ground at minimum throttle.
-LAND_MAYBE_S = 0.2
-LAND_COMPLETE_S = 1.0
 
 
 def _cable_force(params, pos):
@@ -124,32 +123,93 @@ def simulate(params=None, mission: Mission | None = None, density_g_cm3: float |
         params = params.with_density(density_g_cm3)
     if mission is None:
         mission = load_mission(name="hover")
+    _check_run_settings(seed, rate_hz, substeps)
+    seed = int(seed)
+    warnings = feasibility(params, mission)
+    uav = TetheredUAV(params, variant=variant)
+    af = airframe_from_params(params, variant)
+    af.torque_arm_m = params.uav.arm_length_m if uav.switches.get("arm_in_torque", True) else 1.0
+    dt = 1.0 / rate_hz
+    ctrl = CascadeController(af, mission.controller, dt=dt)
+    n = int(math.ceil((mission.planned_duration_s() + 60.0) * rate_hz))
+    dist = _disturbances(mission, n, dt, seed)
+    hx, hy = home_xy(params, mission)
+    heading = -math.radians(mission.heading_deg)  # model psi = -yaw
+    seq = Sequencer(mission, hx + mission.position_m[0], hy - mission.position_m[1], heading)
+    rec = _Record.empty(n)
+    n_used, diverged = _fly(uav.rhs, af, ctrl, seq, dist, rec, (hx, hy, heading), dt, substeps,
+                            0.5 * mission.wind.air_density_kg_m3 * mission.wind.drag_area_m2)
+    if diverged is not None:
+        raise ParameterError(
+            f"simulation: the closed loop diverged at t = {diverged:.2f} s (controller gains or parameters "
+            f"unsuitable for this aircraft and cable)")
+    if seq.t_end_log is None or len(seq.flights_truth) < mission.flights:
+        raise ParameterError(
+            f"simulation: the mission did not complete within {n * dt:.0f} s "
+            "(the aircraft did not land; check the descent rate and gains)")
+    tt = np.arange(n_used) * dt
+    X_rec, U_rec = rec.X[:n_used], rec.U[:n_used]
+    return SimResult(
+        t=tt, X=X_rec, U=U_rec, thrust_frac=U_rec[:, 0] / af.thrust_max_n, armed=rec.armed[:n_used],
+        targets={k: rec.targets[:n_used, j].copy() for j, k in enumerate(_TARGET_KEYS)},
+        est={k: rec.est[:n_used, j].copy() for j, k in enumerate(_EST_KEYS)},
+        sensors={k: v[:n_used] for k, v in dist.sensors.items()}, events=seq.events, modes=seq.modes,
+        cmds=seq.cmds, truth=_truth(seq.flights_truth, tt, X_rec, mission, seq.t_end_log),
+        info={"seed": seed, "variant": variant, "rate_hz": rate_hz, "substeps": substeps,
+              "density_g_cm3": params.density_g_cm3, "warnings": warnings, "airframe": af.__dict__.copy(),
+              "hover_throttle": af.mass_kg * af.g / af.thrust_max_n, "home_xy": (hx, hy)},
+        params=params, mission=mission,
+    )
+
+
+def _check_run_settings(seed, rate_hz, substeps):
+    """Refuse (``ParameterError``) a seed, controller rate or RK4 substep count out of range."""
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= int(seed) < 2 ** 32:
         raise ParameterError(f"seed: must be an integer in [0, 2**32), got {seed!r}")
     if not 50.0 <= rate_hz <= 2000.0:
         raise ParameterError(f"rate_hz: must be between 50 and 2000, got {rate_hz!r}")
     if isinstance(substeps, bool) or not isinstance(substeps, int) or not 1 <= substeps <= 16:
         raise ParameterError(f"substeps: must be an integer from 1 to 16, got {substeps!r}")
-    seed = int(seed)
-    warnings = feasibility(params, mission)
-    uav = TetheredUAV(params, variant=variant)
-    af = airframe_from_params(params, variant)
-    af.torque_arm_m = params.uav.arm_length_m if uav.switches.get("arm_in_torque", True) else 1.0
-    ctrl = CascadeController(af, mission.controller, dt=1.0 / rate_hz)
-    dt = 1.0 / rate_hz
-    n = int(math.ceil((mission.planned_duration_s() + 60.0) * rate_hz))
+
+
+@dataclass
+class _Disturbances:
+    """Every random sequence of one run, one row per controller step (model frame).
+
+    ``e_*`` are the estimator's errors seen by the controller (position
+    ``(n, 2)``, altitude ``(n,)``, velocity, attitude, gyro and accelerometer
+    ``(n, 3)``); ``wind`` the air velocity ``(n, 3)`` (mean plus gusts);
+    ``torque`` the turbulence torque ``(n, 3)``; ``sensors`` the log-only
+    sensor errors (GPS, baro) and the gyro and accelerometer noise, kept for
+    the log writers.
+    """
+
+    e_pos: np.ndarray
+    e_alt: np.ndarray
+    e_vel: np.ndarray
+    e_att: np.ndarray
+    e_gyro: np.ndarray
+    e_acc: np.ndarray
+    wind: np.ndarray
+    torque: np.ndarray
+    sensors: dict
+
+
+def _disturbances(mission: Mission, n: int, dt: float, seed: int) -> _Disturbances:
+    """Draw the run's noise, gust and turbulence sequences from 12 streams spawned from ``seed``.
+
+    The order of the draws is part of the simulator's output: changing it
+    changes every log a seed gives.
+    """
     nz = mission.noise
     sc = nz.scale
-    ws = np.random.SeedSequence(seed).spawn(12)
-    rng = [np.random.default_rng(s) for s in ws]
-    # estimator errors seen by the controller (model frame)
+    rng = [np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(12)]
     e_pos = _gauss_markov(rng[0], n, dt, sc * nz.inav_pos_m, nz.inav_pos_tau_s, 2)
     e_alt = _gauss_markov(rng[1], n, dt, sc * nz.inav_alt_m, nz.inav_alt_tau_s, 1)[:, 0]
     e_vel = _gauss_markov(rng[2], n, dt, sc * nz.inav_vel_m_s, nz.inav_vel_tau_s, 3)
     e_att = _gauss_markov(rng[3], n, dt, sc * nz.att_est_rad, nz.att_est_tau_s, 3)
     e_gyro = sc * nz.gyro_rad_s * rng[4].standard_normal((n, 3))
     e_acc = sc * nz.accel_m_s2 * rng[5].standard_normal((n, 3))
-    # wind (model frame) and turbulence torque
     wc = mission.wind
     frm = math.radians(wc.from_deg)
     w_north, w_east = -wc.mean_m_s * math.cos(frm), -wc.mean_m_s * math.sin(frm)
@@ -157,7 +217,6 @@ def simulate(params=None, mission: Mission | None = None, density_g_cm3: float |
     gust_z = _gauss_markov(rng[7], n, dt, wc.vertical_sigma_m_s, wc.gust_tau_s, 1)[:, 0]
     wind = np.column_stack([w_north + gust[:, 0], -w_east + gust[:, 1], gust_z])
     torque = _gauss_markov(rng[8], n, dt, wc.torque_sigma_n_m, wc.torque_tau_s, 3)
-    # log-only sensor errors (GPS, baro), kept for the writers
     sensors = {
         "gps_pos": _gauss_markov(rng[9], n, dt, sc * nz.gps_pos_m, nz.gps_pos_tau_s, 2),
         "gps_alt": _gauss_markov(rng[10], n, dt, sc * nz.gps_alt_m, nz.gps_pos_tau_s, 1)[:, 0],
@@ -166,126 +225,85 @@ def simulate(params=None, mission: Mission | None = None, density_g_cm3: float |
         "baro_drift": _gauss_markov(rng[11], n, dt, sc * nz.baro_drift_m, nz.baro_drift_tau_s, 1)[:, 0],
         "gyro": e_gyro, "acc": e_acc,
     }
-    kd = 0.5 * wc.air_density_kg_m3 * wc.drag_area_m2
-    m, g = af.mass_kg, af.g
-    weight = m * g
-    heading = -math.radians(mission.heading_deg)  # model psi = -yaw
-    hx, hy = home_xy(params, mission)
-    px, py = hx + mission.position_m[0], hy - mission.position_m[1]
+    return _Disturbances(e_pos, e_alt, e_vel, e_att, e_gyro, e_acc, wind, torque, sensors)
 
-    # recorded arrays
-    X_rec = np.zeros((n, 12))
-    U_rec = np.zeros((n, 4))
-    tgt_keys = ("roll", "pitch", "yaw", "x", "y", "z", "vx", "vy", "vz", "ax", "ay", "thrust")
-    est_keys = ("x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi")
-    tgt_rec = np.zeros((n, len(tgt_keys)))
-    est_rec = np.zeros((n, len(est_keys)))
-    armed_rec = np.zeros(n, dtype=bool)
-    events, modes, cmds = [], [], []
-    flights_truth = []
 
+_TARGET_KEYS = ("roll", "pitch", "yaw", "x", "y", "z", "vx", "vy", "vz", "ax", "ay", "thrust")
+_EST_KEYS = ("x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi")
+
+
+@dataclass
+class _Record:
+    """Per-step records of a run: true state, applied inputs, controller targets, estimate, armed flag.
+
+    Positions in ``targets`` and ``est`` are relative to home.
+    """
+
+    X: np.ndarray
+    U: np.ndarray
+    targets: np.ndarray
+    est: np.ndarray
+    armed: np.ndarray
+
+    @classmethod
+    def empty(cls, n: int) -> "_Record":
+        """Zeroed records for at most ``n`` steps."""
+        return cls(np.zeros((n, 12)), np.zeros((n, 4)), np.zeros((n, len(_TARGET_KEYS))),
+                   np.zeros((n, len(_EST_KEYS))), np.zeros(n, dtype=bool))
+
+
+def _fly(rhs, af, ctrl, seq: Sequencer, dist: _Disturbances, rec: _Record, home, dt: float, substeps: int,
+         kd: float):
+    """The per-step loop: mission, estimate, control, record, physics, until the log ends.
+
+    Parameters
+    ----------
+    rhs : callable
+        ``rhs(t, X, U)`` of the tethered model.
+    af : Airframe
+        Mass, inertias and thrust limits of the aircraft.
+    ctrl : CascadeController
+        Updated once per step.
+    seq : Sequencer
+        The mission's state machine, advanced once per step.
+    dist : _Disturbances
+        Noise, wind and turbulence sequences (one row per step).
+    rec : _Record
+        Filled in place, one row per step taken.
+    home : tuple of float
+        ``(hx, hy, heading)``: take-off point and initial yaw (model frame).
+    dt : float
+        Controller period (s).
+    substeps : int
+        RK4 steps per period.
+    kd : float
+        Drag coefficient ``rho C_d A / 2`` (kg/m).
+
+    Returns
+    -------
+    n_used : int
+        Steps recorded.
+    diverged : float or None
+        Time the state stopped being finite or tilted past 1.5 rad.
+    """
+    # everything the loop reads, as locals: this loop runs 100 times per simulated second
+    e_pos, e_alt, e_vel, e_att, e_gyro, e_acc = dist.e_pos, dist.e_alt, dist.e_vel, dist.e_att, dist.e_gyro, dist.e_acc
+    wind, torque = dist.wind, dist.torque
+    X_rec, U_rec, tgt_rec, est_rec, armed_rec = rec.X, rec.U, rec.targets, rec.est, rec.armed
+    hx, hy, heading = home
+    m, weight, n = af.mass_kg, af.mass_kg * af.g, len(X_rec)
     X = np.zeros(12)
-    X[0], X[1] = hx, hy
-    X[5] = heading
+    X[0], X[1], X[5] = hx, hy, heading
     on_ground = True
     vz_prev = 0.0
-    init_mode = "STABILIZE" if mission.mode == "auto" else "LOITER"
-    modes.append((0.0, init_mode))
-    i = 0
-    t = 0.0
-    t_end_log = None
-    flight_idx = 0
-    # per-flight state machine
-    state = "ground"
-    t_state = 0.0
-    next_arm = mission.ground_before_s
-    plan = []          # list of (t0, t1, kind, f, leg)
-    cur = None
-    armed = False
-    active = False
-    ft = None
     diverged = None
-    rhs = uav.rhs
+    i = 0
     while i < n:
         t = i * dt
-        # ---------------- mission state machine (decides reference and arming)
-        if state == "ground" and flight_idx < mission.flights and t >= next_arm:
-            armed = True
-            events.append((t, "ARMED"))
-            ft = {"index": flight_idx, "start_s": t_state, "armed_s": t, "phases": [], "legs": []}
-            state, t_state = "armed", t
-        elif state == "armed" and t >= t_state + mission.arm_to_takeoff_s:
-            t0 = t
-            if mission.mode == "auto":
-                modes.append((t, "AUTO"))
-            events.append((t, "NOT_LANDED"))
-            plan = []
-            z = 0.0
-            for k, leg in enumerate(mission.hover):
-                rate = mission.climb_rate_m_s if leg.altitude_m >= z else mission.descent_rate_m_s
-                T, f = vertical_profile(z, leg.altitude_m, rate, mission.vertical_accel_m_s2)
-                plan.append((t0, t0 + T, "move", f, k))
-                plan.append((t0 + T, t0 + T + leg.duration_s, "hold", None, k))
-                t0 += T + leg.duration_s
-                z = leg.altitude_m
-            ft["takeoff_cmd_s"] = t
-            ft["plan"] = [(a, b, kind, k) for a, b, kind, _, k in plan]
-            cur = 0
-            if mission.mode == "auto":
-                cmds.append((t, 22, 0.0, mission.hover[0].altitude_m))
-            active = True
-            state, t_state = "fly", t
-        elif state == "fly" and t >= plan[-1][1]:
-            state, t_state = "land", t
-            if mission.mode == "auto":
-                cmds.append((t, 21, 0.0, 0.0))
-            else:
-                modes.append((t, "LAND"))
-            ft["land_cmd_s"] = t
-        elif state == "touchdown":
-            if "maybe" not in ft and t >= ft["touchdown_s"] + LAND_MAYBE_S:
-                ft["maybe"] = t
-                events.append((t, "LAND_COMPLETE_MAYBE"))
-            if t >= ft["touchdown_s"] + LAND_COMPLETE_S:
-                events.append((t, "LAND_COMPLETE"))
-                ft["land_complete_s"] = t
-                active = False
-                state, t_state = "landed", t
-        elif state == "landed" and t >= t_state + mission.disarm_delay_s:
-            armed = False
-            events.append((t, "DISARMED"))
-            ft["disarmed_s"] = t
-            flights_truth.append(ft)
-            flight_idx += 1
-            state, t_state = "ground", t
-            next_arm = t + mission.ground_after_s
-            if mission.mode == "loiter" and flight_idx < mission.flights:
-                modes.append((next_arm - 0.5 * mission.ground_after_s, "LOITER"))
-            elif mission.mode == "auto" and flight_idx < mission.flights:
-                modes.append((next_arm - 0.5 * mission.ground_after_s, "STABILIZE"))
-            if flight_idx >= mission.flights:
-                t_end_log = t + mission.ground_after_s
-        if t_end_log is not None and t >= t_end_log:
+        if seq.advance(t):
             break
-        # ---------------- reference
-        ref = {"x": px, "y": py, "vx": 0.0, "vy": 0.0, "psi": heading, "z": 0.0, "vz": 0.0}
-        if state == "fly":
-            while cur < len(plan) - 1 and t >= plan[cur][1]:
-                cur += 1
-                kind, k = plan[cur][2], plan[cur][4]
-                # AUTO: TAKEOFF, then one WAYPOINT (Prm1 = hold time) per hover leg, started when
-                # the take-off completes (leg 0) or when the move to the leg begins
-                if mission.mode == "auto" and (kind == "move" or k == 0):
-                    cmds.append((t, 16, mission.hover[k].duration_s, mission.hover[k].altitude_m))
-            t0, t1, kind, f, k = plan[cur]
-            if kind == "move":
-                ref["z"], ref["vz"] = f(t - t0)
-            else:
-                ref["z"] = mission.hover[k].altitude_m
-        elif state in ("land", "touchdown", "landed"):
-            ramp = min((t - ft["land_cmd_s"]) * mission.vertical_accel_m_s2, mission.descent_rate_m_s)
-            ref["z"] = None
-            ref["vz"] = -ramp
+        ref = seq.reference(t)
+        state, armed = seq.state, seq.armed
         # ---------------- estimate
         x0, y0, z0, phi, theta, psi, u, v, w, p, q, r = X.tolist()
         cf, sf = math.cos(phi), math.sin(phi)
@@ -308,11 +326,9 @@ def simulate(params=None, mission: Mission | None = None, density_g_cm3: float |
             "p": p + eg[0], "q": q + eg[1], "r": r + eg[2],
             "az": az_true + e_acc[i, 2],
         }
-        Uc = ctrl.update(est, ref, active=active and armed)
-        if armed:
-            Ua, _, _ = mix_and_saturate(Uc, af)
-        else:
-            Ua = (0.0, 0.0, 0.0, 0.0)
+        # ---------------- control
+        Uc = ctrl.update(est, ref, active=seq.active and armed)
+        Ua = mix_and_saturate(Uc, af)[0] if armed else (0.0, 0.0, 0.0, 0.0)
         # ---------------- record
         X_rec[i] = X
         U_rec[i] = Ua
@@ -324,66 +340,43 @@ def simulate(params=None, mission: Mission | None = None, density_g_cm3: float |
         est_rec[i] = (est["x"] - hx, est["y"] - hy, est["z"], est["vx"], est["vy"], est["vz"],
                       est["phi"], est["theta"], est["psi"])
         # ---------------- physics
-        if on_ground:
-            if state == "fly" and Ua[0] > weight * 1.0005:
-                on_ground = False
-                if ft is not None and "liftoff_s" not in ft:
-                    ft["liftoff_s"] = t
+        if on_ground and state == "fly" and Ua[0] > weight * 1.0005:
+            on_ground = False
+            seq.lift_off(t)
         if not on_ground:
             fx, fy, fz = wind[i, 0] - vgx, wind[i, 1] - vgy, wind[i, 2] - vgz
             c = kd * math.sqrt(fx * fx + fy * fy + fz * fz) / m
-            dist = np.array((0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+            push = np.array((0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
                              c * (r00 * fx + r10 * fy + r20 * fz),   # R^T F / m (body frame)
                              c * (r01 * fx + r11 * fy + r21 * fz),
                              c * (r02 * fx + r12 * fy + r22 * fz),
                              torque[i, 0] / af.ixx, torque[i, 1] / af.iyy, torque[i, 2] / af.izz))
-            Uv = np.asarray(Ua)
-            h = dt / substeps
-            for sub in range(substeps):
-                ts = t + sub * h
-                k1 = rhs(ts, X, Uv)
-                k2 = rhs(ts + 0.5 * h, X + 0.5 * h * k1, Uv)
-                k3 = rhs(ts + 0.5 * h, X + 0.5 * h * k2, Uv)
-                k4 = rhs(ts + h, X + h * k3, Uv)
-                X = X + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4) + h * dist
+            X = _rk4(rhs, t, X, np.asarray(Ua), dt / substeps, substeps, push)
             if not np.all(np.isfinite(X)) or abs(X[3]) > 1.5 or abs(X[4]) > 1.5:
                 diverged = t
                 i += 1
                 break
             if X[2] < 0.0:
                 # touchdown: the ground stops the aircraft
-                X[2] = 0.0
-                X[3] = X[4] = 0.0
+                X[2:5] = 0.0
                 X[6:] = 0.0
                 on_ground = True
-                if state in ("land",) and ft is not None:
-                    ft["touchdown_s"] = t + dt
-                    state, t_state = "touchdown", t
-                elif ft is not None:
-                    ft.setdefault("ground_contacts_s", []).append(t + dt)
+                seq.ground_contact(t, t + dt)
         i += 1
-    n_used = i
-    if diverged is not None:
-        raise ParameterError(
-            f"simulation: the closed loop diverged at t = {diverged:.2f} s (controller gains or parameters "
-            f"unsuitable for this aircraft and cable)")
-    if t_end_log is None or len(flights_truth) < mission.flights:
-        raise ParameterError(
-            f"simulation: the mission did not complete within {n * dt:.0f} s "
-            "(the aircraft did not land; check the descent rate and gains)")
-    sl = slice(0, n_used)
-    tt = np.arange(n_used) * dt
-    X_rec = X_rec[sl]
-    U_rec = U_rec[sl]
-    truth = _truth(flights_truth, tt, X_rec, mission, t_end_log)
-    res = SimResult(
-        t=tt, X=X_rec, U=U_rec, thrust_frac=U_rec[:, 0] / af.thrust_max_n, armed=armed_rec[sl],
-        targets={k: tgt_rec[sl, j].copy() for j, k in enumerate(tgt_keys)},
-        est={k: est_rec[sl, j].copy() for j, k in enumerate(est_keys)},
-        sensors={k: v[sl] for k, v in sensors.items()}, events=events, modes=modes, cmds=cmds, truth=truth,
-        info={"seed": seed, "variant": variant, "rate_hz": rate_hz, "substeps": substeps, "density_g_cm3": params.density_g_cm3,
-              "warnings": warnings, "airframe": af.__dict__.copy(),
-              "hover_throttle": weight / af.thrust_max_n, "home_xy": (hx, hy)},
-        params=params, mission=mission,
-    )
-    return res
+    return i, diverged
+
+
+def _rk4(rhs, t, X, U, h, substeps, push):
+    """``substeps`` classical RK4 steps of ``h`` from ``(t, X)``, inputs ``U`` held, plus ``h * push`` per step.
+
+    ``push`` is the held disturbance (wind drag and turbulence torque) added
+    to the state derivative outside the RK4 stages.
+    """
+    for sub in range(substeps):
+        ts = t + sub * h
+        k1 = rhs(ts, X, U)
+        k2 = rhs(ts + 0.5 * h, X + 0.5 * h * k1, U)
+        k3 = rhs(ts + 0.5 * h, X + 0.5 * h * k2, U)
+        k4 = rhs(ts + h, X + h * k3, U)
+        X = X + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4) + h * push
+    return X
