@@ -208,25 +208,63 @@ def _drop_wall_outliers(wall: np.ndarray, has_nan: bool, chunk: int = 1 << 18, m
 
 def _read(path: Path, u8: np.ndarray, mm) -> RawLog:
     """The reader proper: stream the windows of :func:`iter_frames`, then build the tables and the time base."""
-    import mmap as _mmap
-
-    from .mavlink_decode import crc_extra_of, message_name, msgdef
-    from .mavlink_frame import FrameStats, iter_frames
+    from .mavlink_frame import FrameStats
 
     raw = RawLog(path=path, format="tlog")
-    warnings = raw.warnings
     n = len(u8)
     stats = FrameStats(n)
-    parts: dict[str, list] = {"sid": [], "state": [], "wall": []}
-    id_counts: dict[int, int] = {}  # valid or unknown-id packets per message id, all systems
-    unknown_ids: set[int] = set()
-    chunks: dict[int, list] = {}  # msgid -> [(record indices, columns)] per window
-    bad_src: dict[int, int] = {}
-    base = 0
-    released = 0
-    page = _mmap.PAGESIZE
-    for got in iter_frames(u8, crc_extra_of, stats):
-        m = len(got["r"])
+    scan = _scan(u8, mm, stats)
+    _frame_warnings(raw, stats, scan, n)
+    _count_messages(raw, scan)
+    wall = _clean_wall_clock(raw, scan.wall)
+    scan.wall = None
+    mine_all = _vehicle_records(raw, scan, wall)
+    scan.sid = scan.state = None
+    rows_of = _vehicle_tables(raw, scan.chunks, mine_all, wall, n)
+    del wall
+    _trim_heap(n)
+    n_mine = int(mine_all.sum())
+    rank = np.cumsum(mine_all, dtype=np.int32) - 1
+    del mine_all
+    rows_of = {name: rank[idx] for name, idx in rows_of.items()}  # record index -> place among the vehicle's
+    del rank
+    _time_base(raw, rows_of, n_mine)
+    _trim_heap(n)
+    return raw
+
+
+class _Scan:
+    """What the pass over the frames collects, one entry per record (valid, unknown-id or bad).
+
+    Attributes
+    ----------
+    sid : numpy.ndarray of uint16
+        ``sysid * 256 + compid`` of every record.
+    state : numpy.ndarray of uint8
+        1 valid, 2 unknown message id, 0 failed its CRC.
+    wall : numpy.ndarray of float64
+        The tlog's receive time (Unix s), NaN where implausible.
+    id_counts : dict[int, int]
+        Valid or unknown-id packets per message id, all systems.
+    unknown_ids : set[int]
+        Message ids the dialect does not define.
+    chunks : dict[int, list]
+        Per message id, ``(record indices, columns)`` of each window's decoded messages.
+    bad_src : dict[int, int]
+        Frames that failed their CRC, per ``sid``.
+    """
+
+    def __init__(self):
+        self.parts: dict[str, list] = {"sid": [], "state": [], "wall": []}
+        self.id_counts: dict[int, int] = {}
+        self.unknown_ids: set[int] = set()
+        self.chunks: dict[int, list] = {}
+        self.bad_src: dict[int, int] = {}
+        self.n_records = 0
+        self.sid = self.state = self.wall = None
+
+    def add_window(self, u8: np.ndarray, got: dict) -> None:
+        """Count, classify and decode one window of frames."""
         ok, unk = got["crc_ok"], got["unknown"]
         sid = got["sysid"].astype(np.uint16) * 256 + got["compid"]
         state = ok.astype(np.uint8) + 2 * unk.astype(np.uint8)  # 1 valid, 2 unknown id, 0 bad
@@ -234,72 +272,103 @@ def _read(path: Path, u8: np.ndarray, mm) -> RawLog:
         wall[~got["ts_ok"]] = np.nan
         ids_, cnt_ = np.unique(got["msgid"][state > 0], return_counts=True)
         for i_, c_ in zip(ids_.tolist(), cnt_.tolist()):
-            id_counts[i_] = id_counts.get(i_, 0) + c_
+            self.id_counts[i_] = self.id_counts.get(i_, 0) + c_
         if unk.any():
-            unknown_ids.update(np.unique(got["msgid"][unk]).tolist())
-        parts["sid"].append(sid)
-        parts["state"].append(state)
-        parts["wall"].append(wall)
+            self.unknown_ids.update(np.unique(got["msgid"][unk]).tolist())
+        self.parts["sid"].append(sid)
+        self.parts["state"].append(state)
+        self.parts["wall"].append(wall)
         if (state == 0).any():
             ks, cs = np.unique(sid[state == 0], return_counts=True)
             for k_, c_ in zip(ks.tolist(), cs.tolist()):
-                bad_src[k_] = bad_src.get(k_, 0) + c_
+                self.bad_src[k_] = self.bad_src.get(k_, 0) + c_
         fr = _WindowFrames(got)
         for mid, idx, cols in _decode_groups(u8, fr, np.flatnonzero(ok)):
-            chunks.setdefault(mid, []).append(((idx + base).astype(np.int32), cols))
-        del fr, got
-        base += m
+            self.chunks.setdefault(mid, []).append(((idx + self.n_records).astype(np.int32), cols))
+        self.n_records += len(got["r"])
+
+    def concatenated(self, key: str) -> np.ndarray:
+        """One per-record array from its window pieces (which are released)."""
+        v = np.concatenate(self.parts[key]) if self.parts[key] else np.zeros(0)
+        self.parts[key] = []
+        return v
+
+
+def _scan(u8: np.ndarray, mm, stats) -> _Scan:
+    """Stream the windows of :func:`iter_frames` over ``u8``, handing each window's pages back once read."""
+    import mmap as _mmap
+
+    from .mavlink_decode import crc_extra_of
+    from .mavlink_frame import iter_frames
+
+    scan = _Scan()
+    released = 0
+    page = _mmap.PAGESIZE
+    for got in iter_frames(u8, crc_extra_of, stats):
+        scan.add_window(u8, got)
+        del got
         if mm is not None and hasattr(mm, "madvise"):  # hand the window's pages back to the system
             upto = (max(0, stats.safe_below - 2 * page) // page) * page
             if upto > released:
                 mm.madvise(_mmap.MADV_DONTNEED, released, upto - released)
                 released = upto
+    scan.sid = scan.concatenated("sid").astype(np.uint16)
+    _trim_heap(len(u8))
+    scan.state = scan.concatenated("state").astype(np.uint8)
+    scan.wall = scan.concatenated("wall").astype(np.float64)
+    return scan
 
-    def cat(key):
-        v = np.concatenate(parts[key]) if parts[key] else np.zeros(0)
-        parts[key] = []
-        return v
 
-    sid = cat("sid").astype(np.uint16)
-    _trim_heap(n)
-    state = cat("state").astype(np.uint8)
-    wall = cat("wall").astype(np.float64)
-
-    n_bad = int((state == 0).sum())
+def _frame_warnings(raw: RawLog, stats, scan: _Scan, n: int) -> None:
+    """Warn about a truncated tail, skipped bytes and frames that failed their CRC; record the byte counts."""
+    n_bad = int((scan.state == 0).sum())
     if stats.tail:
         raw.meta["truncated_tail_bytes"] = stats.tail
-        warnings.append(f"log ends inside a record: the last {stats.tail} bytes are incomplete")
+        raw.warnings.append(f"log ends inside a record: the last {stats.tail} bytes are incomplete")
     if stats.skipped:
-        warnings.append(f"skipped {stats.skipped} bytes in {stats.gaps} places (no valid tlog record there)")
+        raw.warnings.append(f"skipped {stats.skipped} bytes in {stats.gaps} places (no valid tlog record there)")
     if n_bad:
-        srcs = ", ".join(f"sys {k // 256} comp {k % 256}: {c}" for k, c in sorted(bad_src.items())[:4])
-        warnings.append(f"{n_bad} MAVLink frames failed their CRC (with the ardupilotmega dialect's CRC_EXTRA) "
-                        f"and were skipped ({srcs})")
+        srcs = ", ".join(f"sys {k // 256} comp {k % 256}: {c}" for k, c in sorted(scan.bad_src.items())[:4])
+        raw.warnings.append(f"{n_bad} MAVLink frames failed their CRC (with the ardupilotmega dialect's CRC_EXTRA) "
+                            f"and were skipped ({srcs})")
     raw.meta.update(bytes_total=n, bytes_skipped=stats.skipped, skip_places=stats.gaps, bad_frames=n_bad)
 
-    # -- counts of every decodable message, all systems ------------------------------
-    decodable = state > 0
+
+def _count_messages(raw: RawLog, scan: _Scan) -> None:
+    """``raw.counts``: every decodable message of all systems by name; warn about undefined message ids."""
+    from .mavlink_decode import message_name
+
     counts: dict[str, int] = {}
-    for i, c in sorted(id_counts.items()):
+    for i, c in sorted(scan.id_counts.items()):
         counts[message_name(i)] = counts.get(message_name(i), 0) + c
-    n_unknown = int((state == 2).sum())
+    n_unknown = int((scan.state == 2).sum())
     if n_unknown:
-        uid = sorted(unknown_ids)
-        warnings.append(f"{n_unknown} MAVLink packets of {len(uid)} message id(s) the ardupilotmega dialect does not "
-                        f"define (ids {', '.join(map(str, uid[:6]))}{'...' if len(uid) > 6 else ''}): counted, not decoded")
+        uid = sorted(scan.unknown_ids)
+        raw.warnings.append(
+            f"{n_unknown} MAVLink packets of {len(uid)} message id(s) the ardupilotmega dialect does not "
+            f"define (ids {', '.join(map(str, uid[:6]))}{'...' if len(uid) > 6 else ''}): counted, not decoded")
     raw.counts = counts
 
-    # -- wall clock of every record: damaged timestamps dropped -----------------------
+
+def _clean_wall_clock(raw: RawLog, wall: np.ndarray) -> np.ndarray:
+    """The receive time of every record with damaged timestamps dropped and filled from the previous record."""
     n_ts_bad = int(np.isnan(wall).sum())
     n_out = _drop_wall_outliers(wall, has_nan=n_ts_bad > 0)
     if n_ts_bad + n_out:
-        warnings.append(f"{n_ts_bad + n_out} tlog timestamp(s) damaged ({n_ts_bad} implausible, {n_out} isolated "
-                        "jumps) and ignored; those records take the previous record's receive time")
+        raw.warnings.append(f"{n_ts_bad + n_out} tlog timestamp(s) damaged ({n_ts_bad} implausible, {n_out} isolated "
+                            "jumps) and ignored; those records take the previous record's receive time")
         raw.meta["bad_timestamps"] = n_ts_bad + n_out
-    if n_ts_bad + n_out:
         wall = _fill_forward(wall)
+    return wall
 
-    # -- which system is the vehicle --------------------------------------------------
+
+def _vehicle_key(raw: RawLog, chunks: dict, sid: np.ndarray, decodable: np.ndarray):
+    """``sysid * 256 + compid`` of the vehicle (``None`` if nothing decodes), and the last HEARTBEAT per system.
+
+    The vehicle is the system whose HEARTBEATs say ArduPilot (then
+    component 1, then the most HEARTBEATs), never a GCS; without a vehicle
+    HEARTBEAT, the system that sent the most messages.
+    """
     hb_info: dict[int, tuple[int, int]] = {}
     vehicle_key = None
     if 0 in chunks:
@@ -321,7 +390,15 @@ def _read(path: Path, u8: np.ndarray, mm) -> RawLog:
     if vehicle_key is None and decodable.any():
         keys, c = np.unique(sid[decodable], return_counts=True)
         vehicle_key = int(keys[np.argmax(c)])
-        warnings.append(f"no vehicle HEARTBEAT: using system {vehicle_key // 256} component {vehicle_key % 256}")
+        raw.warnings.append(f"no vehicle HEARTBEAT: using system {vehicle_key // 256} component {vehicle_key % 256}")
+    return vehicle_key, hb_info
+
+
+def _vehicle_records(raw: RawLog, scan: _Scan, wall: np.ndarray) -> np.ndarray:
+    """Which records are the vehicle's decodable messages; its identity and the log's wall-clock span in ``meta``."""
+    sid = scan.sid
+    decodable = scan.state > 0
+    vehicle_key, hb_info = _vehicle_key(raw, scan.chunks, sid, decodable)
     if vehicle_key is not None:
         if vehicle_key in hb_info:
             mtype, ap = hb_info[vehicle_key]
@@ -332,14 +409,17 @@ def _read(path: Path, u8: np.ndarray, mm) -> RawLog:
     else:
         mine_all = np.zeros(len(sid), dtype=bool)
     raw.meta["messages_from_other_systems"] = int(decodable.sum() - mine_all.sum())
-    dec = np.flatnonzero(decodable[[0, -1]] if len(decodable) else decodable)
     first_last = np.flatnonzero(decodable)
     if len(first_last):
         raw.meta["wall_start_unix"] = float(wall[first_last[0]])
         raw.meta["wall_end_unix"] = float(wall[first_last[-1]])
-    del sid, state, decodable, dec, first_last
+    return mine_all
 
-    # -- vehicle tables: one message id at a time -------------------------------------
+
+def _vehicle_tables(raw: RawLog, chunks: dict, mine_all: np.ndarray, wall: np.ndarray, n: int) -> dict:
+    """Build the vehicle's tables one message id at a time (``chunks`` is emptied); their record indices by name."""
+    from .mavlink_decode import msgdef
+
     rows_of: dict[str, np.ndarray] = {}
     for mid in sorted(chunks):
         pieces = chunks.pop(mid)
@@ -361,16 +441,17 @@ def _read(path: Path, u8: np.ndarray, mm) -> RawLog:
         raw.tables[md.name] = tab
         rows_of[md.name] = idx
         raw.units[md.name] = {"time_s": "s", "wall_unix_s": "s", **md.units}
-    del wall
+    return rows_of
 
-    _trim_heap(n)
 
-    # -- time base over the vehicle's messages in file order ---------------------------
-    rank = np.cumsum(mine_all, dtype=np.int32) - 1
-    glob = np.full(int(mine_all.sum()), np.nan)
-    del mine_all
-    rows_of = {name: rank[idx] for name, idx in rows_of.items()}  # record index -> place among the vehicle's
-    del rank
+def _time_base(raw: RawLog, rows_of: dict, n_mine: int) -> None:
+    """``time_s`` of every table from ``time_boot_ms``, over the vehicle's ``n_mine`` messages in file order.
+
+    ``rows_of`` gives each table's places among the vehicle's messages.
+    Messages without a time take the previous one's; reboots are shifted
+    forward to keep the time monotonic.
+    """
+    glob = np.full(n_mine, np.nan)
     for name, idx in rows_of.items():
         tab = raw.tables[name]
         if "time_boot_ms" in tab and len(idx):
@@ -380,8 +461,8 @@ def _read(path: Path, u8: np.ndarray, mm) -> RawLog:
     del glob
     filled, jumps = make_monotonic(filled)
     if jumps:
-        warnings.append(f"the autopilot rebooted {len(jumps)} time(s) in this log (time_boot_ms went back); "
-                        "later boot segments shifted forward to keep time monotonic")
+        raw.warnings.append(f"the autopilot rebooted {len(jumps)} time(s) in this log (time_boot_ms went back); "
+                            "later boot segments shifted forward to keep time monotonic")
         raw.meta["time_jumps"] = [{"message_index": i, "shift_s": s_} for i, s_ in jumps]
     for name, idx in rows_of.items():
         tt = filled[idx]
@@ -391,13 +472,10 @@ def _read(path: Path, u8: np.ndarray, mm) -> RawLog:
         tab["wall_unix_s"] = tab.pop("wall_unix_s")
     raw.meta["clock"] = "time_boot_ms" if has_clock else "none"
     if not has_clock and len(filled):
-        warnings.append("no vehicle message carries time_boot_ms: time_s is undefined (NaN); see wall_unix_s")
+        raw.warnings.append("no vehicle message carries time_boot_ms: time_s is undefined (NaN); see wall_unix_s")
     fin = filled[np.isfinite(filled)]
     raw.meta["start_s"] = float(fin.min()) if len(fin) else None
     raw.meta["end_s"] = float(fin.max()) if len(fin) else None
-    del fin, filled
-    _trim_heap(n)
-    return raw
 
 
 class _WindowFrames:
