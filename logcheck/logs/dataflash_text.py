@@ -25,6 +25,7 @@ Time bases:
 from __future__ import annotations
 
 import re
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -97,20 +98,66 @@ def _convert(values: list[str], ch: str) -> tuple[np.ndarray, np.ndarray | None]
 def read_dataflash_text(path: Path, data: bytes) -> RawLog:
     """Read a DataFlash text log held in ``data`` (see the module docstring)."""
     raw = RawLog(path=Path(path), format="dataflash-text")
-    warnings = raw.warnings
     text = data.decode("utf-8", errors="replace")
     m = _FMT_RE.search(data[:8000])
     start = m.start() if m else 0
     preamble = [ln.strip() for ln in text[:start].splitlines() if ln.strip()]
     raw.meta["preamble"] = preamble[:20]
+    lines = _parse_lines(text[start:], raw.warnings)
+    fmts_all = dict(lines.fmts)
+    fmts_all["FMT"] = (128, 89, "BBnNZ", ["Type", "Length", "Name", "Format", "Columns"])
+    tables, glob_t = _convert_tables(lines, fmts_all, raw.warnings)
+    order = lines.order
+    alive = np.zeros(lines.n_total, dtype=bool)  # the lines that survived, in order
+    for idx in order.values():
+        alive[idx] = True
+    clock, filled = _time_base(tables, order, glob_t, alive, raw)
+    for name, table in tables.items():
+        tt = filled[order[name]]
+        table["time_s"] = np.maximum.accumulate(tt) if len(tt) else tt
+        raw.tables[name] = table
+        raw.counts[name] = len(order[name])
+        mtype, length, ffmt, fcols = fmts_all[name]
+        raw.units[name] = {c: old_unit(name, c) for c in _column_names(ffmt, fcols)}
+        raw.units[name]["time_s"] = "s"
+    raw.meta["formats"] = {n: {"type": v[0], "length": v[1], "format": v[2], "columns": v[3]}
+                           for n, v in fmts_all.items()}
+    raw.meta["clock"] = clock
+    valid = filled[alive] if alive.any() else filled
+    finite = valid[np.isfinite(valid)]
+    raw.meta["start_s"] = float(finite.min()) if len(finite) else None
+    raw.meta["end_s"] = float(finite.max()) if len(finite) else None
+    return raw
 
+
+@dataclass
+class _Lines:
+    """The split lines of a text log.
+
+    ``fmts`` maps each declared type to ``(type id, length, format,
+    columns)``; ``rows`` holds each type's field strings and ``order`` the
+    index of each of its lines among all kept lines (``n_total`` of them).
+    """
+
+    fmts: dict
+    rows: dict
+    order: dict
+    n_total: int
+
+
+def _parse_lines(text: str, warnings: list) -> _Lines:
+    """Split every line into its type's fields, learning the types from the FMT lines as they come.
+
+    Lines of an undeclared type and lines with too few fields are skipped
+    (one warning each kind); a trailing string field keeps its commas.
+    """
     fmts: dict[str, tuple[int, int, str, list[str]]] = {}
     rows: dict[str, list[list[str]]] = {}
     order: dict[str, list[int]] = {}
     n_unknown = 0
     n_short = 0
     lineno = 0
-    for line in text[start:].splitlines():
+    for line in text.splitlines():
         line = line.strip()
         if not line:
             continue
@@ -154,14 +201,21 @@ def read_dataflash_text(path: Path, data: bytes) -> RawLog:
         warnings.append(f"skipped {n_unknown} lines of no declared message type")
     if n_short:
         warnings.append(f"skipped {n_short} lines with too few fields")
+    return _Lines(fmts, rows, order, lineno)
 
-    fmts_all = dict(fmts)
-    fmts_all["FMT"] = (128, 89, "BBnNZ", ["Type", "Length", "Name", "Format", "Columns"])
-    n_total = lineno
-    glob_t = np.full(n_total, np.nan)
+
+def _convert_tables(lines: _Lines, fmts_all: dict, warnings: list):
+    """Convert each type's fields to typed columns, dropping lines whose values do not parse.
+
+    ``lines.order`` becomes one index array per type (the surviving lines).
+    Returns the tables and the time of every line that has a time field
+    (NaN elsewhere).
+    """
+    order = lines.order
+    glob_t = np.full(lines.n_total, np.nan)
     tables: dict[str, dict[str, np.ndarray]] = {}
     n_bad = 0
-    for name, rws in rows.items():
+    for name, rws in lines.rows.items():
         mtype, length, ffmt, fcols = fmts_all[name]
         cols = _column_names(ffmt, fcols)
         idx = np.asarray(order[name], dtype=np.int64)
@@ -184,11 +238,17 @@ def read_dataflash_text(path: Path, data: bytes) -> RawLog:
             glob_t[idx] = table[tf[0]].astype(np.float64) * tf[1]
     if n_bad:
         warnings.append(f"skipped {n_bad} lines whose values do not parse")
+    return tables, glob_t
 
-    # keep only lines that survived, in order
-    alive = np.zeros(n_total, dtype=bool)
-    for idx in order.values():
-        alive[idx] = True
+
+def _time_base(tables: dict, order: dict, glob_t: np.ndarray, alive: np.ndarray, raw: RawLog):
+    """The clock used and a monotonic time for every line.
+
+    With time fields (``"boot"``): corrupt timestamps dropped, gaps filled
+    forward.  Without (see :func:`_fallback_clock`): GPS, nominal-rate or
+    line-index times, interpolated between the lines that carry them.
+    """
+    warnings = raw.warnings
     clock = "boot"
     if not np.isfinite(glob_t).any():
         clock = _fallback_clock(tables, order, glob_t, warnings)
@@ -213,22 +273,7 @@ def read_dataflash_text(path: Path, data: bytes) -> RawLog:
     if jumps:
         warnings.append(f"time went back {len(jumps)} time(s) (autopilot reboot or joined logs); "
                         "later segments shifted forward to keep time monotonic")
-    for name, table in tables.items():
-        tt = filled[order[name]]
-        table["time_s"] = np.maximum.accumulate(tt) if len(tt) else tt
-        raw.tables[name] = table
-        raw.counts[name] = len(order[name])
-        mtype, length, ffmt, fcols = fmts_all[name]
-        raw.units[name] = {c: old_unit(name, c) for c in _column_names(ffmt, fcols)}
-        raw.units[name]["time_s"] = "s"
-    raw.meta["formats"] = {n: {"type": v[0], "length": v[1], "format": v[2], "columns": v[3]}
-                           for n, v in fmts_all.items()}
-    raw.meta["clock"] = clock
-    valid = filled[alive] if alive.any() else filled
-    finite = valid[np.isfinite(valid)]
-    raw.meta["start_s"] = float(finite.min()) if len(finite) else None
-    raw.meta["end_s"] = float(finite.max()) if len(finite) else None
-    return raw
+    return clock, filled
 
 
 def _interpolate(glob_t: np.ndarray, alive: np.ndarray) -> np.ndarray:
