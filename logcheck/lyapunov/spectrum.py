@@ -248,6 +248,42 @@ def lyapunov_spectrum(
     if not (t_end > 0 and dt_reorth > 0 and t_transient >= 0):
         raise ValueError("t_end and dt_reorth must be > 0 and t_transient >= 0")
     jfun, jac_kind = _make_jac(f, jac, fd_step)
+    fun_and_jac, fonly = _rhs_functions(f, jfun, fun_and_jac, params)
+    settings = dict(method=method, rtol=rtol, atol=atol, dt_reorth=dt_reorth, t_transient=t_transient,
+                    t_end=t_end, t0=t0, n=n, n_exponents=k, jacobian=jac_kind)
+    ivp = _Integrator(method, rtol, atol, max_step)
+    run = _Benettin(x=x0.copy(), t=float(t0), logsum=np.zeros(k))
+    if t_transient > 0:
+        _settle(run, fonly, t_transient, ivp, check)
+    t_start = run.t
+    run.Y = _initial_frame(Y0, n, k)
+    if run.stopped is None:
+        _reorthonormalise(run, _augmented_rhs(fun_and_jac, params, n, k), t_start, t_end, dt_reorth, ivp, check)
+    elapsed_t = run.t - t_start
+    if elapsed_t > 0:
+        unsorted = run.logsum / elapsed_t
+        trace_mean = run.trace_int / elapsed_t
+    else:
+        unsorted = np.full(k, np.nan)
+        trace_mean = float("nan")
+    return SpectrumResult(
+        exponents=-np.sort(-unsorted),
+        exponents_unsorted=unsorted,
+        history_t=np.asarray(run.hist_t, dtype=float),
+        history=np.asarray(run.hist, dtype=float).reshape(-1, k),
+        trace_mean=float(trace_mean),
+        t_start=t_start,
+        t_final=run.t,
+        x_final=run.x,
+        stopped=run.stopped,
+        settings=settings,
+        nfev=int(run.nfev),
+        elapsed_s=time.perf_counter() - wall,
+    )
+
+
+def _rhs_functions(f, jfun, fun_and_jac, params):
+    """``fun_and_jac(t, x, p) -> (f, J)`` (built from ``f`` and ``jfun`` when not given) and ``fonly(t, x)``."""
     if fun_and_jac is None:
         def fun_and_jac(t, x, p, _f=f, _j=jfun):  # noqa: E306
             return _f(t, x, p), _j(t, x, p)
@@ -257,34 +293,23 @@ def lyapunov_spectrum(
         _fj = fun_and_jac
         def fonly(t, x, _p=params):  # noqa: E306
             return _fj(t, x, _p)[0]
+    return fun_and_jac, fonly
 
-    settings = dict(method=method, rtol=rtol, atol=atol, dt_reorth=dt_reorth, t_transient=t_transient,
-                    t_end=t_end, t0=t0, n=n, n_exponents=k, jacobian=jac_kind)
-    nfev = 0
-    stopped = None
-    t = float(t0)
-    x = x0.copy()
-    if t_transient > 0:
-        sol = solve_ivp(fonly, (t, t + t_transient), x, method=method, rtol=rtol, atol=atol, max_step=max_step)
-        nfev += sol.nfev
-        if sol.status != 0:
-            stopped = f"integrator failed during the transient at t = {sol.t[-1]:.6g}: {sol.message}"
-        x = sol.y[:, -1].copy()
-        t = float(sol.t[-1])
-        if stopped is None and check is not None:
-            stopped = check(t, x)
-    t_start = t
 
+def _initial_frame(Y0, n: int, k: int) -> np.ndarray:
+    """The ``(n, k)`` orthonormal tangent frame to start from: the first ``k`` axes, or ``Y0`` orthonormalised."""
     if Y0 is None:
-        Y = np.eye(n)[:, :k].copy()
-    else:
-        Y = np.asarray(Y0, dtype=float).reshape(n, k)
-        Y, R0 = np.linalg.qr(Y)
-        Y = Y * np.where(np.diag(R0) < 0, -1.0, 1.0)
+        return np.eye(n)[:, :k].copy()
+    Y = np.asarray(Y0, dtype=float).reshape(n, k)
+    Y, R0 = np.linalg.qr(Y)
+    return Y * np.where(np.diag(R0) < 0, -1.0, 1.0)
+
+
+def _augmented_rhs(fun_and_jac, params, n: int, k: int):
+    """Right-hand side of the augmented state ``[x, Y (row-major n x k), integral of trace J]``."""
     nk = n * k
 
     def aug(tt, z):
-        # augmented state [x, Y (row-major n x k), integral of trace J]
         fx, J = fun_and_jac(tt, z[:n], params)
         J = np.asarray(J, dtype=float)
         out = np.empty(n + nk + 1)
@@ -293,74 +318,101 @@ def lyapunov_spectrum(
         out[-1] = J.trace()
         return out
 
+    return aug
+
+
+@dataclass(frozen=True)
+class _Integrator:
+    """The ``solve_ivp`` settings shared by the transient and every re-orthonormalisation interval."""
+
+    method: str
+    rtol: float
+    atol: float
+    max_step: float
+
+
+@dataclass
+class _Benettin:
+    """State of a Benettin run: trajectory point, tangent frame and what has been accumulated.
+
+    ``logsum`` holds the summed ``ln |R_ii|``, ``trace_int`` the integral of
+    the Jacobian's trace, ``hist_t`` / ``hist`` the running estimates after
+    each interval, ``nfev`` the right-hand-side evaluations and ``stopped``
+    why the run ended early (``None``: it did not).
+    """
+
+    x: np.ndarray
+    t: float
+    logsum: np.ndarray
+    Y: np.ndarray | None = None
+    trace_int: float = 0.0
+    hist_t: list = field(default_factory=list)
+    hist: list = field(default_factory=list)
+    nfev: int = 0
+    stopped: str | None = None
+
+
+def _settle(run: _Benettin, fonly, t_transient: float, ivp: _Integrator, check) -> None:
+    """Integrate the trajectory alone over the transient (no tangent vectors), then ask ``check``."""
+    sol = solve_ivp(fonly, (run.t, run.t + t_transient), run.x, method=ivp.method, rtol=ivp.rtol, atol=ivp.atol,
+                    max_step=ivp.max_step)
+    run.nfev += sol.nfev
+    if sol.status != 0:
+        run.stopped = f"integrator failed during the transient at t = {sol.t[-1]:.6g}: {sol.message}"
+    run.x = sol.y[:, -1].copy()
+    run.t = float(sol.t[-1])
+    if run.stopped is None and check is not None:
+        run.stopped = check(run.t, run.x)
+
+
+def _reorthonormalise(run: _Benettin, aug, t_start: float, t_end: float, dt_reorth: float, ivp: _Integrator,
+                      check) -> None:
+    """Integrate the augmented system interval by interval, QR-decomposing the tangent frame after each.
+
+    Stops early when the integrator fails, the state stops being finite, the
+    tangent vectors collapse or ``check`` gives a reason.
+    """
+    n, k = run.Y.shape
+    nk = n * k
     n_int = max(1, int(math.ceil(t_end / dt_reorth - 1e-9)))
-    logsum = np.zeros(k)
-    trace_int = 0.0
-    hist_t = []
-    hist = []
     z = np.empty(n + nk + 1)
     first_step = None
-    if stopped is None:
-        for i in range(n_int):
-            t_next = t_start + min((i + 1) * dt_reorth, t_end)
-            z[:n] = x
-            z[n:n + nk] = Y.ravel()
-            z[-1] = 0.0
-            sol = solve_ivp(aug, (t, t_next), z, method=method, rtol=rtol, atol=atol, max_step=max_step,
-                            first_step=first_step)
-            nfev += sol.nfev
-            # carry the step size over to the next interval (saves the initial-step search)
-            steps = np.diff(sol.t)
-            if steps.size >= 2:
-                first_step = float(min(steps[-2], max_step))
-            elif steps.size == 1 and sol.status == 0:
-                first_step = float(min(steps[0], max_step))
-            if sol.status != 0 or not np.all(np.isfinite(sol.y[:, -1])):
-                reason = check(float(sol.t[-1]), sol.y[:n, -1]) if check is not None else None
-                stopped = reason or f"integrator failed at t = {sol.t[-1]:.6g}: {sol.message}"
-                break
-            zf = sol.y[:, -1]
-            x_new = zf[:n]
-            Ynew = zf[n:n + nk].reshape(n, k)
-            Q, R = np.linalg.qr(Ynew)
-            d = np.diag(R)
-            if np.any(d == 0.0) or not np.all(np.isfinite(d)):
-                stopped = f"tangent vectors collapsed at t = {t_next:.6g} (reduce dt_reorth)"
-                break
-            Q = Q * np.where(d < 0, -1.0, 1.0)
-            logsum += np.log(np.abs(d))
-            trace_int += zf[-1]
-            x = x_new.copy()
-            Y = Q
-            t = t_next
-            hist_t.append(t - t_start)
-            hist.append(logsum / (t - t_start))
-            if check is not None:
-                reason = check(t, x)
-                if reason:
-                    stopped = reason
-                    break
-    elapsed_t = t - t_start
-    if elapsed_t > 0:
-        unsorted = logsum / elapsed_t
-        trace_mean = trace_int / elapsed_t
-    else:
-        unsorted = np.full(k, np.nan)
-        trace_mean = float("nan")
-    return SpectrumResult(
-        exponents=-np.sort(-unsorted),
-        exponents_unsorted=unsorted,
-        history_t=np.asarray(hist_t, dtype=float),
-        history=np.asarray(hist, dtype=float).reshape(-1, k),
-        trace_mean=float(trace_mean),
-        t_start=t_start,
-        t_final=t,
-        x_final=x,
-        stopped=stopped,
-        settings=settings,
-        nfev=int(nfev),
-        elapsed_s=time.perf_counter() - wall,
-    )
+    for i in range(n_int):
+        t_next = t_start + min((i + 1) * dt_reorth, t_end)
+        z[:n] = run.x
+        z[n:n + nk] = run.Y.ravel()
+        z[-1] = 0.0
+        sol = solve_ivp(aug, (run.t, t_next), z, method=ivp.method, rtol=ivp.rtol, atol=ivp.atol,
+                        max_step=ivp.max_step, first_step=first_step)
+        run.nfev += sol.nfev
+        # carry the step size over to the next interval (saves the initial-step search)
+        steps = np.diff(sol.t)
+        if steps.size >= 2:
+            first_step = float(min(steps[-2], ivp.max_step))
+        elif steps.size == 1 and sol.status == 0:
+            first_step = float(min(steps[0], ivp.max_step))
+        if sol.status != 0 or not np.all(np.isfinite(sol.y[:, -1])):
+            reason = check(float(sol.t[-1]), sol.y[:n, -1]) if check is not None else None
+            run.stopped = reason or f"integrator failed at t = {sol.t[-1]:.6g}: {sol.message}"
+            return
+        zf = sol.y[:, -1]
+        Q, R = np.linalg.qr(zf[n:n + nk].reshape(n, k))
+        d = np.diag(R)
+        if np.any(d == 0.0) or not np.all(np.isfinite(d)):
+            run.stopped = f"tangent vectors collapsed at t = {t_next:.6g} (reduce dt_reorth)"
+            return
+        run.logsum += np.log(np.abs(d))
+        run.trace_int += zf[-1]
+        run.x = zf[:n].copy()
+        run.Y = Q * np.where(d < 0, -1.0, 1.0)
+        run.t = t_next
+        run.hist_t.append(t_next - t_start)
+        run.hist.append(run.logsum / (t_next - t_start))
+        if check is not None:
+            reason = check(run.t, run.x)
+            if reason:
+                run.stopped = reason
+                return
 
 
 def lyapunov_spectrum_map(g: Callable, jac: Callable, x0, n_iter: int, *, params=None, n_transient: int = 100,
