@@ -170,41 +170,70 @@ def _run_all(lle_tasks, model_tasks, jobs: int, progress, total, local_tasks=(),
     are running, so that the main process chooses the local estimators while the workers work;
     ``total`` then counts the other tasks only).  ``other_tasks`` are ``(function, args)`` whose
     function returns ``(key, result, seconds)``; they are started first (they are the longest)."""
-    from ..stability import run_local_task
-
-    results: dict[str, dict] = {}
-    times: dict[str, float] = {}
-    done = 0
     # the other tasks (the longest) first, then the model's; each as (function, args)
     model_tasks = list(other_tasks) + [(run_model_task, tuple(mt)) for mt in model_tasks]
     splittable = any(len(t[1]) >= SPLIT_MIN_SAMPLES for t in lle_tasks)
     # the local tasks are made while the pool runs the others, when there is a pool and something to run
     deferred = callable(local_tasks) and jobs > 1 and bool(lle_tasks or model_tasks)
+    count = _Count(progress, total)
     if callable(local_tasks) and not deferred:
         local_tasks = local_tasks()
-        total += len(local_tasks)
+        count.total += len(local_tasks)
     if not deferred:
-        _tick(progress, "estimate", 0, total)
-    if jobs <= 1 or (total <= 1 and not splittable and not deferred):
-        for fn, args in model_tasks:
-            key, out, sec = fn(*args)
-            results[key], times[key] = out, sec
-            done += 1
-            _tick(progress, "estimate", done, total)
-        for key, x, dt, kw in lle_tasks:
-            key, out, sec = run_lle_task(key, x, dt, kw)
-            results[key], times[key] = out, sec
-            done += 1
-            _tick(progress, "estimate", done, total)
-        for lt in local_tasks:
-            key, out, sec = run_local_task(*lt)
-            results[key], times[key] = out, sec
-            done += 1
-            _tick(progress, "estimate", done, total)
-        return results, times
+        count.show()
+    if jobs <= 1 or (count.total <= 1 and not splittable and not deferred):
+        return _run_here(lle_tasks, model_tasks, local_tasks, count)
+    return _run_in_pool(lle_tasks, model_tasks, local_tasks, count,
+                        jobs if splittable or deferred else min(jobs, count.total), deferred)
+
+
+class _Count:
+    """The estimate stage's progress: tasks done of ``total``, shown through ``progress``."""
+
+    def __init__(self, progress, total: int):
+        self.progress, self.done, self.total = progress, 0, total
+
+    def show(self) -> None:
+        """Report the current count."""
+        _tick(self.progress, "estimate", self.done, self.total)
+
+    def one_done(self) -> None:
+        """Count one more task done and report it."""
+        self.done += 1
+        self.show()
+
+
+def _run_here(lle_tasks, model_tasks, local_tasks, count: _Count):
+    """Run the tasks one after another in this process: model (and other) tasks, estimates, local estimators."""
+    from ..stability import run_local_task
+
+    results: dict[str, dict] = {}
+    times: dict[str, float] = {}
+    for fn, args in model_tasks:
+        key, out, sec = fn(*args)
+        results[key], times[key] = out, sec
+        count.one_done()
+    for key, x, dt, kw in lle_tasks:
+        key, out, sec = run_lle_task(key, x, dt, kw)
+        results[key], times[key] = out, sec
+        count.one_done()
+    for lt in local_tasks:
+        key, out, sec = run_local_task(*lt)
+        results[key], times[key] = out, sec
+        count.one_done()
+    return results, times
+
+
+def _run_in_pool(lle_tasks, model_tasks, local_tasks, count: _Count, n_workers: int, deferred: bool):
+    """Run the tasks in a pool of ``n_workers`` processes, long series' surrogates as chunks of their own.
+
+    With ``deferred``, ``local_tasks`` is a callable, called here once the
+    other tasks are submitted.
+    """
     from concurrent.futures import FIRST_COMPLETED, wait
 
     from .._parallel import process_pool
+    from ..stability import run_local_task
 
     if deferred:
         # The local stage runs here while the workers work: load its compiled neighbour search first, so
@@ -212,9 +241,10 @@ def _run_all(lle_tasks, model_tasks, jobs: int, progress, total, local_tasks=(),
         # there made the interpreter exit by SIGINT after the clean exit 130).
         import scipy.spatial  # noqa: F401
 
+    results: dict[str, dict] = {}
+    times: dict[str, float] = {}
     chunks: dict[str, dict] = {}  # deferred estimates waiting for their surrogate chunks
-    with process_pool(jobs if splittable or deferred else min(jobs, total),
-                      initializer=_worker_init) as pool:
+    with process_pool(n_workers, initializer=_worker_init) as pool:
         # Longest tasks first (model spectra, then the longest series), so the pool's tail is short.
         # The surrogates of long series run as separate chunks (submitted when the estimate
         # itself is done), so a few long series do not leave workers idle at the end.
@@ -224,8 +254,8 @@ def _run_all(lle_tasks, model_tasks, jobs: int, progress, total, local_tasks=(),
             futs[pool.submit(run_lle_task, key, x, dt, kw, len(x) >= SPLIT_MIN_SAMPLES)] = "lle"
         if deferred:
             local_tasks = local_tasks()
-            total += len(local_tasks)
-            _tick(progress, "estimate", 0, total)
+            count.total += len(local_tasks)
+            count.show()
         for lt in sorted(local_tasks, key=lambda t: -sum(len(a) for a in t[1])):
             futs[pool.submit(run_local_task, *lt)] = "local"
         while futs:
@@ -239,39 +269,56 @@ def _run_all(lle_tasks, model_tasks, jobs: int, progress, total, local_tasks=(),
                     key, out, sec, *rest = res
                     plan = rest[0] if rest else None
                     if plan is not None:
-                        n = int(plan.n)
-                        bounds = list(range(0, n, SURROGATE_CHUNK)) + [n]
-                        st = {"est": out, "plan": plan, "lams": {}, "n_chunks": len(bounds) - 1, "sec": sec,
-                              "futs": [], "bounds": bounds, "next": 0}
-                        chunks[key] = st
-                        # Two chunks in flight per estimate: the sequential test usually ends after
-                        # one or two (a non-significant exponent), and a chunk not submitted costs nothing.
-                        for _ in range(min(CHUNKS_IN_FLIGHT, st["n_chunks"])):
-                            _submit_chunk(pool, futs, key, st)
+                        _start_chunks(pool, futs, chunks, key, out, plan, sec)
                         continue
                 else:
-                    key, c, lams, sec = res
-                    st = chunks.get(key)
-                    if st is None:  # a chunk still running when its test was already decided
+                    done = _chunk_done(pool, futs, chunks, res)
+                    if done is None:
                         continue
-                    st["lams"][c] = lams
-                    st["sec"] += sec
-                    prefix = []  # the chunks done so far, in index order, up to the first missing one
-                    for i in range(st["n_chunks"]):
-                        if i not in st["lams"]:
-                            break
-                        prefix.extend(st["lams"][i])
-                    complete = len(st["lams"]) == st["n_chunks"]
-                    if not complete and st["plan"].stop_index(prefix) is None:
-                        if st["next"] < st["n_chunks"]:
-                            _submit_chunk(pool, futs, key, st)
-                        continue
-                    for f in st["futs"]:  # the sequential test is decided: drop the chunks not started
-                        if f in futs and f.cancel():
-                            del futs[f]
-                    out, sec = _finish_deferred(st["est"], st["plan"], prefix), st["sec"]
-                    del chunks[key]
+                    key, out, sec = done
                 results[key], times[key] = out, sec
-                done += 1
-                _tick(progress, "estimate", done, total)
+                count.one_done()
     return results, times
+
+
+def _start_chunks(pool, futs: dict, chunks: dict, key: str, est, plan, sec: float) -> None:
+    """An estimate came back with its surrogate test deferred: split the test in chunks, start the first ones."""
+    n = int(plan.n)
+    bounds = list(range(0, n, SURROGATE_CHUNK)) + [n]
+    st = {"est": est, "plan": plan, "lams": {}, "n_chunks": len(bounds) - 1, "sec": sec,
+          "futs": [], "bounds": bounds, "next": 0}
+    chunks[key] = st
+    # Two chunks in flight per estimate: the sequential test usually ends after
+    # one or two (a non-significant exponent), and a chunk not submitted costs nothing.
+    for _ in range(min(CHUNKS_IN_FLIGHT, st["n_chunks"])):
+        _submit_chunk(pool, futs, key, st)
+
+
+def _chunk_done(pool, futs: dict, chunks: dict, res):
+    """Take in one finished surrogate chunk; ``(key, result, seconds)`` once its estimate's test is decided.
+
+    ``None`` while the test needs more chunks (the next one is submitted) or
+    when the test was already decided without this chunk.
+    """
+    key, c, lams, sec = res
+    st = chunks.get(key)
+    if st is None:  # a chunk still running when its test was already decided
+        return None
+    st["lams"][c] = lams
+    st["sec"] += sec
+    prefix = []  # the chunks done so far, in index order, up to the first missing one
+    for i in range(st["n_chunks"]):
+        if i not in st["lams"]:
+            break
+        prefix.extend(st["lams"][i])
+    complete = len(st["lams"]) == st["n_chunks"]
+    if not complete and st["plan"].stop_index(prefix) is None:
+        if st["next"] < st["n_chunks"]:
+            _submit_chunk(pool, futs, key, st)
+        return None
+    for f in st["futs"]:  # the sequential test is decided: drop the chunks not started
+        if f in futs and f.cancel():
+            del futs[f]
+    out = _finish_deferred(st["est"], st["plan"], prefix)
+    del chunks[key]
+    return key, out, st["sec"]
