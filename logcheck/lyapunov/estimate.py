@@ -396,30 +396,12 @@ def estimate_lle(
         dt = idx_dt
     a = np.asarray(x, dtype=np.float64)
     est = LyapunovEstimate(dt=float(dt) if isinstance(dt, (int, float, np.floating, np.integer)) else math.nan)
-    params: dict[str, Any] = {
-        "method": "rosenstein1993",
-        "seed": int(seed),
-        "min_n": int(min_n),
-        "n_surrogates": int(n_surrogates),
-        "surrogate_kind": surrogate_kind,
-        "surrogate_end_match": bool(surrogate_end_match),
-        "surrogate_max_ref": surrogate_max_ref,
-        "sensitivity_max_ref": sensitivity_max_ref,
-        "surrogate_stop_after": surrogate_stop_after,
-        "n_boot": int(n_boot),
-        "max_dim": int(max_dim),
-        "max_ref": max_ref,
-        "dtype": dtype,
-        "lag_requested": lag,
-        "m_requested": m,
-        "theiler_requested": theiler,
-        "fit_range_requested": list(fit_range) if fit_range is not None else None,
-        "max_horizon_requested": max_horizon,
-        "block_requested": block,
-        "fixed_pairs": bool(fixed_pairs),
-        "noise_requested": noise,
-    }
-    est.parameters = params
+    params = est.parameters = _requested_parameters(
+        seed=seed, min_n=min_n, n_surrogates=n_surrogates, surrogate_kind=surrogate_kind,
+        surrogate_end_match=surrogate_end_match, surrogate_max_ref=surrogate_max_ref,
+        sensitivity_max_ref=sensitivity_max_ref, surrogate_stop_after=surrogate_stop_after, n_boot=n_boot,
+        max_dim=max_dim, max_ref=max_ref, dtype=dtype, lag=lag, m=m, theiler=theiler, fit_range=fit_range,
+        max_horizon=max_horizon, block=block, fixed_pairs=fixed_pairs, noise=noise)
     if not (isinstance(dt, (int, float, np.floating, np.integer)) and math.isfinite(float(dt)) and float(dt) > 0):
         raise ValueError(f"dt must be a positive finite number (got {dt!r})")
     dt = float(dt)
@@ -431,22 +413,10 @@ def estimate_lle(
     est.n = int(a.shape[0])
     if a.shape[0] < min_n:
         return _refuse(est, f"series too short: {a.shape[0]} samples < min_n={min_n}")
-    nonfinite = int((~np.isfinite(a)).sum())
-    if nonfinite:
-        return _refuse(est, f"{nonfinite} non-finite values (clean or resample the series first)")
     states = a.ndim == 2
-    if states:
-        sd = a.std(axis=0)
-        if np.any(sd <= 1e-12 * np.maximum(np.abs(a).max(axis=0), 1e-300)) or np.any(sd == 0):
-            return _refuse(est, "a state column is constant")
-        a = (a - a.mean(axis=0)) / sd
-        scalar = None
-    else:
-        sd = float(a.std())
-        if not sd > 1e-12 * max(float(np.abs(a).max()), 1e-300):
-            return _refuse(est, "series is constant")
-        a = a - a.mean()
-        scalar = a
+    refusal, a, scalar = _standardised(a)
+    if refusal is not None:
+        return _refuse(est, refusal)
     # ---- embedding parameters ----
     a, scalar, probe, w, lag_v, m_v, raw_scalar, noise_width = _choose_embedding(
         est, params, a, scalar, states, lag=lag, m=m, theiler=theiler, noise=noise, max_dim=max_dim, workers=workers)
@@ -477,14 +447,11 @@ def estimate_lle(
     _bootstrap_interval(est, params, curve, fit, n_boot=n_boot, run=run, seed=seed, dt=dt)
     # ---- surrogates ----
     if n_surrogates and n_surrogates > 0:
-        plan = plan_surrogate_test(
-            est, curve, fit, a if states else scalar, states=states, full_n=a.shape[0], lag=lag_v, m=m_v, theiler=w,
-            stride=stride, n_surrogates=n_surrogates, kind=surrogate_kind, seed=seed,
-            end_match_ends=surrogate_end_match, max_ref=max_ref, surrogate_max_ref=surrogate_max_ref,
-            fixed_pairs=fixed_pairs, dtype=dtype, workers=workers, noise_d2=nd2(m_v), stop_after=surrogate_stop_after,
-        )
-        if not defer_surrogates:
-            finish_surrogate_test(est, surrogate_exponents(plan, sequential=True), plan)
+        _surrogate_stage(est, curve, fit, a if states else scalar, defer_surrogates, states=states, full_n=a.shape[0],
+                         lag=lag_v, m=m_v, theiler=w, stride=stride, n_surrogates=n_surrogates, kind=surrogate_kind,
+                         seed=seed, end_match_ends=surrogate_end_match, max_ref=max_ref,
+                         surrogate_max_ref=surrogate_max_ref, fixed_pairs=fixed_pairs, dtype=dtype, workers=workers,
+                         noise_d2=nd2(m_v), stop_after=surrogate_stop_after)
     # ---- sensitivity ----
     if sensitivity:
         _sensitivity(est, curve, fit, fit_idx=fit_idx, skip=skip, noise_width=noise_width, states=states,
@@ -493,6 +460,68 @@ def estimate_lle(
                      np_dtype=np_dtype, workers=workers, nd2=nd2)
     _method_interval(est, params)
     return est
+
+
+def _requested_parameters(*, seed, min_n, n_surrogates, surrogate_kind, surrogate_end_match, surrogate_max_ref,
+                          sensitivity_max_ref, surrogate_stop_after, n_boot, max_dim, max_ref, dtype, lag, m, theiler,
+                          fit_range, max_horizon, block, fixed_pairs, noise) -> dict[str, Any]:
+    """The estimate's ``parameters`` as requested (the choices made are added as the estimate goes on)."""
+    return {
+        "method": "rosenstein1993",
+        "seed": int(seed),
+        "min_n": int(min_n),
+        "n_surrogates": int(n_surrogates),
+        "surrogate_kind": surrogate_kind,
+        "surrogate_end_match": bool(surrogate_end_match),
+        "surrogate_max_ref": surrogate_max_ref,
+        "sensitivity_max_ref": sensitivity_max_ref,
+        "surrogate_stop_after": surrogate_stop_after,
+        "n_boot": int(n_boot),
+        "max_dim": int(max_dim),
+        "max_ref": max_ref,
+        "dtype": dtype,
+        "lag_requested": lag,
+        "m_requested": m,
+        "theiler_requested": theiler,
+        "fit_range_requested": list(fit_range) if fit_range is not None else None,
+        "max_horizon_requested": max_horizon,
+        "block_requested": block,
+        "fixed_pairs": bool(fixed_pairs),
+        "noise_requested": noise,
+    }
+
+
+def _standardised(a):
+    """``(refusal, a, scalar)``: the series centred (a state matrix: each column standardised).
+
+    ``refusal`` is why the input cannot be estimated (non-finite values, a
+    constant series or column), else ``None``; ``scalar`` is the centred
+    series, ``None`` for states.
+    """
+    nonfinite = int((~np.isfinite(a)).sum())
+    if nonfinite:
+        return f"{nonfinite} non-finite values (clean or resample the series first)", a, None
+    if a.ndim == 2:
+        sd = a.std(axis=0)
+        if np.any(sd <= 1e-12 * np.maximum(np.abs(a).max(axis=0), 1e-300)) or np.any(sd == 0):
+            return "a state column is constant", a, None
+        return None, (a - a.mean(axis=0)) / sd, None
+    sd = float(a.std())
+    if not sd > 1e-12 * max(float(np.abs(a).max()), 1e-300):
+        return "series is constant", a, None
+    a = a - a.mean()
+    return None, a, a
+
+
+def _surrogate_stage(est: LyapunovEstimate, curve, fit, series, defer: bool, **plan_kw) -> None:
+    """Plan the surrogate test of ``est`` and, unless ``defer``, run it sequentially and record its verdict.
+
+    ``plan_kw`` are the keywords of :func:`plan_surrogate_test`; a deferred
+    plan is kept on the estimate for the caller to run (in pieces).
+    """
+    plan = plan_surrogate_test(est, curve, fit, series, **plan_kw)
+    if not defer:
+        finish_surrogate_test(est, surrogate_exponents(plan, sequential=True), plan)
 
 
 def _choose_embedding(est: LyapunovEstimate, params: dict, a, scalar, states: bool, *, lag, m, theiler, noise,
