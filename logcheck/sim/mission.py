@@ -224,81 +224,18 @@ def mission_from_dict(doc: dict, source: str = "mission") -> Mission:
     if not isinstance(doc, dict):
         raise ParameterError(f"{source}: a mission must be a TOML table")
     m = Mission(source=source)
-    flat = {f.name for f in fields(Mission)} - {"hover", "wind", "noise", "controller", "source"}
     shorthand = {}
     for key, value in doc.items():
         where = f"{source}: {key}"
         if key in ("takeoff_altitude_m", "hover_s"):
             shorthand[key] = _num(where, value, lo=0.0, strict=True)
-        elif key == "hover":
-            if not isinstance(value, list) or not value:
-                raise ParameterError(f"{where}: must be a non-empty array of tables [[hover]]")
-            legs = []
-            for i, leg in enumerate(value):
-                w = f"{where}[{i}]"
-                if not isinstance(leg, dict):
-                    raise ParameterError(f"{w}: must be a table with altitude_m and duration_s")
-                bad = set(leg) - {"altitude_m", "duration_s"}
-                if bad:
-                    raise ParameterError(f"{w}.{sorted(bad)[0]}: unknown key (known: altitude_m, duration_s)")
-                if "altitude_m" not in leg or "duration_s" not in leg:
-                    raise ParameterError(f"{w}: needs altitude_m and duration_s")
-                legs.append(HoverLeg(
-                    _num(f"{w}.altitude_m", leg["altitude_m"], lo=0.5, hi=1000.0),
-                    _num(f"{w}.duration_s", leg["duration_s"], lo=0.0, hi=3600.0),
-                ))
-            m.hover = legs
-        elif key == "wind":
-            m.wind = _dataclass_from(WindConfig, value, f"{source}: wind")
-        elif key == "noise":
-            m.noise = _dataclass_from(NoiseConfig, value, f"{source}: noise")
-        elif key == "controller":
-            if not isinstance(value, dict):
-                raise ParameterError(f"{where}: must be a table")
-            m.controller = ControllerGains.from_dict(value, where=f"{source}: controller")
-        elif key == "name":
-            if not isinstance(value, str) or not value or len(value) > 64:
-                raise ParameterError(f"{where}: must be a non-empty string of at most 64 characters")
-            m.name = value
-        elif key == "mode":
-            if value not in ("auto", "loiter"):
-                raise ParameterError(f"{where}: must be \"auto\" or \"loiter\", got {value!r}")
-            m.mode = value
-        elif key == "flights":
-            if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= 20:
-                raise ParameterError(f"{where}: must be an integer from 1 to 20, got {value!r}")
-            m.flights = value
-        elif key == "heading_deg":
-            m.heading_deg = _num(where, value, lo=-360.0, hi=360.0)
-        elif key == "position_m":
-            if not isinstance(value, list) or len(value) != 2:
-                raise ParameterError(f"{where}: must be [north, east] in metres")
-            m.position_m = (_num(where, value[0], lo=-1000, hi=1000), _num(where, value[1], lo=-1000, hi=1000))
-        elif key == "home_m":
-            if not isinstance(value, list) or len(value) != 2:
-                raise ParameterError(f"{where}: must be [x, y], the take-off point in the model's ground frame (m)")
-            m.home_m = (_num(where, value[0], lo=-1000, hi=1000), _num(where, value[1], lo=-1000, hi=1000))
-        elif key in _POSITIVE:
-            lo, _ = _POSITIVE[key]
-            setattr(m, key, _num(where, value, lo=lo, hi=_LIMITS[key]))
-        elif key in _NONNEG:
-            setattr(m, key, _num(where, value, lo=0.0, hi=_LIMITS[key]))
-        elif key in flat:  # pragma: no cover - every flat key is handled above
-            raise ParameterError(f"{where}: cannot be set")
         else:
-            known = sorted(flat | {"takeoff_altitude_m", "hover_s", "hover", "wind", "noise", "controller"})
-            raise ParameterError(f"{where}: unknown mission key (known: {', '.join(known)})")
+            _set_key(m, key, value, where, source)
     if shorthand:
         if "hover" in doc:
             k = sorted(shorthand)[0]
             raise ParameterError(f"{source}: {k}: give either takeoff_altitude_m/hover_s or [[hover]] legs, not both")
-        alt = shorthand.get("takeoff_altitude_m", m.hover[0].altitude_m)
-        dur = shorthand.get("hover_s", m.hover[0].duration_s)
-        if alt < 0.5 or alt > 1000:
-            raise ParameterError(f"{source}: takeoff_altitude_m: must be between 0.5 and 1000 m, got {alt:g}")
-        if dur > 3600:
-            raise ParameterError(f"{source}: hover_s: must be <= 3600 s, got {dur:g}")
-        m.hover = [HoverLeg(alt, dur)]
+        m.hover = [_shorthand_leg(shorthand, m.hover[0], source)]
     if len(m.hover) > MAX_LEGS:
         raise ParameterError(f"{source}: hover: at most {MAX_LEGS} legs, got {len(m.hover)}")
     total = m.planned_duration_s()
@@ -307,6 +244,88 @@ def mission_from_dict(doc: dict, source: str = "mission") -> Mission:
             f"{source}: flights: the mission would log about {total:.0f} s, more than the {MAX_LOG_S:.0f} s "
             "the simulator accepts (shorten hover durations or fewer flights)")
     return m
+
+
+def _set_key(m: Mission, key: str, value, where: str, source: str) -> None:
+    """Check one key of a mission document (not the take-off shorthand) and set it on ``m``."""
+    flat = {f.name for f in fields(Mission)} - {"hover", "wind", "noise", "controller", "source"}
+    if key == "hover":
+        m.hover = _hover_legs(value, where)
+    elif key == "wind":
+        m.wind = _dataclass_from(WindConfig, value, f"{source}: wind")
+    elif key == "noise":
+        m.noise = _dataclass_from(NoiseConfig, value, f"{source}: noise")
+    elif key == "controller":
+        if not isinstance(value, dict):
+            raise ParameterError(f"{where}: must be a table")
+        m.controller = ControllerGains.from_dict(value, where=f"{source}: controller")
+    elif key == "name":
+        if not isinstance(value, str) or not value or len(value) > 64:
+            raise ParameterError(f"{where}: must be a non-empty string of at most 64 characters")
+        m.name = value
+    elif key == "mode":
+        if value not in ("auto", "loiter"):
+            raise ParameterError(f"{where}: must be \"auto\" or \"loiter\", got {value!r}")
+        m.mode = value
+    elif key == "flights":
+        if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= 20:
+            raise ParameterError(f"{where}: must be an integer from 1 to 20, got {value!r}")
+        m.flights = value
+    elif key == "heading_deg":
+        m.heading_deg = _num(where, value, lo=-360.0, hi=360.0)
+    elif key == "position_m":
+        m.position_m = _xy(value, where, "must be [north, east] in metres")
+    elif key == "home_m":
+        m.home_m = _xy(value, where, "must be [x, y], the take-off point in the model's ground frame (m)")
+    elif key in _POSITIVE:
+        lo, _ = _POSITIVE[key]
+        setattr(m, key, _num(where, value, lo=lo, hi=_LIMITS[key]))
+    elif key in _NONNEG:
+        setattr(m, key, _num(where, value, lo=0.0, hi=_LIMITS[key]))
+    elif key in flat:  # pragma: no cover - every flat key is handled above
+        raise ParameterError(f"{where}: cannot be set")
+    else:
+        known = sorted(flat | {"takeoff_altitude_m", "hover_s", "hover", "wind", "noise", "controller"})
+        raise ParameterError(f"{where}: unknown mission key (known: {', '.join(known)})")
+
+
+def _hover_legs(value, where: str) -> list[HoverLeg]:
+    """The ``[[hover]]`` legs of a mission document, each checked."""
+    if not isinstance(value, list) or not value:
+        raise ParameterError(f"{where}: must be a non-empty array of tables [[hover]]")
+    legs = []
+    for i, leg in enumerate(value):
+        w = f"{where}[{i}]"
+        if not isinstance(leg, dict):
+            raise ParameterError(f"{w}: must be a table with altitude_m and duration_s")
+        bad = set(leg) - {"altitude_m", "duration_s"}
+        if bad:
+            raise ParameterError(f"{w}.{sorted(bad)[0]}: unknown key (known: altitude_m, duration_s)")
+        if "altitude_m" not in leg or "duration_s" not in leg:
+            raise ParameterError(f"{w}: needs altitude_m and duration_s")
+        legs.append(HoverLeg(
+            _num(f"{w}.altitude_m", leg["altitude_m"], lo=0.5, hi=1000.0),
+            _num(f"{w}.duration_s", leg["duration_s"], lo=0.0, hi=3600.0),
+        ))
+    return legs
+
+
+def _xy(value, where: str, must: str) -> tuple[float, float]:
+    """A horizontal position ``[a, b]`` (m), each coordinate within 1 km."""
+    if not isinstance(value, list) or len(value) != 2:
+        raise ParameterError(f"{where}: {must}")
+    return _num(where, value[0], lo=-1000, hi=1000), _num(where, value[1], lo=-1000, hi=1000)
+
+
+def _shorthand_leg(shorthand: dict, default: HoverLeg, source: str) -> HoverLeg:
+    """The one hover leg of ``takeoff_altitude_m`` / ``hover_s``, the other from ``default`` when not given."""
+    alt = shorthand.get("takeoff_altitude_m", default.altitude_m)
+    dur = shorthand.get("hover_s", default.duration_s)
+    if alt < 0.5 or alt > 1000:
+        raise ParameterError(f"{source}: takeoff_altitude_m: must be between 0.5 and 1000 m, got {alt:g}")
+    if dur > 3600:
+        raise ParameterError(f"{source}: hover_s: must be <= 3600 s, got {dur:g}")
+    return HoverLeg(alt, dur)
 
 
 def _toml_load(path: Path) -> dict:
