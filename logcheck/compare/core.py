@@ -353,8 +353,6 @@ def summarize(
     Deterministic for given inputs and ``seed`` (one ``numpy`` Generator per
     group x phase x channel, seeded from ``seed`` and the position).
     """
-    import numpy as np
-
     from .._versions import versions
 
     groups = [dataclasses.replace(g) for g in groups]  # densities may be filled in below: not the caller's objects
@@ -364,61 +362,124 @@ def summarize(
     by_group: dict[str, list[TaskOutcome]] = {lab: [] for lab in labels}
     for o in outcomes:
         by_group.setdefault(o.task.group, []).append(o)
+    read = {g.label: _read_group(g, by_group[g.label], quantity) for g in groups}
+    failed = [f for g in groups for f in read[g.label].failed]
+    flights_out = [f for g in groups for f in read[g.label].flights]
+    warnings = [w for w in (_assign_density(g, read[g.label].densities) for g in groups) if w is not None]
+    warnings += _shared_sidecar_warnings(groups)  # one simulated flight in two formats would count twice
+    matrix = {g.label: read[g.label].matrix for g in groups}
+    settings = _StatSettings(seed, n_boot, n_perm, alpha, ci_level)
+    stats_out = {g.label: {p: _phase_stats(matrix[g.label][p], matrix[baseline][p], g.label != baseline,
+                                           (seed, gi, pi), settings)
+                           for pi, p in enumerate(S.PHASES)}
+                 for gi, g in enumerate(groups)}
+    _common_overall(groups, baseline, stats_out)
+    displacement = _displacement_stats(groups, baseline, flights_out, seed, n_boot, ci_level, alpha)
+    if model:
+        model_out = model_predictions(groups, baseline, options, method=model_method, cache=cache, jobs=jobs)
+    else:
+        model_out = {"available": False, "reason": "disabled (--no-model)"}
+    out = {
+        "schema": COMPARE_SCHEMA,
+        "versions": versions(),
+        "baseline": baseline,
+        "phases": list(S.PHASES),
+        "channels": list(S.CHANNELS),
+        "settings": _settings_record(settings, options, quantity),
+        "groups": [_group_record(g, baseline, read[g.label]) for g in groups],
+        "failed": failed,
+        "stats": stats_out,
+        "displacement": displacement,
+        "model": model_out,
+        "flights": flights_out,
+        "warnings": warnings,
+    }
+    return to_jsonable(out)
 
-    failed, logs_out, flights_out = [], {lab: [] for lab in labels}, []
-    per_group_matrix: dict[str, dict[str, np.ndarray]] = {}
-    flight_ids: dict[str, list[str]] = {}
-    warnings: list[str] = []
-    for g in groups:
-        rows: dict[str, list[list[float]]] = {p: [] for p in S.PHASES}
-        ids: list[str] = []
-        analysis_densities = set()
-        for o in by_group[g.label]:
-            entry = {"path": str(o.task.path), "name": o.task.path.name,
-                     "status": "failed" if o.status == "failed" else "ok",
-                     "sha256": o.sha256, "error": o.error, "n_flights": 0}
-            if o.status == "failed" or o.result is None:
-                failed.append({"group": g.label, "path": str(o.task.path), "name": o.task.path.name,
+
+@dataclass
+class _GroupRead:
+    """What one group's analysis outcomes give, in the order of its logs.
+
+    ``logs`` is the per-log status list, ``failed`` the failed logs,
+    ``flights`` one record per flight, ``ids`` the flight ids,
+    ``matrix`` per phase the ``(n_flights, n_channels)`` exponents (NaN where
+    missing) and ``densities`` the ``(density, source)`` pairs the analyses used.
+    """
+
+    logs: list
+    failed: list
+    flights: list
+    ids: list
+    matrix: dict
+    densities: set
+
+
+def _read_group(g: Group, outcomes: Sequence[TaskOutcome], quantity: str) -> _GroupRead:
+    """Per-log status, per-flight records and the exponent matrices of one group."""
+    import numpy as np
+
+    rows: dict[str, list[list[float]]] = {p: [] for p in S.PHASES}
+    out = _GroupRead(logs=[], failed=[], flights=[], ids=[], matrix={}, densities=set())
+    for o in outcomes:
+        entry = {"path": str(o.task.path), "name": o.task.path.name,
+                 "status": "failed" if o.status == "failed" else "ok",
+                 "sha256": o.sha256, "error": o.error, "n_flights": 0}
+        if o.status == "failed" or o.result is None:
+            out.failed.append({"group": g.label, "path": str(o.task.path), "name": o.task.path.name,
                                "error": o.error or "no result"})
-                logs_out[g.label].append(entry)
-                continue
-            res = o.result
-            cable = ((res.get("summary") or {}).get("cable") or {}) if isinstance(res.get("summary"), dict) else {}
-            if isinstance(cable.get("density_g_cm3"), (int, float)):
-                analysis_densities.add((float(cable["density_g_cm3"]), str(cable.get("source"))))
-            fv = S.flight_values(res, quantity=quantity)
-            entry["cells"] = _cell_counts(res)
-            entry["n_flights"] = len(fv)
-            entry["analysis_warnings"] = [str(w)[:300] for w in ((res.get("summary") or {}).get("warnings") or [])][:50]
-            if not fv:
-                entry["note"] = "no flight found in this log"
-            logs_out[g.label].append(entry)
-            for rec in fv:
-                fid = f"{o.task.path.name}#{rec['flight']}"
-                ids.append(fid)
-                for p in S.PHASES:
-                    rows[p].append([np.nan if rec["values"][p][c] is None else rec["values"][p][c] for c in S.CHANNELS])
-                tr = _trace(rec["takeoff_displacement"])
-                flights_out.append({
-                    "group": g.label, "log": o.task.path.name, "path": str(o.task.path), "flight": rec["flight"],
-                    "id": fid, "start_s": rec["start_s"], "phases_present": rec["phases_present"],
-                    "exponents": rec["values"], "reasons": rec["reasons"],
-                    "takeoff_max_abs_x_m": _max_abs(tr["x_m"]) if tr else None,
-                    "takeoff_max_abs_y_m": _max_abs(tr["y_m"]) if tr else None,
-                    "takeoff_displacement": tr,
-                })
-        if g.density_g_cm3 is None and len(analysis_densities) == 1:
-            d, src = analysis_densities.pop()
-            g.density_g_cm3, g.density_source = d, f"analysis ({src})"
-        elif g.density_g_cm3 is None and len(analysis_densities) > 1:
-            warnings.append(f"group {g.label}: its logs were analysed with different cable densities "
-                            f"({', '.join(sorted(f'{d:g}' for d, _ in analysis_densities))}); no model prediction")
-        per_group_matrix[g.label] = {p: (np.array(rows[p], dtype=float).reshape(-1, len(S.CHANNELS))) for p in S.PHASES}
-        flight_ids[g.label] = ids
+            out.logs.append(entry)
+            continue
+        res = o.result
+        cable = ((res.get("summary") or {}).get("cable") or {}) if isinstance(res.get("summary"), dict) else {}
+        if isinstance(cable.get("density_g_cm3"), (int, float)):
+            out.densities.add((float(cable["density_g_cm3"]), str(cable.get("source"))))
+        fv = S.flight_values(res, quantity=quantity)
+        entry["cells"] = _cell_counts(res)
+        entry["n_flights"] = len(fv)
+        entry["analysis_warnings"] = [str(w)[:300] for w in ((res.get("summary") or {}).get("warnings") or [])][:50]
+        if not fv:
+            entry["note"] = "no flight found in this log"
+        out.logs.append(entry)
+        for rec in fv:
+            fid = f"{o.task.path.name}#{rec['flight']}"
+            out.ids.append(fid)
+            for p in S.PHASES:
+                rows[p].append([np.nan if rec["values"][p][c] is None else rec["values"][p][c] for c in S.CHANNELS])
+            out.flights.append(_flight_record(g, o, rec, fid))
+    out.matrix = {p: (np.array(rows[p], dtype=float).reshape(-1, len(S.CHANNELS))) for p in S.PHASES}
+    return out
 
-    # the .bin and .tlog of one simulated flight share a truth sidecar: counting both would count a flight twice
+
+def _flight_record(g: Group, o: TaskOutcome, rec: dict, fid: str) -> dict:
+    """The ``flights`` entry of one flight: its exponents and the largest takeoff displacements."""
+    tr = _trace(rec["takeoff_displacement"])
+    return {
+        "group": g.label, "log": o.task.path.name, "path": str(o.task.path), "flight": rec["flight"],
+        "id": fid, "start_s": rec["start_s"], "phases_present": rec["phases_present"],
+        "exponents": rec["values"], "reasons": rec["reasons"],
+        "takeoff_max_abs_x_m": _max_abs(tr["x_m"]) if tr else None,
+        "takeoff_max_abs_y_m": _max_abs(tr["y_m"]) if tr else None,
+        "takeoff_displacement": tr,
+    }
+
+
+def _assign_density(g: Group, densities: set) -> str | None:
+    """Give ``g`` the cable density its analyses agree on, when it has none; a warning when they disagree."""
+    if g.density_g_cm3 is None and len(densities) == 1:
+        d, src = densities.pop()
+        g.density_g_cm3, g.density_source = d, f"analysis ({src})"
+    elif g.density_g_cm3 is None and len(densities) > 1:
+        return (f"group {g.label}: its logs were analysed with different cable densities "
+                f"({', '.join(sorted(f'{d:g}' for d, _ in densities))}); no model prediction")
+    return None
+
+
+def _shared_sidecar_warnings(groups: Sequence[Group]) -> list[str]:
+    """Warn about logs of a group that share a truth sidecar (the .bin and .tlog of one simulated flight)."""
     from ..truth import sidecar_path
 
+    warnings = []
     for g in groups:
         seen: dict[str, str] = {}
         for e in g.entries:
@@ -431,123 +492,139 @@ def summarize(
                                 f"{sc.name} (one simulated flight in two formats?): its flights count twice")
             else:
                 seen[key] = e.path.name
+    return warnings
 
-    stats_out: dict[str, dict] = {}
-    for gi, g in enumerate(groups):
-        stats_out[g.label] = {}
-        for pi, p in enumerate(S.PHASES):
-            X = per_group_matrix[g.label][p]
-            B = per_group_matrix[baseline][p]
-            chans = {}
-            pvals = []
-            for ci, c in enumerate(S.CHANNELS):
-                rng = np.random.default_rng([seed, gi, pi, ci])
-                col = X[:, ci]
-                fin = col[np.isfinite(col)]
-                n = int(fin.size)
-                mean = float(fin.mean()) if n else None
-                lo, hi = S.bootstrap_mean_ci(fin, rng, n_boot, ci_level)
-                rec = {
-                    "n": n, "n_missing": int(col.size - n), "mean": mean,
-                    "median": float(np.median(fin)) if n else None,
-                    "std": float(fin.std(ddof=1)) if n > 1 else None,
-                    "ci_low": lo, "ci_high": hi,
-                    "values": [None if not math.isfinite(v) else float(v) for v in col],
-                    "note": None if n >= 2 else (
-                        "no flight with an estimate" if n == 0 else "one flight: no CI and no significance claim"),
-                }
-                if g.label != baseline:
-                    bcol = B[:, ci]
-                    bfin = bcol[np.isfinite(bcol)]
-                    bmean = float(bfin.mean()) if bfin.size else None
-                    pct = S.pct_change(mean, bmean, S.PCT_FLOOR)
-                    plo, phi = S.bootstrap_pct_change_ci(fin, bfin, rng, n_boot, ci_level)
-                    mw = S.mann_whitney(fin, bfin)
-                    note = mw["note"]
-                    if pct is None and mean is not None and bmean is not None:
-                        note = f"baseline mean is 0 (|mean| <= {S.PCT_FLOOR:g} 1/s): percentage change undefined"
-                    rec["vs_baseline"] = {
-                        "baseline_mean": bmean, "pct_change": pct, "arrow": S.arrow(pct),
-                        "pct_ci_low": plo, "pct_ci_high": phi, "difference": (mean - bmean) if mean is not None and bmean is not None else None,
-                        "p_value": mw["p_value"], "u": mw["u"], "test_method": mw["method"],
-                        "min_attainable_p": mw["min_attainable_p"],
-                        "n_group": mw["n_group"], "n_baseline": mw["n_baseline"], "note": note,
-                    }
-                    pvals.append(mw["p_value"])
-                chans[c] = rec
-            phase_rec: dict[str, Any] = {"channels": chans, "n_flights": int(X.shape[0])}
-            if g.label != baseline:
-                adj = S.holm(pvals)
-                for c, pa in zip(S.CHANNELS, adj):
-                    vb = chans[c]["vs_baseline"]
-                    vb["p_holm"] = pa
-                    vb["significant"] = None if pa is None else bool(pa < alpha)
-                rng = np.random.default_rng([seed, gi, pi, 99])
-                ov = S.overall_permutation_test(X, B, rng, n_perm)
-                used = [c for c in S.CHANNELS if chans[c]["vs_baseline"]["pct_change"] is not None]
-                total = sum(abs(chans[c]["vs_baseline"]["pct_change"]) for c in used) if used else None
-                signed = sum(chans[c]["vs_baseline"]["pct_change"] for c in used) if used else None
-                phase_rec["overall"] = {
-                    "overall_change_pct": total,
-                    "signed_sum_pct": signed,
-                    "channels_used": used,
-                    "direction": None if signed is None else ("less stable" if signed > 0 else "more stable" if signed < 0 else "unchanged"),
-                    "p_value": ov["p_value"], "n_perm": ov["n_perm"], "exact": ov["exact"],
-                    "significant": None if ov["p_value"] is None else bool(ov["p_value"] < alpha),
-                    "n_group": int(np.isfinite(X).any(axis=1).sum()) if X.size else 0,
-                    "n_baseline": int(np.isfinite(B).any(axis=1).sum()) if B.size else 0,
-                    "note": ov["note"],
-                }
-            stats_out[g.label][p] = phase_rec
 
-    _common_overall(groups, baseline, stats_out)
-    displacement = _displacement_stats(groups, baseline, flights_out, seed, n_boot, ci_level, alpha)
+@dataclass(frozen=True)
+class _StatSettings:
+    """The statistics' settings: seed, bootstrap and permutation draws, significance level, CI level."""
 
-    model_out: dict[str, Any]
-    if model:
-        model_out = model_predictions(groups, baseline, options, method=model_method, cache=cache, jobs=jobs)
-    else:
-        model_out = {"available": False, "reason": "disabled (--no-model)"}
+    seed: int
+    n_boot: int
+    n_perm: int
+    alpha: float
+    ci_level: float
 
-    out = {
-        "schema": COMPARE_SCHEMA,
-        "versions": versions(),
-        "baseline": baseline,
-        "phases": list(S.PHASES),
-        "channels": list(S.CHANNELS),
-        "settings": {
-            "seed": seed, "n_boot": n_boot, "n_perm": n_perm, "alpha": alpha, "ci_level": ci_level,
-            "test": TEST_DESCRIPTION,
-            "pct_change": "100 * (mean_group - mean_baseline) / |mean_baseline| of per-flight exponents "
-                          f"(undefined when |mean_baseline| <= {S.PCT_FLOOR:g} 1/s; same rule for the model)",
-            "pct_floor_1_s": S.PCT_FLOOR,
-            "overall": "over one channel set per phase, the same for every group (channels with a % change in "
-                       "every group, baseline CI not covering 0): signed_sum_pct = the paper's signed sum of % "
-                       "changes (Tang et al. 2024, Tables 2-4; > 0: less stable); sum_abs_pct (= "
-                       "overall_change_pct) = the sum of magnitudes, the size of the change",
-            "quantity": quantity,
-            "estimator_config": "shared by every log and group (analysis options' estimator_config)"
-                                if _opt(options, "estimator_config") is not None else "per log",
-            "per_flight": "a flight's exponent per phase and channel is the duration-weighted mean over its "
-                          "segments of that phase; flights without an estimate are missing, not zero",
-            "analysis_options": options_dict(options) if options is not None else None,
-        },
-        "groups": [
-            {**g.to_dict(), "baseline": g.label == baseline, "n_logs": len(g.entries),
-             "n_logs_ok": sum(1 for e in logs_out[g.label] if e["status"] != "failed"),
-             "n_flights": len(flight_ids[g.label]), "flights": flight_ids[g.label], "log_status": logs_out[g.label],
-             "cells": {k: sum((e.get("cells") or {}).get(k, 0) for e in logs_out[g.label])
-                       for k in ("cells", "with_lambda_s", "significant", "refused")}}
-            for g in groups
-        ],
-        "failed": failed,
-        "stats": stats_out,
-        "displacement": displacement,
-        "model": model_out,
-        "flights": flights_out,
-        "warnings": warnings,
+
+def _phase_stats(X, B, against_baseline: bool, pos: tuple, st: _StatSettings) -> dict:
+    """Statistics of one group x phase: per channel, and (not for the baseline) the overall change.
+
+    ``X`` and ``B`` are the group's and the baseline's ``(n_flights,
+    n_channels)`` exponents; ``pos`` = ``(seed, group index, phase index)``
+    seeds one generator per channel (and one for the permutation test).
+    """
+    import numpy as np
+
+    chans, pvals = {}, []
+    for ci, c in enumerate(S.CHANNELS):
+        rng = np.random.default_rng([*pos, ci])
+        chans[c] = rec = _channel_stats(X[:, ci], rng, st)
+        if against_baseline:
+            rec["vs_baseline"] = _vs_baseline(X[:, ci], B[:, ci], rec["mean"], rng, st)
+            pvals.append(rec["vs_baseline"]["p_value"])
+    phase_rec: dict[str, Any] = {"channels": chans, "n_flights": int(X.shape[0])}
+    if against_baseline:
+        for c, pa in zip(S.CHANNELS, S.holm(pvals)):
+            vb = chans[c]["vs_baseline"]
+            vb["p_holm"] = pa
+            vb["significant"] = None if pa is None else bool(pa < st.alpha)
+        phase_rec["overall"] = _overall_change(chans, X, B, np.random.default_rng([*pos, 99]), st)
+    return phase_rec
+
+
+def _channel_stats(col, rng, st: _StatSettings) -> dict:
+    """Count, mean with its bootstrap CI, median, std and values of one channel's per-flight exponents."""
+    import numpy as np
+
+    fin = col[np.isfinite(col)]
+    n = int(fin.size)
+    lo, hi = S.bootstrap_mean_ci(fin, rng, st.n_boot, st.ci_level)
+    return {
+        "n": n, "n_missing": int(col.size - n), "mean": float(fin.mean()) if n else None,
+        "median": float(np.median(fin)) if n else None,
+        "std": float(fin.std(ddof=1)) if n > 1 else None,
+        "ci_low": lo, "ci_high": hi,
+        "values": [None if not math.isfinite(v) else float(v) for v in col],
+        "note": None if n >= 2 else (
+            "no flight with an estimate" if n == 0 else "one flight: no CI and no significance claim"),
     }
-    return to_jsonable(out)
+
+
+def _vs_baseline(col, bcol, mean, rng, st: _StatSettings) -> dict:
+    """One channel against the baseline: % change with its bootstrap CI, difference, Mann-Whitney test."""
+    import numpy as np
+
+    fin = col[np.isfinite(col)]
+    bfin = bcol[np.isfinite(bcol)]
+    bmean = float(bfin.mean()) if bfin.size else None
+    pct = S.pct_change(mean, bmean, S.PCT_FLOOR)
+    plo, phi = S.bootstrap_pct_change_ci(fin, bfin, rng, st.n_boot, st.ci_level)
+    mw = S.mann_whitney(fin, bfin)
+    note = mw["note"]
+    if pct is None and mean is not None and bmean is not None:
+        note = f"baseline mean is 0 (|mean| <= {S.PCT_FLOOR:g} 1/s): percentage change undefined"
+    return {
+        "baseline_mean": bmean, "pct_change": pct, "arrow": S.arrow(pct),
+        "pct_ci_low": plo, "pct_ci_high": phi,
+        "difference": (mean - bmean) if mean is not None and bmean is not None else None,
+        "p_value": mw["p_value"], "u": mw["u"], "test_method": mw["method"],
+        "min_attainable_p": mw["min_attainable_p"],
+        "n_group": mw["n_group"], "n_baseline": mw["n_baseline"], "note": note,
+    }
+
+
+def _overall_change(chans: dict, X, B, rng, st: _StatSettings) -> dict:
+    """The phase's overall change over the channels with a % change, with its permutation test.
+
+    :func:`_common_overall` later restricts it to the channel set shared by every group.
+    """
+    import numpy as np
+
+    ov = S.overall_permutation_test(X, B, rng, st.n_perm)
+    used = [c for c in S.CHANNELS if chans[c]["vs_baseline"]["pct_change"] is not None]
+    total = sum(abs(chans[c]["vs_baseline"]["pct_change"]) for c in used) if used else None
+    signed = sum(chans[c]["vs_baseline"]["pct_change"] for c in used) if used else None
+    return {
+        "overall_change_pct": total,
+        "signed_sum_pct": signed,
+        "channels_used": used,
+        "direction": None if signed is None else ("less stable" if signed > 0 else "more stable" if signed < 0 else "unchanged"),
+        "p_value": ov["p_value"], "n_perm": ov["n_perm"], "exact": ov["exact"],
+        "significant": None if ov["p_value"] is None else bool(ov["p_value"] < st.alpha),
+        "n_group": int(np.isfinite(X).any(axis=1).sum()) if X.size else 0,
+        "n_baseline": int(np.isfinite(B).any(axis=1).sum()) if B.size else 0,
+        "note": ov["note"],
+    }
+
+
+def _settings_record(st: _StatSettings, options: Any, quantity: str) -> dict:
+    """The ``settings`` entry of ``comparison.json``: the statistics' settings and what they mean."""
+    return {
+        "seed": st.seed, "n_boot": st.n_boot, "n_perm": st.n_perm, "alpha": st.alpha, "ci_level": st.ci_level,
+        "test": TEST_DESCRIPTION,
+        "pct_change": "100 * (mean_group - mean_baseline) / |mean_baseline| of per-flight exponents "
+                      f"(undefined when |mean_baseline| <= {S.PCT_FLOOR:g} 1/s; same rule for the model)",
+        "pct_floor_1_s": S.PCT_FLOOR,
+        "overall": "over one channel set per phase, the same for every group (channels with a % change in "
+                   "every group, baseline CI not covering 0): signed_sum_pct = the paper's signed sum of % "
+                   "changes (Tang et al. 2024, Tables 2-4; > 0: less stable); sum_abs_pct (= "
+                   "overall_change_pct) = the sum of magnitudes, the size of the change",
+        "quantity": quantity,
+        "estimator_config": "shared by every log and group (analysis options' estimator_config)"
+                            if _opt(options, "estimator_config") is not None else "per log",
+        "per_flight": "a flight's exponent per phase and channel is the duration-weighted mean over its "
+                      "segments of that phase; flights without an estimate are missing, not zero",
+        "analysis_options": options_dict(options) if options is not None else None,
+    }
+
+
+def _group_record(g: Group, baseline: str, read: _GroupRead) -> dict:
+    """The ``groups`` entry of one group: its description, logs, flights and cell counts."""
+    return {**g.to_dict(), "baseline": g.label == baseline, "n_logs": len(g.entries),
+            "n_logs_ok": sum(1 for e in read.logs if e["status"] != "failed"),
+            "n_flights": len(read.ids), "flights": read.ids, "log_status": read.logs,
+            "cells": {k: sum((e.get("cells") or {}).get(k, 0) for e in read.logs)
+                      for k in ("cells", "with_lambda_s", "significant", "refused")}}
 
 
 def _near_zero_baseline(rec: dict) -> bool:
