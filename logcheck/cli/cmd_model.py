@@ -41,15 +41,50 @@ def model_cmd(
     Eq. (25) reading), its percentage change from the first density, and the
     paper's "overall stability" sum.
     """
-    from logcheck.errors import LogcheckError, ParameterError
     from logcheck.model import format_table, list_presets, load_params, spectrum_table
-    from logcheck.model.params import PHASES
 
     if list_presets_flag:
         for name in list_presets():
             p = load_params(name)
             typer.echo(f"{name:24s} {p.description}")
         return
+    phases = _check_options(phase, method, variant, t_end, plot, params_path, density, set_, switch)
+    overrides = {k: v for k, v in (_parse_assignment(s, "--set") for s in (set_ or []))}
+    switches = {k: v for k, v in (_parse_assignment(s, "--switch") for s in (switch or []))}
+    params = load_params(preset=preset, path=params_path, overrides=overrides or None)
+    dens = list(density) if density else list(params.lyapunov.densities_g_cm3)
+    for d in dens:
+        params.with_density(d)  # validates
+    kwargs = {"variant": variant, "switches": switches or None}
+    if t_end is not None:
+        kwargs["t_end"] = t_end
+    results = spectrum_table(params, phases, dens, method, jobs=resolve_jobs(jobs), **kwargs)
+    cl = []
+    if closed_loop:
+        from logcheck.model.closed_loop import closed_loop_spectrum
+
+        cl = [closed_loop_spectrum(params, r.phase, r.density_g_cm3, variant=variant, t_end=t_end) for r in results]
+    warnings = list(params.warnings)
+    for r in list(results) + list(cl):
+        warnings.extend(w for w in r.warnings if w not in warnings)
+    emit_warnings(warnings, quiet)
+    if plot is not None:
+        _plot(results, plot, params.name, method, variant)
+    if json_out:
+        print_json(_json_document(params, results, cl, method))
+    else:
+        title = (f"logcheck model: {params.name} ({params.source}), variant {variant}, method {method}, "
+                 f"T = {results[0].parameters['spectrum_settings']['t_end']:g} s")
+        typer.echo(format_table(results, title=title))
+        if cl:
+            typer.echo(_closed_loop_text(results, cl))
+
+
+def _check_options(phase, method, variant, t_end, plot, params_path, density, set_, switch) -> list[str]:
+    """Refuse bad option values before any work; the phases asked for."""
+    from logcheck.errors import LogcheckError, ParameterError
+    from logcheck.model.params import PHASES
+
     if phase == "all":
         phases = list(PHASES)
     elif phase in PHASES:
@@ -70,63 +105,38 @@ def model_cmd(
         raise ParameterError(f"--density: at most {MAX_DENSITIES} densities, got {len(density)}")
     if len(set_ or []) + len(switch or []) > 200:
         raise ParameterError("--set/--switch: at most 200 overrides")
-    overrides = {k: v for k, v in (_parse_assignment(s, "--set") for s in (set_ or []))}
-    switches = {k: v for k, v in (_parse_assignment(s, "--switch") for s in (switch or []))}
-    params = load_params(preset=preset, path=params_path, overrides=overrides or None)
-    dens = list(density) if density else list(params.lyapunov.densities_g_cm3)
-    for d in dens:
-        params.with_density(d)  # validates
-    kwargs = {"variant": variant, "switches": switches or None}
-    if t_end is not None:
-        kwargs["t_end"] = t_end
-    results = spectrum_table(params, phases, dens, method, jobs=resolve_jobs(jobs), **kwargs)
-    warnings = list(params.warnings)
-    for r in results:
-        warnings.extend(w for w in r.warnings if w not in warnings)
-    cl = []
-    if closed_loop:
-        from logcheck.model.closed_loop import closed_loop_spectrum
+    return phases
 
-        cl = [closed_loop_spectrum(params, r.phase, r.density_g_cm3, variant=variant, t_end=t_end) for r in results]
-        for c in cl:
-            warnings.extend(w for w in c.warnings if w not in warnings)
-    emit_warnings(warnings, quiet)
-    if plot is not None:
-        _plot(results, plot, params.name, method, variant)
-    if json_out:
-        first = results[0].parameters
-        out = {
-            "schema": "logcheck.model/1",
-            "preset": params.name if params.source.startswith("preset:") else None,
-            "parameters": {
-                **params.to_dict(),
-                "model": first["model"],
-                "phase_input": first["phase_input"]["thrust"],
-                "spectrum_method": method,
-                "spectrum_settings": first["spectrum_settings"],
-                "per_channel_definition": results[0].to_dict(parameters=False)["per_channel_definition"],
-            },
-            "results": [
-                {k: v for k, v in r.to_dict(parameters=False).items()
-                 if k in ("phase", "density_g_cm3", "spectrum", "trace_mean", "per_channel", "status",
-                          "exponents_unsorted", "t_final")}
-                for r in results
-            ],
-        }
-        for row, c in zip(out["results"], cl):
-            row["closed_loop"] = {k: v for k, v in c.to_dict().items()
-                                  if k in ("spectrum", "states", "sum", "trace_mean", "eigen_real_parts", "status",
-                                           "operating_point", "definition")}
-        from logcheck._versions import versions
 
-        out["parameters"]["versions"] = versions()
-        print_json(out)
-    else:
-        title = (f"logcheck model: {params.name} ({params.source}), variant {variant}, method {method}, "
-                 f"T = {results[0].parameters['spectrum_settings']['t_end']:g} s")
-        typer.echo(format_table(results, title=title))
-        if cl:
-            typer.echo(_closed_loop_text(results, cl))
+def _json_document(params, results, cl, method: str) -> dict:
+    """The ``--json`` output (schema ``logcheck.model/1``): parameters, then one row per phase and density."""
+    from logcheck._versions import versions
+
+    first = results[0].parameters
+    out = {
+        "schema": "logcheck.model/1",
+        "preset": params.name if params.source.startswith("preset:") else None,
+        "parameters": {
+            **params.to_dict(),
+            "model": first["model"],
+            "phase_input": first["phase_input"]["thrust"],
+            "spectrum_method": method,
+            "spectrum_settings": first["spectrum_settings"],
+            "per_channel_definition": results[0].to_dict(parameters=False)["per_channel_definition"],
+        },
+        "results": [
+            {k: v for k, v in r.to_dict(parameters=False).items()
+             if k in ("phase", "density_g_cm3", "spectrum", "trace_mean", "per_channel", "status",
+                      "exponents_unsorted", "t_final")}
+            for r in results
+        ],
+    }
+    for row, c in zip(out["results"], cl):
+        row["closed_loop"] = {k: v for k, v in c.to_dict().items()
+                              if k in ("spectrum", "states", "sum", "trace_mean", "eigen_real_parts", "status",
+                                       "operating_point", "definition")}
+    out["parameters"]["versions"] = versions()
+    return out
 
 
 def _closed_loop_text(results, cl) -> str:
