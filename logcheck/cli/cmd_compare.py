@@ -56,7 +56,7 @@ def compare_cmd(
 ) -> None:
     """Compare cable types: per-flight exponents per cable, % change vs a baseline, tests, model, report."""
     from logcheck.cache import ResultCache
-    from logcheck.compare import compare_groups, groups_from_specs, read_manifest
+    from logcheck.compare import compare_groups
     from logcheck.compare.runner import DEFAULT_ANALYZER
     from logcheck.errors import LogcheckError
     from logcheck.report import parse_formats
@@ -71,34 +71,12 @@ def compare_cmd(
     check_input_file(params, "TOML file")
     if output is not None:
         check_output_dir(output, force)  # before reading a single log
-    if manifest is not None:
-        if density:
-            raise LogcheckError("--density: densities of a manifest come from its density_g_cm3 column")
-        groups, manifest_baseline = read_manifest(manifest)
-        baseline = baseline or manifest_baseline
-    elif group:
-        groups = groups_from_specs(group, density)
-    else:
-        raise LogcheckError("compare: give a manifest or at least two --group LABEL=GLOB options")
-
+    groups, baseline = _groups(manifest, group, density, baseline)
     labels = [g.label for g in groups]
     outdir = output if output is not None else _default_outdir(labels)
     check_output_dir(outdir, force)  # before any analysis
-
     name = analyzer or DEFAULT_ANALYZER
-    if name == DEFAULT_ANALYZER:
-        from logcheck.analysis import AnalysisOptions
-
-        # model=False: compare predicts once per cable, not once per log
-        kwargs = {"seed": seed, "model": False, "spectrum": spectrum}
-        if preset is not None:
-            kwargs["params_preset"] = preset
-        if params is not None:
-            kwargs["params_path"] = str(params)
-        options = AnalysisOptions(**kwargs)
-    else:
-        options = {"seed": seed, "params_preset": preset, "params_path": None if params is None else str(params)}
-
+    options = _analysis_options(name == DEFAULT_ANALYZER, seed, spectrum, preset, params)
     cache = ResultCache(enabled=not no_cache)
     with ProgressDisplay(not quiet and sys.stderr.isatty(), {"analyse": "analysing"}, transient=True) as display:
 
@@ -109,14 +87,7 @@ def compare_cmd(
                              scheduler=scheduler, progress=bar, seed=seed, n_boot=boot, n_perm=n_perm,
                              alpha=alpha, model=not no_model)
     data = res.to_dict()
-    failed = data["failed"]
-    emit_warnings([f"skipped: {f['error']}" if f["path"] in f["error"] else f"{f['path']}: skipped: {f['error']}"
-                   for f in failed], quiet)
-    emit_warnings(data.get("warnings"), quiet)
-    emit_warnings((data.get("model") or {}).get("warnings"), quiet)
-    emit_warnings(data["run"]["cache"].get("write_errors"), quiet)
-    if failed and len(failed) == sum(len(g.entries) for g in groups):
-        raise LogcheckError(f"compare: none of the {len(failed)} logs could be analysed (first: {failed[0]['error']})")
+    _report_problems(data, groups, quiet)
     written = write_comparison_report(outdir, data, fmts, force=force)
     if json_out:
         print_json(with_schema("compare", data))  # already "logcheck.compare/<n>"
@@ -125,19 +96,66 @@ def compare_cmd(
         typer.echo(f"compared {len(groups)} cables ({', '.join(labels)}) against {data['baseline']}: "
                    f"{run['analysed']} analysed, {run['cached']} from cache, {run['failed']} failed")
         for g in data["groups"]:
-            c = g.get("cells") or {}
-            line = (f"  {g['label']}: {g['n_flights']} flight(s), {c.get('with_lambda_s', 0)} of {c.get('cells', 0)} "
-                    f"per-flight cells with lambda_S ({c.get('significant', 0)} significant), "
-                    f"{c.get('refused', 0)} refused")
-            if g["label"] != data["baseline"]:
-                parts = []
-                for ph in data["phases"]:
-                    ov = data["stats"][g["label"]][ph].get("overall") or {}
-                    v = ov.get("signed_sum_pct")
-                    p = ov.get("p_value")
-                    parts.append(f"{ph} {'n/a' if v is None else f'{v:+.1f}%'}" + ("" if p is None else f" (p={p:.3g})"))
-                line += "; overall change (signed sum) " + ", ".join(parts)
-            else:
-                line += " (baseline)"
-            typer.echo(line)
+            typer.echo(_group_line(g, data))
         typer.echo(f"report: {outdir}/ ({', '.join(p.name for p in written)})")
+
+
+def _groups(manifest, group, density, baseline):
+    """The groups (from the manifest or the ``--group`` options) and the baseline label (``None``: the first)."""
+    from logcheck.compare import groups_from_specs, read_manifest
+    from logcheck.errors import LogcheckError
+
+    if manifest is not None:
+        if density:
+            raise LogcheckError("--density: densities of a manifest come from its density_g_cm3 column")
+        groups, manifest_baseline = read_manifest(manifest)
+        return groups, baseline or manifest_baseline
+    if group:
+        return groups_from_specs(group, density), baseline
+    raise LogcheckError("compare: give a manifest or at least two --group LABEL=GLOB options")
+
+
+def _analysis_options(default_analyzer: bool, seed, spectrum, preset, params):
+    """The per-log analysis options: ``AnalysisOptions`` for the default analyzer, else a plain dict."""
+    if not default_analyzer:
+        return {"seed": seed, "params_preset": preset, "params_path": None if params is None else str(params)}
+    from logcheck.analysis import AnalysisOptions
+
+    # model=False: compare predicts once per cable, not once per log
+    kwargs = {"seed": seed, "model": False, "spectrum": spectrum}
+    if preset is not None:
+        kwargs["params_preset"] = preset
+    if params is not None:
+        kwargs["params_path"] = str(params)
+    return AnalysisOptions(**kwargs)
+
+
+def _report_problems(data: dict, groups, quiet: bool) -> None:
+    """Warn about skipped logs and the comparison's warnings; refuse when no log could be analysed."""
+    from logcheck.errors import LogcheckError
+
+    failed = data["failed"]
+    emit_warnings([f"skipped: {f['error']}" if f["path"] in f["error"] else f"{f['path']}: skipped: {f['error']}"
+                   for f in failed], quiet)
+    emit_warnings(data.get("warnings"), quiet)
+    emit_warnings((data.get("model") or {}).get("warnings"), quiet)
+    emit_warnings(data["run"]["cache"].get("write_errors"), quiet)
+    if failed and len(failed) == sum(len(g.entries) for g in groups):
+        raise LogcheckError(f"compare: none of the {len(failed)} logs could be analysed (first: {failed[0]['error']})")
+
+
+def _group_line(g: dict, data: dict) -> str:
+    """One group's summary line: flights, cells, and (not the baseline) the overall change per phase."""
+    c = g.get("cells") or {}
+    line = (f"  {g['label']}: {g['n_flights']} flight(s), {c.get('with_lambda_s', 0)} of {c.get('cells', 0)} "
+            f"per-flight cells with lambda_S ({c.get('significant', 0)} significant), "
+            f"{c.get('refused', 0)} refused")
+    if g["label"] == data["baseline"]:
+        return line + " (baseline)"
+    parts = []
+    for ph in data["phases"]:
+        ov = data["stats"][g["label"]][ph].get("overall") or {}
+        v = ov.get("signed_sum_pct")
+        p = ov.get("p_value")
+        parts.append(f"{ph} {'n/a' if v is None else f'{v:+.1f}%'}" + ("" if p is None else f" (p={p:.3g})"))
+    return line + "; overall change (signed sum) " + ", ".join(parts)
