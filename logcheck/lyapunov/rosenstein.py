@@ -342,34 +342,9 @@ def divergence_curve(
     """
     coords = _Coords(x, int(lag), int(m), dtype)
     nv = coords.n_vectors
-    if nv < 2 * theiler + 4:
-        raise ValueError(f"{nv} vectors are too few for a Theiler window of {theiler}")
-    ncand = nv
-    if followable:
-        if max_horizon == "auto":
-            raise ValueError("followable=True needs an integer max_horizon")
-        ncand = nv - int(max_horizon)
-        if ncand < 2 * theiler + 4:
-            raise ValueError(f"{nv} vectors are too few for a horizon of {max_horizon} and a Theiler window of {theiler}")
+    ncand = _n_candidates(nv, theiler, max_horizon, followable)
     ref = np.arange(0, ncand, max(1, int(ref_stride)), dtype=np.int64)
-    if neighbors is not None:
-        nn = np.array(neighbors[0], dtype=np.int64)
-        d0 = np.array(neighbors[1], dtype=np.float64)
-        if nn.shape != ref.shape or d0.shape != ref.shape:
-            raise ValueError("neighbors must be aligned with the reference points")
-        unknown = np.nonzero(nn < 0)[0]
-    else:
-        nn = d0 = None
-        unknown = None
-    if nn is None or unknown.size:
-        Y = coords.matrix()
-        if nn is None:
-            nn, d0 = nearest_neighbors(Y, theiler, ref=ref, candidates=ncand, workers=workers)
-        else:
-            j_u, d_u = nearest_neighbors(Y, theiler, ref=ref[unknown], candidates=ncand, workers=workers)
-            nn[unknown] = j_u
-            d0[unknown] = d_u
-        del Y
+    nn, d0 = _reference_neighbors(coords, ref, theiler, ncand, neighbors, workers)
     ok = nn >= 0
     i = ref[ok]
     j = nn[ok]
@@ -386,21 +361,12 @@ def divergence_curve(
     horizon_cap = int(horizon_cap)
     if max_horizon == "auto":
         K = int(min(max(min_horizon, 2 * int(theiler)), horizon_cap))
-        auto = True
     else:
         K = int(min(int(max_horizon), nv - 1))
-        auto = False
-    sums, cnts = _accumulate(coords, i, j, block_id, n_blocks, 0, K, nv, noise_d2)
-    while auto:
-        with np.errstate(invalid="ignore", divide="ignore"):
-            mean = sums.sum(0) / cnts.sum(0)
-        if saturated(mean) or K >= horizon_cap:
-            break
-        K2 = int(min(max(K + 8, int(1.5 * K)), horizon_cap))
-        s2, c2 = _accumulate(coords, i, j, block_id, n_blocks, K + 1, K2, nv, noise_d2)
-        sums = np.concatenate([sums, s2], axis=1)
-        cnts = np.concatenate([cnts, c2], axis=1)
-        K = K2
+    pairs = (coords, i, j, block_id, n_blocks)
+    sums, cnts = _accumulate(*pairs, 0, K, nv, noise_d2)
+    if max_horizon == "auto":
+        sums, cnts, K = _extend_to_saturation(pairs, sums, cnts, K, horizon_cap, nv, noise_d2)
     keep = cnts.any(axis=1)
     sums = sums[keep]
     cnts = cnts[keep]
@@ -425,6 +391,64 @@ def divergence_curve(
         nn=nn,
         nn_dist=d0,
     )
+
+
+def _n_candidates(nv: int, theiler: int, max_horizon, followable: bool) -> int:
+    """How many leading vectors may be neighbours: all, or (``followable``) those followable ``max_horizon`` steps.
+
+    Raises ``ValueError`` when too few vectors remain for the Theiler window.
+    """
+    if nv < 2 * theiler + 4:
+        raise ValueError(f"{nv} vectors are too few for a Theiler window of {theiler}")
+    if not followable:
+        return nv
+    if max_horizon == "auto":
+        raise ValueError("followable=True needs an integer max_horizon")
+    ncand = nv - int(max_horizon)
+    if ncand < 2 * theiler + 4:
+        raise ValueError(f"{nv} vectors are too few for a horizon of {max_horizon} and a Theiler window of {theiler}")
+    return ncand
+
+
+def _reference_neighbors(coords: "_Coords", ref, theiler: int, ncand: int, neighbors, workers: int):
+    """Nearest neighbour (index, distance) of every reference point; ``-1`` where none was found.
+
+    ``neighbors``, when given, is used as it is except where its index is
+    negative (searched for here).
+    """
+    if neighbors is not None:
+        nn = np.array(neighbors[0], dtype=np.int64)
+        d0 = np.array(neighbors[1], dtype=np.float64)
+        if nn.shape != ref.shape or d0.shape != ref.shape:
+            raise ValueError("neighbors must be aligned with the reference points")
+        unknown = np.nonzero(nn < 0)[0]
+        if not unknown.size:
+            return nn, d0
+    Y = coords.matrix()
+    if neighbors is None:
+        return nearest_neighbors(Y, theiler, ref=ref, candidates=ncand, workers=workers)
+    j_u, d_u = nearest_neighbors(Y, theiler, ref=ref[unknown], candidates=ncand, workers=workers)
+    nn[unknown] = j_u
+    d0[unknown] = d_u
+    return nn, d0
+
+
+def _extend_to_saturation(pairs: tuple, sums, cnts, K: int, horizon_cap: int, nv: int, noise_d2: float):
+    """Lengthen the curve by 1.5x (at least 8 steps) until it saturates or reaches ``horizon_cap``.
+
+    ``pairs`` is ``(coords, i, j, block_id, n_blocks)`` as for
+    :func:`_accumulate`; returns the extended sums, counts and horizon.
+    """
+    while True:
+        with np.errstate(invalid="ignore", divide="ignore"):
+            mean = sums.sum(0) / cnts.sum(0)
+        if saturated(mean) or K >= horizon_cap:
+            return sums, cnts, K
+        K2 = int(min(max(K + 8, int(1.5 * K)), horizon_cap))
+        s2, c2 = _accumulate(*pairs, K + 1, K2, nv, noise_d2)
+        sums = np.concatenate([sums, s2], axis=1)
+        cnts = np.concatenate([cnts, c2], axis=1)
+        K = K2
 
 
 def subsegment_neighbors(curve: DivergenceCurve, start: int, n_cand: int, ref_sub) -> tuple[np.ndarray, np.ndarray]:
