@@ -250,6 +250,22 @@ class TetheredUAV:
                       (lf * U2 + c1 * q * r) / Ix, (lf * U3 + c2 * p * r) / Iy, (U4 + c3 * p * q) / Iz])
         if not jac:
             return f, None
+        rot = (cf, sf, ct, st, tt, R00, R01, R02, R10, R11, R12, R20, R21, R22)
+        return f, self._jacobian(rot, Xl, U1, xd, yd, qs_rc, G, Fx, Fy, Fz)
+
+    def _jacobian(self, rot, Xl, U1, xd, yd, qs_rc, G, Fx, Fy, Fz):
+        """``d X' / d X`` (12, 12) from the intermediate values of :meth:`_eval` at the same state.
+
+        ``rot`` holds ``cos``/``sin`` of roll and pitch, ``tan(theta)`` and the
+        rows of the rotation matrix; ``xd, yd`` are the ground-frame velocity,
+        ``qs_rc = q sin(phi) + r cos(phi)``, ``G`` the cable force's gradient
+        (``None``: no cable force) and ``Fx, Fy, Fz`` the cable force.
+        """
+        cf, sf, ct, st, tt, R00, R01, R02, R10, R11, R12, R20, R21, R22 = rot
+        u, v, w, p, q, r = Xl[6:]
+        m = self.m
+        c1, c2, c3 = self._c1, self._c2, self._c3
+        Ix, Iy, Iz = self.Ix, self.Iy, self.Iz
         # derivatives of R: dR/dphi = [0, R[:,2], -R[:,1]];  dR/dtheta = R S(0, cf, -sf);  dR/dpsi = S(e3) R
         # position rows
         j03 = R02 * v - R01 * w; j13 = R12 * v - R11 * w; j23 = R22 * v - R21 * w  # noqa: E702
@@ -268,6 +284,7 @@ class TetheredUAV:
             G = (0.0,) * 9
         g00, g01, g02, g10, g11, g12, g20, g21, g22 = G
         if self._consistent:
+            Gx, Gy, Gz = Fx, Fy, Fz - m * self.g
             # d(R^T G)/dpos = R^T dG/dpos
             k60 = (R00 * g00 + R10 * g10 + R20 * g20) / m
             k61 = (R00 * g01 + R10 * g11 + R20 * g21) / m
@@ -311,7 +328,7 @@ class TetheredUAV:
         ]
         J = np.zeros(144)
         J[_JAC_INDEX] = vals
-        return f, J.reshape(12, 12)
+        return J.reshape(12, 12)
 
     # ------------------------------------------------------------------
     def rhs(self, t: float, X, U) -> np.ndarray:
