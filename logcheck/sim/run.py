@@ -300,7 +300,7 @@ def _fly(rhs, af, ctrl, seq: Sequencer, dist: _Disturbances, rec: _Record, home,
     i = 0
     while i < n:
         t = i * dt
-        if seq.advance(t):
+        if t >= seq.t_next and seq.advance(t):
             break
         ref = seq.reference(t)
         state, armed = seq.state, seq.armed
@@ -351,7 +351,15 @@ def _fly(rhs, af, ctrl, seq: Sequencer, dist: _Disturbances, rec: _Record, home,
                              c * (r01 * fx + r11 * fy + r21 * fz),
                              c * (r02 * fx + r12 * fy + r22 * fz),
                              torque[i, 0] / af.ixx, torque[i, 1] / af.iyy, torque[i, 2] / af.izz))
-            X = _rk4(rhs, t, X, np.asarray(Ua), dt / substeps, substeps, push)
+            Uv = np.asarray(Ua)
+            h = dt / substeps
+            for sub in range(substeps):  # RK4, inputs held; the disturbance added outside the stages
+                ts = t + sub * h
+                k1 = rhs(ts, X, Uv)
+                k2 = rhs(ts + 0.5 * h, X + 0.5 * h * k1, Uv)
+                k3 = rhs(ts + 0.5 * h, X + 0.5 * h * k2, Uv)
+                k4 = rhs(ts + h, X + h * k3, Uv)
+                X = X + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4) + h * push
             if not np.all(np.isfinite(X)) or abs(X[3]) > 1.5 or abs(X[4]) > 1.5:
                 diverged = t
                 i += 1
@@ -364,19 +372,3 @@ def _fly(rhs, af, ctrl, seq: Sequencer, dist: _Disturbances, rec: _Record, home,
                 seq.ground_contact(t, t + dt)
         i += 1
     return i, diverged
-
-
-def _rk4(rhs, t, X, U, h, substeps, push):
-    """``substeps`` classical RK4 steps of ``h`` from ``(t, X)``, inputs ``U`` held, plus ``h * push`` per step.
-
-    ``push`` is the held disturbance (wind drag and turbulence torque) added
-    to the state derivative outside the RK4 stages.
-    """
-    for sub in range(substeps):
-        ts = t + sub * h
-        k1 = rhs(ts, X, U)
-        k2 = rhs(ts + 0.5 * h, X + 0.5 * h * k1, U)
-        k3 = rhs(ts + 0.5 * h, X + 0.5 * h * k2, U)
-        k4 = rhs(ts + h, X + h * k3, U)
-        X = X + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4) + h * push
-    return X

@@ -14,6 +14,8 @@ disarm), then ``ground`` again for the next flight or the end of the log.
 
 from __future__ import annotations
 
+import math
+
 from .mission import Mission, vertical_profile
 
 __all__ = ["Sequencer", "LAND_MAYBE_S", "LAND_COMPLETE_S"]
@@ -53,6 +55,9 @@ class Sequencer:
         Ground truth of every completed flight.
     t_end_log : float or None
         Time the log ends, known once the last flight has disarmed.
+    t_next : float
+        No transition is due before this time: the simulator calls
+        :meth:`advance` only from then on.
     """
 
     def __init__(self, mission: Mission, px: float, py: float, heading: float):
@@ -71,6 +76,7 @@ class Sequencer:
         self.t_end_log = None
         self.events, self.cmds, self.flights_truth = [], [], []
         self.modes = [(0.0, "STABILIZE" if self.auto else "LOITER")]
+        self.t_next = self._due()
 
     def advance(self, t: float) -> bool:
         """Take the transition due at time ``t``, if any; return True once the log has ended."""
@@ -85,7 +91,25 @@ class Sequencer:
             self._detect_landing(t)
         elif state == "landed" and t >= self.t_state + self.mission.disarm_delay_s:
             self._disarm(t)
+        self.t_next = self._due()
         return self.t_end_log is not None and t >= self.t_end_log
+
+    def _due(self) -> float:
+        """The earliest time the current state's transition (or the end of the log) can be due."""
+        state, mission = self.state, self.mission
+        if state == "ground":
+            if self.flight_idx < mission.flights:
+                return self.next_arm
+            return self.t_end_log
+        if state == "armed":
+            return self.t_state + mission.arm_to_takeoff_s
+        if state == "fly":
+            return self.plan[-1][1]
+        if state == "touchdown":
+            return self.ft["touchdown_s"] + (LAND_COMPLETE_S if "maybe" in self.ft else LAND_MAYBE_S)
+        if state == "landed":
+            return self.t_state + mission.disarm_delay_s
+        return math.inf  # "land": ended by the ground contact
 
     def _arm(self, t):
         self.armed = True
@@ -162,7 +186,10 @@ class Sequencer:
         ref = {"x": self.px, "y": self.py, "vx": 0.0, "vy": 0.0, "psi": self.heading, "z": 0.0, "vz": 0.0}
         state = self.state
         if state == "fly":
-            t0, t1, kind, f, k = self._current_leg(t)
+            plan = self.plan
+            while self.cur < len(plan) - 1 and t >= plan[self.cur][1]:
+                self._next_leg(t)
+            t0, t1, kind, f, k = plan[self.cur]
             if kind == "move":
                 ref["z"], ref["vz"] = f(t - t0)
             else:
@@ -174,17 +201,15 @@ class Sequencer:
             ref["vz"] = -ramp
         return ref
 
-    def _current_leg(self, t):
-        """The plan's entry at ``t``; log AUTO's WAYPOINT items as their legs begin."""
-        plan, mission = self.plan, self.mission
-        while self.cur < len(plan) - 1 and t >= plan[self.cur][1]:
-            self.cur += 1
-            kind, k = plan[self.cur][2], plan[self.cur][4]
-            # AUTO: TAKEOFF, then one WAYPOINT (Prm1 = hold time) per hover leg, started when
-            # the take-off completes (leg 0) or when the move to the leg begins
-            if self.auto and (kind == "move" or k == 0):
-                self.cmds.append((t, _CMD_WAYPOINT, mission.hover[k].duration_s, mission.hover[k].altitude_m))
-        return plan[self.cur]
+    def _next_leg(self, t):
+        """Move on to the plan's next entry at ``t``; log AUTO's WAYPOINT item if a leg begins."""
+        self.cur += 1
+        kind, k = self.plan[self.cur][2], self.plan[self.cur][4]
+        # AUTO: TAKEOFF, then one WAYPOINT (Prm1 = hold time) per hover leg, started when
+        # the take-off completes (leg 0) or when the move to the leg begins
+        if self.auto and (kind == "move" or k == 0):
+            leg = self.mission.hover[k]
+            self.cmds.append((t, _CMD_WAYPOINT, leg.duration_s, leg.altitude_m))
 
     def lift_off(self, t: float) -> None:
         """The aircraft left the ground at ``t`` (the first time per flight is its lift-off)."""
@@ -196,5 +221,6 @@ class Sequencer:
         if self.state == "land" and self.ft is not None:
             self.ft["touchdown_s"] = t_contact
             self.state, self.t_state = "touchdown", t
+            self.t_next = self._due()
         elif self.ft is not None:
             self.ft.setdefault("ground_contacts_s", []).append(t_contact)
