@@ -66,8 +66,32 @@ def _table_size(table) -> str:
     return f"{shape[0]} rows x {shape[1]} columns"
 
 
+class LogSpan:
+    """``start_s``, ``end_s``, ``duration_s`` of a log from its ``meta`` (for :class:`Flight` and the reader's
+    summaries)."""
+
+    meta: dict
+
+    @property
+    def start_s(self) -> float | None:
+        """First timestamp in the log (seconds since boot), or None."""
+        return self.meta.get("start_s")
+
+    @property
+    def end_s(self) -> float | None:
+        """Last timestamp in the log (seconds since boot), or None."""
+        return self.meta.get("end_s")
+
+    @property
+    def duration_s(self) -> float | None:
+        """``end_s - start_s``, or None."""
+        if self.start_s is None or self.end_s is None:
+            return None
+        return self.end_s - self.start_s
+
+
 @dataclass(repr=False)
-class Flight:
+class Flight(LogSpan):
     """Everything logcheck knows about one log, in tidy tables.
 
     Attributes
@@ -150,21 +174,6 @@ class Flight:
     meta: dict[str, Any] = field(default_factory=dict)
     errors: Any = None
 
-    @property
-    def start_s(self) -> float | None:
-        """First timestamp in the log (seconds since boot), or None."""
-        return self.meta.get("start_s")
-
-    @property
-    def end_s(self) -> float | None:
-        """Last timestamp in the log (seconds since boot), or None."""
-        return self.meta.get("end_s")
-
-    @property
-    def duration_s(self) -> float | None:
-        if self.start_s is None or self.end_s is None:
-            return None
-        return self.end_s - self.start_s
 
     def _summary(self) -> list[tuple[str, str]]:
         """The flight in a few lines: ``(field, value)`` pairs, values short and printable.

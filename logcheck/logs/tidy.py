@@ -50,7 +50,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..flight import Flight
+from ..flight import Flight, LogSpan
 from . import RawLog, read_raw
 from .frames import _empty, _frame, _messages_frames, _table
 from .guards import _LIMITS, _blank_absurd, _blank_samples, _guarded
@@ -161,7 +161,7 @@ def flight_from_raw(raw: RawLog) -> Flight:
 
 
 @dataclass
-class FlightSummary:
+class FlightSummary(LogSpan):
     """What a log is, without its tables: the :class:`Flight` fields that ``logcheck info`` shows.
 
     Built by :func:`summary_from_raw` with the same steps as :func:`flight_from_raw`
@@ -190,23 +190,6 @@ class FlightSummary:
     params: dict[str, float] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
     meta: dict = field(default_factory=dict)
-
-    @property
-    def start_s(self) -> float | None:
-        """First timestamp in the log (seconds since boot), or None."""
-        return self.meta.get("start_s")
-
-    @property
-    def end_s(self) -> float | None:
-        """Last timestamp in the log (seconds since boot), or None."""
-        return self.meta.get("end_s")
-
-    @property
-    def duration_s(self) -> float | None:
-        """``end_s - start_s``, or None."""
-        if self.start_s is None or self.end_s is None:
-            return None
-        return self.end_s - self.start_s
 
 
 def summary_from_raw(raw: RawLog) -> FlightSummary:

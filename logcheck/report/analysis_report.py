@@ -21,8 +21,7 @@ from ..analysis.tasks import _tick
 from ..series import HOLD_FRACTION
 from ..vocabulary import ALL_CHANNELS, ANALYSED_PHASES, CHANNELS
 from .deferred import (LAZY_FIGURES as _LAZY_FIGURES, FigSpec as _FigSpec, PendingFigure as _PendingFigure,
-                       preload_matplotlib as _preload_matplotlib, render_pending as _render_pending,
-                       resolve_jobs as _resolve_jobs)
+                       figure_pool, render_pending as _render_pending)
 
 
 def build_report(result: AnalysisResult | dict, jobs: int | None = None):
@@ -54,16 +53,9 @@ def write_report(result: AnalysisResult | dict, outdir, formats=("html", "pdf", 
         extra["results.json"] = dumps(d) + "\n"
         extra.update(analysis_csv_files(d))
     with contextlib.ExitStack() as stack:
-        report = pool = None
+        report = None
         if "html" in formats or "pdf" in formats:
-            jobs = _resolve_jobs(jobs)
-            if jobs > 1:
-                # The figures are drawn in the pool while the PDF is laid out here (the PDF is
-                # written first and waits for each figure only when it reaches it).
-                from .._parallel import process_pool
-
-                _preload_matplotlib()
-                pool = stack.enter_context(process_pool(jobs))
+            jobs, pool = figure_pool(stack, jobs)
             report = _build_report(d, jobs=jobs, pool=pool)
         paths = write_report_dir(outdir, report, formats, extra, force=force)
     _tick(progress, "report", 1, 1)

@@ -593,7 +593,7 @@ def write_comparison_report(outdir: str | os.PathLike, data: dict, formats: Sequ
 
     from logcheck._jsonutil import dumps
 
-    from .deferred import preload_matplotlib, resolve_jobs
+    from .deferred import figure_pool
 
     extra: dict[str, str] = {}
     if "json" in formats:
@@ -601,14 +601,8 @@ def write_comparison_report(outdir: str | os.PathLike, data: dict, formats: Sequ
     extra["comparison.csv"] = comparison_csv(data)
     extra["flights.csv"] = flights_csv(data)
     with contextlib.ExitStack() as stack:
-        report = pool = None
+        report = None
         if "html" in formats or "pdf" in formats:
-            jobs = resolve_jobs(jobs)
-            if jobs > 1:
-                # the figures are drawn in the pool while the PDF is laid out here
-                from .._parallel import process_pool
-
-                preload_matplotlib()
-                pool = stack.enter_context(process_pool(jobs))
+            jobs, pool = figure_pool(stack, jobs)
             report = build_report(data, jobs=jobs, pool=pool)
         return write_report_dir(outdir, report, formats, extra_files=extra, force=force)

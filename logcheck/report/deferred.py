@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from . import FigureBlock
 
 __all__ = ["FigSpec", "LAZY_FIGURES", "PendingFigure", "FigureFuture", "render_pending", "resolve_jobs",
-           "preload_matplotlib"]
+           "preload_matplotlib", "figure_pool"]
 
 
 class FigSpec:
@@ -138,3 +138,16 @@ def preload_matplotlib() -> None:
     # Workers forked after this inherit matplotlib already imported.
     import matplotlib.backends.backend_agg  # noqa: F401
     import matplotlib.figure  # noqa: F401
+
+
+def figure_pool(stack, jobs: int | None):
+    """``(jobs, pool)``: the resolved worker count and, when it is over 1, a process pool entered on ``stack``
+    (an :class:`contextlib.ExitStack`) with matplotlib loaded first, so that the report's figures are drawn
+    in it while its PDF is laid out (the PDF is written first and waits for a figure only when it reaches it)."""
+    jobs = resolve_jobs(jobs)
+    if jobs <= 1:
+        return jobs, None
+    from .._parallel import process_pool
+
+    preload_matplotlib()
+    return jobs, stack.enter_context(process_pool(jobs))
