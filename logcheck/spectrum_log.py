@@ -325,22 +325,10 @@ def log_spectrum(path, *, phases: Sequence[str] = PHASE_CHOICES, states: Sequenc
     -------
     LogSpectrum
     """
-    import numpy as np
-
     from logcheck.logs import read_flight
-    from logcheck.lyapunov.statespace import statespace_spectrum
     from logcheck.model.params import load_params
 
-    for ph in phases:
-        if ph not in PHASE_CHOICES:
-            raise LogcheckError(f"phase: unknown phase {ph!r} (known: takeoff, hover, landing, all)")
-    bad = [s for s in states if s not in ALL_STATES]
-    if bad or not states:
-        raise LogcheckError(f"--states: unknown state(s) {', '.join(bad) or '(none)'} (known: {', '.join(ALL_STATES)})")
-    if isinstance(model_draws, bool) or not (model_draws == 0 or 2 <= int(model_draws) <= 1000):
-        raise LogcheckError(f"model draws: must be 0 (none) or 2 .. 1000, got {model_draws!r}")
-    if len(set(states)) != len(states):
-        raise LogcheckError("--states: a state is listed twice")
+    _check_request(phases, states, model_draws)
     path = Path(path)
     if flight is None:
         flight = read_flight(path)
@@ -351,19 +339,12 @@ def log_spectrum(path, *, phases: Sequence[str] = PHASE_CHOICES, states: Sequenc
     warnings: list[str] = []
     params = load_params(preset)
     truth = read_truth(path)
-    if cable_density_g_cm3 is not None:
-        dens, dsrc = float(cable_density_g_cm3), "cli"
-    elif truth is not None and isinstance(truth.get("density_g_cm3"), (int, float)):
-        dens, dsrc = float(truth["density_g_cm3"]), "truth"
-    else:
-        dens, dsrc = float(params.density_g_cm3), "default"
-        warnings.append(f"no cable density given (--cable-density or a truth sidecar): using the preset's "
-                        f"{dens:g} g/cm^3 for the model")
+    dens, dsrc = _density(cable_density_g_cm3, truth, params, warnings)
     out = []
     for ph in phases:
         wins = _phase_windows(segmentation, ph)
         pw: list[str] = []
-        meas = lin = mdl = None
+        meas = lin = pred = mdl = None
         ar: dict = {}
         used = list(states)
         if not wins:
@@ -374,53 +355,95 @@ def log_spectrum(path, *, phases: Sequence[str] = PHASE_CHOICES, states: Sequenc
             if not used:
                 pw.append("none of the requested states is in the log")
             else:
-                try:
-                    meas = statespace_spectrum(segs, dt, names=used, n_boot=n_boot, seed=seed)
-                    pw += meas.warnings
-                except LogcheckError as exc:
-                    pw.append(f"measured spectrum: {exc}")
-                if sysid:
-                    from logcheck.sysid import fit_var
-
-                    clean = [s for s in segs if s.shape[0] > 20 and np.all(np.isfinite(s))]
-                    try:
-                        lin = fit_var(clean, dt, columns=used, max_order=3, n_boot=20, seed=seed) if clean else None
-                    except LogcheckError as exc:
-                        pw.append(f"linear identification: {exc}")
-                    from logcheck.sysid import fit_ar
-
-                    for j, name in enumerate(used):
-                        try:
-                            if clean:
-                                ar[name] = fit_ar([s[:, j] for s in clean], dt, name=name, max_order=10,
-                                                  n_boot=100, seed=seed)
-                        except LogcheckError as exc:
-                            pw.append(f"AR of {name}: {exc}")
+                meas, lin, ar = _measure(segs, dt, used, n_boot, seed, sysid, pw)
         if model and ph == "hover" and meas is not None and model_draws:
             try:
                 pred = _logged_prediction(params, dens, truth, alt_m=_median_alt(segmentation, ph), measured=meas,
                                           lengths=[len(s) for s in segs], states=used, n_draws=model_draws, seed=seed)
             except LogcheckError as exc:
                 pw.append(f"model prediction of the measured spectrum: {exc}")
-                pred = None
-        else:
-            pred = None
         if model:
-            from logcheck.model.closed_loop import closed_loop_spectrum
-
-            alt = climb = None
-            if wins:
-                zs = [p for fl in segmentation.flights for p in fl.phases if p.phase == ph]
-                alt = float(np.median([0.5 * (p.alt_min_m + p.alt_max_m) for p in zs]))
-                climb = float(np.median([p.mean_climb_m_s for p in zs]))
-            try:
-                kw = _model_inputs(truth, ph, params.with_density(dens), alt, climb)
-                mdl = closed_loop_spectrum(params, ph, dens, t_end=model_t_end, **kw)
-                pw += mdl.warnings
-            except LogcheckError as exc:
-                pw.append(f"closed-loop model: {exc}")
+            mdl = _closed_loop_model(params, dens, truth, ph, segmentation if wins else None, model_t_end, pw)
         out.append(PhaseSpectrum(phase=ph, states=used, measured=meas, sysid=lin, sysid_ar=ar, model=mdl,
-                                 model_logged=pred,
-                                 density_g_cm3=dens,
+                                 model_logged=pred, density_g_cm3=dens,
                                  segments_s=[list(w) for w in wins], warnings=pw))
     return LogSpectrum(path=str(path), phases=out, density_g_cm3=dens, density_source=dsrc, warnings=warnings)
+
+
+def _check_request(phases, states, model_draws) -> None:
+    for ph in phases:
+        if ph not in PHASE_CHOICES:
+            raise LogcheckError(f"phase: unknown phase {ph!r} (known: takeoff, hover, landing, all)")
+    bad = [s for s in states if s not in ALL_STATES]
+    if bad or not states:
+        raise LogcheckError(f"--states: unknown state(s) {', '.join(bad) or '(none)'} (known: {', '.join(ALL_STATES)})")
+    if isinstance(model_draws, bool) or not (model_draws == 0 or 2 <= int(model_draws) <= 1000):
+        raise LogcheckError(f"model draws: must be 0 (none) or 2 .. 1000, got {model_draws!r}")
+    if len(set(states)) != len(states):
+        raise LogcheckError("--states: a state is listed twice")
+
+
+def _density(given, truth: dict | None, params, warnings: list) -> tuple[float, str]:
+    """The cable density for the model and where it came from: the caller, the truth sidecar, the preset."""
+    if given is not None:
+        return float(given), "cli"
+    if truth is not None and isinstance(truth.get("density_g_cm3"), (int, float)):
+        return float(truth["density_g_cm3"]), "truth"
+    dens = float(params.density_g_cm3)
+    warnings.append(f"no cable density given (--cable-density or a truth sidecar): using the preset's "
+                    f"{dens:g} g/cm^3 for the model")
+    return dens, "default"
+
+
+def _measure(segs, dt: float, used, n_boot: int, seed: int, sysid: bool, pw: list):
+    """``(measured spectrum, VAR model, {state: AR model})`` of one phase's segments; failures become warnings."""
+    import numpy as np
+
+    from logcheck.lyapunov.statespace import statespace_spectrum
+
+    meas = lin = None
+    ar: dict = {}
+    try:
+        meas = statespace_spectrum(segs, dt, names=used, n_boot=n_boot, seed=seed)
+        pw += meas.warnings
+    except LogcheckError as exc:
+        pw.append(f"measured spectrum: {exc}")
+    if not sysid:
+        return meas, lin, ar
+    from logcheck.sysid import fit_ar, fit_var
+
+    clean = [s for s in segs if s.shape[0] > 20 and np.all(np.isfinite(s))]
+    try:
+        lin = fit_var(clean, dt, columns=used, max_order=3, n_boot=20, seed=seed) if clean else None
+    except LogcheckError as exc:
+        pw.append(f"linear identification: {exc}")
+    for j, name in enumerate(used):
+        try:
+            if clean:
+                ar[name] = fit_ar([s[:, j] for s in clean], dt, name=name, max_order=10, n_boot=100, seed=seed)
+        except LogcheckError as exc:
+            pw.append(f"AR of {name}: {exc}")
+    return meas, lin, ar
+
+
+def _closed_loop_model(params, dens: float, truth, ph: str, segmentation, model_t_end, pw: list):
+    """The closed-loop model spectrum of one phase at the log's operating point (None, with a warning, if it fails).
+
+    ``segmentation`` is None when the log has no such phase (then the preset's phase inputs are used)."""
+    import numpy as np
+
+    from logcheck.model.closed_loop import closed_loop_spectrum
+
+    alt = climb = None
+    if segmentation is not None:
+        zs = [p for fl in segmentation.flights for p in fl.phases if p.phase == ph]
+        alt = float(np.median([0.5 * (p.alt_min_m + p.alt_max_m) for p in zs]))
+        climb = float(np.median([p.mean_climb_m_s for p in zs]))
+    try:
+        kw = _model_inputs(truth, ph, params.with_density(dens), alt, climb)
+        mdl = closed_loop_spectrum(params, ph, dens, t_end=model_t_end, **kw)
+        pw += mdl.warnings
+        return mdl
+    except LogcheckError as exc:
+        pw.append(f"closed-loop model: {exc}")
+        return None

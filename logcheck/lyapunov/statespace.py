@@ -413,9 +413,53 @@ def statespace_spectrum(segments, dt: float, *, names: Sequence[str] | None = No
     LogcheckError
         Bad shapes, too few points for the dimension, a constant column, out-of-range options.
     """
-    from scipy.spatial import cKDTree
-
     wall = time.perf_counter()
+    _check_options(dt, max_reference, n_boot, ci_level)
+    segs, names = _as_segments(segments, names)
+    d = segs[0].shape[1]
+    segs_s, sd, total = _standardised(segs, names, d)
+    pool = _Pool(segs_s)
+    warnings: list[str] = []
+    rng = np.random.default_rng(seed)
+    max_len = int(pool.length.max())
+    w = _theiler_window(segs_s, theiler, total, max_len)
+    tree_cache = _tree_cache(pool)
+    m_list, k_list = _candidates(step, neighbours, d, w, total, max_len)
+    best, selection = _select(pool, tree_cache, d, w, m_list, k_list, rng)
+    if best is None:
+        raise LogcheckError(f"state-space spectrum: too few points ({total}) for {d} states with a Theiler window "
+                            f"of {w} samples")
+    _, k, m = best
+    cand = pool.valid(m)
+    chains = _reference_chains(pool, m, max_reference, rng, warnings)
+    refs = np.concatenate([c[1] for c in chains])
+    chain_seg = np.concatenate([np.full(c[1].size, c[0]) for c in chains])
+    nb = _neighbours(pool, tree_cache(m, cand), cand, refs, k, w)
+    A, ok, _ = _fit_maps(pool, refs, nb, m)
+    radius_rows = nb[ok, -1]
+    radius = float(np.median(np.linalg.norm(pool.X[radius_rows] - pool.X[refs[ok]], axis=1))) if ok.any() else math.nan
+    if (~ok).any():
+        warnings.append(f"{int((~ok).sum())} reference points had fewer than {k} admissible neighbours and were skipped")
+    contrib, used = _accumulate_qr(A, ok, d)
+    if used.sum() < 10:
+        raise LogcheckError("state-space spectrum: fewer than 10 usable local maps")
+    tau = m * dt
+    cu = contrib[used]
+    mean = cu.mean(axis=0) / tau
+    exps = mean[np.argsort(-mean, kind="stable")]
+    hist_t, hist = _history(cu, tau, history_points)
+    lo, hi_ci, ci_method, n_units = _bootstrap_ci(cu, chain_seg[used], refs[used], tau, n_boot, ci_level, rng)
+    if n_units < 10:
+        warnings.append(f"only {n_units} resampling units: the CI is rough")
+    return StateSpaceSpectrum(
+        exponents=exps, ci_low=lo, ci_high=hi_ci, n=int(total), n_segments=len(segs_s),
+        n_reference_points=int(used.sum()), neighbours=int(k), step=int(m), dt=float(dt), theiler=int(w),
+        radius=radius, columns=names, scale=sd.tolist(), ci_level=float(ci_level), ci_method=ci_method,
+        n_boot=int(n_boot), selection=selection, history_t=hist_t, history=hist, warnings=warnings,
+        elapsed_s=time.perf_counter() - wall)
+
+
+def _check_options(dt, max_reference, n_boot, ci_level) -> None:
     if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
         raise LogcheckError(f"state-space spectrum: dt must be a positive number, got {dt!r}")
     if not 100 <= int(max_reference) <= 1_000_000:
@@ -424,8 +468,11 @@ def statespace_spectrum(segments, dt: float, *, names: Sequence[str] | None = No
         raise LogcheckError(f"state-space spectrum: n_boot must be in [0, 10000], got {n_boot}")
     if not 0.5 <= ci_level < 1.0:
         raise LogcheckError(f"state-space spectrum: ci_level must be in [0.5, 1), got {ci_level}")
-    segs, names = _as_segments(segments, names)
-    d = segs[0].shape[1]
+
+
+def _standardised(segs: list, names: list, d: int):
+    """``(segments centred and scaled by the pooled sd, that sd, the number of points)``; refuses too few points
+    for the dimension and constant columns."""
     total = sum(len(s) for s in segs)
     if total > MAX_POINTS:
         raise LogcheckError(f"state-space spectrum: {total} points; at most {MAX_POINTS} are supported")
@@ -441,18 +488,24 @@ def statespace_spectrum(segments, dt: float, *, names: Sequence[str] | None = No
     if np.any(~(sd > 0)):
         bad = [names[i] for i in np.flatnonzero(~(sd > 0))]
         raise LogcheckError(f"state-space spectrum: column(s) {', '.join(bad)} constant; drop them")
-    segs_s = [(s - mu) / sd for s in segs]
-    pool = _Pool(segs_s)
-    warnings: list[str] = []
-    rng = np.random.default_rng(seed)
-    max_len = int(pool.length.max())
+    return [(s - mu) / sd for s in segs], sd, total
+
+
+def _theiler_window(segs_s: list, theiler, total: int, max_len: int) -> int:
+    """The given Theiler window (checked) or the automatic one (decorrelation lag, capped by the data)."""
     if theiler is None:
         w = _decorrelation(segs_s, max_lag=max(1, min(500, max_len // 4)))
-        w = min(w, max(1, total // (20 * len(segs_s) + 1)))
-    else:
-        w = int(theiler)
-        if not 0 <= w <= total // 4:
-            raise LogcheckError(f"state-space spectrum: theiler must be in [0, {total // 4}] samples, got {theiler}")
+        return min(w, max(1, total // (20 * len(segs_s) + 1)))
+    w = int(theiler)
+    if not 0 <= w <= total // 4:
+        raise LogcheckError(f"state-space spectrum: theiler must be in [0, {total // 4}] samples, got {theiler}")
+    return w
+
+
+def _tree_cache(pool: _Pool):
+    """A function ``(m, cand) -> KD-tree of the candidates of step m``, built once per step."""
+    from scipy.spatial import cKDTree
+
     trees: dict[int, Any] = {}
 
     def tree_cache(m, cand):
@@ -460,6 +513,11 @@ def statespace_spectrum(segments, dt: float, *, names: Sequence[str] | None = No
             trees[m] = cKDTree(pool.X[cand])
         return trees[m]
 
+    return tree_cache
+
+
+def _candidates(step, neighbours, d: int, w: int, total: int, max_len: int):
+    """The steps and neighbour counts the selection may choose from (a given one alone, checked)."""
     m_list = [step] if step is not None else [m for m in M_CANDIDATES if m <= max(1, max_len // 8)]
     k_list = [neighbours] if neighbours is not None else sorted({f * (d + 1) for f in K_FACTORS})
     if step is not None and not 1 <= int(step) <= max(1, max_len // 4):
@@ -471,16 +529,14 @@ def statespace_spectrum(segments, dt: float, *, names: Sequence[str] | None = No
                             f"window of {w} (at most {max(total // 3 - 2 * w - 1, 0)})")
     if neighbours is None:
         k_list = [k for k in k_list if k <= MAX_NEIGHBOURS and k + 2 * w + 1 <= total // 3] or [d + 2]
-    best, selection = _select(pool, tree_cache, d, w, m_list, k_list, rng)
-    if best is None:
-        raise LogcheckError(f"state-space spectrum: too few points ({total}) for {d} states with a Theiler window "
-                            f"of {w} samples")
-    _, k, m = best
-    cand = pool.valid(m)
-    tree = tree_cache(m, cand)
-    # reference chains: per segment and start offset, i, i+m, ... while i+m stays in the segment
+    return m_list, k_list
+
+
+def _reference_chains(pool: _Pool, m: int, max_reference: int, rng, warnings: list) -> list:
+    """Reference chains ``(segment, global indices i, i+m, ...)``, one per segment and start offset, whole chains
+    subsampled (spread over segments and offsets) when there are more than ``max_reference`` maps."""
     chains = []
-    for s in range(len(segs_s)):
+    for s in range(len(pool.length)):
         L = int(pool.length[s])
         for o in range(min(m, max(L - m, 0))):
             loc = np.arange(o, L - m, m)
@@ -488,7 +544,6 @@ def statespace_spectrum(segments, dt: float, *, names: Sequence[str] | None = No
                 chains.append((s, pool.start[s] + loc))
     n_maps = sum(c[1].size for c in chains)
     if n_maps > max_reference:
-        # keep whole chains, spread over segments and offsets
         keep = rng.permutation(len(chains))
         acc, chosen = 0, []
         for i in keep:
@@ -498,20 +553,17 @@ def statespace_spectrum(segments, dt: float, *, names: Sequence[str] | None = No
             acc += chains[i][1].size
         chains = [chains[i] for i in sorted(chosen)]
         warnings.append(f"{n_maps} local maps available; {acc} used (max_reference = {max_reference})")
-    refs = np.concatenate([c[1] for c in chains])
-    chain_seg = np.concatenate([np.full(c[1].size, c[0]) for c in chains])
-    nb = _neighbours(pool, tree, cand, refs, k, w)
-    A, ok, _ = _fit_maps(pool, refs, nb, m)
-    radius_rows = nb[ok, -1]
-    radius = float(np.median(np.linalg.norm(pool.X[radius_rows] - pool.X[refs[ok]], axis=1))) if ok.any() else math.nan
-    if (~ok).any():
-        warnings.append(f"{int((~ok).sum())} reference points had fewer than {k} admissible neighbours and were skipped")
-    # QR accumulation along the chains, frame carried across chains
-    Q = np.eye(d)
-    contrib = np.zeros((refs.size, d))
-    used = np.zeros(refs.size, dtype=bool)
+    return chains
+
+
+def _accumulate_qr(A: np.ndarray, ok: np.ndarray, d: int):
+    """``ln|R_jj|`` of each map along the chains (``A Q = Q' R``, the frame carried from map to map) and which
+    maps were usable."""
     from scipy.linalg.lapack import dgeqrf, dorgqr
 
+    Q = np.eye(d)
+    contrib = np.zeros((A.shape[0], d))
+    used = np.zeros(A.shape[0], dtype=bool)
     for t in np.flatnonzero(ok):
         # LAPACK directly (Householder QR, then Q formed): the same factorisation as numpy.linalg.qr without
         # its per-call Python overhead, which dominates for d ~ 12
@@ -525,21 +577,21 @@ def statespace_spectrum(segments, dt: float, *, names: Sequence[str] | None = No
         Q = Qn * np.where(diag < 0, -1.0, 1.0)
         contrib[t] = np.log(np.abs(diag))
         used[t] = True
-    if used.sum() < 10:
-        raise LogcheckError("state-space spectrum: fewer than 10 usable local maps")
-    tau = m * dt
-    cu = contrib[used]
-    mean = cu.mean(axis=0) / tau
-    order = np.argsort(-mean, kind="stable")
-    exps = mean[order]
-    # running (sorted) estimates
+    return contrib, used
+
+
+def _history(cu: np.ndarray, tau: float, history_points: int):
+    """Running sorted estimates at up to ``history_points`` map counts: ``(times, values)``."""
     csum = np.cumsum(cu, axis=0)
     nh = min(history_points, cu.shape[0])
     hi = np.unique(np.linspace(0, cu.shape[0] - 1, nh).astype(int))
-    hist = -np.sort(-(csum[hi] / (hi + 1)[:, None] / tau), axis=1)
-    hist_t = (hi + 1) * tau
-    # bootstrap by segment or block
-    seg_used = chain_seg[used]
+    return (hi + 1) * tau, -np.sort(-(csum[hi] / (hi + 1)[:, None] / tau), axis=1)
+
+
+def _bootstrap_ci(cu: np.ndarray, seg_used: np.ndarray, refs_used: np.ndarray, tau: float, n_boot: int,
+                  ci_level: float, rng):
+    """Percentile CIs by resampling segments (>= 10) or >= 10 contiguous blocks: ``(lo, hi, method, units)``."""
+    d = cu.shape[1]
     n_seg = len(set(int(s) for s in seg_used))
     if n_seg >= 10:
         units = seg_used
@@ -551,7 +603,7 @@ def statespace_spectrum(segments, dt: float, *, names: Sequence[str] | None = No
         for s in np.unique(seg_used):
             idx = np.flatnonzero(seg_used == s)
             # blocks in time order within the segment: sort its maps by reference position
-            idx = idx[np.argsort(refs[used][idx], kind="stable")]
+            idx = idx[np.argsort(refs_used[idx], kind="stable")]
             for part in np.array_split(idx, per):
                 units[part] = uid
                 uid += 1
@@ -562,19 +614,12 @@ def statespace_spectrum(segments, dt: float, *, names: Sequence[str] | None = No
     np.add.at(sums, inv, cu)
     counts = np.bincount(inv, minlength=U).astype(float)
     lo = np.full(d, np.nan)
-    hi_ci = np.full(d, np.nan)
+    hi = np.full(d, np.nan)
     if n_boot > 0 and U >= 2:
         draws = rng.integers(0, U, size=(int(n_boot), U))
         bs = sums[draws].sum(axis=1) / counts[draws].sum(axis=1)[:, None] / tau
         bs = -np.sort(-bs, axis=1)
         a = (1.0 - ci_level) / 2.0
         lo = np.quantile(bs, a, axis=0)
-        hi_ci = np.quantile(bs, 1.0 - a, axis=0)
-    if U < 10:
-        warnings.append(f"only {U} resampling units: the CI is rough")
-    return StateSpaceSpectrum(
-        exponents=exps, ci_low=lo, ci_high=hi_ci, n=int(total), n_segments=len(segs_s),
-        n_reference_points=int(used.sum()), neighbours=int(k), step=int(m), dt=float(dt), theiler=int(w),
-        radius=radius, columns=names, scale=sd.tolist(), ci_level=float(ci_level), ci_method=ci_method,
-        n_boot=int(n_boot), selection=selection, history_t=hist_t, history=hist, warnings=warnings,
-        elapsed_s=time.perf_counter() - wall)
+        hi = np.quantile(bs, 1.0 - a, axis=0)
+    return lo, hi, ci_method, U
