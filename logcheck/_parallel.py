@@ -202,7 +202,15 @@ def _after_fork_in_child() -> None:
         guard_worker(None, pdeathsig=_fork_from_main)
 
 
+_sigint_owner = 0  # the process whose Ctrl-C handler this is
+
+
 def _on_sigint(signum, frame) -> None:
+    if os.getpid() != _sigint_owner:
+        # a child forked in the instant of a Ctrl-C, before its guard set SIGINT to be ignored, has inherited
+        # this handler (Python's own at-fork hooks, e.g. random's reseeding, run before the guard): the parent
+        # handles the Ctrl-C, the child must not raise
+        return
     stop_children()
     raise KeyboardInterrupt
 
@@ -216,7 +224,7 @@ def cli_guards():
     handler, both undone on exit, so an in-process caller such as a test
     keeps its own handler).
     """
-    global _hooked, _active
+    global _hooked, _active, _sigint_owner
     if not _hooked and hasattr(os, "register_at_fork"):
         os.register_at_fork(before=_before_fork, after_in_child=_after_fork_in_child)
         _hooked = True
@@ -224,6 +232,7 @@ def cli_guards():
     if threading.current_thread() is threading.main_thread():
         with contextlib.suppress(ValueError, OSError):
             old = signal.signal(signal.SIGINT, _on_sigint)
+            _sigint_owner = os.getpid()
     _active += 1
     try:
         yield

@@ -312,3 +312,21 @@ def test_leaving_the_pool_block_on_an_error_ends_busy_workers_at_once():
     # the block did not wait for the two-minute tasks: they never finished, and their workers are gone
     assert not any(_running(w) for w in workers)
     assert all(f.cancelled() or (f.done() and f.exception() is not None) for f in futs)
+
+
+def test_a_child_forked_during_ctrl_c_does_not_raise(monkeypatch):
+    """The CLI's Ctrl-C handler stops the children and raises only in the process that installed it; a worker
+    forked in that instant inherits the handler before its guard ignores SIGINT (Python's at-fork hooks such
+    as random's reseeding run first) and must not print 'Exception ignored ... KeyboardInterrupt'."""
+    import os
+
+    import logcheck._parallel as par
+
+    stopped = []
+    monkeypatch.setattr(par, "stop_children", lambda: stopped.append(1) or 0)
+    monkeypatch.setattr(par, "_sigint_owner", os.getpid() + 1)   # as seen from a forked child
+    assert par._on_sigint(2, None) is None and stopped == []
+    monkeypatch.setattr(par, "_sigint_owner", os.getpid())
+    with pytest.raises(KeyboardInterrupt):
+        par._on_sigint(2, None)
+    assert stopped == [1]
