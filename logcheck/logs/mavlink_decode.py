@@ -176,7 +176,9 @@ def decode_rows(rows: np.ndarray, md: MsgDef, fields: list[str] | None = None) -
         if fields is not None and name not in fields:
             continue
         v = rec[name]
-        out[name] = _decode_strings(v) if kind == "str" else np.ascontiguousarray(v)
+        # a copy even where the field is already contiguous (a one-field message): a view would keep the
+        # whole block of payload rows alive for as long as the column
+        out[name] = _decode_strings(v) if kind == "str" else v.copy()
     return out
 
 

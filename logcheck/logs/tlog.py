@@ -52,7 +52,7 @@ import numpy as np
 
 from . import RawLog
 from .formats import MAV_TYPE_VEHICLE
-from .timebase import drop_time_outliers, make_monotonic
+from .timebase import REBOOT_STEP_S, drop_time_outliers
 
 _MIN_TS = 631152000 * 10**6  # 1990-01-01 in us
 _MAX_TS = 4102444800 * 10**6  # 2100-01-01 in us
@@ -169,41 +169,162 @@ def _trim_heap(n: int) -> None:
             trim(0)
 
 
-def _fill_forward(t: np.ndarray) -> np.ndarray:
-    """:func:`logcheck.logs.timebase.fill_forward` (NaN takes the nearest earlier value, leading NaN the
-    first value), with int32 indices so that a long tlog's time base needs less memory."""
-    ok = ~np.isnan(t)
-    if ok.all() or not ok.any():
-        return t
-    ix = np.where(ok, np.arange(len(t), dtype=np.int32 if len(t) < 2**31 else np.int64), 0)
-    del ok
-    np.maximum.accumulate(ix, out=ix)
-    first = int(np.argmax(~np.isnan(t)))
-    out = t[ix]
-    out[:first] = t[first]
-    return out
+def _fill_forward(t: np.ndarray, block: int = 1 << 18) -> np.ndarray:
+    """:func:`logcheck.logs.timebase.fill_forward` done in place, ``block`` entries at a time.
 
-
-def _drop_wall_outliers(wall: np.ndarray, has_nan: bool, chunk: int = 1 << 18, margin: int = 64) -> int:
-    """:func:`drop_time_outliers` on the finite entries of ``wall``, in overlapping chunks; NaN in place.
-
-    The running median is local, so chunks overlapping by ``margin`` (more
-    than its half-width) give exactly the one-pass result with temporaries of
-    one chunk.
+    Every NaN takes the nearest earlier non-NaN value, leading NaNs the first
+    non-NaN value; an array without any non-NaN value is left as it is.  The
+    values are those of the one-pass version; the temporaries are one block's.
+    Returns ``t``.
     """
-    fin = np.flatnonzero(np.isfinite(wall)) if has_nan else None
-    v = wall[fin] if has_nan else wall
-    bad_parts = []
-    for a0 in range(0, len(v), chunk):
-        b0 = min(len(v), a0 + chunk)
-        lo, hi = max(0, a0 - margin), min(len(v), b0 + margin)
-        cleaned, _n = drop_time_outliers(v[lo:hi])
-        bad_parts.append(np.flatnonzero(np.isnan(cleaned[a0 - lo : b0 - lo])) + a0)
-    bad = np.concatenate(bad_parts) if bad_parts else np.zeros(0, np.int64)
-    if has_nan:
-        bad = fin[bad]
-    wall[bad] = np.nan
-    return int(len(bad))
+    n = len(t)
+    last = None  # the last value of the block before, once a non-NaN value has been seen
+    for a in range(0, n, block):
+        blk = t[a : a + block]
+        ok = ~np.isnan(blk)
+        if ok.all():
+            if last is None and a:
+                t[:a] = blk[0]  # leading NaNs: the first value
+            last = blk[-1]
+            continue
+        if not ok.any():
+            if last is not None:
+                blk[:] = last
+            continue
+        first = int(np.argmax(ok))
+        if last is None:
+            t[: a + first] = blk[first]
+        else:
+            blk[:first] = last
+        ix = np.where(ok[first:], np.arange(first, len(blk)), 0)
+        np.maximum.accumulate(ix, out=ix)
+        blk[first:] = blk[ix]  # ix points at non-NaN entries, which this does not change
+        last = blk[-1]
+    return t
+
+
+def _make_monotonic(t: np.ndarray, step_s: float = REBOOT_STEP_S, block: int = 1 << 18):
+    """:func:`logcheck.logs.timebase.make_monotonic` in place, without its copies of ``t``.
+
+    The drops are found block by block; a segment is shifted only after the
+    segments before it, so its first value is still the unshifted one when
+    its shift is computed.  Returns ``(t, jumps)`` with the values and jumps
+    of ``make_monotonic(t)``.
+    """
+    n = len(t)
+    if n < 2:
+        return t, []
+    parts = [np.flatnonzero(t[a + 1 : b + 1] < t[a:b] - step_s) + (a + 1)
+             for a, b in ((a, min(n - 1, a + block)) for a in range(0, n - 1, block))]
+    drops = np.concatenate(parts)
+    if len(drops) == 0:
+        return t, []
+    jumps: list[tuple[int, float]] = []
+    bounds = [int(d) for d in drops] + [n]
+    prev_max = float(np.max(t[: bounds[0]]))
+    for k in range(len(drops)):
+        start, end = bounds[k], bounds[k + 1]
+        shift = prev_max - float(t[start])
+        t[start:end] += shift
+        jumps.append((start, shift))
+        prev_max = max(prev_max, float(np.max(t[start:end])))
+    return t, jumps
+
+
+def _finite_range(t: np.ndarray, block: int = 1 << 18) -> tuple[float | None, float | None]:
+    """Smallest and largest finite value of ``t`` (None, None when there is none), block by block."""
+    lo = hi = None
+    for a in range(0, len(t), block):
+        blk = t[a : a + block]
+        f = blk[np.isfinite(blk)]
+        if len(f):
+            lo = float(f.min()) if lo is None else min(lo, float(f.min()))
+            hi = float(f.max()) if hi is None else max(hi, float(f.max()))
+    return lo, hi
+
+
+def _drop_wall_outliers(wall: np.ndarray, block: int = 1 << 18, margin: int = 64) -> int:
+    """:func:`drop_time_outliers` on the finite entries of ``wall``, in place (outliers become NaN).
+
+    The running median is local: an entry's verdict depends on the ``half``
+    finite entries on either side of it.  So the records are taken
+    ``block`` at a time, each block's finite entries judged together with
+    ``margin`` finite entries (more than the median's half-width) before and
+    after it, read before anything is blanked.  The verdicts are those of one
+    pass over all finite entries, and no array as long as ``wall`` is made.
+    Returns the number of entries blanked.
+    """
+    n = len(wall)
+    left = np.zeros(0)  # the last `margin` finite values before the block, as they were read
+    total = 0
+    for a in range(0, n, block):
+        b = min(n, a + block)
+        blk = wall[a:b]
+        fin = np.isfinite(blk)
+        mid = blk[fin]
+        if not len(mid):
+            continue
+        right, j = [], b
+        need = margin
+        while need > 0 and j < n:  # the first `margin` finite values after the block
+            seg = wall[j : j + 4 * margin]
+            seg = seg[np.isfinite(seg)][:need]
+            right.append(seg)
+            need -= len(seg)
+            j += 4 * margin
+        seq = np.concatenate([left, mid, *right])
+        cleaned, _n = drop_time_outliers(seq)
+        far = np.isnan(cleaned[len(left) : len(left) + len(mid)])
+        left = np.concatenate([left, mid])[-margin:]
+        if far.any():
+            blk[np.flatnonzero(fin)[far]] = np.nan
+            total += int(far.sum())
+    return total
+
+
+_SCRATCH_BYTES = 1 << 20  # temporaries at least this large are mapped by :func:`_scratch`
+
+
+def _scratch(n: int, dtype) -> np.ndarray:
+    """An uninitialised 1-D array for a large temporary of the reader, mapped from the system directly.
+
+    glibc raises its threshold for serving allocations from the heap to the
+    size of every large block freed (up to 32 MB); after the reader's
+    per-record temporaries, everything the tidy step allocates would then
+    come from a heap full of holes, whose freed pages stay resident.  Pages
+    mapped here go back to the system the moment the array is released, and
+    leave malloc's threshold alone.  Small requests are plain ``np.empty``.
+    """
+    dtype = np.dtype(dtype)
+    nbytes = int(n) * dtype.itemsize
+    if nbytes < _SCRATCH_BYTES:
+        return np.empty(n, dtype=dtype)
+    import mmap
+
+    return np.frombuffer(mmap.mmap(-1, nbytes), dtype=dtype)
+
+
+def _join(parts: list, dtype=None, scratch: bool = False) -> np.ndarray:
+    """The pieces in ``parts`` joined into one array; ``parts`` is emptied as they are copied.
+
+    Unlike ``np.concatenate`` the pieces are released one by one, so the
+    pieces and the joined array are never all held at once.
+    """
+    if dtype is None:
+        dtype = parts[0].dtype
+    if len(parts) == 1 and parts[0].dtype == dtype and parts[0].base is None:
+        return parts.pop()  # one piece that owns its memory: nothing to copy
+    shape = parts[0].shape[1:] if parts else ()
+    total = sum(len(p) for p in parts)
+    out = _scratch(total, dtype) if scratch and not shape else np.empty((total,) + shape, dtype=dtype)
+    parts.reverse()
+    a = 0
+    while parts:
+        piece = parts.pop()
+        out[a : a + len(piece)] = piece
+        a += len(piece)
+        del piece
+    return out
 
 
 def _read(path: Path, u8: np.ndarray, mm) -> RawLog:
@@ -224,9 +345,12 @@ def _read(path: Path, u8: np.ndarray, mm) -> RawLog:
     del wall
     _trim_heap(n)
     n_mine = int(mine_all.sum())
-    rank = np.cumsum(mine_all, dtype=np.int32) - 1
+    rank = _scratch(len(mine_all), np.int32 if len(mine_all) < 2**31 else np.int64)
+    np.cumsum(mine_all, out=rank)
+    rank -= 1
     del mine_all
-    rows_of = {name: rank[idx] for name, idx in rows_of.items()}  # record index -> place among the vehicle's
+    for name in rows_of:  # record index -> place among the vehicle's messages, one table at a time
+        rows_of[name] = rank[rows_of[name]]
     del rank
     _time_base(raw, rows_of, n_mine)
     _trim_heap(n)
@@ -287,11 +411,9 @@ class _Scan:
             self.chunks.setdefault(mid, []).append(((idx + self.n_records).astype(np.int32), cols))
         self.n_records += len(got["r"])
 
-    def concatenated(self, key: str) -> np.ndarray:
-        """One per-record array from its window pieces (which are released)."""
-        v = np.concatenate(self.parts[key]) if self.parts[key] else np.zeros(0)
-        self.parts[key] = []
-        return v
+    def concatenated(self, key: str, dtype) -> np.ndarray:
+        """One per-record array from its window pieces (released as they are copied)."""
+        return _join(self.parts[key], dtype, scratch=True)
 
 
 def _scan(u8: np.ndarray, mm, stats) -> _Scan:
@@ -312,10 +434,10 @@ def _scan(u8: np.ndarray, mm, stats) -> _Scan:
             if upto > released:
                 mm.madvise(_mmap.MADV_DONTNEED, released, upto - released)
                 released = upto
-    scan.sid = scan.concatenated("sid").astype(np.uint16)
+    scan.sid = scan.concatenated("sid", np.uint16)
+    scan.state = scan.concatenated("state", np.uint8)
+    scan.wall = scan.concatenated("wall", np.float64)
     _trim_heap(len(u8))
-    scan.state = scan.concatenated("state").astype(np.uint8)
-    scan.wall = scan.concatenated("wall").astype(np.float64)
     return scan
 
 
@@ -353,7 +475,7 @@ def _count_messages(raw: RawLog, scan: _Scan) -> None:
 def _clean_wall_clock(raw: RawLog, wall: np.ndarray) -> np.ndarray:
     """The receive time of every record with damaged timestamps dropped and filled from the previous record."""
     n_ts_bad = int(np.isnan(wall).sum())
-    n_out = _drop_wall_outliers(wall, has_nan=n_ts_bad > 0)
+    n_out = _drop_wall_outliers(wall)
     if n_ts_bad + n_out:
         raw.warnings.append(f"{n_ts_bad + n_out} tlog timestamp(s) damaged ({n_ts_bad} implausible, {n_out} isolated "
                             "jumps) and ignored; those records take the previous record's receive time")
@@ -409,10 +531,9 @@ def _vehicle_records(raw: RawLog, scan: _Scan, wall: np.ndarray) -> np.ndarray:
     else:
         mine_all = np.zeros(len(sid), dtype=bool)
     raw.meta["messages_from_other_systems"] = int(decodable.sum() - mine_all.sum())
-    first_last = np.flatnonzero(decodable)
-    if len(first_last):
-        raw.meta["wall_start_unix"] = float(wall[first_last[0]])
-        raw.meta["wall_end_unix"] = float(wall[first_last[-1]])
+    if decodable.any():
+        raw.meta["wall_start_unix"] = float(wall[int(np.argmax(decodable))])
+        raw.meta["wall_end_unix"] = float(wall[len(decodable) - 1 - int(np.argmax(decodable[::-1]))])
     return mine_all
 
 
@@ -423,11 +544,11 @@ def _vehicle_tables(raw: RawLog, chunks: dict, mine_all: np.ndarray, wall: np.nd
     rows_of: dict[str, np.ndarray] = {}
     for mid in sorted(chunks):
         pieces = chunks.pop(mid)
-        idx = pieces[0][0] if len(pieces) == 1 else np.concatenate([p_[0] for p_ in pieces])
-        names = list(pieces[0][1])
+        idx = _join([p_[0] for p_ in pieces])
+        pieces = [p_[1] for p_ in pieces]  # the window's columns (its record indices are released)
         tab: dict[str, np.ndarray] = {}
-        for f in names:
-            tab[f] = pieces[0][1].pop(f) if len(pieces) == 1 else np.concatenate([p_[1].pop(f) for p_ in pieces])
+        for f in list(pieces[0]):
+            tab[f] = _join([p_.pop(f) for p_ in pieces])
         del pieces
         _trim_heap(n)  # the pieces were many small arrays: their pages go back before the next type grows
         sel = mine_all[idx]
@@ -451,31 +572,33 @@ def _time_base(raw: RawLog, rows_of: dict, n_mine: int) -> None:
     Messages without a time take the previous one's; reboots are shifted
     forward to keep the time monotonic.
     """
-    glob = np.full(n_mine, np.nan)
+    filled = _scratch(n_mine, np.float64)
+    filled.fill(np.nan)
     for name, idx in rows_of.items():
         tab = raw.tables[name]
         if "time_boot_ms" in tab and len(idx):
-            glob[idx] = tab["time_boot_ms"].astype(np.float64) / 1000.0
-    has_clock = bool(np.isfinite(glob).any())
-    filled = _fill_forward(glob)
-    del glob
-    filled, jumps = make_monotonic(filled)
+            ms = tab["time_boot_ms"].astype(np.float64)
+            filled[idx] = np.divide(ms, 1000.0, out=ms)
+            del ms
+    has_clock = bool(np.isfinite(filled).any())
+    filled = _fill_forward(filled)
+    filled, jumps = _make_monotonic(filled)
     if jumps:
         raw.warnings.append(f"the autopilot rebooted {len(jumps)} time(s) in this log (time_boot_ms went back); "
                             "later boot segments shifted forward to keep time monotonic")
         raw.meta["time_jumps"] = [{"message_index": i, "shift_s": s_} for i, s_ in jumps]
-    for name, idx in rows_of.items():
-        tt = filled[idx]
+    for name in list(rows_of):
+        tt = filled[rows_of.pop(name)]  # each table's places are released once used
+        if len(tt) and np.isfinite(tt).all():
+            np.maximum.accumulate(tt, out=tt)
         tab = raw.tables[name]
-        tab["time_s"] = np.maximum.accumulate(tt) if len(tt) and np.isfinite(tt).all() else tt
+        tab["time_s"] = tt
         # table order: the fields, then time_s, then wall_unix_s (as before)
         tab["wall_unix_s"] = tab.pop("wall_unix_s")
     raw.meta["clock"] = "time_boot_ms" if has_clock else "none"
     if not has_clock and len(filled):
         raw.warnings.append("no vehicle message carries time_boot_ms: time_s is undefined (NaN); see wall_unix_s")
-    fin = filled[np.isfinite(filled)]
-    raw.meta["start_s"] = float(fin.min()) if len(fin) else None
-    raw.meta["end_s"] = float(fin.max()) if len(fin) else None
+    raw.meta["start_s"], raw.meta["end_s"] = _finite_range(filled)
 
 
 class _WindowFrames:
