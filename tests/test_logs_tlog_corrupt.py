@@ -165,6 +165,17 @@ def _truncated_stream(size: int) -> bytes:
     return rec * (size // len(rec))
 
 
+def _short_stream(size: int) -> bytes:
+    """Valid HEARTBEATs of the vehicle and of a GCS, alternating: the most records per byte a valid stream has,
+    so the per-record arrays weigh most against the file."""
+    veh = mav2.MAVLink(None, srcSystem=1, srcComponent=1)
+    gcs = mav2.MAVLink(None, srcSystem=255, srcComponent=190)
+    unit = b"".join(struct.pack(">Q", 1_700_000_000_000_000 + 1000 * k)
+                    + (veh.heartbeat_encode(2, 3, 81, 5, 4).pack(veh) if k % 2 == 0
+                       else gcs.heartbeat_encode(6, 8, 0, 0, 4).pack(gcs)) for k in range(4))
+    return unit * (size // len(unit))
+
+
 def _dense(size: int) -> bytes:
     """Every other byte starts something that looks like a record (plausible timestamp, packet marker)."""
     return (b"\x10" * 8 + b"\xfe" * 8) * (size // 16)
@@ -197,3 +208,72 @@ def test_memory_of_a_hostile_tlog_is_bounded(body, bound):
     assert peak < bound * len(data) + 8e6, (peak / len(data))
     if raw is not None:
         assert raw.counts.get("HEARTBEAT", 0) == 3
+
+
+@pytest.mark.parametrize("body,bound", [
+    (lambda: np.random.default_rng(12).integers(0, 256, SIZE, dtype=np.uint8).tobytes(), 1.5),
+    (lambda: _max_len_bad_stream(SIZE), 1.5),
+    (lambda: _max_len_valid_stream(SIZE), 2.5),
+    # per-record arrays dominate: each must be held once (2.3x; 5.4x when they were concatenated and then cast)
+    (lambda: _short_stream(SIZE), 3.5),
+], ids=["garbage", "max-length-bad-crc", "max-length-valid", "short-packets"])
+def test_memory_of_a_hostile_tlog_read_from_its_file_is_bounded(tmp_path, body, bound):
+    """Read from the file (memory-mapped, streamed), the traced allocations are the decoded tables and one
+    window's temporaries: no copy of the file, and no per-record array held twice."""
+    path = tmp_path / "hostile.tlog"
+    path.write_bytes(_head() + body())
+    size = path.stat().st_size
+    tracemalloc.start()
+    try:
+        try:
+            raw = read_raw(path)
+        except LogFormatError:
+            raw = None
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < bound * size + 4e6, (peak / size)
+    if raw is not None:
+        assert raw.counts.get("HEARTBEAT", 0) >= 3
+
+
+# --------------------------------------------------------------------------- the reader's block-wise time helpers
+
+
+def _walls(rng, n: int) -> np.ndarray:
+    """A wall clock with NaN runs (leading, inside, trailing), spikes and backwards steps."""
+    t = 1.7e9 + np.cumsum(rng.exponential(0.02, n))
+    t[rng.integers(0, n, n // 50)] += rng.choice([-30.0, 5.0, 400.0], n // 50)
+    for a in rng.integers(0, n, 3):  # steps back that last (a reboot, joined logs)
+        t[a:] -= 100.0
+    for _ in range(6):
+        a = int(rng.integers(0, n))
+        t[a : a + int(rng.integers(1, 300))] = np.nan
+    t[: int(rng.integers(0, 40))] = np.nan
+    return t
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_block_wise_time_helpers_match_the_one_pass_ones(seed):
+    from logcheck.logs import tlog
+    from logcheck.logs.timebase import drop_time_outliers, fill_forward, make_monotonic
+
+    rng = np.random.default_rng(seed)
+    for n, block in [(0, 8), (1, 8), (5, 2), (3000, 64), (3000, 257), (20000, 1000)]:
+        t = _walls(rng, n) if n else np.zeros(0)
+        fin = np.flatnonzero(np.isfinite(t))
+        ref = t.copy()
+        ref[fin[np.isnan(drop_time_outliers(t[fin])[0])]] = np.nan
+        got = t.copy()
+        n_out = tlog._drop_wall_outliers(got, block=block)
+        assert np.array_equal(got, ref, equal_nan=True) and n_out == int(np.isnan(ref).sum() - np.isnan(t).sum())
+        filled = tlog._fill_forward(got.copy(), block=block)
+        ref_f = fill_forward(got)[0] if np.isfinite(got).any() else got
+        assert np.array_equal(filled, ref_f, equal_nan=True)
+        mono, jumps = tlog._make_monotonic(filled.copy(), block=block)
+        ref_m, ref_j = make_monotonic(filled)
+        assert np.array_equal(mono, ref_m, equal_nan=True) and jumps == ref_j
+        assert tlog._finite_range(filled, block=block) == (
+            (float(np.nanmin(filled)), float(np.nanmax(filled))) if np.isfinite(filled).any() else (None, None))
+    all_nan = np.full(100, np.nan)
+    assert np.isnan(tlog._fill_forward(all_nan.copy(), block=7)).all()

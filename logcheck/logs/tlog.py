@@ -18,10 +18,16 @@ a packet of an id the dialect does not define is counted as ``UNKNOWN_<id>``
 
 The file is read window by window (:func:`read_tlog_file` memory-maps it and
 hands each window's pages back once decoded), so a read holds the decoded
-tables, not the file: peak memory stays under twice the file size
-(benchmarks/bench_tlog.py).  The worst case is a crafted stream of valid
-MAVLink 2 packets whose payloads are all zeros (one byte on the wire, 255
-decoded): about 26 times the file.
+tables, not the file, and no array of one entry per record is held twice:
+window pieces are copied into one array and released one by one, the wall
+clock and the time base are cleaned, filled and made monotonic in place.
+On the 102.5 MB tlog of benchmarks/bench_tlog.py, reading into a ``Flight``
+peaks at about 2.65 times the file (272 MB resident), of which 113 MB is the
+interpreter with numpy, pandas and pymavlink imported; the vehicle's tables
+alone are 0.97 times the file (the float64 ``time_s`` and ``wall_unix_s`` of
+every message are 0.4 of it) and the tidy step adds about 0.4.  The worst
+case is a crafted stream of valid MAVLink 2 packets whose payloads are all
+zeros (one byte on the wire, 255 decoded): about 25 times the file.
 
 Timestamps: a record whose packet is valid but whose 8-byte timestamp is
 implausible (outside 1990-2100), or far from the running median of its
@@ -243,7 +249,7 @@ def _finite_range(t: np.ndarray, block: int = 1 << 18) -> tuple[float | None, fl
     return lo, hi
 
 
-def _drop_wall_outliers(wall: np.ndarray, block: int = 1 << 18, margin: int = 64) -> int:
+def _drop_wall_outliers(wall: np.ndarray, block: int = 1 << 15, margin: int = 64) -> int:
     """:func:`drop_time_outliers` on the finite entries of ``wall``, in place (outliers become NaN).
 
     The running median is local: an entry's verdict depends on the ``half``
@@ -282,29 +288,7 @@ def _drop_wall_outliers(wall: np.ndarray, block: int = 1 << 18, margin: int = 64
     return total
 
 
-_SCRATCH_BYTES = 1 << 20  # temporaries at least this large are mapped by :func:`_scratch`
-
-
-def _scratch(n: int, dtype) -> np.ndarray:
-    """An uninitialised 1-D array for a large temporary of the reader, mapped from the system directly.
-
-    glibc raises its threshold for serving allocations from the heap to the
-    size of every large block freed (up to 32 MB); after the reader's
-    per-record temporaries, everything the tidy step allocates would then
-    come from a heap full of holes, whose freed pages stay resident.  Pages
-    mapped here go back to the system the moment the array is released, and
-    leave malloc's threshold alone.  Small requests are plain ``np.empty``.
-    """
-    dtype = np.dtype(dtype)
-    nbytes = int(n) * dtype.itemsize
-    if nbytes < _SCRATCH_BYTES:
-        return np.empty(n, dtype=dtype)
-    import mmap
-
-    return np.frombuffer(mmap.mmap(-1, nbytes), dtype=dtype)
-
-
-def _join(parts: list, dtype=None, scratch: bool = False) -> np.ndarray:
+def _join(parts: list, dtype=None) -> np.ndarray:
     """The pieces in ``parts`` joined into one array; ``parts`` is emptied as they are copied.
 
     Unlike ``np.concatenate`` the pieces are released one by one, so the
@@ -316,7 +300,7 @@ def _join(parts: list, dtype=None, scratch: bool = False) -> np.ndarray:
         return parts.pop()  # one piece that owns its memory: nothing to copy
     shape = parts[0].shape[1:] if parts else ()
     total = sum(len(p) for p in parts)
-    out = _scratch(total, dtype) if scratch and not shape else np.empty((total,) + shape, dtype=dtype)
+    out = np.empty((total,) + shape, dtype=dtype)
     parts.reverse()
     a = 0
     while parts:
@@ -345,8 +329,7 @@ def _read(path: Path, u8: np.ndarray, mm) -> RawLog:
     del wall
     _trim_heap(n)
     n_mine = int(mine_all.sum())
-    rank = _scratch(len(mine_all), np.int32 if len(mine_all) < 2**31 else np.int64)
-    np.cumsum(mine_all, out=rank)
+    rank = np.cumsum(mine_all, dtype=np.int32 if len(mine_all) < 2**31 else np.int64)
     rank -= 1
     del mine_all
     for name in rows_of:  # record index -> place among the vehicle's messages, one table at a time
@@ -385,6 +368,7 @@ class _Scan:
         self.chunks: dict[int, list] = {}
         self.bad_src: dict[int, int] = {}
         self.n_records = 0
+        self.texts: dict[str, str] = {}
         self.sid = self.state = self.wall = None
 
     def add_window(self, u8: np.ndarray, got: dict) -> None:
@@ -408,12 +392,15 @@ class _Scan:
                 self.bad_src[k_] = self.bad_src.get(k_, 0) + c_
         fr = _WindowFrames(got)
         for mid, idx, cols in _decode_groups(u8, fr, np.flatnonzero(ok)):
+            for v in cols.values():
+                if v.dtype == object:  # text fields: one str object per distinct text, across windows
+                    v[:] = [self.texts.setdefault(x, x) for x in v.tolist()]
             self.chunks.setdefault(mid, []).append(((idx + self.n_records).astype(np.int32), cols))
         self.n_records += len(got["r"])
 
     def concatenated(self, key: str, dtype) -> np.ndarray:
         """One per-record array from its window pieces (released as they are copied)."""
-        return _join(self.parts[key], dtype, scratch=True)
+        return _join(self.parts[key], dtype)
 
 
 def _scan(u8: np.ndarray, mm, stats) -> _Scan:
@@ -572,8 +559,7 @@ def _time_base(raw: RawLog, rows_of: dict, n_mine: int) -> None:
     Messages without a time take the previous one's; reboots are shifted
     forward to keep the time monotonic.
     """
-    filled = _scratch(n_mine, np.float64)
-    filled.fill(np.nan)
+    filled = np.full(n_mine, np.nan)
     for name, idx in rows_of.items():
         tab = raw.tables[name]
         if "time_boot_ms" in tab and len(idx):
