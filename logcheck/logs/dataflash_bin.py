@@ -192,40 +192,77 @@ def repair_fmt_body(body: bytes) -> tuple[list[_Fmt], list[str]]:
     if name_ok and fmt_ok and cols is not None and known is not None and (fmt_s, cols) in known:
         f = _make_fmt(mtype, name, fmt_s, cols, declared)
         return [f] + _alt_lengths(f, declared), []
+    # a record that is valid as found may be a layout this table does not know: repair it only when it is
+    # within 3 characters of a known one; a record that is not valid as found may be further off
+    limit = 3 if (name_ok and fmt_ok and cols is not None) else 8
+    options = _layout_options(name_b, name, name_ok, fmt_s, cols_text, limit)
+    out = _known_layout_repairs(options, mtype, name, fmt_s, cols_text, declared)
+    if name_ok and fmt_ok:
+        out.extend(_as_found(mtype, name, fmt_s, cols, cols_b, declared))
+    if not out:
+        return [], ["not a valid FMT and no known layout matches"]
+    return out, []
 
-    def dist(f, c):
-        return _hamming(f, fmt_s) + min(_hamming(c, cols_text), 9)
 
-    # names this record may really have: as found, cut at its first invalid character, one character off
+def _name_readings(name_b: bytes, name: str, name_ok: bool) -> tuple[str, set[str]]:
+    """Shorter names a damaged FMT name may stand for.
+
+    Returns ``(cut, prefixes)``: ``cut`` is the name up to its first character
+    that cannot be in a name; ``prefixes`` are the proper prefixes of a valid
+    name, since a flipped NUL terminator reads as one more character
+    (``"IMU\\0"`` -> ``"IMUL"``).
+    """
     cut = ""
     for ch in name_b:
         if ch not in _NAME_CHARS:
             break
         cut += chr(ch)
-    # a name's NUL terminator hit by a flip reads as one more character ("IMU\0" -> "IMUL")
     prefixes = {name[:k] for k in range(1, len(name))} if name_ok else set()
-    # a record that is valid as found may be a layout this table does not know: repair it only when it is
-    # within 3 characters of a known one; a record that is not valid as found may be further off
-    limit = 3 if (name_ok and fmt_ok and cols is not None) else 8
-    options = []  # (distance + name penalty, name penalty, name, format, columns)
+    return cut, prefixes
+
+
+def _name_penalty(cand: str, name: str, name_b: bytes, name_ok: bool, cut: str, prefixes: set[str]) -> int | None:
+    """How far the known name ``cand`` is from the damaged name: 0 (same), 1, 2, or None (not a reading of it)."""
+    if cand == name and name_ok:
+        return 0
+    if (cand == cut and cut != name) or cand in prefixes:
+        return 1
+    if len(cand) == len(name) and _hamming(cand, name) == 1:
+        # one flipped character.  When it is the last of a full 4-character name and unprintable, it is as
+        # likely a flipped terminator as a flipped character ("GPS\x04": GPS or GPS2), so both readings get
+        # the same penalty and _fmt_table's settling step names the record only when a more certain record
+        # already holds one of the two names
+        return 1 if (len(name_b) == 4 and name_b[3] not in _NAME_CHARS and cand[:3] == cut) else 2
+    return None
+
+
+def _layout_options(name_b: bytes, name: str, name_ok: bool, fmt_s: str, cols_text: str, limit: int) -> list[tuple]:
+    """Known layouts this record may be a damaged copy of, closest first.
+
+    Each option is ``(distance + name penalty, name penalty, name, format,
+    columns)``; the distance counts the format characters that differ plus
+    the column characters that differ (at most 9), and only options within
+    ``limit`` are kept.
+    """
+    from .formats import KNOWN_LAYOUTS
+
+    cut, prefixes = _name_readings(name_b, name, name_ok)
+    options = []
     for cand, layouts in KNOWN_LAYOUTS.items():
-        if cand == name and name_ok:
-            pen = 0
-        elif (cand == cut and cut != name) or cand in prefixes:
-            pen = 1
-        elif len(cand) == len(name) and _hamming(cand, name) == 1:
-            # one flipped character.  When it is the last of a full 4-character name and unprintable,
-            # it is as likely a flipped terminator as a flipped character ("GPS\x04": GPS or GPS2), so
-            # both readings get the same penalty and the settling step below names the record only
-            # when a more certain record already holds one of the two names
-            pen = 1 if (len(name_b) == 4 and name_b[3] not in _NAME_CHARS and cand[:3] == cut) else 2
-        else:
+        pen = _name_penalty(cand, name, name_b, name_ok, cut, prefixes)
+        if pen is None:
             continue
         for f, c in layouts:
-            d = dist(f, c)
+            d = _hamming(f, fmt_s) + min(_hamming(c, cols_text), 9)
             if d <= limit:
                 options.append((d + pen, pen, cand, f, c))
     options.sort(key=lambda x: (x[0], x[1]))
+    return options
+
+
+def _known_layout_repairs(options: list[tuple], mtype: int, name: str, fmt_s: str, cols_text: str,
+                          declared: int) -> list[_Fmt]:
+    """Definitions for the first eight distinct ``options`` (see :func:`_layout_options`), each noting its repair."""
     out: list[_Fmt] = []
     seen_opts = set()
     for d_tot, _pen, nm, f, c in options:
@@ -244,16 +281,16 @@ def repair_fmt_body(body: bytes) -> tuple[list[_Fmt], list[str]]:
                    f"({', '.join(what)})")
         fx.dist = d_tot
         out.append(fx)
-    if name_ok and fmt_ok:
-        cols_s = cols if cols is not None else "".join(chr(c) if c in _COL_CHARS else "_" for c in cols_b)
-        f = _make_fmt(mtype, name, fmt_s, cols_s, declared)
-        if cols is None:
-            f.note = f"FMT for {name} (type {mtype}): unprintable column names replaced by '_'"
-        out.append(f)
-        out.extend(_alt_lengths(f, declared))
-    if not out:
-        return [], ["not a valid FMT and no known layout matches"]
-    return out, []
+    return out
+
+
+def _as_found(mtype: int, name: str, fmt_s: str, cols: str | None, cols_b: bytes, declared: int) -> list[_Fmt]:
+    """The record read as it is (unprintable column characters as ``_``), then its layouts of the declared length."""
+    cols_s = cols if cols is not None else "".join(chr(c) if c in _COL_CHARS else "_" for c in cols_b)
+    f = _make_fmt(mtype, name, fmt_s, cols_s, declared)
+    if cols is None:
+        f.note = f"FMT for {name} (type {mtype}): unprintable column names replaced by '_'"
+    return [f] + _alt_lengths(f, declared)
 
 
 def _make_fmt(mtype: int, name: str, fmt_s: str, cols: str, declared: int) -> _Fmt:
