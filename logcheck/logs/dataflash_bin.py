@@ -505,8 +505,29 @@ def _fmt_table(buf: np.ndarray, data: bytes, hdr: np.ndarray, htype: np.ndarray,
     moved to a type that has messages but no definition when its length chains
     them there (an FMT whose Type byte was hit).  Returns ``(fmts, n_bad)``.
     """
-    n = len(buf)
     order, starts = _type_groups(hdr, htype)
+    cand = _fmt_candidates(buf, hdr, htype, release, extra)
+    records, n_bad, capped, declared_types, types_at = _read_fmt_records(data, cand, release)
+    seen_order = _settle_records(records)
+    if capped:
+        warnings.append(f"more than {_MAX_FMT_BODIES} distinct FMT records; the rest were not examined")
+    score = _SpacingScore(hdr, order, starts)
+    counts = np.diff(starts)
+    fmts, loose, per_type, conflicts, notes_out = _pick_definitions(seen_order, score, counts)
+    _adopt_orphans(fmts, loose, per_type, score, counts, buf, types_at, declared_types, notes_out)
+    _report_fmt_repairs(notes_out, conflicts, warnings, fmt_notes)
+    return fmts, n_bad, cand
+
+
+def _plausible_fmt(buf: np.ndarray, pos: np.ndarray, release=None) -> np.ndarray:
+    """Mask of the positions ``pos`` whose body starts like an FMT's: a plausible first name or format character."""
+    return _FMT_FIRST[_take(buf, pos + 5, release)] | _FMT_CHAR_OK[_take(buf, pos + 9, release)]
+
+
+def _fmt_candidates(buf: np.ndarray, hdr: np.ndarray, htype: np.ndarray, release=None,
+                    extra: np.ndarray | None = None) -> np.ndarray:
+    """Sorted file offsets of every place an FMT record may start (see :func:`_fmt_table`)."""
+    n = len(buf)
     cand = hdr[htype == FMT_TYPE].astype(np.int64)
     # type byte 0x80 intact, exactly one sync byte damaged
     p80 = _find_byte_positions(buf, FMT_TYPE, 2, release)
@@ -523,22 +544,39 @@ def _fmt_table(buf: np.ndarray, data: bytes, hdr: np.ndarray, htype: np.ndarray,
     # cheap vectorised look at the body: first name char and first format char must be plausible
     cand = cand[cand + FMT_LEN <= n]
     if len(cand):
-        cand = cand[_FMT_FIRST[_take(buf, cand + 5, release)] | _FMT_CHAR_OK[_take(buf, cand + 9, release)]]
-    # neighbours of candidates whose type byte was hit
+        cand = cand[_plausible_fmt(buf, cand, release)]
     if len(cand) and len(cand) < 4 * _MAX_FMT_BODIES:
-        nb = np.union1d(cand - FMT_LEN, cand + FMT_LEN)
-        nb = nb[(nb >= 0) & (nb + FMT_LEN <= n)]
-        nb = nb[((_take(buf, nb, release) == 0xA3).astype(np.int8) + (_take(buf, nb + 1, release) == 0x95)
-                 + (_take(buf, nb + 2, release) == FMT_TYPE)) == 2]
-        if len(nb):
-            nb = nb[_FMT_FIRST[_take(buf, nb + 5, release)] | _FMT_CHAR_OK[_take(buf, nb + 9, release)]]
-        cand = np.union1d(cand, nb)
+        cand = np.union1d(cand, _fmt_neighbours(buf, cand, release))
+    return cand
+
+
+def _fmt_neighbours(buf: np.ndarray, cand: np.ndarray, release=None) -> np.ndarray:
+    """Offsets one FMT record before or after a candidate holding an FMT whose type byte alone was hit."""
+    n = len(buf)
+    nb = np.union1d(cand - FMT_LEN, cand + FMT_LEN)
+    nb = nb[(nb >= 0) & (nb + FMT_LEN <= n)]
+    nb = nb[((_take(buf, nb, release) == 0xA3).astype(np.int8) + (_take(buf, nb + 1, release) == 0x95)
+             + (_take(buf, nb + 2, release) == FMT_TYPE)) == 2]
+    if len(nb):
+        nb = nb[_plausible_fmt(buf, nb, release)]
+    return nb
+
+
+def _read_fmt_records(data: bytes, cand: np.ndarray, release=None):
+    """Read the body at every candidate offset with :func:`repair_fmt_body` (each distinct body once).
+
+    Returns ``(records, n_bad, capped, declared_types, types_at)``: ``records``
+    lists ``(position, definitions, header intact)`` of the bodies that gave a
+    definition, ``n_bad`` counts those that gave none, ``capped`` says that
+    more than ``_MAX_FMT_BODIES`` distinct bodies were met, ``declared_types``
+    holds the Type byte of every body that looks like a real FMT record (valid
+    or not) and ``types_at`` the Type byte at each position examined.
+    """
     by_body: dict[bytes, tuple[list[_Fmt], list[str]]] = {}
-    seen_order: list[tuple[int, _Fmt, bool, list[str]]] = []  # (position, definition, intact, notes)
     n_bad = 0
     capped = False
-    declared_types: set[int] = set()  # Type byte of every FMT record examined, valid or not
-    types_at: dict[int, int] = {}  # position -> Type byte of the records examined
+    declared_types: set[int] = set()
+    types_at: dict[int, int] = {}
     records = []
     done = 0  # the bodies before this offset have been read and their pages dropped
     for p in cand.tolist():
@@ -561,16 +599,28 @@ def _fmt_table(buf: np.ndarray, data: bytes, hdr: np.ndarray, htype: np.ndarray,
             n_bad += 1
             continue
         records.append((p, defs, data[p : p + 3] == b"\xa3\x95\x80"))
-    # one name, one type: records are settled from the most certain (intact) to the least (most repaired);
-    # a repair never gives a name that a more certain record already gave to another type, and among the
-    # repairs of a record only the closest survive - when they disagree on the name, none does
-    def certainty(rec):
-        d0 = rec[1][0]
-        return 0 if (d0.note is None and rec[2]) else 1 + (d0.dist if d0.dist is not None else 0)
+    return records, n_bad, capped, declared_types, types_at
 
+
+def _certainty(rec) -> int:
+    """0 for an intact record read as found, else 1 + how far its most likely repair is (smaller: more certain)."""
+    d0 = rec[1][0]
+    return 0 if (d0.note is None and rec[2]) else 1 + (d0.dist if d0.dist is not None else 0)
+
+
+def _settle_records(records: list) -> list[tuple[int, _Fmt, tuple[int, int], list[str]]]:
+    """Keep, per record, the readings that agree with the more certain records: one name, one type.
+
+    Records are settled from the most certain (intact) to the least (most
+    repaired): a repair never gives a name that a more certain record already
+    gave to another type, and among the repairs of a record only the closest
+    survive - when they disagree on the name, none does.  Returns, in file
+    order, ``(position, definition, (-rank, header intact), notes)`` for every
+    reading kept, rank 0 being the most likely reading of its record.
+    """
     taken: dict[str, int] = {}
     settled: dict[int, list[_Fmt]] = {}
-    for k in sorted(range(len(records)), key=lambda i: certainty(records[i])):
+    for k in sorted(range(len(records)), key=lambda i: _certainty(records[i])):
         p, defs, hdr_ok = records[k]
         rep = [d for d in defs if d.dist is not None and taken.get(d.name, d.type) == d.type]
         if rep:
@@ -582,27 +632,42 @@ def _fmt_table(buf: np.ndarray, data: bytes, hdr: np.ndarray, htype: np.ndarray,
         settled[k] = defs
         if defs:
             taken.setdefault(defs[0].name, defs[0].type)
+    seen_order = []
     for k, (p, _defs, hdr_ok) in enumerate(records):
-        for rank, d in enumerate(settled[k]):  # rank 0: the most likely reading of this record
+        for rank, d in enumerate(settled[k]):
             seen_order.append((p, d, (-rank, int(hdr_ok)), [d.note] if d.note else []))
-    if capped:
-        warnings.append(f"more than {_MAX_FMT_BODIES} distinct FMT records; the rest were not examined")
+    return seen_order
 
-    # per type, the candidate definitions and the spacing score of each
-    score_cache: dict[tuple[int, int], int] = {}
 
-    def score(t, length):
+class _SpacingScore:
+    """``score(t, length)``: :func:`_chain_count` of type ``t`` at ``length``, each pair counted once."""
+
+    def __init__(self, hdr: np.ndarray, order: np.ndarray, starts: np.ndarray):
+        self._hdr, self._order, self._starts = hdr, order, starts
+        self._cache: dict[tuple[int, int], int] = {}
+
+    def __call__(self, t: int, length: int) -> int:
         key = (t, length)
-        if key not in score_cache:
-            score_cache[key] = _chain_count(hdr, order, starts, t, length)
-        return score_cache[key]
+        if key not in self._cache:
+            self._cache[key] = _chain_count(self._hdr, self._order, self._starts, t, length)
+        return self._cache[key]
 
-    counts_all = np.diff(starts)
+
+def _pick_definitions(seen_order: list, score: _SpacingScore, counts: np.ndarray):
+    """Per type, the reading the spacing of the messages confirms best.
+
+    Returns ``(fmts, loose, per_type, conflicts, notes)``: the table (with the
+    FMT of FMT), the definitions no message confirms as ``(definition, notes,
+    position)`` (candidates for a type whose Type byte was hit; ``"unused"``
+    marks one of a type with fewer than 10 messages), every type's scored
+    options (best first), how many types had conflicting definitions, and the
+    repair notes of the definitions kept.
+    """
     per_type: dict[int, list] = {}
     for k, (p, d, intact, notes) in enumerate(seen_order):
         per_type.setdefault(d.type, []).append((score(d.type, d.length), intact, -k, d, notes))
     fmts: dict[int, _Fmt] = {FMT_TYPE: _FMT_OF_FMT}
-    loose: list[tuple[_Fmt, list[str]]] = []
+    loose: list[tuple[_Fmt, list[str], int]] = []
     conflicts = 0
     notes_out: list[str] = []
     for t, opts in per_type.items():
@@ -622,60 +687,87 @@ def _fmt_table(buf: np.ndarray, data: bytes, hdr: np.ndarray, htype: np.ndarray,
         if best[0] == 0:
             # no message of its type confirms it: its Type byte may be damaged (a definition of a type
             # with no messages at all is also normal; such a one only moves to a type whose own FMT
-            # record is nowhere in the file, see below)
-            loose.append((best[3], best[4] + ([] if counts_all[t] >= 10 else ["unused"]), seen_order[-best[2]][0]))
-    # orphan types: messages that chain among themselves but no definition; adopt a loose definition
-    counts = np.diff(starts)
+            # record is nowhere in the file, see _adopt_orphans)
+            loose.append((best[3], best[4] + ([] if counts[t] >= 10 else ["unused"]), seen_order[-best[2]][0]))
+    return fmts, loose, per_type, conflicts, notes_out
+
+
+def _type_evidence(buf: np.ndarray, types_at: dict[int, int], p: int, o: int, own: int) -> tuple[int, int, int]:
+    """How well the FMT record at ``p`` fits type ``o`` rather than its declared type ``own``.
+
+    Returns ``(follows, -distance, better)``: whether the message right after
+    the record is of type ``o`` (4.x writes an FMT just before the first
+    message of its type), minus how far ``o`` is from the types of the
+    records beside it in an FMT block, and whether either says ``o`` fits
+    better than ``own``.
+    """
+    n = len(buf)
+    nxt = p + FMT_LEN
+    follows = nxt + 3 <= n and buf[nxt] == 0xA3 and buf[nxt + 1] == 0x95 and buf[nxt + 2] == o
+    near = [types_at[q] for q in (p - FMT_LEN, p + FMT_LEN) if q in types_at]
+
+    def fit(t):
+        return min(abs(t - x) for x in near) if near else 999
+
+    return (int(follows), -fit(o), int(follows or fit(o) < fit(own)))
+
+
+def _orphan_match(o: int, loose: list, score: _SpacingScore, counts: np.ndarray, buf: np.ndarray,
+                  types_at: dict[int, int], declared_types: set[int]):
+    """The loose definition whose length chains the messages of type ``o``: ``(score, definition, notes)``, or None.
+
+    None too when two definitions of different names fit equally well.
+    """
+    ranked = []
+    for f, nts, pos in loose:
+        ev = _type_evidence(buf, types_at, pos, o, f.type) if pos >= 0 else (0, -999, 0)
+        if "unused" in nts and (o in declared_types or ev[2] == 0):
+            # a definition of a type without messages is normal; it moves only when the orphan's own
+            # record is nowhere and the record's place in the file says it belongs to the orphan
+            continue
+        sc = score(o, f.length)
+        # a real type has many messages that chain; stray headers made by flipped type bytes do not
+        if counts[o] >= 10 and sc >= 0.7 * counts[o]:
+            ranked.append((sc, ev, f, nts))
+    ranked.sort(key=lambda x: (x[0], x[1]), reverse=True)
+    if ranked and (len(ranked) == 1 or ranked[0][:2] != ranked[1][:2] or ranked[0][2].name == ranked[1][2].name):
+        return (ranked[0][0], ranked[0][2], ranked[0][3])
+    return None
+
+
+def _adopt_orphans(fmts: dict[int, _Fmt], loose: list, per_type: dict[int, list], score: _SpacingScore,
+                   counts: np.ndarray, buf: np.ndarray, types_at: dict[int, int], declared_types: set[int],
+                   notes_out: list[str]) -> None:
+    """Give orphan types (messages that chain, no definition or a poorly confirmed one) a loose definition.
+
+    ``fmts`` and ``notes_out`` are updated in place: an adopted definition
+    leaves its declared type for the orphan's, with a note saying so.
+    """
     used_names = {f.name for t, f in fmts.items() if not any(f is lf for lf, _, _ in loose)}
-
-    def evidence(p: int, o: int, own: int) -> int:
-        """How well the record at ``p`` fits type ``o``: (the message right after it is of type ``o`` - 4.x
-        writes an FMT just before the first message of its type; minus the distance of ``o`` to the types
-        of its neighbours in an FMT block; whether it fits ``o`` better than its own type ``own``)."""
-        nxt = p + FMT_LEN
-        follows = nxt + 3 <= n and buf[nxt] == 0xA3 and buf[nxt + 1] == 0x95 and buf[nxt + 2] == o
-        near = [types_at[q] for q in (p - FMT_LEN, p + FMT_LEN) if q in types_at]
-
-        def fit(t):
-            return min(abs(t - x) for x in near) if near else 999
-
-        return (int(follows), -fit(o), int(follows or fit(o) < fit(own)))
     best_score = {t: opts[0][0] for t, opts in per_type.items()}
     orphans = [t for t in np.flatnonzero(counts >= 10).tolist()
                if t not in fmts or (t != FMT_TYPE and best_score.get(t, 0) < 0.3 * counts[t])]
-    adopted = 0
     for o in orphans:
-        ranked = []
-        for f, nts, pos in loose:
-            ev = evidence(pos, o, f.type) if pos >= 0 else (0, -999, 0)
-            if "unused" in nts and (o in declared_types or ev[2] == 0):
-                # a definition of a type without messages is normal; it moves only when the orphan's own
-                # record is nowhere and the record's place in the file says it belongs to the orphan
-                continue
-            sc = score(o, f.length)
-            # a real type has many messages that chain; stray headers made by flipped type bytes do not
-            if counts[o] >= 10 and sc >= 0.7 * counts[o]:
-                ranked.append((sc, ev, f, nts))
-        ranked.sort(key=lambda x: (x[0], x[1]), reverse=True)
-        best = None
-        if ranked and (len(ranked) == 1 or ranked[0][:2] != ranked[1][:2] or ranked[0][2].name == ranked[1][2].name):
-            best = (ranked[0][0], ranked[0][2], ranked[0][3])
-        if best is not None and best[1].name not in used_names:
-            f = best[1]
-            old_t = f.type
-            if fmts.get(old_t) is f:
-                del fmts[old_t]
-            prev = fmts.get(o)
-            if prev is not None and not any(prev is lf for lf, _, _ in loose):
-                loose.append((prev, [], -1))
-            nf = _Fmt(o, f.name, f.length, f.format, f.columns, f.declared_length)
-            fmts[o] = nf
-            used_names.add(f.name)
-            loose = [(lf, x, q) for lf, x, q in loose if lf is not f]
-            adopted += 1
-            notes_out.extend(x for x in best[2] if x != "unused")
-            notes_out.append(f"FMT for {f.name} declares type {old_t} but its messages are type {o} "
-                             "(damaged Type byte; the spacing of the messages shows it)")
+        best = _orphan_match(o, loose, score, counts, buf, types_at, declared_types)
+        if best is None or best[1].name in used_names:
+            continue
+        f = best[1]
+        old_t = f.type
+        if fmts.get(old_t) is f:
+            del fmts[old_t]
+        prev = fmts.get(o)
+        if prev is not None and not any(prev is lf for lf, _, _ in loose):
+            loose.append((prev, [], -1))
+        fmts[o] = _Fmt(o, f.name, f.length, f.format, f.columns, f.declared_length)
+        used_names.add(f.name)
+        loose[:] = [(lf, x, q) for lf, x, q in loose if lf is not f]
+        notes_out.extend(x for x in best[2] if x != "unused")
+        notes_out.append(f"FMT for {f.name} declares type {old_t} but its messages are type {o} "
+                         "(damaged Type byte; the spacing of the messages shows it)")
+
+
+def _report_fmt_repairs(notes_out: list[str], conflicts: int, warnings: list[str], fmt_notes: list[str]) -> None:
+    """Warn of the FMT repairs (one summary line when there are more than three) and of conflicting definitions."""
     notes_out = list(dict.fromkeys(notes_out))
     if len(notes_out) > 3:
         repaired = sorted({w.split("FMT for ")[-1].split(" ")[0] for w in notes_out if "FMT for " in w})
@@ -688,7 +780,6 @@ def _fmt_table(buf: np.ndarray, data: bytes, hdr: np.ndarray, htype: np.ndarray,
     if conflicts:
         warnings.append(f"{conflicts} message type(s) with conflicting FMT definitions; kept the one the spacing "
                         "of the messages confirms")
-    return fmts, n_bad, cand
 
 
 def _walk(buf: np.ndarray, hdr: np.ndarray, htype: np.ndarray, lens: np.ndarray, n: int, release=None):
