@@ -802,14 +802,31 @@ def _walk(buf: np.ndarray, hdr: np.ndarray, htype: np.ndarray, lens: np.ndarray,
     npos = hdr[known].astype(it)
     ntyp = htype[known]
     del known
+    if len(npos) == 0:
+        return np.zeros(0, it), np.zeros(0, np.uint8), 0
+    chain = _Chain(buf, npos, ntyp, htype, lens, n, release)
+    del npos, ntyp  # the chain owns them now, and lets them go once the accepted ones are gathered
+    ranges, extra_p, extra_t = chain.follow()
+    return chain.accepted(ranges, extra_p, extra_t)
+
+
+_STEP = 1 << 20  # entries per chunk of the chain's whole-array passes (no int64 temporary of every header)
+
+
+def _chain_links(npos: np.ndarray, ntyp: np.ndarray, lens: np.ndarray, n: int):
+    """Where each header of a known type leads.
+
+    Returns ``(nend, j, succ_ok, at_end, adjacent)``: the end of each message,
+    the index of the first header at or after that end, whether that header
+    starts exactly at the end, whether the message ends the file (fewer than 3
+    bytes after it), and whether its successor is the very next header.
+    """
+    it = npos.dtype
     N = len(npos)
-    empty = np.zeros(0, it)
-    if N == 0:
-        return empty, np.zeros(0, np.uint8), 0
+    step = _STEP
     nend = npos + lens.astype(it)[ntyp]
     j = np.empty(N, it)
-    step = 1 << 20
-    for a in range(0, N, step):  # chunked: no int64 temporary of N entries
+    for a in range(0, N, step):
         j[a : a + step] = np.searchsorted(npos, nend[a : a + step])
     succ_ok = np.zeros(N, bool)
     for a in range(0, N, step):
@@ -820,11 +837,19 @@ def _walk(buf: np.ndarray, hdr: np.ndarray, htype: np.ndarray, lens: np.ndarray,
     adjacent = succ_ok.copy()
     for a in range(0, N, step):
         adjacent[a : a + step] &= j[a : a + step] == np.arange(a + 1, a + 1 + len(j[a : a + step]), dtype=it)
-    brk_idx = np.flatnonzero(~adjacent).astype(it)
-    # where a resynchronisation may resume: a header whose successor, and that one's successor, are valid
-    # (one valid successor happens by chance every few headers in header-like garbage; two rarely do)
-    # (a header of a type the log defines nowhere, yet uses often, counts as a valid successor)
-    common_undefined = (np.bincount(htype, minlength=256) >= 10) & (lens == 0)
+    return nend, j, succ_ok, at_end, adjacent
+
+
+def _resume_points(buf: np.ndarray, nend: np.ndarray, j: np.ndarray, succ_ok: np.ndarray, at_end: np.ndarray,
+                   common_undefined: np.ndarray, n: int, release=None) -> np.ndarray:
+    """Indices of the headers a resynchronisation may resume at: those whose successor, and its successor, are valid.
+
+    One valid successor happens by chance every few headers in header-like
+    garbage; two in a row rarely do.  A header of a type the log uses often
+    but defines nowhere (``common_undefined``) counts as a valid successor.
+    """
+    N = len(nend)
+    step = _STEP
     valid = succ_ok | at_end
     odd = np.flatnonzero(~succ_ok & ~at_end & (nend + 3 <= n))
     if len(odd):
@@ -842,43 +867,70 @@ def _walk(buf: np.ndarray, hdr: np.ndarray, htype: np.ndarray, lens: np.ndarray,
         strong[a : a + step] = (succ_ok[a : a + step] & valid[jj]) | at_end[a : a + step]
     if undef_next is not None:
         strong |= undef_next
-    starts_ok = np.flatnonzero(strong).astype(it)
-    del jj, valid, undef_next, strong, odd
-    # which type usually follows which (for guessing a damaged type byte)
+    return np.flatnonzero(strong).astype(nend.dtype)
+
+
+def _follow_counts(ntyp: np.ndarray, adjacent: np.ndarray) -> np.ndarray:
+    """``(256, 256)`` counts of type ``b`` right after type ``a`` in the intact chain (to guess a damaged type)."""
+    N = len(ntyp)
+    step = _STEP
     follow = np.zeros(65536, np.int64)
     for a in range(0, N - 1, step):  # chunked: bincount works on an intp copy of what it counts
         b = min(N - 1, a + step)
         follow += np.bincount((ntyp[a:b].astype(np.uint16) * 256 + ntyp[a + 1 : b + 1])[adjacent[a:b]],
                               minlength=65536)
-    follow = follow.reshape(256, 256)
-    # a type byte without definition that is common in the file (common_undefined) is an undefined type
-    # (its FMT lost), not damage: its messages are never re-typed as some other type
-    type_len = np.flatnonzero(lens > 0)
-    dist_lens = np.unique(lens[type_len])
-    # repairs are tried while they mostly succeed (a damaged log); in garbage they mostly fail, and after
-    # a first 500 attempts they stop, which bounds the time spent on header-like garbage
-    max_repairs = 1000 + N // 20
-    repairs = 0
-    attempts = 0
+    return follow.reshape(256, 256)
 
-    def node_at(p: int) -> int:
-        i = int(np.searchsorted(npos, p))
-        return i if i < N and npos[i] == p else -1
 
-    def undefined_at(p: int) -> bool:
-        """A header of a type the log uses often but defines nowhere starts at ``p``."""
-        return p + 3 <= n and buf[p] == 0xA3 and buf[p + 1] == 0x95 and bool(common_undefined[buf[p + 2]])
+class _Chain:
+    """The headers of known types of one log and the links between them, walked by :meth:`follow`.
 
-    def guess_type(p: int, prev_t: int):
-        """(type, next position) for a message at ``p`` whose type byte is doubtful."""
-        nxt = p + dist_lens
-        jj = np.minimum(np.searchsorted(npos, nxt), N - 1)
-        okl = dist_lens[npos[jj] == nxt]
+    ``npos``/``ntyp`` are the offsets and types of those headers (file order).
+    The per-header arrays are dropped by :meth:`accepted`, so that they are
+    gone before the accepted messages are gathered.
+    """
+
+    def __init__(self, buf: np.ndarray, npos: np.ndarray, ntyp: np.ndarray, htype: np.ndarray, lens: np.ndarray,
+                 n: int, release=None):
+        self.buf, self.npos, self.ntyp, self.lens, self.n = buf, npos, ntyp, lens, n
+        self.nend, self.j, self.succ_ok, self.at_end, self.adjacent = _chain_links(npos, ntyp, lens, n)
+        self.brk_idx = np.flatnonzero(~self.adjacent).astype(npos.dtype)
+        # a type byte without definition that is common in the file is an undefined type (its FMT lost), not
+        # damage: its messages are never re-typed as some other type
+        self.common_undefined = (np.bincount(htype, minlength=256) >= 10) & (lens == 0)
+        self.starts_ok = _resume_points(buf, self.nend, self.j, self.succ_ok, self.at_end, self.common_undefined,
+                                        n, release)
+        self.follow_counts = _follow_counts(ntyp, self.adjacent)  # which type usually follows which
+        self.type_len = np.flatnonzero(lens > 0)
+        self.dist_lens = np.unique(lens[self.type_len])
+
+    def node_at(self, p: int) -> int:
+        """Index of the header at offset ``p``, or -1."""
+        i = int(np.searchsorted(self.npos, p))
+        return i if i < len(self.npos) and self.npos[i] == p else -1
+
+    def resume(self, i: int) -> int:
+        """The first resumption point (see :func:`_resume_points`) at or after header ``i``; N when none."""
+        starts_ok = self.starts_ok
+        r = int(np.searchsorted(starts_ok, i))
+        return int(starts_ok[r]) if r < len(starts_ok) else len(self.npos)
+
+    def guess_type(self, p: int, prev_t: int):
+        """(type, next position) for a message at ``p`` whose type byte is doubtful, or None.
+
+        The type's length must be the one known length that leads to another
+        header; several types of that length are told apart by which most often
+        follows ``prev_t``.
+        """
+        npos, lens, type_len = self.npos, self.lens, self.type_len
+        nxt = p + self.dist_lens
+        jj = np.minimum(np.searchsorted(npos, nxt), len(npos) - 1)
+        okl = self.dist_lens[npos[jj] == nxt]
         if len(okl) != 1:
             return None
         cands = type_len[lens[type_len] == okl[0]]
         if len(cands) > 1:
-            f = follow[prev_t, cands]
+            f = self.follow_counts[prev_t, cands]
             if f.max() == 0 or (f == f.max()).sum() > 1:
                 return None
             t = int(cands[int(np.argmax(f))])
@@ -886,107 +938,148 @@ def _walk(buf: np.ndarray, hdr: np.ndarray, htype: np.ndarray, lens: np.ndarray,
             t = int(cands[0])
         return t, int(p + okl[0])
 
-    ranges: list[tuple[int, int]] = []
-    extra_p: list[int] = []
-    extra_t: list[int] = []
-    k = int(starts_ok[0]) if len(starts_ok) else N
-    while k < N:
-        m = int(brk_idx[np.searchsorted(brk_idx, k)])
-        if succ_ok[m]:
-            ranges.append((k, m))
-            k = int(j[m])
-            continue
-        e = int(nend[m])
-        if e > n:  # the last message is cut
-            if m > k:
-                ranges.append((k, m - 1))
-            break
-        if at_end[m]:
-            ranges.append((k, m))
-            break
-        fixed = None
-        hdr_at_e = e + 3 <= n and buf[e] == 0xA3 and buf[e + 1] == 0x95
-        if hdr_at_e and common_undefined[buf[e + 2]]:
-            # followed by a message of a type the log does not define: keep this one, skip the undefined ones
-            ranges.append((k, m))
-            i = int(np.searchsorted(starts_ok, m + 1))
-            k = int(starts_ok[i]) if i < len(starts_ok) else N
-            continue
-        if repairs < max_repairs and e + 3 <= n and (attempts < 500 or repairs >= 0.5 * attempts):
-            attempts += 1
-            prev_t = int(ntyp[m])
-            t = int(buf[e + 2])
-            sync = int(buf[e] == 0xA3) + int(buf[e + 1] == 0x95)
-            chain = []  # damaged messages recovered one after another
-            pos, pt = e, prev_t
-            for _ in range(4):
-                if pos + 3 > n:
-                    break
-                t = int(buf[pos + 2])
-                sync = int(buf[pos] == 0xA3) + int(buf[pos + 1] == 0x95)
-                got = None
-                if lens[t] > 0 and sync < 2:
-                    nx = pos + int(lens[t])
-                    if nx <= n and (n - nx < 3 or node_at(nx) >= 0):
-                        got = (t, nx)
-                if got is None and sync >= 1 and not common_undefined[t]:
-                    got = guess_type(pos, pt)
-                if got is None:
-                    break
-                chain.append((pos, got[0]))
-                pos, pt = got[1], got[0]
-                if n - pos < 3 or node_at(pos) >= 0:
-                    fixed = pos
-                    break
-            if fixed is not None:
-                repairs += len(chain)
-                ranges.append((k, m))
-                for cp, ct in chain:
-                    extra_p.append(cp)
-                    extra_t.append(ct)
-            elif m > 0 and repairs < max_repairs and (attempts < 500 or repairs >= 0.5 * attempts):
-                # the message itself may carry a damaged type byte
-                got = guess_type(int(npos[m]), int(ntyp[m - 1]) if m > k else prev_t)
-                if got is not None and got[0] != int(ntyp[m]):
-                    repairs += 1
-                    if m > k:
-                        ranges.append((k, m - 1))
-                    extra_p.append(int(npos[m]))
-                    extra_t.append(got[0])
-                    fixed = got[1]
-        if fixed is not None:
-            if n - fixed < 3:
+    def repair_after(self, e: int, prev_t: int):
+        """Recover up to four damaged messages from ``e`` on, one after another.
+
+        Returns ``(chain, fixed)``: ``chain`` lists ``(offset, type)`` of the
+        messages recovered, ``fixed`` is where the intact chain (or the file's
+        end) is reached again, None when it is not.
+        """
+        buf, lens, n = self.buf, self.lens, self.n
+        chain = []
+        pos, pt = e, prev_t
+        for _ in range(4):
+            if pos + 3 > n:
                 break
-            k = node_at(fixed)
-            if k < 0:  # an undefined type follows: resume at the next start after it
-                i = int(np.searchsorted(starts_ok, int(np.searchsorted(npos, fixed))))
-                k = int(starts_ok[i]) if i < len(starts_ok) else N
-            continue
-        if hdr_at_e:
-            ranges.append((k, m))  # the next header is intact but of no defined type: this message is whole
-        elif m > k:
-            ranges.append((k, m - 1))
-        i = int(np.searchsorted(starts_ok, m + 1))
-        k = int(starts_ok[i]) if i < len(starts_ok) else N
-    accepted = np.zeros(N + 1, dtype=np.int32)
-    if ranges:
-        r = np.array(ranges, dtype=np.int64)
-        np.add.at(accepted, r[:, 0], 1)
-        np.add.at(accepted, r[:, 1] + 1, -1)
-    np.cumsum(accepted, out=accepted)  # in place: no int64 array of every header
-    acc = accepted[:-1] > 0
-    del accepted, nend, j, succ_ok, at_end, adjacent, brk_idx, starts_ok
-    apos = npos[acc]
-    atyp = ntyp[acc]
-    del npos, ntyp, acc
-    if extra_p:
-        apos = np.concatenate([apos, np.asarray(extra_p, apos.dtype)])
-        atyp = np.concatenate([atyp, np.asarray(extra_t, np.uint8)])
-        o = np.argsort(apos, kind="stable")
-        apos, atyp = apos[o], atyp[o]
-        keep = np.concatenate([[True], apos[1:] != apos[:-1]])
-        apos, atyp = apos[keep], atyp[keep]
-    return apos, atyp, len(extra_p)
+            t = int(buf[pos + 2])
+            sync = int(buf[pos] == 0xA3) + int(buf[pos + 1] == 0x95)
+            got = None
+            if lens[t] > 0 and sync < 2:
+                nx = pos + int(lens[t])
+                if nx <= n and (n - nx < 3 or self.node_at(nx) >= 0):
+                    got = (t, nx)
+            if got is None and sync >= 1 and not self.common_undefined[t]:
+                got = self.guess_type(pos, pt)
+            if got is None:
+                break
+            chain.append((pos, got[0]))
+            pos, pt = got[1], got[0]
+            if n - pos < 3 or self.node_at(pos) >= 0:
+                return chain, pos
+        return chain, None
+
+    def repair(self, k: int, m: int, e: int, may_retype: bool, ranges: list, extra_p: list, extra_t: list):
+        """Try to repair the break after message ``m`` (run from ``k``; the message ends at ``e``).
+
+        First the messages from ``e`` on (:meth:`repair_after`), else, when
+        ``may_retype``, message ``m`` itself with another type.  The accepted run
+        goes to ``ranges`` and the repaired messages to ``extra_p``/``extra_t``.
+        Returns ``(fixed, repaired)``: where the chain goes on (None: no repair)
+        and how many messages were repaired.
+        """
+        npos, ntyp = self.npos, self.ntyp
+        prev_t = int(ntyp[m])
+        chain, fixed = self.repair_after(e, prev_t)
+        if fixed is not None:
+            ranges.append((k, m))
+            for cp, ct in chain:
+                extra_p.append(cp)
+                extra_t.append(ct)
+            return fixed, len(chain)
+        if may_retype:  # the message itself may carry a damaged type byte
+            got = self.guess_type(int(npos[m]), int(ntyp[m - 1]) if m > k else prev_t)
+            if got is not None and got[0] != int(ntyp[m]):
+                if m > k:
+                    ranges.append((k, m - 1))
+                extra_p.append(int(npos[m]))
+                extra_t.append(got[0])
+                return got[1], 1
+        return None, 0
+
+    def follow(self):
+        """Walk the chain from the first resumption point; returns ``(ranges, extra_p, extra_t)``.
+
+        ``ranges`` are the runs ``(first, last)`` of accepted headers (indices,
+        inclusive); ``extra_p``/``extra_t`` the offsets and types of the
+        messages recovered by repairs.
+        """
+        buf, n, npos = self.buf, self.n, self.npos
+        nend, j, succ_ok, at_end, brk_idx = self.nend, self.j, self.succ_ok, self.at_end, self.brk_idx
+        common_undefined = self.common_undefined
+        N = len(npos)
+        # repairs are tried while they mostly succeed (a damaged log); in garbage they mostly fail, and after
+        # a first 500 attempts they stop, which bounds the time spent on header-like garbage
+        max_repairs = 1000 + N // 20
+        repairs = 0
+        attempts = 0
+        ranges: list[tuple[int, int]] = []
+        extra_p: list[int] = []
+        extra_t: list[int] = []
+        k = int(self.starts_ok[0]) if len(self.starts_ok) else N
+        while k < N:
+            m = int(brk_idx[np.searchsorted(brk_idx, k)])
+            if succ_ok[m]:
+                ranges.append((k, m))
+                k = int(j[m])
+                continue
+            e = int(nend[m])
+            if e > n:  # the last message is cut
+                if m > k:
+                    ranges.append((k, m - 1))
+                break
+            if at_end[m]:
+                ranges.append((k, m))
+                break
+            hdr_at_e = e + 3 <= n and buf[e] == 0xA3 and buf[e + 1] == 0x95
+            if hdr_at_e and common_undefined[buf[e + 2]]:
+                # followed by a message of a type the log does not define: keep this one, skip the undefined ones
+                ranges.append((k, m))
+                k = self.resume(m + 1)
+                continue
+            if repairs < max_repairs and e + 3 <= n and (attempts < 500 or repairs >= 0.5 * attempts):
+                attempts += 1
+                may_retype = m > 0 and repairs < max_repairs and (attempts < 500 or repairs >= 0.5 * attempts)
+                fixed, done = self.repair(k, m, e, may_retype, ranges, extra_p, extra_t)
+                repairs += done
+                if fixed is not None:
+                    if n - fixed < 3:
+                        break
+                    k = self.node_at(fixed)
+                    if k < 0:  # an undefined type follows: resume at the next start after it
+                        k = self.resume(int(np.searchsorted(npos, fixed)))
+                    continue
+            if hdr_at_e:
+                ranges.append((k, m))  # the next header is intact but of no defined type: this message is whole
+            elif m > k:
+                ranges.append((k, m - 1))
+            k = self.resume(m + 1)
+        return ranges, extra_p, extra_t
+
+    def accepted(self, ranges: list, extra_p: list, extra_t: list):
+        """``(positions, types, n_repaired)`` of the accepted messages; drops the chain's arrays first."""
+        N = len(self.npos)
+        accepted = np.zeros(N + 1, dtype=np.int32)
+        if ranges:
+            r = np.array(ranges, dtype=np.int64)
+            np.add.at(accepted, r[:, 0], 1)
+            np.add.at(accepted, r[:, 1] + 1, -1)
+        np.cumsum(accepted, out=accepted)  # in place: no int64 array of every header
+        acc = accepted[:-1] > 0
+        del accepted
+        self.nend = self.j = self.succ_ok = self.at_end = self.adjacent = self.brk_idx = self.starts_ok = None
+        npos, ntyp = self.npos, self.ntyp
+        self.npos = self.ntyp = None
+        apos = npos[acc]
+        atyp = ntyp[acc]
+        del npos, ntyp, acc
+        if extra_p:
+            apos = np.concatenate([apos, np.asarray(extra_p, apos.dtype)])
+            atyp = np.concatenate([atyp, np.asarray(extra_t, np.uint8)])
+            o = np.argsort(apos, kind="stable")
+            apos, atyp = apos[o], atyp[o]
+            keep = np.concatenate([[True], apos[1:] != apos[:-1]])
+            apos, atyp = apos[keep], atyp[keep]
+        return apos, atyp, len(extra_p)
 
 
 class _Release:
