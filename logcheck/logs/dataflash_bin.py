@@ -1266,11 +1266,37 @@ class _LazyTables(Mapping):
 def read_dataflash_bin(path: Path, data: bytes) -> RawLog:
     """Decode a DataFlash binary log held in ``data`` (see the module docstring)."""
     raw = RawLog(path=Path(path), format="dataflash-bin")
-    warnings = raw.warnings
     release = _Release(data)
     buf = np.frombuffer(data, dtype=np.uint8)
-    n = len(buf)
+    hdr, htype = _headers(buf, release)
+    fmts, lens, apos, atyp, n_bad_fmt = _messages(raw, buf, data, hdr, htype, release)
+    del htype
+    _account_bytes(raw, data, hdr, apos, atyp, lens, n_bad_fmt)
+    # every column but the time columns is decoded when its table is first used
+    per_type, glob_t = _time_columns(buf, apos, atyp, fmts, release)
+    glob_t, clock, own_time = _clean_times(raw, per_type, fmts, glob_t)
+    filled, n_lead = fill_forward(glob_t)
+    del glob_t
+    filled, jumps = _monotonic_times(raw, filled, n_lead, clock)
+    tables = _LazyTables(buf, release)
+    times, types_of = _add_types(raw, tables, per_type, fmts)
+    offsets = _set_table_times(tables, times, types_of, per_type, fmts, filled, jumps, own_time)
+    fin = filled[np.isfinite(filled)]
+    start_end = (float(fin.min()), float(fin.max())) if len(fin) else (None, None)
+    del per_type, filled, times, fin
+    raw.tables = tables
+    raw.meta["offsets"] = offsets  # file offset of every accepted message, per type
+    raw.meta["formats"] = {f.name: {"type": t, "length": f.length, "format": f.format, "columns": f.columns}
+                           for t, f in sorted(fmts.items())}
+    raw.meta["clock"] = clock
+    raw.meta["start_s"], raw.meta["end_s"] = start_end
+    release()
+    return raw
 
+
+def _headers(buf: np.ndarray, release) -> tuple[np.ndarray, np.ndarray]:
+    """Offsets of the headers with a type byte inside the file, and that type byte of each."""
+    n = len(buf)
     hdr = _find_headers(buf, release)
     hdr = hdr[hdr + 2 < n]
     htype = np.empty(len(hdr), np.uint8)
@@ -1278,58 +1304,64 @@ def read_dataflash_bin(path: Path, data: bytes) -> RawLog:
     for a in range(0, len(hdr), step):
         htype[a : a + step] = buf[hdr[a : a + step].astype(np.int64) + 2]
         release(int(hdr[a]), int(hdr[min(a + step, len(hdr)) - 1]))
+    return hdr, htype
 
-    # -- FMT table, cross-checked against the spacing of the messages ----
+
+def _lengths(fmts: dict[int, _Fmt]) -> np.ndarray:
+    """Message length per type byte (0: no definition)."""
+    lens = np.zeros(256, dtype=np.int64)
+    for t, f in fmts.items():
+        lens[t] = f.length
+    return lens
+
+
+def _messages(raw: RawLog, buf: np.ndarray, data: bytes, hdr: np.ndarray, htype: np.ndarray, release):
+    """The FMT table and the accepted messages: ``(fmts, lens, positions, types, n_bad_fmt)``.
+
+    The FMT table is cross-checked against the spacing of the messages, then
+    the chain is walked.  An FMT record outside the FMT block (4.x writes one
+    before the first message of its type) whose header was damaged is found
+    only by the walk: the table is then read again with it, and the chain
+    walked again.  The warnings and ``meta["fmt_repairs"]``,
+    ``meta["headers_repaired"]`` go to ``raw``; ``n_bad_fmt`` counts the FMT
+    candidates that gave no definition.
+    """
+    warnings = raw.warnings
+    n = len(buf)
     fmt_notes: list[str] = []
     n_warn = len(warnings)
     fmts, n_bad_fmt, examined = _fmt_table(buf, data, hdr, htype, warnings, fmt_notes, release)
     release()
-    lens = np.zeros(256, dtype=np.int64)
-    for t, f in fmts.items():
-        lens[t] = f.length
-
-    # -- chain of accepted messages, with repairs of damaged headers ------
+    lens = _lengths(fmts)
     apos, atyp, n_repaired = _walk(buf, hdr, htype, lens, n, release)
     release()
-    # an FMT record outside the FMT block (4.x writes one before the first message of its type) whose
-    # header was damaged is only found by the walk: read the table again with it, and walk again
     found = np.setdiff1d(apos[atyp == FMT_TYPE].astype(np.int64), examined)
     if len(found) and len(found) <= 4096:
         del warnings[n_warn:]
         fmts, n_bad_fmt, examined = _fmt_table(buf, data, hdr, htype, warnings, fmt_notes, release, extra=found)
-        lens = np.zeros(256, dtype=np.int64)
-        for t, f in fmts.items():
-            lens[t] = f.length
+        lens = _lengths(fmts)
         apos, atyp, n_repaired = _walk(buf, hdr, htype, lens, n, release)
         release()
     del examined
     if fmt_notes:
         raw.meta["fmt_repairs"] = fmt_notes
-    del htype
     if n_repaired:
         warnings.append(f"{n_repaired} message(s) with a damaged header recovered (sync or type byte repaired "
                         "from the spacing of the messages)")
-    aend = apos + lens.astype(apos.dtype)[atyp]
     raw.meta["headers_repaired"] = n_repaired
+    return fmts, lens, apos, atyp, n_bad_fmt
 
-    # -- skipped bytes -----------------------------------------------------
-    if len(apos):
-        gap_starts = np.concatenate([[0], aend[:-1]]).astype(apos.dtype)
-        tail = data[int(aend[-1]):]
-        del aend
-        gap_len = apos - gap_starts
-        gi = np.flatnonzero(gap_len > 0)
-        gap_starts, gap_len = gap_starts[gi], gap_len[gi]
-        gi = np.arange(len(gi))
-    else:
-        gap_starts = np.zeros(0, np.int64)
-        gap_len = np.zeros(0, np.int64)
-        gi = np.zeros(0, np.int64)
-        tail = data
-    skipped = int(gap_len[gi].sum()) if len(gi) else 0
-    places = len(gi)
+
+def _account_bytes(raw: RawLog, data: bytes, hdr: np.ndarray, apos: np.ndarray, atyp: np.ndarray,
+                   lens: np.ndarray, n_bad_fmt: int) -> None:
+    """Warn of the bytes no accepted message covers and of a cut last message; the counts go to ``raw.meta``."""
+    n = len(data)
+    warnings = raw.warnings
+    gap_starts, gap_len, tail = _gaps(data, apos, atyp, lens)
+    skipped = int(gap_len.sum()) if len(gap_len) else 0
+    places = len(gap_len)
     lost = 0
-    if len(gi):
+    if len(gap_len):
         lo = np.searchsorted(hdr, gap_starts)
         hi = np.searchsorted(hdr, gap_starts + gap_len)
         lost = int(np.maximum(1, hi - lo).sum())
@@ -1350,7 +1382,25 @@ def read_dataflash_bin(path: Path, data: bytes) -> RawLog:
     raw.meta.update(bytes_total=n, bytes_skipped=skipped, skip_places=places, messages_lost_estimate=lost,
                     trailing_bytes=tail_len, bad_fmt_candidates=n_bad_fmt)
 
-    # -- time columns (every other column is decoded when its table is first used) --
+
+def _gaps(data: bytes, apos: np.ndarray, atyp: np.ndarray, lens: np.ndarray):
+    """``(starts, lengths, tail)``: the stretches before and between accepted messages, and the bytes after the last."""
+    if not len(apos):
+        return np.zeros(0, np.int64), np.zeros(0, np.int64), data
+    aend = apos + lens.astype(apos.dtype)[atyp]
+    gap_starts = np.concatenate([[0], aend[:-1]]).astype(apos.dtype)
+    tail = data[int(aend[-1]):]
+    del aend
+    gap_len = apos - gap_starts
+    gi = np.flatnonzero(gap_len > 0)
+    return gap_starts[gi], gap_len[gi], tail
+
+
+def _time_columns(buf: np.ndarray, apos: np.ndarray, atyp: np.ndarray, fmts: dict[int, _Fmt], release):
+    """Per type present, ``(indices into apos, its columns, column names)``, and every message's own time.
+
+    The time is NaN for the messages of a type without a time field.
+    """
     present = np.flatnonzero(np.bincount(atyp, minlength=256))
     order = np.argsort(atyp, kind="stable").astype(apos.dtype)
     counts_by_type = np.bincount(atyp, minlength=256)
@@ -1368,10 +1418,19 @@ def read_dataflash_bin(path: Path, data: bytes) -> RawLog:
             tab.forget(tf[0])
         per_type[t] = (idx, tab, cols)
     del order
+    return per_type, glob_t
 
-    # -- time base --------------------------------------------------------------
+
+def _clean_times(raw: RawLog, per_type: dict, fmts: dict[int, _Fmt], glob_t: np.ndarray):
+    """Choose the clock and blank corrupt timestamps; returns ``(glob_t, clock, own_time)``.
+
+    ``own_time`` holds the types that may keep their own timestamps: every
+    message of the type has one and none was dropped (whether they also never
+    step back is checked when the tables are made).
+    """
+    warnings = raw.warnings
     clock = "boot"
-    if len(apos) and np.isnan(glob_t).all():
+    if len(glob_t) and np.isnan(glob_t).all():
         clock = _fallback_clock(per_type, fmts, glob_t, warnings)
     n_out = 0
     if clock in ("boot", "gps"):
@@ -1385,27 +1444,33 @@ def read_dataflash_bin(path: Path, data: bytes) -> RawLog:
         warnings.append(f"{n_out} corrupt timestamp(s) dropped (off the time base of their neighbours and of their "
                         "message type); those messages take the nearest earlier time")
         raw.meta["timestamps_dropped"] = n_out
-    # a type keeps its own timestamps (shifted at reboots) when none of its messages lacks one or had it
-    # dropped, and they never step back (checked below)
     own_time = set()
     if clock == "boot":
         for t, (idx, _table, _cols) in per_type.items():
             if time_field(fmts[t].name, _cols) is not None and not np.isnan(glob_t[idx]).any():
                 own_time.add(t)
-    filled, n_lead = fill_forward(glob_t)
-    del glob_t
+    return glob_t, clock, own_time
+
+
+def _monotonic_times(raw: RawLog, filled: np.ndarray, n_lead: int, clock: str):
+    """Shift the segments after each backward jump of the filled times forward; returns ``(times, jumps)``."""
     if n_lead and clock == "boot" and n_lead < len(filled):
         raw.meta["messages_before_first_timestamp"] = n_lead
     filled, jumps = make_monotonic(filled, copy=False)
     if jumps:
-        warnings.append(f"time went back {len(jumps)} time(s) (autopilot reboot or joined logs); "
-                        "later segments shifted forward to keep time monotonic")
+        raw.warnings.append(f"time went back {len(jumps)} time(s) (autopilot reboot or joined logs); "
+                            "later segments shifted forward to keep time monotonic")
         raw.meta["time_jumps"] = [{"message_index": i, "shift_s": s} for i, s in jumps]
+    return filled, jumps
 
-    # -- tables keyed by name ----------------------------------------------------
+
+def _add_types(raw: RawLog, tables: _LazyTables, per_type: dict, fmts: dict[int, _Fmt]):
+    """Add every type to ``tables`` under its name (``NAME#type`` when two types of one name differ in columns).
+
+    Counts and units go to ``raw``.  Returns ``(times, types_of)``: per table
+    name, the index arrays (into the accepted messages) and the types added.
+    """
     units_fmtu = _fmtu_units(per_type, fmts)
-    tables = _LazyTables(buf, release)
-    offsets: dict[str, np.ndarray] = {}
     times: dict[str, list[np.ndarray]] = {}
     types_of: dict[str, list[int]] = {}
     for t, (idx, tab, cols) in per_type.items():
@@ -1420,13 +1485,25 @@ def read_dataflash_bin(path: Path, data: bytes) -> RawLog:
         if name not in raw.units:
             raw.units[name] = units_fmtu.get(t) or {c: old_unit(f.name, c) for c in cols}
             raw.units[name]["time_s"] = "s"
+    return times, types_of
+
+
+def _set_table_times(tables: _LazyTables, times: dict, types_of: dict, per_type: dict, fmts: dict[int, _Fmt],
+                     filled: np.ndarray, jumps: list, own_time: set) -> dict[str, np.ndarray]:
+    """Give every table its ``time_s``; returns the file offsets of each table's messages.
+
+    A table of one type that keeps its own timestamps (see :func:`_clean_times`)
+    and never steps back gets them recomputed on request, each reboot segment
+    shifted as :func:`~logcheck.logs.timebase.make_monotonic` shifted it; any
+    other gets the filled times, made non-decreasing.
+    """
+    offsets: dict[str, np.ndarray] = {}
     for name, parts in times.items():
         idx = parts[0] if len(parts) == 1 else np.sort(np.concatenate(parts))  # file order
         tt = filled[idx]
         t0 = types_of[name][0]
         if (len(jumps) <= 1000 and len(parts) == 1 and t0 in own_time
                 and (len(tt) < 2 or bool((tt[1:] >= tt[:-1]).all()))):
-            # recomputed when asked for: the type's own timestamps, each reboot segment shifted as above
             rows = np.searchsorted(idx, [i for i, _s in jumps]).tolist()
             segs = [(r, sh) for r, (_i, sh) in zip(rows, jumps)]
             tables.set_time(name, time_field(fmts[t0].name, per_type[t0][2]) + (segs,))
@@ -1434,17 +1511,7 @@ def read_dataflash_bin(path: Path, data: bytes) -> RawLog:
             tables.set_time(name, np.maximum.accumulate(tt, out=tt) if len(tt) else tt)
         del tt
         offsets[name] = tables.positions(name)
-    fin = filled[np.isfinite(filled)]
-    start_end = (float(fin.min()), float(fin.max())) if len(fin) else (None, None)
-    del per_type, filled, times, fin
-    raw.tables = tables
-    raw.meta["offsets"] = offsets  # file offset of every accepted message, per type
-    raw.meta["formats"] = {f.name: {"type": t, "length": f.length, "format": f.format, "columns": f.columns}
-                           for t, f in sorted(fmts.items())}
-    raw.meta["clock"] = clock
-    raw.meta["start_s"], raw.meta["end_s"] = start_end
-    release()
-    return raw
+    return offsets
 
 
 class _TypeColumns:
