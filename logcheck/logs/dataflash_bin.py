@@ -1005,7 +1005,7 @@ class _Chain:
         """
         buf, n, npos = self.buf, self.n, self.npos
         nend, j, succ_ok, at_end, brk_idx = self.nend, self.j, self.succ_ok, self.at_end, self.brk_idx
-        common_undefined = self.common_undefined
+        common_undefined, starts_ok = self.common_undefined, self.starts_ok
         N = len(npos)
         # repairs are tried while they mostly succeed (a damaged log); in garbage they mostly fail, and after
         # a first 500 attempts they stop, which bounds the time spent on header-like garbage
@@ -1015,7 +1015,7 @@ class _Chain:
         ranges: list[tuple[int, int]] = []
         extra_p: list[int] = []
         extra_t: list[int] = []
-        k = int(self.starts_ok[0]) if len(self.starts_ok) else N
+        k = int(starts_ok[0]) if len(starts_ok) else N
         while k < N:
             m = int(brk_idx[np.searchsorted(brk_idx, k)])
             if succ_ok[m]:
@@ -1034,7 +1034,8 @@ class _Chain:
             if hdr_at_e and common_undefined[buf[e + 2]]:
                 # followed by a message of a type the log does not define: keep this one, skip the undefined ones
                 ranges.append((k, m))
-                k = self.resume(m + 1)
+                i = int(np.searchsorted(starts_ok, m + 1))  # the next resumption point (inline: taken per break)
+                k = int(starts_ok[i]) if i < len(starts_ok) else N
                 continue
             if repairs < max_repairs and e + 3 <= n and (attempts < 500 or repairs >= 0.5 * attempts):
                 attempts += 1
@@ -1052,7 +1053,8 @@ class _Chain:
                 ranges.append((k, m))  # the next header is intact but of no defined type: this message is whole
             elif m > k:
                 ranges.append((k, m - 1))
-            k = self.resume(m + 1)
+            i = int(np.searchsorted(starts_ok, m + 1))
+            k = int(starts_ok[i]) if i < len(starts_ok) else N
         return ranges, extra_p, extra_t
 
     def accepted(self, ranges: list, extra_p: list, extra_t: list):
