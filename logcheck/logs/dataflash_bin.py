@@ -192,40 +192,77 @@ def repair_fmt_body(body: bytes) -> tuple[list[_Fmt], list[str]]:
     if name_ok and fmt_ok and cols is not None and known is not None and (fmt_s, cols) in known:
         f = _make_fmt(mtype, name, fmt_s, cols, declared)
         return [f] + _alt_lengths(f, declared), []
+    # a record that is valid as found may be a layout this table does not know: repair it only when it is
+    # within 3 characters of a known one; a record that is not valid as found may be further off
+    limit = 3 if (name_ok and fmt_ok and cols is not None) else 8
+    options = _layout_options(name_b, name, name_ok, fmt_s, cols_text, limit)
+    out = _known_layout_repairs(options, mtype, name, fmt_s, cols_text, declared)
+    if name_ok and fmt_ok:
+        out.extend(_as_found(mtype, name, fmt_s, cols, cols_b, declared))
+    if not out:
+        return [], ["not a valid FMT and no known layout matches"]
+    return out, []
 
-    def dist(f, c):
-        return _hamming(f, fmt_s) + min(_hamming(c, cols_text), 9)
 
-    # names this record may really have: as found, cut at its first invalid character, one character off
+def _name_readings(name_b: bytes, name: str, name_ok: bool) -> tuple[str, set[str]]:
+    """Shorter names a damaged FMT name may stand for.
+
+    Returns ``(cut, prefixes)``: ``cut`` is the name up to its first character
+    that cannot be in a name; ``prefixes`` are the proper prefixes of a valid
+    name, since a flipped NUL terminator reads as one more character
+    (``"IMU\\0"`` -> ``"IMUL"``).
+    """
     cut = ""
     for ch in name_b:
         if ch not in _NAME_CHARS:
             break
         cut += chr(ch)
-    # a name's NUL terminator hit by a flip reads as one more character ("IMU\0" -> "IMUL")
     prefixes = {name[:k] for k in range(1, len(name))} if name_ok else set()
-    # a record that is valid as found may be a layout this table does not know: repair it only when it is
-    # within 3 characters of a known one; a record that is not valid as found may be further off
-    limit = 3 if (name_ok and fmt_ok and cols is not None) else 8
-    options = []  # (distance + name penalty, name penalty, name, format, columns)
+    return cut, prefixes
+
+
+def _name_penalty(cand: str, name: str, name_b: bytes, name_ok: bool, cut: str, prefixes: set[str]) -> int | None:
+    """How far the known name ``cand`` is from the damaged name: 0 (same), 1, 2, or None (not a reading of it)."""
+    if cand == name and name_ok:
+        return 0
+    if (cand == cut and cut != name) or cand in prefixes:
+        return 1
+    if len(cand) == len(name) and _hamming(cand, name) == 1:
+        # one flipped character.  When it is the last of a full 4-character name and unprintable, it is as
+        # likely a flipped terminator as a flipped character ("GPS\x04": GPS or GPS2), so both readings get
+        # the same penalty and _fmt_table's settling step names the record only when a more certain record
+        # already holds one of the two names
+        return 1 if (len(name_b) == 4 and name_b[3] not in _NAME_CHARS and cand[:3] == cut) else 2
+    return None
+
+
+def _layout_options(name_b: bytes, name: str, name_ok: bool, fmt_s: str, cols_text: str, limit: int) -> list[tuple]:
+    """Known layouts this record may be a damaged copy of, closest first.
+
+    Each option is ``(distance + name penalty, name penalty, name, format,
+    columns)``; the distance counts the format characters that differ plus
+    the column characters that differ (at most 9), and only options within
+    ``limit`` are kept.
+    """
+    from .formats import KNOWN_LAYOUTS
+
+    cut, prefixes = _name_readings(name_b, name, name_ok)
+    options = []
     for cand, layouts in KNOWN_LAYOUTS.items():
-        if cand == name and name_ok:
-            pen = 0
-        elif (cand == cut and cut != name) or cand in prefixes:
-            pen = 1
-        elif len(cand) == len(name) and _hamming(cand, name) == 1:
-            # one flipped character.  When it is the last of a full 4-character name and unprintable,
-            # it is as likely a flipped terminator as a flipped character ("GPS\x04": GPS or GPS2), so
-            # both readings get the same penalty and the settling step below names the record only
-            # when a more certain record already holds one of the two names
-            pen = 1 if (len(name_b) == 4 and name_b[3] not in _NAME_CHARS and cand[:3] == cut) else 2
-        else:
+        pen = _name_penalty(cand, name, name_b, name_ok, cut, prefixes)
+        if pen is None:
             continue
         for f, c in layouts:
-            d = dist(f, c)
+            d = _hamming(f, fmt_s) + min(_hamming(c, cols_text), 9)
             if d <= limit:
                 options.append((d + pen, pen, cand, f, c))
     options.sort(key=lambda x: (x[0], x[1]))
+    return options
+
+
+def _known_layout_repairs(options: list[tuple], mtype: int, name: str, fmt_s: str, cols_text: str,
+                          declared: int) -> list[_Fmt]:
+    """Definitions for the first eight distinct ``options`` (see :func:`_layout_options`), each noting its repair."""
     out: list[_Fmt] = []
     seen_opts = set()
     for d_tot, _pen, nm, f, c in options:
@@ -244,16 +281,16 @@ def repair_fmt_body(body: bytes) -> tuple[list[_Fmt], list[str]]:
                    f"({', '.join(what)})")
         fx.dist = d_tot
         out.append(fx)
-    if name_ok and fmt_ok:
-        cols_s = cols if cols is not None else "".join(chr(c) if c in _COL_CHARS else "_" for c in cols_b)
-        f = _make_fmt(mtype, name, fmt_s, cols_s, declared)
-        if cols is None:
-            f.note = f"FMT for {name} (type {mtype}): unprintable column names replaced by '_'"
-        out.append(f)
-        out.extend(_alt_lengths(f, declared))
-    if not out:
-        return [], ["not a valid FMT and no known layout matches"]
-    return out, []
+    return out
+
+
+def _as_found(mtype: int, name: str, fmt_s: str, cols: str | None, cols_b: bytes, declared: int) -> list[_Fmt]:
+    """The record read as it is (unprintable column characters as ``_``), then its layouts of the declared length."""
+    cols_s = cols if cols is not None else "".join(chr(c) if c in _COL_CHARS else "_" for c in cols_b)
+    f = _make_fmt(mtype, name, fmt_s, cols_s, declared)
+    if cols is None:
+        f.note = f"FMT for {name} (type {mtype}): unprintable column names replaced by '_'"
+    return [f] + _alt_lengths(f, declared)
 
 
 def _make_fmt(mtype: int, name: str, fmt_s: str, cols: str, declared: int) -> _Fmt:
@@ -468,8 +505,29 @@ def _fmt_table(buf: np.ndarray, data: bytes, hdr: np.ndarray, htype: np.ndarray,
     moved to a type that has messages but no definition when its length chains
     them there (an FMT whose Type byte was hit).  Returns ``(fmts, n_bad)``.
     """
-    n = len(buf)
     order, starts = _type_groups(hdr, htype)
+    cand = _fmt_candidates(buf, hdr, htype, release, extra)
+    records, n_bad, capped, declared_types, types_at = _read_fmt_records(data, cand, release)
+    seen_order = _settle_records(records)
+    if capped:
+        warnings.append(f"more than {_MAX_FMT_BODIES} distinct FMT records; the rest were not examined")
+    score = _SpacingScore(hdr, order, starts)
+    counts = np.diff(starts)
+    fmts, loose, per_type, conflicts, notes_out = _pick_definitions(seen_order, score, counts)
+    _adopt_orphans(fmts, loose, per_type, score, counts, buf, types_at, declared_types, notes_out)
+    _report_fmt_repairs(notes_out, conflicts, warnings, fmt_notes)
+    return fmts, n_bad, cand
+
+
+def _plausible_fmt(buf: np.ndarray, pos: np.ndarray, release=None) -> np.ndarray:
+    """Mask of the positions ``pos`` whose body starts like an FMT's: a plausible first name or format character."""
+    return _FMT_FIRST[_take(buf, pos + 5, release)] | _FMT_CHAR_OK[_take(buf, pos + 9, release)]
+
+
+def _fmt_candidates(buf: np.ndarray, hdr: np.ndarray, htype: np.ndarray, release=None,
+                    extra: np.ndarray | None = None) -> np.ndarray:
+    """Sorted file offsets of every place an FMT record may start (see :func:`_fmt_table`)."""
+    n = len(buf)
     cand = hdr[htype == FMT_TYPE].astype(np.int64)
     # type byte 0x80 intact, exactly one sync byte damaged
     p80 = _find_byte_positions(buf, FMT_TYPE, 2, release)
@@ -486,22 +544,39 @@ def _fmt_table(buf: np.ndarray, data: bytes, hdr: np.ndarray, htype: np.ndarray,
     # cheap vectorised look at the body: first name char and first format char must be plausible
     cand = cand[cand + FMT_LEN <= n]
     if len(cand):
-        cand = cand[_FMT_FIRST[_take(buf, cand + 5, release)] | _FMT_CHAR_OK[_take(buf, cand + 9, release)]]
-    # neighbours of candidates whose type byte was hit
+        cand = cand[_plausible_fmt(buf, cand, release)]
     if len(cand) and len(cand) < 4 * _MAX_FMT_BODIES:
-        nb = np.union1d(cand - FMT_LEN, cand + FMT_LEN)
-        nb = nb[(nb >= 0) & (nb + FMT_LEN <= n)]
-        nb = nb[((_take(buf, nb, release) == 0xA3).astype(np.int8) + (_take(buf, nb + 1, release) == 0x95)
-                 + (_take(buf, nb + 2, release) == FMT_TYPE)) == 2]
-        if len(nb):
-            nb = nb[_FMT_FIRST[_take(buf, nb + 5, release)] | _FMT_CHAR_OK[_take(buf, nb + 9, release)]]
-        cand = np.union1d(cand, nb)
+        cand = np.union1d(cand, _fmt_neighbours(buf, cand, release))
+    return cand
+
+
+def _fmt_neighbours(buf: np.ndarray, cand: np.ndarray, release=None) -> np.ndarray:
+    """Offsets one FMT record before or after a candidate holding an FMT whose type byte alone was hit."""
+    n = len(buf)
+    nb = np.union1d(cand - FMT_LEN, cand + FMT_LEN)
+    nb = nb[(nb >= 0) & (nb + FMT_LEN <= n)]
+    nb = nb[((_take(buf, nb, release) == 0xA3).astype(np.int8) + (_take(buf, nb + 1, release) == 0x95)
+             + (_take(buf, nb + 2, release) == FMT_TYPE)) == 2]
+    if len(nb):
+        nb = nb[_plausible_fmt(buf, nb, release)]
+    return nb
+
+
+def _read_fmt_records(data: bytes, cand: np.ndarray, release=None):
+    """Read the body at every candidate offset with :func:`repair_fmt_body` (each distinct body once).
+
+    Returns ``(records, n_bad, capped, declared_types, types_at)``: ``records``
+    lists ``(position, definitions, header intact)`` of the bodies that gave a
+    definition, ``n_bad`` counts those that gave none, ``capped`` says that
+    more than ``_MAX_FMT_BODIES`` distinct bodies were met, ``declared_types``
+    holds the Type byte of every body that looks like a real FMT record (valid
+    or not) and ``types_at`` the Type byte at each position examined.
+    """
     by_body: dict[bytes, tuple[list[_Fmt], list[str]]] = {}
-    seen_order: list[tuple[int, _Fmt, bool, list[str]]] = []  # (position, definition, intact, notes)
     n_bad = 0
     capped = False
-    declared_types: set[int] = set()  # Type byte of every FMT record examined, valid or not
-    types_at: dict[int, int] = {}  # position -> Type byte of the records examined
+    declared_types: set[int] = set()
+    types_at: dict[int, int] = {}
     records = []
     done = 0  # the bodies before this offset have been read and their pages dropped
     for p in cand.tolist():
@@ -524,16 +599,28 @@ def _fmt_table(buf: np.ndarray, data: bytes, hdr: np.ndarray, htype: np.ndarray,
             n_bad += 1
             continue
         records.append((p, defs, data[p : p + 3] == b"\xa3\x95\x80"))
-    # one name, one type: records are settled from the most certain (intact) to the least (most repaired);
-    # a repair never gives a name that a more certain record already gave to another type, and among the
-    # repairs of a record only the closest survive - when they disagree on the name, none does
-    def certainty(rec):
-        d0 = rec[1][0]
-        return 0 if (d0.note is None and rec[2]) else 1 + (d0.dist if d0.dist is not None else 0)
+    return records, n_bad, capped, declared_types, types_at
 
+
+def _certainty(rec) -> int:
+    """0 for an intact record read as found, else 1 + how far its most likely repair is (smaller: more certain)."""
+    d0 = rec[1][0]
+    return 0 if (d0.note is None and rec[2]) else 1 + (d0.dist if d0.dist is not None else 0)
+
+
+def _settle_records(records: list) -> list[tuple[int, _Fmt, tuple[int, int], list[str]]]:
+    """Keep, per record, the readings that agree with the more certain records: one name, one type.
+
+    Records are settled from the most certain (intact) to the least (most
+    repaired): a repair never gives a name that a more certain record already
+    gave to another type, and among the repairs of a record only the closest
+    survive - when they disagree on the name, none does.  Returns, in file
+    order, ``(position, definition, (-rank, header intact), notes)`` for every
+    reading kept, rank 0 being the most likely reading of its record.
+    """
     taken: dict[str, int] = {}
     settled: dict[int, list[_Fmt]] = {}
-    for k in sorted(range(len(records)), key=lambda i: certainty(records[i])):
+    for k in sorted(range(len(records)), key=lambda i: _certainty(records[i])):
         p, defs, hdr_ok = records[k]
         rep = [d for d in defs if d.dist is not None and taken.get(d.name, d.type) == d.type]
         if rep:
@@ -545,27 +632,42 @@ def _fmt_table(buf: np.ndarray, data: bytes, hdr: np.ndarray, htype: np.ndarray,
         settled[k] = defs
         if defs:
             taken.setdefault(defs[0].name, defs[0].type)
+    seen_order = []
     for k, (p, _defs, hdr_ok) in enumerate(records):
-        for rank, d in enumerate(settled[k]):  # rank 0: the most likely reading of this record
+        for rank, d in enumerate(settled[k]):
             seen_order.append((p, d, (-rank, int(hdr_ok)), [d.note] if d.note else []))
-    if capped:
-        warnings.append(f"more than {_MAX_FMT_BODIES} distinct FMT records; the rest were not examined")
+    return seen_order
 
-    # per type, the candidate definitions and the spacing score of each
-    score_cache: dict[tuple[int, int], int] = {}
 
-    def score(t, length):
+class _SpacingScore:
+    """``score(t, length)``: :func:`_chain_count` of type ``t`` at ``length``, each pair counted once."""
+
+    def __init__(self, hdr: np.ndarray, order: np.ndarray, starts: np.ndarray):
+        self._hdr, self._order, self._starts = hdr, order, starts
+        self._cache: dict[tuple[int, int], int] = {}
+
+    def __call__(self, t: int, length: int) -> int:
         key = (t, length)
-        if key not in score_cache:
-            score_cache[key] = _chain_count(hdr, order, starts, t, length)
-        return score_cache[key]
+        if key not in self._cache:
+            self._cache[key] = _chain_count(self._hdr, self._order, self._starts, t, length)
+        return self._cache[key]
 
-    counts_all = np.diff(starts)
+
+def _pick_definitions(seen_order: list, score: _SpacingScore, counts: np.ndarray):
+    """Per type, the reading the spacing of the messages confirms best.
+
+    Returns ``(fmts, loose, per_type, conflicts, notes)``: the table (with the
+    FMT of FMT), the definitions no message confirms as ``(definition, notes,
+    position)`` (candidates for a type whose Type byte was hit; ``"unused"``
+    marks one of a type with fewer than 10 messages), every type's scored
+    options (best first), how many types had conflicting definitions, and the
+    repair notes of the definitions kept.
+    """
     per_type: dict[int, list] = {}
     for k, (p, d, intact, notes) in enumerate(seen_order):
         per_type.setdefault(d.type, []).append((score(d.type, d.length), intact, -k, d, notes))
     fmts: dict[int, _Fmt] = {FMT_TYPE: _FMT_OF_FMT}
-    loose: list[tuple[_Fmt, list[str]]] = []
+    loose: list[tuple[_Fmt, list[str], int]] = []
     conflicts = 0
     notes_out: list[str] = []
     for t, opts in per_type.items():
@@ -585,60 +687,87 @@ def _fmt_table(buf: np.ndarray, data: bytes, hdr: np.ndarray, htype: np.ndarray,
         if best[0] == 0:
             # no message of its type confirms it: its Type byte may be damaged (a definition of a type
             # with no messages at all is also normal; such a one only moves to a type whose own FMT
-            # record is nowhere in the file, see below)
-            loose.append((best[3], best[4] + ([] if counts_all[t] >= 10 else ["unused"]), seen_order[-best[2]][0]))
-    # orphan types: messages that chain among themselves but no definition; adopt a loose definition
-    counts = np.diff(starts)
+            # record is nowhere in the file, see _adopt_orphans)
+            loose.append((best[3], best[4] + ([] if counts[t] >= 10 else ["unused"]), seen_order[-best[2]][0]))
+    return fmts, loose, per_type, conflicts, notes_out
+
+
+def _type_evidence(buf: np.ndarray, types_at: dict[int, int], p: int, o: int, own: int) -> tuple[int, int, int]:
+    """How well the FMT record at ``p`` fits type ``o`` rather than its declared type ``own``.
+
+    Returns ``(follows, -distance, better)``: whether the message right after
+    the record is of type ``o`` (4.x writes an FMT just before the first
+    message of its type), minus how far ``o`` is from the types of the
+    records beside it in an FMT block, and whether either says ``o`` fits
+    better than ``own``.
+    """
+    n = len(buf)
+    nxt = p + FMT_LEN
+    follows = nxt + 3 <= n and buf[nxt] == 0xA3 and buf[nxt + 1] == 0x95 and buf[nxt + 2] == o
+    near = [types_at[q] for q in (p - FMT_LEN, p + FMT_LEN) if q in types_at]
+
+    def fit(t):
+        return min(abs(t - x) for x in near) if near else 999
+
+    return (int(follows), -fit(o), int(follows or fit(o) < fit(own)))
+
+
+def _orphan_match(o: int, loose: list, score: _SpacingScore, counts: np.ndarray, buf: np.ndarray,
+                  types_at: dict[int, int], declared_types: set[int]):
+    """The loose definition whose length chains the messages of type ``o``: ``(score, definition, notes)``, or None.
+
+    None too when two definitions of different names fit equally well.
+    """
+    ranked = []
+    for f, nts, pos in loose:
+        ev = _type_evidence(buf, types_at, pos, o, f.type) if pos >= 0 else (0, -999, 0)
+        if "unused" in nts and (o in declared_types or ev[2] == 0):
+            # a definition of a type without messages is normal; it moves only when the orphan's own
+            # record is nowhere and the record's place in the file says it belongs to the orphan
+            continue
+        sc = score(o, f.length)
+        # a real type has many messages that chain; stray headers made by flipped type bytes do not
+        if counts[o] >= 10 and sc >= 0.7 * counts[o]:
+            ranked.append((sc, ev, f, nts))
+    ranked.sort(key=lambda x: (x[0], x[1]), reverse=True)
+    if ranked and (len(ranked) == 1 or ranked[0][:2] != ranked[1][:2] or ranked[0][2].name == ranked[1][2].name):
+        return (ranked[0][0], ranked[0][2], ranked[0][3])
+    return None
+
+
+def _adopt_orphans(fmts: dict[int, _Fmt], loose: list, per_type: dict[int, list], score: _SpacingScore,
+                   counts: np.ndarray, buf: np.ndarray, types_at: dict[int, int], declared_types: set[int],
+                   notes_out: list[str]) -> None:
+    """Give orphan types (messages that chain, no definition or a poorly confirmed one) a loose definition.
+
+    ``fmts`` and ``notes_out`` are updated in place: an adopted definition
+    leaves its declared type for the orphan's, with a note saying so.
+    """
     used_names = {f.name for t, f in fmts.items() if not any(f is lf for lf, _, _ in loose)}
-
-    def evidence(p: int, o: int, own: int) -> int:
-        """How well the record at ``p`` fits type ``o``: (the message right after it is of type ``o`` - 4.x
-        writes an FMT just before the first message of its type; minus the distance of ``o`` to the types
-        of its neighbours in an FMT block; whether it fits ``o`` better than its own type ``own``)."""
-        nxt = p + FMT_LEN
-        follows = nxt + 3 <= n and buf[nxt] == 0xA3 and buf[nxt + 1] == 0x95 and buf[nxt + 2] == o
-        near = [types_at[q] for q in (p - FMT_LEN, p + FMT_LEN) if q in types_at]
-
-        def fit(t):
-            return min(abs(t - x) for x in near) if near else 999
-
-        return (int(follows), -fit(o), int(follows or fit(o) < fit(own)))
     best_score = {t: opts[0][0] for t, opts in per_type.items()}
     orphans = [t for t in np.flatnonzero(counts >= 10).tolist()
                if t not in fmts or (t != FMT_TYPE and best_score.get(t, 0) < 0.3 * counts[t])]
-    adopted = 0
     for o in orphans:
-        ranked = []
-        for f, nts, pos in loose:
-            ev = evidence(pos, o, f.type) if pos >= 0 else (0, -999, 0)
-            if "unused" in nts and (o in declared_types or ev[2] == 0):
-                # a definition of a type without messages is normal; it moves only when the orphan's own
-                # record is nowhere and the record's place in the file says it belongs to the orphan
-                continue
-            sc = score(o, f.length)
-            # a real type has many messages that chain; stray headers made by flipped type bytes do not
-            if counts[o] >= 10 and sc >= 0.7 * counts[o]:
-                ranked.append((sc, ev, f, nts))
-        ranked.sort(key=lambda x: (x[0], x[1]), reverse=True)
-        best = None
-        if ranked and (len(ranked) == 1 or ranked[0][:2] != ranked[1][:2] or ranked[0][2].name == ranked[1][2].name):
-            best = (ranked[0][0], ranked[0][2], ranked[0][3])
-        if best is not None and best[1].name not in used_names:
-            f = best[1]
-            old_t = f.type
-            if fmts.get(old_t) is f:
-                del fmts[old_t]
-            prev = fmts.get(o)
-            if prev is not None and not any(prev is lf for lf, _, _ in loose):
-                loose.append((prev, [], -1))
-            nf = _Fmt(o, f.name, f.length, f.format, f.columns, f.declared_length)
-            fmts[o] = nf
-            used_names.add(f.name)
-            loose = [(lf, x, q) for lf, x, q in loose if lf is not f]
-            adopted += 1
-            notes_out.extend(x for x in best[2] if x != "unused")
-            notes_out.append(f"FMT for {f.name} declares type {old_t} but its messages are type {o} "
-                             "(damaged Type byte; the spacing of the messages shows it)")
+        best = _orphan_match(o, loose, score, counts, buf, types_at, declared_types)
+        if best is None or best[1].name in used_names:
+            continue
+        f = best[1]
+        old_t = f.type
+        if fmts.get(old_t) is f:
+            del fmts[old_t]
+        prev = fmts.get(o)
+        if prev is not None and not any(prev is lf for lf, _, _ in loose):
+            loose.append((prev, [], -1))
+        fmts[o] = _Fmt(o, f.name, f.length, f.format, f.columns, f.declared_length)
+        used_names.add(f.name)
+        loose[:] = [(lf, x, q) for lf, x, q in loose if lf is not f]
+        notes_out.extend(x for x in best[2] if x != "unused")
+        notes_out.append(f"FMT for {f.name} declares type {old_t} but its messages are type {o} "
+                         "(damaged Type byte; the spacing of the messages shows it)")
+
+
+def _report_fmt_repairs(notes_out: list[str], conflicts: int, warnings: list[str], fmt_notes: list[str]) -> None:
+    """Warn of the FMT repairs (one summary line when there are more than three) and of conflicting definitions."""
     notes_out = list(dict.fromkeys(notes_out))
     if len(notes_out) > 3:
         repaired = sorted({w.split("FMT for ")[-1].split(" ")[0] for w in notes_out if "FMT for " in w})
@@ -651,7 +780,6 @@ def _fmt_table(buf: np.ndarray, data: bytes, hdr: np.ndarray, htype: np.ndarray,
     if conflicts:
         warnings.append(f"{conflicts} message type(s) with conflicting FMT definitions; kept the one the spacing "
                         "of the messages confirms")
-    return fmts, n_bad, cand
 
 
 def _walk(buf: np.ndarray, hdr: np.ndarray, htype: np.ndarray, lens: np.ndarray, n: int, release=None):
@@ -674,14 +802,31 @@ def _walk(buf: np.ndarray, hdr: np.ndarray, htype: np.ndarray, lens: np.ndarray,
     npos = hdr[known].astype(it)
     ntyp = htype[known]
     del known
+    if len(npos) == 0:
+        return np.zeros(0, it), np.zeros(0, np.uint8), 0
+    chain = _Chain(buf, npos, ntyp, htype, lens, n, release)
+    del npos, ntyp  # the chain owns them now, and lets them go once the accepted ones are gathered
+    ranges, extra_p, extra_t = chain.follow()
+    return chain.accepted(ranges, extra_p, extra_t)
+
+
+_STEP = 1 << 20  # entries per chunk of the chain's whole-array passes (no int64 temporary of every header)
+
+
+def _chain_links(npos: np.ndarray, ntyp: np.ndarray, lens: np.ndarray, n: int):
+    """Where each header of a known type leads.
+
+    Returns ``(nend, j, succ_ok, at_end, adjacent)``: the end of each message,
+    the index of the first header at or after that end, whether that header
+    starts exactly at the end, whether the message ends the file (fewer than 3
+    bytes after it), and whether its successor is the very next header.
+    """
+    it = npos.dtype
     N = len(npos)
-    empty = np.zeros(0, it)
-    if N == 0:
-        return empty, np.zeros(0, np.uint8), 0
+    step = _STEP
     nend = npos + lens.astype(it)[ntyp]
     j = np.empty(N, it)
-    step = 1 << 20
-    for a in range(0, N, step):  # chunked: no int64 temporary of N entries
+    for a in range(0, N, step):
         j[a : a + step] = np.searchsorted(npos, nend[a : a + step])
     succ_ok = np.zeros(N, bool)
     for a in range(0, N, step):
@@ -692,11 +837,19 @@ def _walk(buf: np.ndarray, hdr: np.ndarray, htype: np.ndarray, lens: np.ndarray,
     adjacent = succ_ok.copy()
     for a in range(0, N, step):
         adjacent[a : a + step] &= j[a : a + step] == np.arange(a + 1, a + 1 + len(j[a : a + step]), dtype=it)
-    brk_idx = np.flatnonzero(~adjacent).astype(it)
-    # where a resynchronisation may resume: a header whose successor, and that one's successor, are valid
-    # (one valid successor happens by chance every few headers in header-like garbage; two rarely do)
-    # (a header of a type the log defines nowhere, yet uses often, counts as a valid successor)
-    common_undefined = (np.bincount(htype, minlength=256) >= 10) & (lens == 0)
+    return nend, j, succ_ok, at_end, adjacent
+
+
+def _resume_points(buf: np.ndarray, nend: np.ndarray, j: np.ndarray, succ_ok: np.ndarray, at_end: np.ndarray,
+                   common_undefined: np.ndarray, n: int, release=None) -> np.ndarray:
+    """Indices of the headers a resynchronisation may resume at: those whose successor, and its successor, are valid.
+
+    One valid successor happens by chance every few headers in header-like
+    garbage; two in a row rarely do.  A header of a type the log uses often
+    but defines nowhere (``common_undefined``) counts as a valid successor.
+    """
+    N = len(nend)
+    step = _STEP
     valid = succ_ok | at_end
     odd = np.flatnonzero(~succ_ok & ~at_end & (nend + 3 <= n))
     if len(odd):
@@ -714,43 +867,70 @@ def _walk(buf: np.ndarray, hdr: np.ndarray, htype: np.ndarray, lens: np.ndarray,
         strong[a : a + step] = (succ_ok[a : a + step] & valid[jj]) | at_end[a : a + step]
     if undef_next is not None:
         strong |= undef_next
-    starts_ok = np.flatnonzero(strong).astype(it)
-    del jj, valid, undef_next, strong, odd
-    # which type usually follows which (for guessing a damaged type byte)
+    return np.flatnonzero(strong).astype(nend.dtype)
+
+
+def _follow_counts(ntyp: np.ndarray, adjacent: np.ndarray) -> np.ndarray:
+    """``(256, 256)`` counts of type ``b`` right after type ``a`` in the intact chain (to guess a damaged type)."""
+    N = len(ntyp)
+    step = _STEP
     follow = np.zeros(65536, np.int64)
     for a in range(0, N - 1, step):  # chunked: bincount works on an intp copy of what it counts
         b = min(N - 1, a + step)
         follow += np.bincount((ntyp[a:b].astype(np.uint16) * 256 + ntyp[a + 1 : b + 1])[adjacent[a:b]],
                               minlength=65536)
-    follow = follow.reshape(256, 256)
-    # a type byte without definition that is common in the file (common_undefined) is an undefined type
-    # (its FMT lost), not damage: its messages are never re-typed as some other type
-    type_len = np.flatnonzero(lens > 0)
-    dist_lens = np.unique(lens[type_len])
-    # repairs are tried while they mostly succeed (a damaged log); in garbage they mostly fail, and after
-    # a first 500 attempts they stop, which bounds the time spent on header-like garbage
-    max_repairs = 1000 + N // 20
-    repairs = 0
-    attempts = 0
+    return follow.reshape(256, 256)
 
-    def node_at(p: int) -> int:
-        i = int(np.searchsorted(npos, p))
-        return i if i < N and npos[i] == p else -1
 
-    def undefined_at(p: int) -> bool:
-        """A header of a type the log uses often but defines nowhere starts at ``p``."""
-        return p + 3 <= n and buf[p] == 0xA3 and buf[p + 1] == 0x95 and bool(common_undefined[buf[p + 2]])
+class _Chain:
+    """The headers of known types of one log and the links between them, walked by :meth:`follow`.
 
-    def guess_type(p: int, prev_t: int):
-        """(type, next position) for a message at ``p`` whose type byte is doubtful."""
-        nxt = p + dist_lens
-        jj = np.minimum(np.searchsorted(npos, nxt), N - 1)
-        okl = dist_lens[npos[jj] == nxt]
+    ``npos``/``ntyp`` are the offsets and types of those headers (file order).
+    The per-header arrays are dropped by :meth:`accepted`, so that they are
+    gone before the accepted messages are gathered.
+    """
+
+    def __init__(self, buf: np.ndarray, npos: np.ndarray, ntyp: np.ndarray, htype: np.ndarray, lens: np.ndarray,
+                 n: int, release=None):
+        self.buf, self.npos, self.ntyp, self.lens, self.n = buf, npos, ntyp, lens, n
+        self.nend, self.j, self.succ_ok, self.at_end, self.adjacent = _chain_links(npos, ntyp, lens, n)
+        self.brk_idx = np.flatnonzero(~self.adjacent).astype(npos.dtype)
+        # a type byte without definition that is common in the file is an undefined type (its FMT lost), not
+        # damage: its messages are never re-typed as some other type
+        self.common_undefined = (np.bincount(htype, minlength=256) >= 10) & (lens == 0)
+        self.starts_ok = _resume_points(buf, self.nend, self.j, self.succ_ok, self.at_end, self.common_undefined,
+                                        n, release)
+        self.follow_counts = _follow_counts(ntyp, self.adjacent)  # which type usually follows which
+        self.type_len = np.flatnonzero(lens > 0)
+        self.dist_lens = np.unique(lens[self.type_len])
+
+    def node_at(self, p: int) -> int:
+        """Index of the header at offset ``p``, or -1."""
+        i = int(np.searchsorted(self.npos, p))
+        return i if i < len(self.npos) and self.npos[i] == p else -1
+
+    def resume(self, i: int) -> int:
+        """The first resumption point (see :func:`_resume_points`) at or after header ``i``; N when none."""
+        starts_ok = self.starts_ok
+        r = int(np.searchsorted(starts_ok, i))
+        return int(starts_ok[r]) if r < len(starts_ok) else len(self.npos)
+
+    def guess_type(self, p: int, prev_t: int):
+        """(type, next position) for a message at ``p`` whose type byte is doubtful, or None.
+
+        The type's length must be the one known length that leads to another
+        header; several types of that length are told apart by which most often
+        follows ``prev_t``.
+        """
+        npos, lens, type_len = self.npos, self.lens, self.type_len
+        nxt = p + self.dist_lens
+        jj = np.minimum(np.searchsorted(npos, nxt), len(npos) - 1)
+        okl = self.dist_lens[npos[jj] == nxt]
         if len(okl) != 1:
             return None
         cands = type_len[lens[type_len] == okl[0]]
         if len(cands) > 1:
-            f = follow[prev_t, cands]
+            f = self.follow_counts[prev_t, cands]
             if f.max() == 0 or (f == f.max()).sum() > 1:
                 return None
             t = int(cands[int(np.argmax(f))])
@@ -758,107 +938,150 @@ def _walk(buf: np.ndarray, hdr: np.ndarray, htype: np.ndarray, lens: np.ndarray,
             t = int(cands[0])
         return t, int(p + okl[0])
 
-    ranges: list[tuple[int, int]] = []
-    extra_p: list[int] = []
-    extra_t: list[int] = []
-    k = int(starts_ok[0]) if len(starts_ok) else N
-    while k < N:
-        m = int(brk_idx[np.searchsorted(brk_idx, k)])
-        if succ_ok[m]:
+    def repair_after(self, e: int, prev_t: int):
+        """Recover up to four damaged messages from ``e`` on, one after another.
+
+        Returns ``(chain, fixed)``: ``chain`` lists ``(offset, type)`` of the
+        messages recovered, ``fixed`` is where the intact chain (or the file's
+        end) is reached again, None when it is not.
+        """
+        buf, lens, n = self.buf, self.lens, self.n
+        chain = []
+        pos, pt = e, prev_t
+        for _ in range(4):
+            if pos + 3 > n:
+                break
+            t = int(buf[pos + 2])
+            sync = int(buf[pos] == 0xA3) + int(buf[pos + 1] == 0x95)
+            got = None
+            if lens[t] > 0 and sync < 2:
+                nx = pos + int(lens[t])
+                if nx <= n and (n - nx < 3 or self.node_at(nx) >= 0):
+                    got = (t, nx)
+            if got is None and sync >= 1 and not self.common_undefined[t]:
+                got = self.guess_type(pos, pt)
+            if got is None:
+                break
+            chain.append((pos, got[0]))
+            pos, pt = got[1], got[0]
+            if n - pos < 3 or self.node_at(pos) >= 0:
+                return chain, pos
+        return chain, None
+
+    def repair(self, k: int, m: int, e: int, may_retype: bool, ranges: list, extra_p: list, extra_t: list):
+        """Try to repair the break after message ``m`` (run from ``k``; the message ends at ``e``).
+
+        First the messages from ``e`` on (:meth:`repair_after`), else, when
+        ``may_retype``, message ``m`` itself with another type.  The accepted run
+        goes to ``ranges`` and the repaired messages to ``extra_p``/``extra_t``.
+        Returns ``(fixed, repaired)``: where the chain goes on (None: no repair)
+        and how many messages were repaired.
+        """
+        npos, ntyp = self.npos, self.ntyp
+        prev_t = int(ntyp[m])
+        chain, fixed = self.repair_after(e, prev_t)
+        if fixed is not None:
             ranges.append((k, m))
-            k = int(j[m])
-            continue
-        e = int(nend[m])
-        if e > n:  # the last message is cut
-            if m > k:
+            for cp, ct in chain:
+                extra_p.append(cp)
+                extra_t.append(ct)
+            return fixed, len(chain)
+        if may_retype:  # the message itself may carry a damaged type byte
+            got = self.guess_type(int(npos[m]), int(ntyp[m - 1]) if m > k else prev_t)
+            if got is not None and got[0] != int(ntyp[m]):
+                if m > k:
+                    ranges.append((k, m - 1))
+                extra_p.append(int(npos[m]))
+                extra_t.append(got[0])
+                return got[1], 1
+        return None, 0
+
+    def follow(self):
+        """Walk the chain from the first resumption point; returns ``(ranges, extra_p, extra_t)``.
+
+        ``ranges`` are the runs ``(first, last)`` of accepted headers (indices,
+        inclusive); ``extra_p``/``extra_t`` the offsets and types of the
+        messages recovered by repairs.
+        """
+        buf, n, npos = self.buf, self.n, self.npos
+        nend, j, succ_ok, at_end, brk_idx = self.nend, self.j, self.succ_ok, self.at_end, self.brk_idx
+        common_undefined, starts_ok = self.common_undefined, self.starts_ok
+        N = len(npos)
+        # repairs are tried while they mostly succeed (a damaged log); in garbage they mostly fail, and after
+        # a first 500 attempts they stop, which bounds the time spent on header-like garbage
+        max_repairs = 1000 + N // 20
+        repairs = 0
+        attempts = 0
+        ranges: list[tuple[int, int]] = []
+        extra_p: list[int] = []
+        extra_t: list[int] = []
+        k = int(starts_ok[0]) if len(starts_ok) else N
+        while k < N:
+            m = int(brk_idx[np.searchsorted(brk_idx, k)])
+            if succ_ok[m]:
+                ranges.append((k, m))
+                k = int(j[m])
+                continue
+            e = int(nend[m])
+            if e > n:  # the last message is cut
+                if m > k:
+                    ranges.append((k, m - 1))
+                break
+            if at_end[m]:
+                ranges.append((k, m))
+                break
+            hdr_at_e = e + 3 <= n and buf[e] == 0xA3 and buf[e + 1] == 0x95
+            if hdr_at_e and common_undefined[buf[e + 2]]:
+                # followed by a message of a type the log does not define: keep this one, skip the undefined ones
+                ranges.append((k, m))
+                i = int(np.searchsorted(starts_ok, m + 1))  # the next resumption point (inline: taken per break)
+                k = int(starts_ok[i]) if i < len(starts_ok) else N
+                continue
+            if repairs < max_repairs and e + 3 <= n and (attempts < 500 or repairs >= 0.5 * attempts):
+                attempts += 1
+                may_retype = m > 0 and repairs < max_repairs and (attempts < 500 or repairs >= 0.5 * attempts)
+                fixed, done = self.repair(k, m, e, may_retype, ranges, extra_p, extra_t)
+                repairs += done
+                if fixed is not None:
+                    if n - fixed < 3:
+                        break
+                    k = self.node_at(fixed)
+                    if k < 0:  # an undefined type follows: resume at the next start after it
+                        k = self.resume(int(np.searchsorted(npos, fixed)))
+                    continue
+            if hdr_at_e:
+                ranges.append((k, m))  # the next header is intact but of no defined type: this message is whole
+            elif m > k:
                 ranges.append((k, m - 1))
-            break
-        if at_end[m]:
-            ranges.append((k, m))
-            break
-        fixed = None
-        hdr_at_e = e + 3 <= n and buf[e] == 0xA3 and buf[e + 1] == 0x95
-        if hdr_at_e and common_undefined[buf[e + 2]]:
-            # followed by a message of a type the log does not define: keep this one, skip the undefined ones
-            ranges.append((k, m))
             i = int(np.searchsorted(starts_ok, m + 1))
             k = int(starts_ok[i]) if i < len(starts_ok) else N
-            continue
-        if repairs < max_repairs and e + 3 <= n and (attempts < 500 or repairs >= 0.5 * attempts):
-            attempts += 1
-            prev_t = int(ntyp[m])
-            t = int(buf[e + 2])
-            sync = int(buf[e] == 0xA3) + int(buf[e + 1] == 0x95)
-            chain = []  # damaged messages recovered one after another
-            pos, pt = e, prev_t
-            for _ in range(4):
-                if pos + 3 > n:
-                    break
-                t = int(buf[pos + 2])
-                sync = int(buf[pos] == 0xA3) + int(buf[pos + 1] == 0x95)
-                got = None
-                if lens[t] > 0 and sync < 2:
-                    nx = pos + int(lens[t])
-                    if nx <= n and (n - nx < 3 or node_at(nx) >= 0):
-                        got = (t, nx)
-                if got is None and sync >= 1 and not common_undefined[t]:
-                    got = guess_type(pos, pt)
-                if got is None:
-                    break
-                chain.append((pos, got[0]))
-                pos, pt = got[1], got[0]
-                if n - pos < 3 or node_at(pos) >= 0:
-                    fixed = pos
-                    break
-            if fixed is not None:
-                repairs += len(chain)
-                ranges.append((k, m))
-                for cp, ct in chain:
-                    extra_p.append(cp)
-                    extra_t.append(ct)
-            elif m > 0 and repairs < max_repairs and (attempts < 500 or repairs >= 0.5 * attempts):
-                # the message itself may carry a damaged type byte
-                got = guess_type(int(npos[m]), int(ntyp[m - 1]) if m > k else prev_t)
-                if got is not None and got[0] != int(ntyp[m]):
-                    repairs += 1
-                    if m > k:
-                        ranges.append((k, m - 1))
-                    extra_p.append(int(npos[m]))
-                    extra_t.append(got[0])
-                    fixed = got[1]
-        if fixed is not None:
-            if n - fixed < 3:
-                break
-            k = node_at(fixed)
-            if k < 0:  # an undefined type follows: resume at the next start after it
-                i = int(np.searchsorted(starts_ok, int(np.searchsorted(npos, fixed))))
-                k = int(starts_ok[i]) if i < len(starts_ok) else N
-            continue
-        if hdr_at_e:
-            ranges.append((k, m))  # the next header is intact but of no defined type: this message is whole
-        elif m > k:
-            ranges.append((k, m - 1))
-        i = int(np.searchsorted(starts_ok, m + 1))
-        k = int(starts_ok[i]) if i < len(starts_ok) else N
-    accepted = np.zeros(N + 1, dtype=np.int32)
-    if ranges:
-        r = np.array(ranges, dtype=np.int64)
-        np.add.at(accepted, r[:, 0], 1)
-        np.add.at(accepted, r[:, 1] + 1, -1)
-    np.cumsum(accepted, out=accepted)  # in place: no int64 array of every header
-    acc = accepted[:-1] > 0
-    del accepted, nend, j, succ_ok, at_end, adjacent, brk_idx, starts_ok
-    apos = npos[acc]
-    atyp = ntyp[acc]
-    del npos, ntyp, acc
-    if extra_p:
-        apos = np.concatenate([apos, np.asarray(extra_p, apos.dtype)])
-        atyp = np.concatenate([atyp, np.asarray(extra_t, np.uint8)])
-        o = np.argsort(apos, kind="stable")
-        apos, atyp = apos[o], atyp[o]
-        keep = np.concatenate([[True], apos[1:] != apos[:-1]])
-        apos, atyp = apos[keep], atyp[keep]
-    return apos, atyp, len(extra_p)
+        return ranges, extra_p, extra_t
+
+    def accepted(self, ranges: list, extra_p: list, extra_t: list):
+        """``(positions, types, n_repaired)`` of the accepted messages; drops the chain's arrays first."""
+        N = len(self.npos)
+        accepted = np.zeros(N + 1, dtype=np.int32)
+        if ranges:
+            r = np.array(ranges, dtype=np.int64)
+            np.add.at(accepted, r[:, 0], 1)
+            np.add.at(accepted, r[:, 1] + 1, -1)
+        np.cumsum(accepted, out=accepted)  # in place: no int64 array of every header
+        acc = accepted[:-1] > 0
+        del accepted
+        self.nend = self.j = self.succ_ok = self.at_end = self.adjacent = self.brk_idx = self.starts_ok = None
+        npos, ntyp = self.npos, self.ntyp
+        self.npos = self.ntyp = None
+        apos = npos[acc]
+        atyp = ntyp[acc]
+        del npos, ntyp, acc
+        if extra_p:
+            apos = np.concatenate([apos, np.asarray(extra_p, apos.dtype)])
+            atyp = np.concatenate([atyp, np.asarray(extra_t, np.uint8)])
+            o = np.argsort(apos, kind="stable")
+            apos, atyp = apos[o], atyp[o]
+            keep = np.concatenate([[True], apos[1:] != apos[:-1]])
+            apos, atyp = apos[keep], atyp[keep]
+        return apos, atyp, len(extra_p)
 
 
 class _Release:
@@ -1045,11 +1268,37 @@ class _LazyTables(Mapping):
 def read_dataflash_bin(path: Path, data: bytes) -> RawLog:
     """Decode a DataFlash binary log held in ``data`` (see the module docstring)."""
     raw = RawLog(path=Path(path), format="dataflash-bin")
-    warnings = raw.warnings
     release = _Release(data)
     buf = np.frombuffer(data, dtype=np.uint8)
-    n = len(buf)
+    hdr, htype = _headers(buf, release)
+    fmts, lens, apos, atyp, n_bad_fmt = _messages(raw, buf, data, hdr, htype, release)
+    del htype
+    _account_bytes(raw, data, hdr, apos, atyp, lens, n_bad_fmt)
+    # every column but the time columns is decoded when its table is first used
+    per_type, glob_t = _time_columns(buf, apos, atyp, fmts, release)
+    glob_t, clock, own_time = _clean_times(raw, per_type, fmts, glob_t)
+    filled, n_lead = fill_forward(glob_t)
+    del glob_t
+    filled, jumps = _monotonic_times(raw, filled, n_lead, clock)
+    tables = _LazyTables(buf, release)
+    times, types_of = _add_types(raw, tables, per_type, fmts)
+    offsets = _set_table_times(tables, times, types_of, per_type, fmts, filled, jumps, own_time)
+    fin = filled[np.isfinite(filled)]
+    start_end = (float(fin.min()), float(fin.max())) if len(fin) else (None, None)
+    del per_type, filled, times, fin
+    raw.tables = tables
+    raw.meta["offsets"] = offsets  # file offset of every accepted message, per type
+    raw.meta["formats"] = {f.name: {"type": t, "length": f.length, "format": f.format, "columns": f.columns}
+                           for t, f in sorted(fmts.items())}
+    raw.meta["clock"] = clock
+    raw.meta["start_s"], raw.meta["end_s"] = start_end
+    release()
+    return raw
 
+
+def _headers(buf: np.ndarray, release) -> tuple[np.ndarray, np.ndarray]:
+    """Offsets of the headers with a type byte inside the file, and that type byte of each."""
+    n = len(buf)
     hdr = _find_headers(buf, release)
     hdr = hdr[hdr + 2 < n]
     htype = np.empty(len(hdr), np.uint8)
@@ -1057,58 +1306,64 @@ def read_dataflash_bin(path: Path, data: bytes) -> RawLog:
     for a in range(0, len(hdr), step):
         htype[a : a + step] = buf[hdr[a : a + step].astype(np.int64) + 2]
         release(int(hdr[a]), int(hdr[min(a + step, len(hdr)) - 1]))
+    return hdr, htype
 
-    # -- FMT table, cross-checked against the spacing of the messages ----
+
+def _lengths(fmts: dict[int, _Fmt]) -> np.ndarray:
+    """Message length per type byte (0: no definition)."""
+    lens = np.zeros(256, dtype=np.int64)
+    for t, f in fmts.items():
+        lens[t] = f.length
+    return lens
+
+
+def _messages(raw: RawLog, buf: np.ndarray, data: bytes, hdr: np.ndarray, htype: np.ndarray, release):
+    """The FMT table and the accepted messages: ``(fmts, lens, positions, types, n_bad_fmt)``.
+
+    The FMT table is cross-checked against the spacing of the messages, then
+    the chain is walked.  An FMT record outside the FMT block (4.x writes one
+    before the first message of its type) whose header was damaged is found
+    only by the walk: the table is then read again with it, and the chain
+    walked again.  The warnings and ``meta["fmt_repairs"]``,
+    ``meta["headers_repaired"]`` go to ``raw``; ``n_bad_fmt`` counts the FMT
+    candidates that gave no definition.
+    """
+    warnings = raw.warnings
+    n = len(buf)
     fmt_notes: list[str] = []
     n_warn = len(warnings)
     fmts, n_bad_fmt, examined = _fmt_table(buf, data, hdr, htype, warnings, fmt_notes, release)
     release()
-    lens = np.zeros(256, dtype=np.int64)
-    for t, f in fmts.items():
-        lens[t] = f.length
-
-    # -- chain of accepted messages, with repairs of damaged headers ------
+    lens = _lengths(fmts)
     apos, atyp, n_repaired = _walk(buf, hdr, htype, lens, n, release)
     release()
-    # an FMT record outside the FMT block (4.x writes one before the first message of its type) whose
-    # header was damaged is only found by the walk: read the table again with it, and walk again
     found = np.setdiff1d(apos[atyp == FMT_TYPE].astype(np.int64), examined)
     if len(found) and len(found) <= 4096:
         del warnings[n_warn:]
         fmts, n_bad_fmt, examined = _fmt_table(buf, data, hdr, htype, warnings, fmt_notes, release, extra=found)
-        lens = np.zeros(256, dtype=np.int64)
-        for t, f in fmts.items():
-            lens[t] = f.length
+        lens = _lengths(fmts)
         apos, atyp, n_repaired = _walk(buf, hdr, htype, lens, n, release)
         release()
     del examined
     if fmt_notes:
         raw.meta["fmt_repairs"] = fmt_notes
-    del htype
     if n_repaired:
         warnings.append(f"{n_repaired} message(s) with a damaged header recovered (sync or type byte repaired "
                         "from the spacing of the messages)")
-    aend = apos + lens.astype(apos.dtype)[atyp]
     raw.meta["headers_repaired"] = n_repaired
+    return fmts, lens, apos, atyp, n_bad_fmt
 
-    # -- skipped bytes -----------------------------------------------------
-    if len(apos):
-        gap_starts = np.concatenate([[0], aend[:-1]]).astype(apos.dtype)
-        tail = data[int(aend[-1]):]
-        del aend
-        gap_len = apos - gap_starts
-        gi = np.flatnonzero(gap_len > 0)
-        gap_starts, gap_len = gap_starts[gi], gap_len[gi]
-        gi = np.arange(len(gi))
-    else:
-        gap_starts = np.zeros(0, np.int64)
-        gap_len = np.zeros(0, np.int64)
-        gi = np.zeros(0, np.int64)
-        tail = data
-    skipped = int(gap_len[gi].sum()) if len(gi) else 0
-    places = len(gi)
+
+def _account_bytes(raw: RawLog, data: bytes, hdr: np.ndarray, apos: np.ndarray, atyp: np.ndarray,
+                   lens: np.ndarray, n_bad_fmt: int) -> None:
+    """Warn of the bytes no accepted message covers and of a cut last message; the counts go to ``raw.meta``."""
+    n = len(data)
+    warnings = raw.warnings
+    gap_starts, gap_len, tail = _gaps(data, apos, atyp, lens)
+    skipped = int(gap_len.sum()) if len(gap_len) else 0
+    places = len(gap_len)
     lost = 0
-    if len(gi):
+    if len(gap_len):
         lo = np.searchsorted(hdr, gap_starts)
         hi = np.searchsorted(hdr, gap_starts + gap_len)
         lost = int(np.maximum(1, hi - lo).sum())
@@ -1129,7 +1384,25 @@ def read_dataflash_bin(path: Path, data: bytes) -> RawLog:
     raw.meta.update(bytes_total=n, bytes_skipped=skipped, skip_places=places, messages_lost_estimate=lost,
                     trailing_bytes=tail_len, bad_fmt_candidates=n_bad_fmt)
 
-    # -- time columns (every other column is decoded when its table is first used) --
+
+def _gaps(data: bytes, apos: np.ndarray, atyp: np.ndarray, lens: np.ndarray):
+    """``(starts, lengths, tail)``: the stretches before and between accepted messages, and the bytes after the last."""
+    if not len(apos):
+        return np.zeros(0, np.int64), np.zeros(0, np.int64), data
+    aend = apos + lens.astype(apos.dtype)[atyp]
+    gap_starts = np.concatenate([[0], aend[:-1]]).astype(apos.dtype)
+    tail = data[int(aend[-1]):]
+    del aend
+    gap_len = apos - gap_starts
+    gi = np.flatnonzero(gap_len > 0)
+    return gap_starts[gi], gap_len[gi], tail
+
+
+def _time_columns(buf: np.ndarray, apos: np.ndarray, atyp: np.ndarray, fmts: dict[int, _Fmt], release):
+    """Per type present, ``(indices into apos, its columns, column names)``, and every message's own time.
+
+    The time is NaN for the messages of a type without a time field.
+    """
     present = np.flatnonzero(np.bincount(atyp, minlength=256))
     order = np.argsort(atyp, kind="stable").astype(apos.dtype)
     counts_by_type = np.bincount(atyp, minlength=256)
@@ -1147,10 +1420,19 @@ def read_dataflash_bin(path: Path, data: bytes) -> RawLog:
             tab.forget(tf[0])
         per_type[t] = (idx, tab, cols)
     del order
+    return per_type, glob_t
 
-    # -- time base --------------------------------------------------------------
+
+def _clean_times(raw: RawLog, per_type: dict, fmts: dict[int, _Fmt], glob_t: np.ndarray):
+    """Choose the clock and blank corrupt timestamps; returns ``(glob_t, clock, own_time)``.
+
+    ``own_time`` holds the types that may keep their own timestamps: every
+    message of the type has one and none was dropped (whether they also never
+    step back is checked when the tables are made).
+    """
+    warnings = raw.warnings
     clock = "boot"
-    if len(apos) and np.isnan(glob_t).all():
+    if len(glob_t) and np.isnan(glob_t).all():
         clock = _fallback_clock(per_type, fmts, glob_t, warnings)
     n_out = 0
     if clock in ("boot", "gps"):
@@ -1164,27 +1446,33 @@ def read_dataflash_bin(path: Path, data: bytes) -> RawLog:
         warnings.append(f"{n_out} corrupt timestamp(s) dropped (off the time base of their neighbours and of their "
                         "message type); those messages take the nearest earlier time")
         raw.meta["timestamps_dropped"] = n_out
-    # a type keeps its own timestamps (shifted at reboots) when none of its messages lacks one or had it
-    # dropped, and they never step back (checked below)
     own_time = set()
     if clock == "boot":
         for t, (idx, _table, _cols) in per_type.items():
             if time_field(fmts[t].name, _cols) is not None and not np.isnan(glob_t[idx]).any():
                 own_time.add(t)
-    filled, n_lead = fill_forward(glob_t)
-    del glob_t
+    return glob_t, clock, own_time
+
+
+def _monotonic_times(raw: RawLog, filled: np.ndarray, n_lead: int, clock: str):
+    """Shift the segments after each backward jump of the filled times forward; returns ``(times, jumps)``."""
     if n_lead and clock == "boot" and n_lead < len(filled):
         raw.meta["messages_before_first_timestamp"] = n_lead
     filled, jumps = make_monotonic(filled, copy=False)
     if jumps:
-        warnings.append(f"time went back {len(jumps)} time(s) (autopilot reboot or joined logs); "
-                        "later segments shifted forward to keep time monotonic")
+        raw.warnings.append(f"time went back {len(jumps)} time(s) (autopilot reboot or joined logs); "
+                            "later segments shifted forward to keep time monotonic")
         raw.meta["time_jumps"] = [{"message_index": i, "shift_s": s} for i, s in jumps]
+    return filled, jumps
 
-    # -- tables keyed by name ----------------------------------------------------
+
+def _add_types(raw: RawLog, tables: _LazyTables, per_type: dict, fmts: dict[int, _Fmt]):
+    """Add every type to ``tables`` under its name (``NAME#type`` when two types of one name differ in columns).
+
+    Counts and units go to ``raw``.  Returns ``(times, types_of)``: per table
+    name, the index arrays (into the accepted messages) and the types added.
+    """
     units_fmtu = _fmtu_units(per_type, fmts)
-    tables = _LazyTables(buf, release)
-    offsets: dict[str, np.ndarray] = {}
     times: dict[str, list[np.ndarray]] = {}
     types_of: dict[str, list[int]] = {}
     for t, (idx, tab, cols) in per_type.items():
@@ -1199,13 +1487,25 @@ def read_dataflash_bin(path: Path, data: bytes) -> RawLog:
         if name not in raw.units:
             raw.units[name] = units_fmtu.get(t) or {c: old_unit(f.name, c) for c in cols}
             raw.units[name]["time_s"] = "s"
+    return times, types_of
+
+
+def _set_table_times(tables: _LazyTables, times: dict, types_of: dict, per_type: dict, fmts: dict[int, _Fmt],
+                     filled: np.ndarray, jumps: list, own_time: set) -> dict[str, np.ndarray]:
+    """Give every table its ``time_s``; returns the file offsets of each table's messages.
+
+    A table of one type that keeps its own timestamps (see :func:`_clean_times`)
+    and never steps back gets them recomputed on request, each reboot segment
+    shifted as :func:`~logcheck.logs.timebase.make_monotonic` shifted it; any
+    other gets the filled times, made non-decreasing.
+    """
+    offsets: dict[str, np.ndarray] = {}
     for name, parts in times.items():
         idx = parts[0] if len(parts) == 1 else np.sort(np.concatenate(parts))  # file order
         tt = filled[idx]
         t0 = types_of[name][0]
         if (len(jumps) <= 1000 and len(parts) == 1 and t0 in own_time
                 and (len(tt) < 2 or bool((tt[1:] >= tt[:-1]).all()))):
-            # recomputed when asked for: the type's own timestamps, each reboot segment shifted as above
             rows = np.searchsorted(idx, [i for i, _s in jumps]).tolist()
             segs = [(r, sh) for r, (_i, sh) in zip(rows, jumps)]
             tables.set_time(name, time_field(fmts[t0].name, per_type[t0][2]) + (segs,))
@@ -1213,17 +1513,7 @@ def read_dataflash_bin(path: Path, data: bytes) -> RawLog:
             tables.set_time(name, np.maximum.accumulate(tt, out=tt) if len(tt) else tt)
         del tt
         offsets[name] = tables.positions(name)
-    fin = filled[np.isfinite(filled)]
-    start_end = (float(fin.min()), float(fin.max())) if len(fin) else (None, None)
-    del per_type, filled, times, fin
-    raw.tables = tables
-    raw.meta["offsets"] = offsets  # file offset of every accepted message, per type
-    raw.meta["formats"] = {f.name: {"type": t, "length": f.length, "format": f.format, "columns": f.columns}
-                           for t, f in sorted(fmts.items())}
-    raw.meta["clock"] = clock
-    raw.meta["start_s"], raw.meta["end_s"] = start_end
-    release()
-    return raw
+    return offsets
 
 
 class _TypeColumns:
