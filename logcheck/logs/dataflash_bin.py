@@ -43,6 +43,11 @@ handful):
 
 Values were checked field by field against pymavlink 2.4.50's ``DFReader_binary``
 on every real ``.bin`` in ``../shared/real_logs`` (tests/test_logs_pymavlink.py).
+
+Size: about 1,600 lines, one reader: the walk over message headers, the recovery of damaged FMT
+definitions and the time base share the header index and the resynchronisation rules, so they stay
+in one module (each step a function of its own, none over 55 lines); the FMT-table logic is the
+natural first piece to move out if it grows.
 """
 
 from __future__ import annotations
