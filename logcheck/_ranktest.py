@@ -13,7 +13,7 @@ correction:
 * ``asymptotic``: the normal approximation with the tie correction of the
   variance and a continuity correction of 1/2, ``p = 2 sf(z)`` capped at 1.
 
-Checked against scipy 1.x on 2,000 random samples (sizes 2-60, with and
+Checked against scipy 1.x on 800 random pairs of samples (sizes 2-60, with and
 without ties, both methods): equal to 1e-12 (``tests/test_compare_stats.py``).
 """
 

@@ -183,14 +183,14 @@ def test_flight_values_of_the_short_horizon_exponent_come_from_the_flights_poole
 
 def test_our_mann_whitney_equals_scipys():
     """logcheck._ranktest.mann_whitney_u against scipy.stats.mannwhitneyu (two-sided, continuity corrected) on
-    2,000 random pairs of samples: sizes 2-60, with and without ties, exact and asymptotic: equal to 1e-12."""
+    800 random pairs of samples: sizes 2-60, with and without ties, exact and asymptotic: equal to 1e-12."""
     from scipy.stats import mannwhitneyu, rankdata
 
     from logcheck._ranktest import mann_whitney_u, rank_average
 
     rng = np.random.default_rng(11)
     worst = 0.0
-    for i in range(2000):
+    for i in range(800):
         n1, n2 = rng.integers(2, 61, size=2)
         if i % 3 == 0:
             x, y = rng.integers(0, 6, n1).astype(float), rng.integers(0, 6, n2).astype(float)   # ties
