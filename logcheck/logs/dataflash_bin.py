@@ -818,6 +818,20 @@ def _walk(buf: np.ndarray, hdr: np.ndarray, htype: np.ndarray, lens: np.ndarray,
 _STEP = 1 << 20  # entries per chunk of the chain's whole-array passes (no int64 temporary of every header)
 
 
+def _find(a: np.ndarray, v) -> int:
+    """``np.searchsorted(a, v)`` for one integer ``v``.
+
+    NumPy 2 promotes ``a`` to int64 (a copy of the whole array) when an int32 array is searched for a Python
+    int: 0.4 ms a call on 1M entries, most of the time of reading header-like garbage.  ``v`` is given in
+    ``a``'s own dtype when it fits (then no copy; the result is the same), else searched as it is.
+    """
+    if a.dtype.kind in "iu":
+        info = np.iinfo(a.dtype)
+        if info.min <= v <= info.max:
+            return int(np.searchsorted(a, a.dtype.type(v)))
+    return int(np.searchsorted(a, v))
+
+
 def _chain_links(npos: np.ndarray, ntyp: np.ndarray, lens: np.ndarray, n: int):
     """Where each header of a known type leads.
 
@@ -911,13 +925,13 @@ class _Chain:
 
     def node_at(self, p: int) -> int:
         """Index of the header at offset ``p``, or -1."""
-        i = int(np.searchsorted(self.npos, p))
+        i = _find(self.npos, p)
         return i if i < len(self.npos) and self.npos[i] == p else -1
 
     def resume(self, i: int) -> int:
         """The first resumption point (see :func:`_resume_points`) at or after header ``i``; N when none."""
         starts_ok = self.starts_ok
-        r = int(np.searchsorted(starts_ok, i))
+        r = _find(starts_ok, i)
         return int(starts_ok[r]) if r < len(starts_ok) else len(self.npos)
 
     def guess_type(self, p: int, prev_t: int):
@@ -1022,7 +1036,7 @@ class _Chain:
         extra_t: list[int] = []
         k = int(starts_ok[0]) if len(starts_ok) else N
         while k < N:
-            m = int(brk_idx[np.searchsorted(brk_idx, k)])
+            m = int(brk_idx[_find(brk_idx, k)])
             if succ_ok[m]:
                 ranges.append((k, m))
                 k = int(j[m])
@@ -1039,7 +1053,7 @@ class _Chain:
             if hdr_at_e and common_undefined[buf[e + 2]]:
                 # followed by a message of a type the log does not define: keep this one, skip the undefined ones
                 ranges.append((k, m))
-                i = int(np.searchsorted(starts_ok, m + 1))  # the next resumption point (inline: taken per break)
+                i = _find(starts_ok, m + 1)  # the next resumption point (inline: taken per break)
                 k = int(starts_ok[i]) if i < len(starts_ok) else N
                 continue
             if repairs < max_repairs and e + 3 <= n and (attempts < 500 or repairs >= 0.5 * attempts):
@@ -1052,13 +1066,13 @@ class _Chain:
                         break
                     k = self.node_at(fixed)
                     if k < 0:  # an undefined type follows: resume at the next start after it
-                        k = self.resume(int(np.searchsorted(npos, fixed)))
+                        k = self.resume(_find(npos, fixed))
                     continue
             if hdr_at_e:
                 ranges.append((k, m))  # the next header is intact but of no defined type: this message is whole
             elif m > k:
                 ranges.append((k, m - 1))
-            i = int(np.searchsorted(starts_ok, m + 1))
+            i = _find(starts_ok, m + 1)
             k = int(starts_ok[i]) if i < len(starts_ok) else N
         return ranges, extra_p, extra_t
 
@@ -1380,7 +1394,7 @@ def _account_bytes(raw: RawLog, data: bytes, hdr: np.ndarray, apos: np.ndarray, 
     if tail_partial:
         warnings.append(f"log ends inside a message: the last {tail_len} bytes are an incomplete message")
     elif tail_len and not tail_is_pad:
-        lo = int(np.searchsorted(hdr, n - tail_len))
+        lo = _find(hdr, n - tail_len)
         skipped += tail_len
         places += 1
         lost += max(1, int(len(hdr) - lo))
