@@ -437,7 +437,7 @@ def _closed_loop_model(params, dens: float, truth, ph: str, segmentation, model_
     alt = climb = None
     if segmentation is not None:
         zs = [p for fl in segmentation.flights for p in fl.phases if p.phase == ph]
-        alt = float(np.median([0.5 * (p.alt_min_m + p.alt_max_m) for p in zs]))
+        alt = _median_alt(segmentation, ph)
         climb = float(np.median([p.mean_climb_m_s for p in zs]))
     try:
         kw = _model_inputs(truth, ph, params.with_density(dens), alt, climb)

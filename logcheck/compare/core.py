@@ -56,16 +56,22 @@ class ComparisonResult:
         return self.data["run"]
 
 
-def _with_density(options: Any, density: float | None) -> Any:
-    if density is None:
-        return options
-    if options is None:
-        return {"cable_density_g_cm3": density}
+def _with_option(options: Any, **kw) -> Any:
+    """``options`` (an ``AnalysisOptions``, a dict or None) with the given fields replaced."""
     if dataclasses.is_dataclass(options) and not isinstance(options, type):
-        return dataclasses.replace(options, cable_density_g_cm3=density)
-    d = dict(options)
-    d["cable_density_g_cm3"] = density
-    return d
+        return dataclasses.replace(options, **kw)
+    return dict(options or {}, **kw)
+
+
+def _with_density(options: Any, density: float | None) -> Any:
+    return options if density is None else _with_option(options, cable_density_g_cm3=density)
+
+
+def _preprocessing(options: Any) -> dict:
+    """The channel preprocessing the options ask for (the defaults for a plain dict)."""
+    from ..series import DEFAULT_PREPROCESSING
+
+    return options.channel_preprocessing() if hasattr(options, "channel_preprocessing") else dict(DEFAULT_PREPROCESSING)
 
 
 def _opt(options: Any, name: str, default=None):
@@ -254,18 +260,14 @@ def _shared_parameters_cached(groups: Sequence[Group], options: Any, cache, seed
     """``(options, kept, keys, pooled)``: the shared choice and, when every group's pooled cells are cached,
     those cells (then no log is read here and ``kept`` is empty; see :mod:`logcheck.compare.group_cache`)."""
     from .. import __version__
-    from ..series import DEFAULT_PREPROCESSING
 
-    prep = options.channel_preprocessing() if hasattr(options, "channel_preprocessing") else dict(DEFAULT_PREPROCESSING)
-    keys = shared_keys(groups, prep, _opt(options, "segment"), _opt(options, "min_samples"),
+    keys = shared_keys(groups, _preprocessing(options), _opt(options, "segment"), _opt(options, "min_samples"),
                        n_boot=_opt(options, "n_boot", 200), local_surrogates=_opt(options, "local_surrogates"),
                        seed=seed, version=f"{__version__}+{_fingerprint()}") if cache is not None else None
     cfg = get_shared(cache, keys)
     pooled = {g.label: get_group(cache, keys, g.label) for g in groups} if cfg is not None else {}
     if cfg is not None and all(v is not None for v in pooled.values()):
-        opts = (dataclasses.replace(options, estimator_config=cfg) if dataclasses.is_dataclass(options)
-                and not isinstance(options, type) else dict(options or {}, estimator_config=cfg))
-        return opts, {}, keys, {k: v for k, v in pooled.items() if v}
+        return _with_option(options, estimator_config=cfg), {}, keys, {k: v for k, v in pooled.items() if v}
     options, kept = _with_shared_parameters(groups, options)
     put_shared(cache, keys, _opt(options, "estimator_config"))
     return options, kept, keys, None
@@ -273,15 +275,11 @@ def _shared_parameters_cached(groups: Sequence[Group], options: Any, cache, seed
 
 def _with_shared_parameters(groups: Sequence[Group], options: Any) -> Any:
     """``options`` with ``estimator_config`` set to the choice shared by all groups."""
-    from ..series import DEFAULT_PREPROCESSING
     from ..stability import shared_estimator_config
 
-    prep = options.channel_preprocessing() if hasattr(options, "channel_preprocessing") else dict(DEFAULT_PREPROCESSING)
-    cfg, kept = shared_estimator_config([e.path for g in groups for e in g.entries], prep, _opt(options, "segment"),
-                                        _opt(options, "min_samples"), keep_segments=True)
-    if dataclasses.is_dataclass(options) and not isinstance(options, type):
-        return dataclasses.replace(options, estimator_config=cfg), kept
-    return dict(options or {}, estimator_config=cfg), kept
+    cfg, kept = shared_estimator_config([e.path for g in groups for e in g.entries], _preprocessing(options),
+                                        _opt(options, "segment"), _opt(options, "min_samples"), keep_segments=True)
+    return _with_option(options, estimator_config=cfg), kept
 
 
 def _group_pooled(groups: Sequence[Group], kept: dict, options: Any, seed: int, jobs: int | None) -> dict:
@@ -291,13 +289,12 @@ def _group_pooled(groups: Sequence[Group], kept: dict, options: Any, seed: int, 
     Empty when the parameters were not shared (nothing was pooled across logs).
     """
     from ..analysis import task_seed
-    from ..series import DEFAULT_PREPROCESSING
     from ..stability import apply_fdr, group_tasks, run_local_task
 
     cfg = _opt(options, "estimator_config")
     if not kept or not isinstance(cfg, dict):
         return {}
-    prep = options.channel_preprocessing() if hasattr(options, "channel_preprocessing") else dict(DEFAULT_PREPROCESSING)
+    prep = _preprocessing(options)
     tasks = group_tasks({g.label: [e.path for e in g.entries] for g in groups}, kept, cfg, prep,
                         seed_for=lambda k: task_seed(seed, k), n_boot=int(_opt(options, "n_boot", 200) or 200),
                         n_surrogates=_opt(options, "local_surrogates"))

@@ -53,7 +53,9 @@ import numpy as np
 
 from logcheck.errors import ParameterError
 
-__all__ = ["LOGGED_STATES", "LinearHover", "LoggedPrediction", "linear_hover", "logged_spectrum_of", "predict_measured"]
+from .render import _rotation
+
+__all__ = ["LOGGED_STATES", "LinearHover", "LoggedPrediction", "linear_hover", "predict_measured"]
 
 #: The logged state, in the order :mod:`logcheck.spectrum_log` builds it (model frame; signs do not matter).
 LOGGED_STATES = ("x", "y", "z", "vx", "vy", "vz", "roll", "pitch", "yaw", "p", "q", "r")
@@ -137,13 +139,17 @@ class LinearHover:
             self._P = 0.5 * (P + P.T)
         return self._P
 
-    def logged_covariances(self, log_dt: float, lags: Sequence[int]) -> list[np.ndarray]:
-        """``Cov(y(t + k log_dt), y(t))`` for each ``k`` in ``lags`` (the logged state ``y = H s``)."""
+    def _stride(self, log_dt: float) -> int:
+        """Controller steps per logged sample (``log_dt`` must be a whole number of them)."""
         stride = int(round(log_dt / self.dt))
         if stride < 1 or abs(stride * self.dt - log_dt) > 1e-6 * log_dt:
             raise ParameterError(f"log_dt: must be a multiple of the controller period {self.dt:g} s, got {log_dt!r}")
+        return stride
+
+    def logged_covariances(self, log_dt: float, lags: Sequence[int]) -> list[np.ndarray]:
+        """``Cov(y(t + k log_dt), y(t))`` for each ``k`` in ``lags`` (the logged state ``y = H s``)."""
         P = self.covariance
-        Phis = np.linalg.matrix_power(self.phi, stride)
+        Phis = np.linalg.matrix_power(self.phi, self._stride(log_dt))
         out = []
         for k in lags:
             out.append(self.H @ np.linalg.matrix_power(Phis, int(k)) @ P @ self.H.T)
@@ -163,9 +169,7 @@ class LinearHover:
 
     def _at_log_rate(self, log_dt: float):
         """``(Phi^s, chol(Q_s))``: the state and noise of ``s = log_dt / dt`` steps at once."""
-        stride = int(round(log_dt / self.dt))
-        if stride < 1 or abs(stride * self.dt - log_dt) > 1e-6 * log_dt:
-            raise ParameterError(f"log_dt: must be a multiple of the controller period {self.dt:g} s, got {log_dt!r}")
+        stride = self._stride(log_dt)
         Ps = np.linalg.matrix_power(self.phi, stride)
         GG = self.gamma @ self.gamma.T
         Q = np.zeros_like(GG)
@@ -213,13 +217,6 @@ def _psd_factor(M: np.ndarray) -> np.ndarray:
     """A factor ``F`` with ``F F^T = M`` for a symmetric positive semi-definite ``M`` (eigen-decomposition)."""
     w, V = np.linalg.eigh(0.5 * (M + M.T))
     return V * np.sqrt(np.clip(w, 0.0, None))
-
-
-def _rot(phi, th, psi):
-    cf, sf, ct, st, cp, sp = math.cos(phi), math.sin(phi), math.cos(th), math.sin(th), math.cos(psi), math.sin(psi)
-    return np.array([[ct * cp, sf * st * cp - cf * sp, cf * st * cp + sf * sp],
-                     [ct * sp, sf * st * sp + cf * cp, cf * st * sp - sf * cp],
-                     [-st, sf * ct, cf * ct]])
 
 
 def linear_hover(params, mission, *, density_g_cm3: float | None = None, position_m=None, wind_m_s=None,
@@ -299,7 +296,7 @@ class _HoverStep:
         s = np.zeros(nb + self.nc + len(self.dist))
         s[:nb] = z_eq[:12]
         s[nb:nb + 6] = z_eq[12:18]
-        v0 = _rot(*z_eq[3:6]) @ z_eq[6:9]
+        v0 = _rotation(*z_eq[3:6]) @ z_eq[6:9]
         s[nb + 9:nb + 15] = (v0[0], v0[1], z_eq[9], z_eq[10], z_eq[11], v0[2])
         return s
 
@@ -318,7 +315,7 @@ class _HoverStep:
         (ctrl.i_vx, ctrl.i_vy, ctrl.i_az, ctrl.i_p, ctrl.i_q, ctrl.i_r, ctrl.az_f, ctrl.d_p, ctrl.d_q,
          pvx, pvy, pp, pq, pr, vz_prev) = s[nb:nb + nc].tolist()
         ctrl.prev_vx, ctrl.prev_vy, ctrl.prev_rate = pvx, pvy, (pp, pq, pr)
-        R = _rot(*X[3:6])
+        R = _rotation(*X[3:6])
         vg = R @ X[6:9]
         e = {k: s[i] for k, i in self.di.items()}
         U = np.asarray(mix_and_saturate(ctrl.update(self._estimate(X, vg, vz_prev, e), self.ref), af)[0])
@@ -367,8 +364,8 @@ def _logged_output(s: np.ndarray, di: dict) -> np.ndarray:
         da, db = s[:nb].copy(), s[:nb].copy()
         da[3 + j] += eps
         db[3 + j] -= eps
-        Hm[3:6, 3 + j] = (_rot(*da[3:6]) @ da[6:9] - _rot(*db[3:6]) @ db[6:9]) / (2 * eps)
-    Hm[3:6, 6:9] = _rot(*s[3:6])
+        Hm[3:6, 3 + j] = (_rotation(*da[3:6]) @ da[6:9] - _rotation(*db[3:6]) @ db[6:9]) / (2 * eps)
+    Hm[3:6, 6:9] = _rotation(*s[3:6])
     Hm[3, di["e_vel_x"]] = Hm[4, di["e_vel_y"]] = Hm[5, di["e_vel_z"]] = 1.0
     for j, name in enumerate(("phi", "theta", "psi")):
         Hm[6 + j, 3 + j] = 1.0
@@ -377,12 +374,6 @@ def _logged_output(s: np.ndarray, di: dict) -> np.ndarray:
         Hm[9 + j, 9 + j] = 1.0
         Hm[9 + j, di[f"e_gyro_{name}"]] = 1.0
     return Hm
-
-
-def logged_spectrum_of(params, mission, *, log_dt: float = 0.1, step: int = 1, states: Sequence[str] = LOGGED_STATES,
-                       **kw) -> np.ndarray:
-    """Shortcut: :func:`linear_hover` then :meth:`LinearHover.logged_spectrum`."""
-    return linear_hover(params, mission, **kw).logged_spectrum(log_dt, step, states)
 
 
 #: Exponents compared by :func:`predict_measured` (the slow end: the modes a 10 Hz log resolves) and the
