@@ -57,6 +57,29 @@ PHASE_SURROGATES = 0
 
 
 @dataclass
+class CellPlan:
+    """Which task gives each scope's cell of one (phase type, channel), from :func:`local_tasks`.
+
+    ``pooled`` is the log's task key, ``flights`` ``{flight: key}``, ``phases``
+    ``{(flight, phase index): key}`` (None / absent: no task, the cell gets a reason).
+    """
+
+    #: The estimator's parameters (None: too little data to choose them) and whether they were given.
+    choice: Any = None
+    shared: bool = False
+    #: Where the channel's samples come from (message.field), and the usable segments.
+    sources: list[str] = field(default_factory=list)
+    n_segments: int = 0
+    notes: list[str] = field(default_factory=list)
+    pooled: str | None = None
+    flights: dict[int, str] = field(default_factory=dict)
+    phases: dict[tuple[int, int], str] = field(default_factory=dict)
+    #: Filled by the analysis: the channel's native rate (Hz) and whether the log has its data.
+    native_rate_hz: float | None = None
+    has_data: bool = False
+
+
+@dataclass
 class SegmentSet:
     """All segments of one (phase type, channel) in a log: the raw phase series and where they sit."""
 
@@ -193,21 +216,18 @@ def local_tasks(segsets: dict, choices: dict, preprocessing: dict, *, seed_for, 
     """Tasks for every scope, and the plan saying which entry each scope reads.
 
     Returns ``(tasks, plan)``: ``tasks`` are ``(key, arrays, choice_dict, kwargs)``
-    for :func:`run_local_task`; ``plan[(phase, channel)]`` holds ``pooled`` (key),
-    ``flights`` (``{flight: key}``), ``phases`` (``{(flight, phase index): key}``),
-    ``notes`` and the segment count.
+    for :func:`run_local_task`; ``plan[(phase, channel)]`` is a :class:`CellPlan`.
     """
     tasks, plan = [], {}
     for key, sset in segsets.items():
         phase, ch = key
         choice, shared = choices.get(key, (None, False))
-        entry = {"pooled": None, "flights": {}, "phases": {}, "notes": [], "shared": shared, "choice": choice,
-                 "sources": sset.sources(), "n_segments": len(sset.usable), "reasons": []}
+        entry = CellPlan(choice=choice, shared=bool(shared), sources=sset.sources(), n_segments=len(sset.usable))
         plan[key] = entry
         if choice is None:
             continue
         arrays, keys, notes = uniform_segments(sset, choice.dt, preprocessing[ch])
-        entry["notes"] = notes
+        entry.notes = notes
         if not arrays:
             continue
         n_all = sum(a.size for a in arrays)
@@ -215,7 +235,7 @@ def local_tasks(segsets: dict, choices: dict, preprocessing: dict, *, seed_for, 
         cd = choice.to_dict()
         k_log = f"pooled/{phase}/{ch}"
         tasks.append((k_log, arrays, cd, dict(kw, seed=seed_for(k_log))))
-        entry["pooled"] = k_log
+        entry.pooled = k_log
         by_flight: dict[int, list[int]] = {}
         for i, (fi, _) in enumerate(keys):
             by_flight.setdefault(fi, []).append(i)
@@ -227,14 +247,14 @@ def local_tasks(segsets: dict, choices: dict, preprocessing: dict, *, seed_for, 
                 sub = [arrays[i] for i in idx]
                 tasks.append((k_f, sub, cd, dict(kw, n_surrogates=min(SCOPE_SURROGATES, kw["n_surrogates"]),
                                                   seed=seed_for(k_f))))
-            entry["flights"][fi] = k_f
+            entry.flights[fi] = k_f
             for i in idx:
                 if len(idx) == 1:
-                    entry["phases"][keys[i]] = k_f
+                    entry.phases[keys[i]] = k_f
                 else:
                     k_p = f"f{fi}/p{keys[i][1]}/{phase}/{ch}/local"
                     tasks.append((k_p, [arrays[i]], cd, dict(kw, n_surrogates=PHASE_SURROGATES, seed=seed_for(k_p))))
-                    entry["phases"][keys[i]] = k_p
+                    entry.phases[keys[i]] = k_p
     return tasks, plan
 
 
@@ -407,14 +427,14 @@ def apply_fdr(cells: dict) -> None:
         c["fdr"] = f"Benjamini-Hochberg over {sum(v is not None for v in q.values())} cells, q <= {FDR_Q}"
 
 
-def cell(entry: dict, est: dict | None, ch_unit: str) -> dict[str, Any]:
+def cell(entry: CellPlan, est: dict | None, ch_unit: str) -> dict[str, Any]:
     """One results.json cell from a plan entry and a task result."""
     est = dict(est or {})
     est.setdefault("lambda_s", None)
     est.setdefault("lambda_max", None)
     if est.get("lambda_s") is None and not est.get("reason_s"):
         est["reason_s"] = est.get("reason")
-    est["source"] = ", ".join(entry.get("sources") or []) or None
-    est["parameters_shared"] = bool(entry.get("shared"))
+    est["source"] = ", ".join(entry.sources) or None
+    est["parameters_shared"] = bool(entry.shared)
     est["unit"] = ch_unit
     return est

@@ -218,32 +218,34 @@ def test_hover_roll_is_the_estimators_value_on_the_phase_series(analysed):
 
     fl, res = analysed
     hover = res.phase(0, "hover")
-    c = hover["channels"]["roll"]
+    c = hover.channels["roll"]
     roll = fl.attitude["roll_rad"]
-    sel = (roll.index >= hover["start_s"]) & (roll.index <= hover["end_s"])
+    sel = (roll.index >= hover.start_s) & (roll.index <= hover.end_s)
     x = roll[sel].to_numpy()
     est = estimate_lle(x - x.mean(), 0.1, n_surrogates=FAST["n_surrogates"], n_boot=FAST["n_boot"],
-                       min_n=FAST["linear_region_min_samples"], seed=c["seed"])
-    assert c["seed"] == task_seed(0, f"f0/p{hover['index']}/hover/roll")
-    assert c["lambda_max"] == pytest.approx(est.lambda_max, rel=1e-9)
-    assert (c["ci_low"], c["ci_high"]) == pytest.approx((est.ci_low, est.ci_high), rel=1e-9)
-    assert c["surrogate_p"] == est.surrogate_p
+                       min_n=FAST["linear_region_min_samples"], seed=c.seed)
+    assert c.seed == task_seed(0, f"f0/p{hover.index}/hover/roll")
+    assert c.lambda_max == pytest.approx(est.lambda_max, rel=1e-9)
+    assert (c.ci_low, c.ci_high) == pytest.approx((est.ci_low, est.ci_high), rel=1e-9)
+    assert c.surrogate_p == est.surrogate_p
+    # The channel carries the estimator's whole result, typed.
+    assert c.estimate.lambda_max == pytest.approx(est.lambda_max, rel=1e-9) and c.estimate.lag == est.lag
     # Against the truth (Lorenz x: 0.906 per Lorenz time unit = 0.181 /s at this sampling): Rosenstein on
     # 1500 samples (~15 mean periods) scatters by about +-30 % between segments.
-    assert 0.6 * 0.181 < c["lambda_max"] < 1.6 * 0.181
-    assert c["surrogate_p"] <= 0.1 + 1e-12  # 9 surrogates: the smallest p is 0.1
-    assert c["preprocessing"] == "demean"
-    assert hover["channels"]["x"]["preprocessing"] == "detrend"
-    curve = c["divergence_curve"]
-    assert len(curve["t_s"]) == len(curve["mean_log_distance"]) > 10
+    assert 0.6 * 0.181 < c.lambda_max < 1.6 * 0.181
+    assert c.surrogate_p <= 0.1 + 1e-12  # 9 surrogates: the smallest p is 0.1
+    assert c.preprocessing == "demean"
+    assert hover.channels["x"].preprocessing == "detrend"
+    curve = c.to_dict()["divergence_curve"]
+    assert len(curve["t_s"]) == len(curve["mean_log_distance"]) == len(c.estimate.times) > 10
 
 
 def test_takeoff_too_short_is_stated(analysed):
     _, res = analysed
     tk = res.phase(0, "takeoff")
     for ch in CHANNELS:
-        c = tk["channels"][ch]
-        assert c["lambda_max"] is None and "too short" in c["reason"], c
+        c = tk.channels[ch]
+        assert c.lambda_max is None and "too short" in c.reason, c
 
 
 def test_model_prediction_and_comparison(analysed):
@@ -251,13 +253,13 @@ def test_model_prediction_and_comparison(analysed):
     d = res.to_dict()
     assert d["summary"]["cable"] == {"density_g_cm3": 1.38, "source": "cli", "detail": "--cable-density"}
     hover = res.phase(0, "hover")
-    per = hover["model"]["per_channel"]
+    per = hover.model.per_channel
     assert set(per) == set(CHANNELS) and all(isinstance(v, float) for v in per.values())
-    assert hover["model"]["density_g_cm3"] == 1.38
-    comp = hover["comparison"]["roll"]
-    assert comp["model"] == per["roll"]
-    assert comp["difference"] == pytest.approx(hover["channels"]["roll"]["lambda_max"] - per["roll"])
-    assert isinstance(comp["model_in_ci"], bool)
+    assert hover.model.density_g_cm3 == 1.38
+    comp = hover.comparison["roll"]
+    assert comp.model == per["roll"]
+    assert comp.difference == pytest.approx(hover.channels["roll"].lambda_max - per["roll"])
+    assert isinstance(comp.model_in_ci, bool)
     ms = d["model"]["phases"]["hover"]
     assert len(ms["history_t"]) == len(ms["history"]) > 10 and len(ms["spectrum"]) == 12
     n_missing = 0
@@ -275,11 +277,11 @@ def test_model_prediction_and_comparison(analysed):
 def test_displacement_from_the_takeoff_point(analysed):
     fl, res = analysed
     f = res.flights[0]
-    td = f["takeoff_displacement"]
-    assert td["t_s"][0] == pytest.approx(f["origin_s"], abs=0.11)
+    td = f.takeoff_displacement
+    assert td["t_s"][0] == pytest.approx(f.origin_s, abs=0.11)
     assert td["x_m"][0] == pytest.approx(0.0, abs=1e-9) and td["y_m"][0] == pytest.approx(0.0, abs=1e-9)
-    assert len(td["t_s"]) <= 500 and len(f["displacement"]["t_s"]) <= 1000
-    i0 = np.searchsorted(fl.position.index.to_numpy(), f["origin_s"])
+    assert len(td["t_s"]) <= 500 and len(f.displacement["t_s"]) <= 1000
+    i0 = np.searchsorted(fl.position.index.to_numpy(), f.origin_s)
     x0 = fl.position["x_m"].to_numpy()[i0]
     j = len(td["t_s"]) // 2
     t_mid = td["t_s"][j]
@@ -308,11 +310,11 @@ def test_surrogates_split_over_workers_give_identical_results(monkeypatch):
     res = analyze_flight(fl, AnalysisOptions(jobs=2, **kw))
     assert a["flights"] == res.to_dict()["flights"]
     hover = res.phase(0, "hover")
-    tested = [c for c in hover["channels"].values() if c.get("surrogate_p") is not None]
+    tested = [c for c in hover.channels.values() if c.surrogate_p is not None]
     assert tested
     for c in tested:  # every draw the sequential test made is there: all 5, or up to the 3rd at or above the data
-        prm = c["parameters"]
-        lams = c["surrogate_lambdas"]
+        prm = c.estimate.parameters
+        lams = c.estimate.surrogate_lambdas
         assert len(lams) == prm["surrogate_n_drawn"] <= 5
         hits = sum(v >= prm["surrogate_lambda_data"] for v in lams)
         assert len(lams) == 5 or hits == prm["surrogate_sequential_stop"] == 3
@@ -507,7 +509,7 @@ def test_progress_callback_reports_each_stage(tmp_path):
     stages = [c[0] for c in calls]
     assert stages[0] == "segment" and stages[-1] == "report"
     est = [c for c in calls if c[0] == "estimate"]
-    n_lle = sum(1 for p in res.flights[0]["phases"] for c in (p.get("channels") or {}).values() if "seed" in c)
+    n_lle = sum(1 for p in res.flights[0].phases for c in (p.channels or {}).values() if c.seed is not None)
     n_tasks = len(res.timings["tasks_cpu_s"])  # per-phase estimates and pooled local-stability tasks
     assert n_tasks > n_lle and sum(k.startswith("pooled/") for k in res.timings["tasks_cpu_s"]) == n_tasks - n_lle
     assert est[0] == ("estimate", 0, n_tasks) and est[-1] == ("estimate", n_tasks, n_tasks)

@@ -217,8 +217,10 @@ def test_hostile_input_is_one_line_exit_2_and_harmless(template, tmp_path, monke
 
 
 def test_case_list_covers_every_command():
-    from logcheck.cli import _COMMAND_MODULES
+    from logcheck.cli import _register, app
 
-    commands = {m.removeprefix("cmd_") for m in _COMMAND_MODULES}
+    _register()
+    commands = {c.name for c in app.registered_commands}
+    assert len(commands) >= 10
     assert {a[0] for _, a, _ in CASES} == commands
     assert len({i for i, _, _ in CASES}) == len(CASES)

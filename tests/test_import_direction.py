@@ -141,7 +141,35 @@ def test_no_module_level_import_circle():
     assert not cycles, "module-level import circles:\n" + "\n".join(cycles)
 
 
-@pytest.mark.parametrize("path", [p for p in SOURCES if p.name != "__init__.py"], ids=lambda p: str(p.relative_to(PKG)))
+def _string_imports_of_our_own(tree: ast.AST) -> list[str]:
+    """``import_module(...)`` / ``__import__(...)`` calls whose module name is ours: a literal starting with
+    ``logcheck`` or ``.``, or an f-string built on ``__name__`` / ``__package__``."""
+    found = []
+    for node in ast.walk(tree):
+        if not (isinstance(node, ast.Call) and node.args):
+            continue
+        fn = node.func
+        name = fn.attr if isinstance(fn, ast.Attribute) else getattr(fn, "id", None)
+        if name not in ("import_module", "__import__"):
+            continue
+        arg = node.args[0]
+        ours = (isinstance(arg, ast.Constant) and isinstance(arg.value, str)
+                and (arg.value.startswith("logcheck") or arg.value.startswith(".")))
+        ours = ours or (isinstance(arg, ast.JoinedStr) and any(
+            isinstance(n, ast.Name) and n.id in ("__name__", "__package__") for n in ast.walk(arg)))
+        if ours:
+            found.append(f"line {node.lineno}: {ast.unparse(node)}")
+    return found
+
+
+@pytest.mark.parametrize("path", SOURCES, ids=lambda p: str(p.relative_to(PKG)))
 def test_no_importlib_by_string_for_our_own_modules(path):
-    text = path.read_text(encoding="utf-8")
-    assert 'import_module("logcheck' not in text and "import_module('logcheck" not in text
+    """Our own modules are imported by import statements (which the checks above can see), never by name."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    assert not _string_imports_of_our_own(tree), _string_imports_of_our_own(tree)
+
+
+def test_the_string_import_check_can_fail():
+    bad = ast.parse('import importlib\nm = importlib.import_module(f"{__name__}.params")\n'
+                    'n = __import__("logcheck.analysis")\nok = importlib.import_module(user_module)\n')
+    assert len(_string_imports_of_our_own(bad)) == 2

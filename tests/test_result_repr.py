@@ -26,9 +26,9 @@ def test_repr_is_a_short_summary(result):
 
 
 def test_html_summary_escapes_log_text(result):
-    d = json.loads(json.dumps(result.data))
+    d = result.to_dict()
     d["input"]["name"] = "<script>alert(1)</script>.bin"
     d["pooled"] = {"<b>hover</b>": d["pooled"]["hover"]}
-    page = AnalysisResult(data=d)._repr_html_()
+    page = AnalysisResult.from_dict(d)._repr_html_()
     assert "<script>" not in page and "&lt;script&gt;" in page and "&lt;b&gt;hover&lt;/b&gt;" in page
     assert page.count("<td style='text-align:right'>") == len(d["pooled"]["&lt;b&gt;hover&lt;/b&gt;".replace("&lt;", "<").replace("&gt;", ">")])

@@ -28,7 +28,9 @@ Public API
 ``AnalysisOptions``            everything that changes the numbers (``to_dict()``/``from_dict()``)
 ``analyze_log(path, options=None, progress=None) -> AnalysisResult``
 ``analyze_flight(flight, options=None, progress=None, input_info=None) -> AnalysisResult``
-``AnalysisResult``             ``to_dict()`` is the ``results.json`` content (strict JSON)
+``AnalysisResult``             ``to_dict()`` is the ``results.json`` content (strict JSON), ``from_dict()`` reads it
+``FlightResult``, ``PhaseResult``, ``ChannelResult``, ``ModelPrediction``, ``ChannelComparison``, ``Summary``
+                               its parts (:mod:`.result`)
 ``logcheck.report.analysis_report.build_report(result)``  the report, from an ``AnalysisResult`` or its dict
 ``logcheck.report.analysis_report.write_report(result, outdir, formats=("html","pdf","json"), force=False)``
 ``exponent_rows(result)`` / ``model_rows(result)``   CSV tables (see :mod:`logcheck.report.tables`)
@@ -59,7 +61,8 @@ from ..vocabulary import ALL_CHANNELS, ANALYSED_PHASES, CHANNELS, EXTRA_CHANNELS
 from .cable import resolve_cable_density
 from .channel import channel_series, prepare_channel
 from .options import LINEAR_REGION_MIN_SAMPLES, AnalysisOptions, ProgressFn, resolve_jobs
-from .result import SCHEMA, AnalysisResult
+from .result import (SCHEMA, AnalysisResult, ChannelComparison, ChannelResult, FlightResult, ModelPrediction,
+                     PhaseResult, Summary)
 from .run import analyze_flight, analyze_log
 from .tasks import run_lle_task, run_model_task, run_spectrum_task, run_surrogate_chunk, task_seed
 
@@ -74,6 +77,12 @@ __all__ = [
     "SCHEMA",
     "AnalysisOptions",
     "AnalysisResult",
+    "ChannelComparison",
+    "ChannelResult",
+    "FlightResult",
+    "ModelPrediction",
+    "PhaseResult",
+    "Summary",
     "ProgressFn",
     "analyze_log",
     "analyze_flight",

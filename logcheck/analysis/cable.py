@@ -35,12 +35,15 @@ def _default_density(params) -> float | None:
         return None
 
 
-def resolve_cable_density(options: AnalysisOptions, log_path: Path | None, params=None) -> dict:
+def resolve_cable_density(options: AnalysisOptions, log_path: Path | None, params=None,
+                          problems: list[str] | None = None) -> dict:
     """Where the cable density comes from: ``{"density_g_cm3", "source", "detail", "warning"}``.
 
     Order: ``options.cable_density_g_cm3`` (``"cli"``), ``options.cable_path``
     (``"toml"``), the log's truth sidecar (``"truth"``), the parameter set's
-    default (``"default"``, with a warning).
+    default (``"default"``, with a warning).  A sidecar that is there but gives no
+    density is a problem: its one-line description goes to ``problems`` when that list
+    is given (the analysis puts it among the result's warnings), else it is warned.
     """
     if options.cable_density_g_cm3 is not None:
         return {"density_g_cm3": options.cable_density_g_cm3, "source": "cli", "detail": "--cable-density"}
@@ -61,7 +64,11 @@ def resolve_cable_density(options: AnalysisOptions, log_path: Path | None, param
         if v is not None:
             return {"density_g_cm3": v, "source": "truth", "detail": side.name}
         if side is not None:
-            _warnings.warn(problem or f"{side.name}: has no cable density")
+            note = problem or f"{side.name}: has no cable density"
+            if problems is None:
+                _warnings.warn(note, stacklevel=2)
+            else:
+                problems.append(note)
     v = _default_density(params) if params is not None else None
     return {
         "density_g_cm3": v,

@@ -27,36 +27,37 @@ def _local_stage(flight, seg_flights, opts: AnalysisOptions, prep: dict):
                               workers=1 if opts.jobs > 1 else -1)
     for key, entry in plan.items():
         data = channels.get(key[1])
-        entry["native_rate_hz"] = None if data is None else data.rate_hz
-        entry["has_data"] = data is not None and len(data.t) > 1
+        entry.native_rate_hz = None if data is None else data.rate_hz
+        entry.has_data = data is not None and len(data.t) > 1
     return tasks, plan, choices
 
 
-def _no_local_reason(entry: dict, phase: str, ch: str) -> str:
-    if not entry.get("has_data"):
+def _no_local_reason(entry, phase: str, ch: str) -> str:
+    if not entry.has_data:
         return f"the log has no {ch} data"
-    if entry["n_segments"] == 0:
+    if entry.n_segments == 0:
         return f"no usable {ch} samples in any {phase} phase"
-    notes = "; ".join(entry.get("notes") or [])
+    notes = "; ".join(entry.notes)
     return f"no {ch} series could be prepared for the {phase} phases" + (f" ({notes})" if notes else "")
 
 
-def _local_cell(entry: dict, results: dict, key: str | None, phase: str, ch: str) -> dict:
+def _local_cell(entry, results: dict, key: str | None, phase: str, ch: str) -> dict:
+    """One cell (``entry``: the :class:`~logcheck.stability.CellPlan`; ``key``: its task, None for none)."""
     from ..stability import cell
 
     if key is None:
         reason = _no_local_reason(entry, phase, ch)
-        choice = entry.get("choice")
+        choice = entry.choice
         est = {"lambda_s": None, "lambda_s_ci": None, "lambda_l": None, "lambda_l_ci": None, "lambda_max": None,
                "reason": reason, "reason_s": reason, "reason_l": reason,
                "horizon_s_s": None if choice is None else list(choice.horizon_s),
                "horizon_l_s": None if choice is None else list(choice.horizon_l),
-               "n_segments": entry["n_segments"], "n_segments_used": 0, "n_reference_points": 0,
+               "n_segments": entry.n_segments, "n_segments_used": 0, "n_reference_points": 0,
                "rate_hz": None if choice is None else 1.0 / choice.dt, "surrogate_p": None, "n_surrogates": 0}
     else:
         est = results.get(key) or {"lambda_s": None, "reason": "the estimator gave no value and no reason"}
     out = cell(entry, est, _UNITS[ch])
-    out["native_rate_hz"] = entry.get("native_rate_hz")
+    out["native_rate_hz"] = entry.native_rate_hz
     return out
 
 
@@ -70,50 +71,55 @@ _LOCAL_RENAME = {"surrogate_p": "lambda_s_p", "q_value": "lambda_s_q", "signific
 _LOCAL_SKIP = {"lambda_max", "reason", "lambda_max_fit_s", "unit"}
 
 
-def _merge_local(entry: dict, loc: dict) -> None:
+def _merge_local(cell, loc: dict) -> None:
+    """Put the phase's local-stability cell ``loc`` into its :class:`~logcheck.analysis.result.ChannelResult`."""
+    local = dict(cell.local or {})
     for k, v in loc.items():
-        if k in _LOCAL_SKIP:
-            continue
-        entry[_LOCAL_RENAME.get(k, k)] = v
+        if k not in _LOCAL_SKIP:
+            local[_LOCAL_RENAME.get(k, k)] = v
+    cell.local = local
 
 
-def _assemble_local(flights_out: list[dict], plan: dict, results: dict) -> dict:
-    """Place the local-stability results: per log (returned), per flight (``flights[i].pooled``) and
-    per phase (merged into ``flights[i].phases[j].channels``, see :data:`_LOCAL_RENAME`)."""
+def _assemble_local(flights_out: list, plan: dict, results: dict) -> dict:
+    """Place the local-stability results: per log (returned), per flight (``FlightResult.pooled``) and
+    per phase (``ChannelResult.local``, see :data:`_LOCAL_RENAME`)."""
     from ..stability import apply_fdr
+    from .result import ChannelResult
 
-    present = {p["phase"] for f in flights_out for p in f["phases"] if p["phase"] in ANALYSED_PHASES}
+    present = {p.phase for f in flights_out for p in f.phases if p.phase in ANALYSED_PHASES}
     pooled: dict[str, dict] = {}
     per_phase: dict[int, dict] = {}
     for (phase, ch), entry in plan.items():
         if phase not in present:
             continue
-        pooled.setdefault(phase, {})[ch] = _local_cell(entry, results, entry["pooled"], phase, ch)
+        pooled.setdefault(phase, {})[ch] = _local_cell(entry, results, entry.pooled, phase, ch)
         for fout in flights_out:
-            fi = fout["index"]
-            if not any(p["phase"] == phase for p in fout["phases"]):
+            fi = fout.index
+            if not any(p.phase == phase for p in fout.phases):
                 continue
-            fout.setdefault("pooled", {}).setdefault(phase, {})[ch] = _local_cell(
-                entry, results, entry["flights"].get(fi), phase, ch)
-            for pout in fout["phases"]:
-                if pout["phase"] == phase and (ch in CHANNELS or entry.get("has_data")):
-                    k = entry["phases"].get((fi, pout["index"]))
-                    per_phase.setdefault(fi, {})[(pout["index"], ch)] = _local_cell(entry, results, k, phase, ch)
+            if fout.pooled is None:
+                fout.pooled = {}
+            fout.pooled.setdefault(phase, {})[ch] = _local_cell(entry, results, entry.flights.get(fi), phase, ch)
+            for pout in fout.phases:
+                if pout.phase == phase and (ch in CHANNELS or entry.has_data):
+                    k = entry.phases.get((fi, pout.index))
+                    per_phase.setdefault(fi, {})[(pout.index, ch)] = _local_cell(entry, results, k, phase, ch)
     apply_fdr({(p, c): v for p, d in pooled.items() for c, v in d.items()})
     for fout in flights_out:
-        apply_fdr({(p, c): v for p, d in (fout.get("pooled") or {}).items() for c, v in d.items()})
-        cells = per_phase.get(fout["index"], {})
+        apply_fdr({(p, c): v for p, d in (fout.pooled or {}).items() for c, v in d.items()})
+        cells = per_phase.get(fout.index, {})
         apply_fdr(cells)
-        for pout in fout["phases"]:
-            if "channels" not in pout:
+        for pout in fout.phases:
+            if not pout.analysed:
                 continue
             for ch in ALL_CHANNELS:
-                loc = cells.get((pout["index"], ch))
+                loc = cells.get((pout.index, ch))
                 if loc is None:
                     continue
-                tgt = pout["channels"].setdefault(ch, {
-                    "lambda_max": None, "ci_low": None, "ci_high": None, "surrogate_p": None, "unit": _UNITS[ch],
-                    "reason": "the per-phase linear-region estimate covers the paper's six channels only"})
+                tgt = pout.channels.get(ch)
+                if tgt is None:
+                    tgt = pout.channels[ch] = ChannelResult(
+                        unit=_UNITS[ch], reason="the per-phase linear-region estimate covers the paper's six channels only")
                 _merge_local(tgt, loc)
     return pooled
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import time
-import warnings as _warnings
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
@@ -19,18 +18,9 @@ from .local import _assemble_local, _cell_summary, _local_parameters, _local_sta
 from .options import AnalysisOptions, ProgressFn, _coerce_options
 from .result import (MAX_CURVE_POINTS, MAX_LOG_MESSAGES, MAX_LOG_PARAMETERS, MAX_MESSAGE_CHARS,
                      MAX_TIMELINE_POINTS, MODEL_ZERO, SCHEMA,
-                     AnalysisResult, _decimate, _finite_float, _jsonable, _trim_history)
+                     AnalysisResult, ChannelComparison, ChannelResult, FlightResult, ModelPrediction, PhaseResult,
+                     Summary, _decimate, _finite_float, _jsonable, _trim_history)
 from .tasks import SPECTRUM_BOOT, _run_all, _tick, run_spectrum_task, task_seed
-
-
-def _phase_list(seg_flight) -> list:
-    return list(getattr(seg_flight, "phases", []) or [])
-
-
-def _attr(obj, name, default=None):
-    if isinstance(obj, dict):
-        return obj.get(name, default)
-    return getattr(obj, name, default)
 
 
 def _displacement(flight, start_s: float, end_s: float, origin_s: float, limit: int) -> dict:
@@ -89,23 +79,22 @@ def _log_parameters(flight) -> dict[str, float | None]:
     return out
 
 
-def _compare_channel(fl: dict, model_value) -> dict:
-    lam, lo, hi = fl.get("lambda_max"), fl.get("ci_low"), fl.get("ci_high")
+def _compare_channel(fl: ChannelResult, model_value) -> ChannelComparison:
+    lam, lo, hi = fl.lambda_max, fl.ci_low, fl.ci_high
     mv = _finite_float(model_value)
-    out: dict[str, Any] = {"flight": lam, "ci_low": lo, "ci_high": hi, "surrogate_p": fl.get("surrogate_p"),
-                           "model": mv, "difference": None, "ratio": None, "model_in_ci": None, "same_sign": None}
+    out = ChannelComparison(flight=lam, ci_low=lo, ci_high=hi, surrogate_p=fl.surrogate_p, model=mv)
     if lam is None or mv is None:
-        out["reason"] = fl.get("reason") if lam is None else "no model value for this channel"
+        out.reason = fl.reason if lam is None else "no model value for this channel"
         return out
-    out["difference"] = lam - mv
+    out.difference = lam - mv
     if lo is not None and hi is not None:
-        out["model_in_ci"] = bool(lo <= mv <= hi)
+        out.model_in_ci = bool(lo <= mv <= hi)
     if abs(mv) < MODEL_ZERO:
         # Numerically zero (the paper's lambda(theta), lambda(psi) ~ 1e-8): a ratio or a sign means nothing.
-        out["note"] = f"model value numerically zero (|lambda| < {MODEL_ZERO:g} 1/s)"
+        out.note = f"model value numerically zero (|lambda| < {MODEL_ZERO:g} 1/s)"
     else:
-        out["ratio"] = lam / mv
-        out["same_sign"] = bool((lam > 0) == (mv > 0))
+        out.ratio = lam / mv
+        out.same_sign = bool((lam > 0) == (mv > 0))
     return out
 
 
@@ -171,7 +160,7 @@ def analyze_flight(flight, options: AnalysisOptions | dict | None = None, progre
                   "n_surrogates": opts.n_surrogates, "n_boot": opts.n_boot, "min_n": opts.linear_region_min_samples,
                   # One KD-tree thread per task when tasks run in parallel processes.
                   "workers": 1 if opts.jobs > 1 else -1}
-    flights_out, lle_tasks, model_phases = _flight_entries(flight, seg_flights, opts, prep, lle_kwargs)
+    flights_out, lle_tasks, task_cells, model_phases = _flight_entries(flight, seg_flights, opts, prep, lle_kwargs)
     if not seg_flights:
         warnings.append("no flight found in this log (never airborne): no exponents to estimate")
     model_tasks = _model_tasks(opts, density, model_phases, warnings)
@@ -193,13 +182,12 @@ def analyze_flight(flight, options: AnalysisOptions | dict | None = None, progre
     timings["tasks_cpu_s"] = {k: v for k, v in sorted(task_times.items())}
 
     model_out = _model_results(model_tasks, results, warnings)
-    _merge_estimates(flights_out, results, model_out, density)
+    _merge_estimates(flights_out, task_cells, results, model_out, density)
     pooled_out = _assemble_local(flights_out, plan, results)
-    data = _results_document(
+    return _results_document(
         flight, opts, input_info, seg, seg_flights, warnings, cable, model_info, density, prep, lle_kwargs,
         flights_out, pooled_out, _spectrum_out(opts, spectrum_tasks, results, density), config_dict(choices),
-        model_out)
-    return AnalysisResult(data=_jsonable(data), timings=timings)
+        model_out, timings)
 
 
 def _segment(flight, opts: AnalysisOptions, progress, timings: dict, warnings: list):
@@ -212,9 +200,8 @@ def _segment(flight, opts: AnalysisOptions, progress, timings: dict, warnings: l
     seg = segment(flight, opts.segment or None, override=override)
     timings["segment"] = time.perf_counter() - t0
     _tick(progress, "segment", 1, 1)
-    for w in (_attr(seg, "warnings", None) or []):
-        warnings.append(str(w))
-    return seg, list(_attr(seg, "flights", []) or [])
+    warnings.extend(str(w) for w in seg.warnings)
+    return seg, list(seg.flights)
 
 
 def _model_and_cable(opts: AnalysisOptions, log_path: Path, warnings: list) -> tuple[dict, dict]:
@@ -227,85 +214,75 @@ def _model_and_cable(opts: AnalysisOptions, log_path: Path, warnings: list) -> t
         params = load_params(preset=opts.params_preset, path=opts.params_path)
         model_info["parameters"] = _jsonable(params.to_dict() if hasattr(params, "to_dict") else asdict(params))
         model_info["preset"] = getattr(params, "name", None) or getattr(params, "preset", None) or opts.params_preset
-    with _warnings.catch_warnings(record=True) as caught:
-        _warnings.simplefilter("always")
-        cable = resolve_cable_density(opts, log_path, params)
-        if cable.get("source") in ("cli", "toml"):
-            # A simulated log knows its own cable: say so when the user's value differs.
-            truth = resolve_cable_density(AnalysisOptions(use_truth_sidecar=True), log_path, None)
-            tv = truth.get("density_g_cm3") if truth.get("source") == "truth" else None
-            if tv is not None and abs(tv - cable["density_g_cm3"]) > 1e-9:
-                warnings.append(f"{truth['detail']} says the cable density is {tv:g} g/cm^3, but "
-                                f"{cable['density_g_cm3']:g} g/cm^3 ({cable['source']}) is used")
-    warnings.extend(str(c.message) for c in caught)
+    problems: list[str] = []
+    cable = resolve_cable_density(opts, log_path, params, problems=problems)
+    if cable.get("source") in ("cli", "toml"):
+        # A simulated log knows its own cable: say so when the user's value differs.
+        truth = resolve_cable_density(AnalysisOptions(use_truth_sidecar=True), log_path, None, problems=problems)
+        tv = truth.get("density_g_cm3") if truth.get("source") == "truth" else None
+        if tv is not None and abs(tv - cable["density_g_cm3"]) > 1e-9:
+            warnings.append(f"{truth['detail']} says the cable density is {tv:g} g/cm^3, but "
+                            f"{cable['density_g_cm3']:g} g/cm^3 ({cable['source']}) is used")
+    warnings.extend(problems)
     if cable.get("warning"):
         warnings.append(cable["warning"])
     return model_info, cable
 
 
 def _flight_entries(flight, seg_flights, opts: AnalysisOptions, prep: dict, lle_kwargs: dict):
-    """The ``flights`` entries before estimation, the per-phase tasks and the analysed phase names.
+    """The flights' results before estimation, the per-phase tasks and the analysed phase names.
 
-    Returns ``(flights_out, lle_tasks, model_phases)``; a channel entry with a task
-    carries its key under ``_key`` until :func:`_merge_estimates` fills it in.
+    Returns ``(flights_out, lle_tasks, task_cells, model_phases)``; ``task_cells`` maps each
+    task's key to the :class:`ChannelResult` that :func:`_merge_estimates` fills in.
     """
-    flights_out: list[dict] = []
+    flights_out: list[FlightResult] = []
     lle_tasks: list[tuple[str, Any, float, dict]] = []
+    task_cells: dict[str, ChannelResult] = {}
     model_phases: set[str] = set()
-    for fi, sf in enumerate(seg_flights):
-        f_index = int(_attr(sf, "index", fi))
-        f_start, f_end = float(_attr(sf, "start_s")), float(_attr(sf, "end_s"))
-        phases = _phase_list(sf)
-        takeoff = next((p for p in phases if _attr(p, "phase") == "takeoff"), None)
-        origin = float(_attr(takeoff, "start_s")) if takeoff is not None else f_start
-        fout: dict[str, Any] = {
-            "index": f_index, "start_s": f_start, "end_s": f_end, "duration_s": f_end - f_start,
-            "ended": _attr(sf, "ended"),
-            "origin_s": origin,
-            "displacement": _displacement(flight, f_start, f_end, origin, MAX_CURVE_POINTS * 2),
-            "takeoff_displacement": (
-                _displacement(flight, origin, float(_attr(takeoff, "end_s")), origin, MAX_CURVE_POINTS)
-                if takeoff is not None else {"t_s": [], "x_m": [], "y_m": [], "reason": "no takeoff phase in this flight"}),
-            "phases": [],
-        }
-        for pj, ph in enumerate(phases):
-            pout = _phase_entry(flight, ph, pj, f_index, origin, opts, prep, lle_kwargs, lle_tasks)
-            if "channels" in pout:
-                model_phases.add(pout["phase"])
-            fout["phases"].append(pout)
+    for sf in seg_flights:
+        f_start, f_end = float(sf.start_s), float(sf.end_s)
+        takeoff = next((p for p in sf.phases if p.phase == "takeoff"), None)
+        origin = float(takeoff.start_s) if takeoff is not None else f_start
+        fout = FlightResult(
+            index=int(sf.index), start_s=f_start, end_s=f_end, duration_s=f_end - f_start, ended=sf.ended,
+            origin_s=origin,
+            displacement=_displacement(flight, f_start, f_end, origin, MAX_CURVE_POINTS * 2),
+            takeoff_displacement=(
+                _displacement(flight, origin, float(takeoff.end_s), origin, MAX_CURVE_POINTS)
+                if takeoff is not None else {"t_s": [], "x_m": [], "y_m": [], "reason": "no takeoff phase in this flight"}))
+        for pj, ph in enumerate(sf.phases):
+            pout = _phase_entry(flight, ph, pj, fout.index, origin, opts, prep, lle_kwargs, lle_tasks, task_cells)
+            if pout.analysed:
+                model_phases.add(pout.phase)
+            fout.phases.append(pout)
         flights_out.append(fout)
-    return flights_out, lle_tasks, model_phases
+    return flights_out, lle_tasks, task_cells, model_phases
 
 
 def _phase_entry(flight, ph, pj: int, f_index: int, origin: float, opts: AnalysisOptions, prep: dict,
-                 lle_kwargs: dict, lle_tasks: list) -> dict:
-    """One phase's entry; an analysed phase gets its channels and appends their tasks to ``lle_tasks``."""
-    name = str(_attr(ph, "phase"))
-    ps, pe = float(_attr(ph, "start_s")), float(_attr(ph, "end_s"))
-    pout: dict[str, Any] = {"phase": name, "index": pj, "start_s": ps, "end_s": pe, "duration_s": pe - ps}
-    for k in ("alt_min_m", "alt_max_m", "mean_climb_m_s"):
-        v = _attr(ph, k)
-        if v is not None:
-            pout[k] = _finite_float(v)
+                 lle_kwargs: dict, lle_tasks: list, task_cells: dict) -> PhaseResult:
+    """One phase's result; an analysed phase gets its channels and adds their tasks to ``lle_tasks``."""
+    name = str(ph.phase)
+    ps, pe = float(ph.start_s), float(ph.end_s)
+    pout = PhaseResult(phase=name, index=pj, start_s=ps, end_s=pe, duration_s=pe - ps,
+                       alt_min_m=_finite_float(ph.alt_min_m), alt_max_m=_finite_float(ph.alt_max_m),
+                       mean_climb_m_s=_finite_float(ph.mean_climb_m_s))
     if name not in ANALYSED_PHASES:
         return pout
     disp = _displacement(flight, ps, pe, origin, 0)
-    pout["displacement_stats"] = {k: v for k, v in disp.items() if k.endswith("_m") and not isinstance(v, list)}
-    channels: dict[str, dict] = {}
+    pout.displacement_stats = {k: v for k, v in disp.items() if k.endswith("_m") and not isinstance(v, list)}
+    pout.channels = {}
     for ch in CHANNELS:
         pre = prepare_channel(flight, ch, ps, pe, prep[ch], opts.linear_region_min_samples)
-        entry = {"lambda_max": None, "ci_low": None, "ci_high": None, "surrogate_p": None,
-                 "reason": pre["reason"], "preprocessing": pre["preprocessing"],
-                 "n_raw": pre["n_raw"], "hold_removed": pre["hold_removed"], "dt": pre["dt"],
-                 "n": pre.get("n"), "unit": _UNITS[ch]}
-        channels[ch] = entry
+        cell = ChannelResult(unit=_UNITS[ch], reason=pre["reason"], preprocessing=pre["preprocessing"],
+                             n_raw=pre["n_raw"], hold_removed=pre["hold_removed"], dt=pre["dt"], n=pre.get("n"))
+        pout.channels[ch] = cell
         if pre["x"] is not None:
             key = f"f{f_index}/p{pj}/{name}/{ch}"
             kw = dict(lle_kwargs, seed=task_seed(opts.seed, key))
-            entry["seed"] = kw["seed"]
-            entry["_key"] = key
+            cell.seed = kw["seed"]
+            task_cells[key] = cell
             lle_tasks.append((key, pre["x"], pre["dt"], kw))
-    pout["channels"] = channels
     return pout
 
 
@@ -343,47 +320,40 @@ def _model_results(model_tasks: list, results: dict, warnings: list) -> dict[str
     return model_out
 
 
-def _merge_estimates(flights_out: list, results: dict, model_out: dict, density) -> None:
-    """Fill each per-phase channel entry with its estimate, and each phase with the model's prediction."""
+def _merge_estimates(flights_out: list[FlightResult], task_cells: dict[str, ChannelResult], results: dict,
+                     model_out: dict, density) -> None:
+    """Fill each per-phase channel with its estimate, and each phase with the model's prediction."""
+    for key, cell in task_cells.items():
+        est = results.get(key)
+        if isinstance(est, str):  # the estimator raised: its message is the reason
+            cell.lambda_max, cell.reason = None, est
+        elif est is not None:
+            cell.set_estimate(est)
+        if cell.lambda_max is None and not cell.reason:
+            cell.reason = "the estimator gave no value and no reason"
     for fout in flights_out:
-        for pout in fout["phases"]:
-            if "channels" not in pout:
-                continue
-            for ch, entry in pout["channels"].items():
-                key = entry.pop("_key", None)
-                if key is None:
-                    continue
-                est = results.get(key, {})
-                div_t, div_d = est.pop("times", None), est.pop("divergence", None)
-                for k, v in est.items():
-                    if k in ("dt",) and v is None:
-                        continue
-                    entry[k] = v
-                if entry.get("lambda_max") is None and not entry.get("reason"):
-                    entry["reason"] = "the estimator gave no value and no reason"
-                if div_t is not None and div_d is not None:
-                    entry["divergence_curve"] = {"t_s": div_t, "mean_log_distance": div_d}
-            ms = model_out.get(pout["phase"])
-            if ms and not ms.get("reason"):
+        for pout in fout.phases:
+            ms = model_out.get(pout.phase)
+            if pout.analysed and ms and not ms.get("reason"):
                 per = ms.get("per_channel") or {}
-                pout["model"] = {"density_g_cm3": density, "per_channel": per, "spectrum": ms.get("spectrum")}
-                pout["comparison"] = {ch: _compare_channel(pout["channels"][ch], per.get(ch)) for ch in CHANNELS}
+                pout.model = ModelPrediction(density_g_cm3=density, per_channel=per, spectrum=ms.get("spectrum"))
+                pout.comparison = {ch: _compare_channel(pout.channels[ch], per.get(ch)) for ch in CHANNELS}
 
 
 def _timeline(flight, seg, seg_flights) -> dict:
     """Altitude, phases, flight modes and the autopilot's events, bounded, for the report's timeline."""
     import numpy as np
 
-    seg_dict = seg.to_dict() if hasattr(seg, "to_dict") else {}
+    seg_dict = seg.to_dict()
     tz, z = _table_column(flight, "position", "z_m")
     okz = np.isfinite(tz) & np.isfinite(z)
     keep = _decimate(int(okz.sum()), MAX_TIMELINE_POINTS)
     return {"t_s": tz[okz][keep].tolist(), "alt_m": z[okz][keep].tolist(),
-            "phases": sorted([{"flight": int(_attr(sf, "index", i)), "phase": str(_attr(p, "phase")),
-                               "start_s": float(_attr(p, "start_s")), "end_s": float(_attr(p, "end_s"))}
-                              for i, sf in enumerate(seg_flights) for p in _phase_list(sf)]
-                             + [{"flight": None, "phase": "ground", "start_s": float(_attr(g, "start_s")),
-                                 "end_s": float(_attr(g, "end_s"))} for g in (_attr(seg, "ground", []) or [])],
+            "phases": sorted([{"flight": int(sf.index), "phase": str(p.phase),
+                               "start_s": float(p.start_s), "end_s": float(p.end_s)}
+                              for sf in seg_flights for p in sf.phases]
+                             + [{"flight": None, "phase": "ground", "start_s": float(g.start_s),
+                                 "end_s": float(g.end_s)} for g in seg.ground],
                              key=lambda q: q["start_s"]),
             "modes": _jsonable(seg_dict.get("modes") or [])[:MAX_TIMELINE_POINTS],
             "events": _jsonable(seg_dict.get("events") or [])[:MAX_TIMELINE_POINTS]}
@@ -391,46 +361,46 @@ def _timeline(flight, seg, seg_flights) -> dict:
 
 def _results_document(flight, opts: AnalysisOptions, input_info, seg, seg_flights, warnings, cable, model_info,
                       density, prep, lle_kwargs, flights_out, pooled_out, spectrum, estimator_config,
-                      model_out) -> dict:
-    """The ``results.json`` document (schema :data:`SCHEMA`; layout in ``docs/analysis.md``)."""
+                      model_out, timings) -> AnalysisResult:
+    """The typed result; its ``to_dict()`` is ``results.json`` (schema :data:`SCHEMA`; layout in ``docs/analysis.md``)."""
     from .. import __version__
     from .._versions import versions
 
-    summary = {
-        "vehicle": getattr(flight, "vehicle", None), "firmware": getattr(flight, "firmware", None),
-        "frame": getattr(flight, "frame", None), "format": getattr(flight, "format", None),
-        "duration_s": getattr(flight, "duration_s", None), "n_flights": len(seg_flights),
-        "position_source": getattr(flight, "position_source", None),
-        "cable": cable, "warnings": warnings, "cells": _cell_summary(pooled_out),
-    }
+    summary = Summary(
+        vehicle=getattr(flight, "vehicle", None), firmware=getattr(flight, "firmware", None),
+        frame=getattr(flight, "frame", None), format=getattr(flight, "format", None),
+        duration_s=_jsonable(getattr(flight, "duration_s", None)), n_flights=len(seg_flights),
+        position_source=getattr(flight, "position_source", None),
+        cable=_jsonable(cable), warnings=warnings, cells=_cell_summary(pooled_out))
     lyap_params = dict({k: v for k, v in lle_kwargs.items() if k != "workers"}, seed=opts.seed,
                        seed_derivation="sha256(f'{seed}:{task key}')[:4] little-endian",
                        hold_fraction=HOLD_FRACTION, hold_regularity=HOLD_REGULARITY,
                        resampling="uniform at the native rate (median sampling interval within the phase)")
-    return {
-        "schema": SCHEMA,
-        "generator": f"logcheck {__version__}",
-        "versions": versions(),
-        "input": input_info or {"path": str(flight.path), "name": Path(str(flight.path)).name, "sha256": None,
-                                "size_bytes": None, "format": getattr(flight, "format", None)},
-        "summary": summary,
-        "options": opts.to_dict(),
-        "parameters": {
-            "segmentation": _jsonable(_attr(seg, "parameters", {}) or {}),
+    return AnalysisResult(
+        schema=SCHEMA,
+        generator=f"logcheck {__version__}",
+        versions=versions(),
+        input=_jsonable(input_info or {"path": str(flight.path), "name": Path(str(flight.path)).name,
+                                       "sha256": None, "size_bytes": None, "format": getattr(flight, "format", None)}),
+        summary=summary,
+        options=_jsonable(opts.to_dict()),
+        parameters=_jsonable({
+            "segmentation": seg.parameters or {},
             "lyapunov": lyap_params,
             "preprocessing": {ch: (f"unwrap+{m}" if ch == "yaw" else m) for ch, m in prep.items()},
             "preprocessing_why": dict(_PREPROCESSING_WHY),
             "local_stability": _local_parameters(opts),
             "model": model_info,
-        },
-        "flights": flights_out,
-        "pooled": pooled_out,
-        "spectrum": spectrum,
-        "estimator_config": estimator_config,
-        "model": dict(model_info, density_g_cm3=density,
-                      phases={k: _trim_history(v) for k, v in model_out.items()}),
-        "timeline": _timeline(flight, seg, seg_flights),
-        "log_messages": _log_messages(flight),
-        "log_parameters": _log_parameters(flight),
-        "message_counts": dict(sorted((getattr(flight, "message_counts", {}) or {}).items())),
-    }
+        }),
+        flights=flights_out,
+        pooled=_jsonable(pooled_out),
+        spectrum=_jsonable(spectrum),
+        estimator_config=_jsonable(estimator_config),
+        model=_jsonable(dict(model_info, density_g_cm3=density,
+                             phases={k: _trim_history(v) for k, v in model_out.items()})),
+        timeline=_jsonable(_timeline(flight, seg, seg_flights)),
+        log_messages=_jsonable(_log_messages(flight)),
+        log_parameters=_jsonable(_log_parameters(flight)),
+        message_counts=_jsonable(dict(sorted((getattr(flight, "message_counts", {}) or {}).items()))),
+        timings=timings,
+    )

@@ -21,23 +21,12 @@ def task_seed(base_seed: int, key: str) -> int:
     return int.from_bytes(h[:4], "little")
 
 
-def _est_to_dict(est) -> dict:
-    d = dict(est.to_dict(curves=False, versions=False))
-    for name in ("lambda_max", "ci_low", "ci_high", "stderr", "lag", "embedding_dimension", "theiler_window",
-                 "fit_range", "r_squared", "surrogate_p", "n", "dt", "reason", "fit_start", "fit_end", "warnings",
-                 "sensitivity"):
-        if hasattr(est, name):
-            d[name] = getattr(est, name)
-    for name in ("times", "divergence"):
-        v = getattr(est, name, None)
-        d[name] = None if v is None else [float(a) for a in v]
-    return d
-
-
 def run_lle_task(key: str, x, dt: float, kwargs: dict, defer: bool = False):
     """Estimate one exponent; top-level so that it runs in a worker process.
 
-    Returns ``(key, out, seconds)`` with ``out`` the result dict.  With
+    Returns ``(key, out, seconds)`` with ``out`` the
+    :class:`~logcheck.lyapunov.LyapunovEstimate`, or a string (the reason) when the
+    estimator refused the input by raising.  With
     ``defer`` the surrogate test is left for :func:`run_surrogate_chunk`: the
     return value is then ``(key, estimate, seconds, plan)`` when there is a test
     to run (finish with :func:`_finish_deferred`), else as without ``defer``
@@ -52,9 +41,9 @@ def run_lle_task(key: str, x, dt: float, kwargs: dict, defer: bool = False):
         if defer and plan is not None:
             est.surrogate_plan = None
             return key, est, time.perf_counter() - t0, plan
-        out = _jsonable(_est_to_dict(est))  # NaN -> None: "no value" has one spelling downstream
+        out = est
     except (LogcheckError, ValueError) as exc:
-        out = {"lambda_max": None, "reason": f"no estimate: {' '.join(str(exc).split())}"}
+        out = f"no estimate: {' '.join(str(exc).split())}"
     sec = time.perf_counter() - t0
     return (key, out, sec, None) if defer else (key, out, sec)
 
@@ -68,11 +57,11 @@ def run_surrogate_chunk(key: str, chunk: int, plan, indices) -> tuple[str, int, 
     return key, chunk, lams, time.perf_counter() - t0
 
 
-def _finish_deferred(est, plan, lams) -> dict:
+def _finish_deferred(est, plan, lams):
     from ..lyapunov.estimate import finish_surrogate_test
 
     finish_surrogate_test(est, lams, plan)
-    return _jsonable(_est_to_dict(est))
+    return est
 
 
 #: Series at least this long have their surrogates spread over the worker pool

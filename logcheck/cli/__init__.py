@@ -7,32 +7,18 @@ the command line shows the traceback).
 
 from __future__ import annotations
 
-import importlib
 import os
 import sys
 
 from .app import app
 
-# One module per command; each registers itself on ``app`` when imported.
-_COMMAND_MODULES = (
-    "cmd_analyze",
-    "cmd_compare",
-    "cmd_export",
-    "cmd_info",
-    "cmd_lyapunov",
-    "cmd_model",
-    "cmd_segment",
-    "cmd_simulate",
-    "cmd_spectrum",
-    "cmd_version",
-)
-
 
 def _register() -> None:
+    """Import the command modules (one per command; each registers itself on ``app``)."""
+    from . import (cmd_analyze, cmd_compare, cmd_export, cmd_info, cmd_lyapunov, cmd_model,  # noqa: F401
+                   cmd_segment, cmd_simulate, cmd_spectrum, cmd_version)
     from .app import DEBUG_EPILOG
 
-    for name in _COMMAND_MODULES:
-        importlib.import_module(f"{__name__}.{name}")
     for info in app.registered_commands:  # every command's help names --debug
         if not info.epilog:
             info.epilog = DEBUG_EPILOG

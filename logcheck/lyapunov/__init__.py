@@ -11,29 +11,23 @@ Public entry points (imported lazily, so ``import logcheck.lyapunov`` is cheap):
 
 from __future__ import annotations
 
-import importlib
-
 __all__ = ["estimate_lle", "LyapunovEstimate", "resample_uniform"]
-
-_LAZY = {
-    "estimate_lle": ("estimate", "estimate_lle"),
-    "LyapunovEstimate": ("result", "LyapunovEstimate"),
-    "resample_uniform": ("resample", "resample_uniform"),
-}
-_SUBMODULES = {"embedding", "rosenstein", "neighbors", "fit", "surrogates", "surrogate_test", "bootstrap", "estimate",
-               "result", "resample", "systems", "spectrum"}
 
 
 def __getattr__(name: str):
-    if name in _LAZY:
-        mod, attr = _LAZY[name]
-        value = getattr(importlib.import_module(f"{__name__}.{mod}"), attr)
-        globals()[name] = value
-        return value
-    if name in _SUBMODULES:
-        return importlib.import_module(f"{__name__}.{name}")
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    # The three entry points, imported on first use; a submodule is imported the usual way
+    # (``from logcheck.lyapunov import embedding``).
+    if name == "estimate_lle":
+        from .estimate import estimate_lle as value
+    elif name == "LyapunovEstimate":
+        from .result import LyapunovEstimate as value
+    elif name == "resample_uniform":
+        from .resample import resample_uniform as value
+    else:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    globals()[name] = value
+    return value
 
 
 def __dir__():
-    return sorted(set(globals()) | set(_LAZY) | _SUBMODULES)
+    return sorted(set(globals()) | set(__all__))

@@ -169,6 +169,38 @@ class LyapunovEstimate:
         return to_jsonable(d)
 
 
+    @classmethod
+    def from_dict(cls, d: dict[str, Any], times=None, divergence=None, pairs=None) -> "LyapunovEstimate":
+        """The estimate whose :meth:`to_dict` (``curves=False, versions=False``) is ``d``.
+
+        ``None`` becomes NaN in the float fields, ``fit_range`` and ``short_term_range``
+        become tuples; unknown keys are ignored.  ``times``, ``divergence`` and ``pairs``
+        (the curve, not part of ``d``) are optional sequences (``None`` entries become NaN).
+        Round trip: ``LyapunovEstimate.from_dict(e.to_dict(curves=False, versions=False)).to_dict(...)``
+        equals the dict it came from (``tests/test_analysis_result.py``).
+        """
+        from dataclasses import fields
+
+        kw: dict[str, Any] = {}
+        for f in fields(cls):
+            if f.name in ("times", "divergence", "pairs", "surrogate_plan") or f.name not in d:
+                continue
+            v = d[f.name]
+            if v is None and isinstance(f.default, float):
+                v = math.nan
+            elif f.name in ("fit_range", "short_term_range") and v is not None:
+                v = tuple(float(a) for a in v)
+            elif f.name in ("surrogate_lambdas", "warnings"):
+                v = list(v or [])
+            elif f.name in ("sensitivity", "parameters"):
+                v = dict(v or {})
+            kw[f.name] = v
+        for name, seq, dtype in (("times", times, float), ("divergence", divergence, float), ("pairs", pairs, np.int64)):
+            if seq is not None:
+                kw[name] = np.array([math.nan if a is None else a for a in seq], dtype=dtype)
+        return cls(**kw)
+
+
 def _refuse(est: LyapunovEstimate, reason: str) -> LyapunovEstimate:
     est.reason = reason
     est.lambda_max = math.nan

@@ -13,8 +13,6 @@ See ``docs/model.md`` for the equations, the reading of the paper and the choice
 
 from __future__ import annotations
 
-import importlib
-
 _EXPORTS = {
     "load_params": "params",
     "list_presets": "params",
@@ -43,9 +41,22 @@ def __getattr__(name: str):
     mod = _EXPORTS.get(name)
     if mod is None:
         raise AttributeError(f"module 'logcheck.model' has no attribute {name!r}")
-    value = getattr(importlib.import_module(f"{__name__}.{mod}"), name)
+    value = getattr(_submodule(mod), name)
     globals()[name] = value
     return value
+
+
+def _submodule(mod: str):
+    """The submodule ``mod``, imported on first use (plain imports, so that the import checks see them)."""
+    if mod == "params":
+        from . import params as m
+    elif mod == "dynamics":
+        from . import dynamics as m
+    elif mod == "cable":
+        from . import cable as m
+    else:
+        from . import spectra as m
+    return m
 
 
 def __dir__():

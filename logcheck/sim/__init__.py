@@ -15,8 +15,6 @@ The names below are imported on first use, so ``import logcheck.sim`` is cheap.
 
 from __future__ import annotations
 
-import importlib
-
 _EXPORTS = {
     "simulate": "run",
     "SimResult": "result",
@@ -32,10 +30,25 @@ __all__ = sorted(_EXPORTS)
 
 def __getattr__(name: str):
     if name in _EXPORTS:
-        value = getattr(importlib.import_module(f"{__name__}.{_EXPORTS[name]}"), name)
+        value = getattr(_submodule(_EXPORTS[name]), name)
         globals()[name] = value
         return value
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def _submodule(mod: str):
+    """The submodule ``mod``, imported on first use (plain imports, so that the import checks see them)."""
+    if mod == "run":
+        from . import run as m
+    elif mod == "result":
+        from . import result as m
+    elif mod == "mission":
+        from . import mission as m
+    elif mod == "render":
+        from . import render as m
+    else:
+        from . import samples as m
+    return m
 
 
 def __dir__():
