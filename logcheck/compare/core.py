@@ -1,9 +1,10 @@
 """Groups of logs per cable -> per-flight exponents -> statistics against a baseline cable.
 
-The entry point is :func:`compare_groups`; :func:`summarize` does the
-statistics on result dicts that are already available (it is what
-``compare_groups`` calls after the analyses), so it can be used on
-``results.json`` files produced elsewhere.
+The entry point is :func:`compare_groups`, which returns the typed
+:class:`~logcheck.compare.result.ComparisonResult`; :func:`summarize` does the
+statistics on result dicts that are already available (what ``compare_groups``
+does after the analyses), so it can be used on ``results.json`` files produced
+elsewhere.
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ import dataclasses
 import math
 import os
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
 from .._jsonutil import to_jsonable
@@ -20,12 +21,13 @@ from ..cache import ResultCache, cache_key
 from ..errors import LogcheckError
 from .group_cache import get_group, get_shared, put_group, put_shared, shared_keys
 from .inputs import Group
+from .result import (COMPARE_SCHEMA, CellCounts, ChannelStats, ComparisonResult, ComparisonSettings, FailedLog,
+                     FlightRecord, GroupSummary, LogStatus, OverallChange, PhaseStats, RunInfo, RunLog, VsBaseline)
 from .runner import DEFAULT_ANALYZER, Task, TaskOutcome, analyzer_name, options_dict, run_tasks
 from . import stats as S
 
 __all__ = ["COMPARE_SCHEMA", "ComparisonResult", "compare_groups", "model_predictions", "summarize"]
 
-COMPARE_SCHEMA = "logcheck.compare/1"
 _MAX_TRACE = 2000  # points kept per takeoff displacement trace (the analysis gives <= 500)
 
 TEST_DESCRIPTION = (
@@ -35,25 +37,6 @@ TEST_DESCRIPTION = (
     "over channels, Tang et al. 2024): label-permutation test of that statistic (exact when possible, "
     "otherwise seeded Monte Carlo). Means carry percentile bootstrap CIs over flights (seeded)."
 )
-
-
-@dataclass
-class ComparisonResult:
-    """A finished comparison.  ``to_dict()`` is the ``comparison.json`` content (strict-JSON-able)."""
-
-    data: dict
-    outcomes: list[TaskOutcome] = field(default_factory=list)
-
-    def to_dict(self) -> dict:
-        return self.data
-
-    @property
-    def failed(self) -> list[dict]:
-        return self.data["failed"]
-
-    @property
-    def run(self) -> dict:
-        return self.data["run"]
 
 
 def _with_option(options: Any, **kw) -> Any:
@@ -134,57 +117,78 @@ def compare_groups(
         The shared choice is part of every log's cache key: adding a log re-analyses all.
     quantity : str
         The per-flight exponent compared (:data:`logcheck.compare.stats.QUANTITIES`).
+
+    Returns
+    -------
+    ComparisonResult
+        Typed (:mod:`logcheck.compare.result`); ``to_dict()`` is the ``comparison.json`` content.
     """
     t0 = time.perf_counter()
     groups = list(groups)
     _check_groups(groups, baseline)
-    if options is None and analyzer == DEFAULT_ANALYZER:
-        from ..analysis import AnalysisOptions  # the analysis engine's defaults
-
-        # the comparison makes its own model predictions per cable, once, instead of once per log
-        options = AnalysisOptions(model=False)
+    options, cache = _defaults(options, analyzer, cache)
     kept: dict = {}
-    if cache is True:
-        cache = ResultCache()
-    elif cache is False:
-        cache = None
     keys = pooled_cached = None
     if share_parameters and analyzer == DEFAULT_ANALYZER and _opt(options, "estimator_config") is None:
         options, kept, keys, pooled_cached = _shared_parameters_cached(groups, options, cache, seed)
     tasks = [Task(e.path, g.label, _with_density(options, g.density_g_cm3)) for g in groups for e in g.entries]
     outcomes = run_tasks(tasks, analyzer=analyzer, cache=cache, jobs=jobs, scheduler=scheduler, progress=progress)
-    elapsed = time.perf_counter() - t0
-    run = {
-        "jobs": jobs,
-        "scheduler": None if scheduler is None else (scheduler if isinstance(scheduler, str) else type(scheduler).__name__),
-        "analyser": analyzer_name(analyzer),
-        "code_fingerprint": _fingerprint(),
-        "analysed": sum(o.status == "analysed" for o in outcomes),
-        "cached": sum(o.status == "cached" for o in outcomes),
-        "failed": sum(o.status == "failed" for o in outcomes),
-        "analysis_seconds": sum(o.seconds for o in outcomes),
-        "elapsed_s": elapsed,
-        # counters only: the cache's folder is a local path that does not belong in a shareable report
-        "cache": {k: v for k, v in cache.stats().items() if k != "directory"} if cache is not None else {"enabled": False},
-        "logs": [{"path": str(o.task.path), "group": o.task.group, "status": o.status, "seconds": o.seconds}
-                 for o in outcomes],
-    }
-    data = summarize(
+    run = _run_info(outcomes, analyzer, cache, jobs, scheduler, time.perf_counter() - t0)
+    res = _summary(
         groups, outcomes, baseline=baseline, options=options, seed=seed, n_boot=n_boot, n_perm=n_perm,
         alpha=alpha, ci_level=ci_level, model=model, model_method=model_method, cache=cache, quantity=quantity,
         jobs=1 if scheduler is not None else (jobs or os.cpu_count()),
     )
-    if pooled_cached is not None:
-        data["group_pooled"] = pooled_cached
-    else:
-        data["group_pooled"] = _group_pooled(groups, kept, options, seed, jobs if scheduler is None else 1)
-        for g in groups if keys is not None else ():
-            put_group(cache, keys, g.label, to_jsonable(data["group_pooled"].get(g.label, {})))
-    data["spectrum"] = group_spectra(groups, outcomes) if _opt(options, "spectrum") else {
+    res.group_pooled = pooled_cached if pooled_cached is not None else _pooled_and_cached(
+        groups, kept, options, seed, jobs if scheduler is None else 1, cache, keys)
+    res.spectrum = to_jsonable(group_spectra(groups, outcomes)) if _opt(options, "spectrum") else {
         "requested": False, "reason": "not requested (compare --spectrum)", "groups": {}}
-    data["run"] = run
-    data["warnings"].extend(o.extra["warning"] for o in outcomes if o.extra.get("warning"))
-    return ComparisonResult(data=data, outcomes=outcomes)
+    res.run = run
+    res.warnings.extend(o.extra["warning"] for o in outcomes if o.extra.get("warning"))
+    res.outcomes = outcomes
+    return res
+
+
+def _defaults(options: Any, analyzer, cache) -> tuple[Any, ResultCache | None]:
+    """The analysis options and the cache that ``compare_groups``' defaults mean."""
+    if options is None and analyzer == DEFAULT_ANALYZER:
+        from ..analysis import AnalysisOptions  # the analysis engine's defaults
+
+        # the comparison makes its own model predictions per cable, once, instead of once per log
+        options = AnalysisOptions(model=False)
+    if cache is True:
+        cache = ResultCache()
+    elif cache is False:
+        cache = None
+    return options, cache
+
+
+def _pooled_and_cached(groups: Sequence[Group], kept: dict, options: Any, seed: int, jobs: int | None,
+                       cache: ResultCache | None, keys) -> dict:
+    """``group_pooled`` (strict JSON), each group's cells also put into the group cache."""
+    pooled = to_jsonable(_group_pooled(groups, kept, options, seed, jobs))
+    for g in groups if keys is not None else ():
+        put_group(cache, keys, g.label, pooled.get(g.label, {}))
+    return pooled
+
+
+def _run_info(outcomes: Sequence[TaskOutcome], analyzer, cache, jobs, scheduler, elapsed: float) -> RunInfo:
+    """The ``run`` entry: how the analyses ran (workers, cache, per-log status and seconds)."""
+    return RunInfo(
+        jobs=jobs,
+        scheduler=None if scheduler is None else (scheduler if isinstance(scheduler, str) else type(scheduler).__name__),
+        analyser=analyzer_name(analyzer),
+        code_fingerprint=_fingerprint(),
+        analysed=sum(o.status == "analysed" for o in outcomes),
+        cached=sum(o.status == "cached" for o in outcomes),
+        failed=sum(o.status == "failed" for o in outcomes),
+        analysis_seconds=sum(o.seconds for o in outcomes),
+        elapsed_s=elapsed,
+        # counters only: the cache's folder is a local path that does not belong in a shareable report
+        cache=to_jsonable({k: v for k, v in cache.stats().items() if k != "directory"}) if cache is not None
+        else {"enabled": False},
+        logs=[RunLog(path=str(o.task.path), group=o.task.group, status=o.status, seconds=o.seconds) for o in outcomes],
+    )
 
 
 def group_spectra(groups: Sequence[Group], outcomes: Sequence[TaskOutcome]) -> dict:
@@ -399,11 +403,22 @@ def summarize(
     jobs: int | None = 1,
     quantity: str = "lambda_s",
 ) -> dict:
-    """The comparison dict (``comparison.json`` layout) from analysis outcomes.
+    """The comparison dict (``comparison.json`` layout, without ``group_pooled``, ``spectrum`` and ``run``).
 
     Deterministic for given inputs and ``seed`` (one ``numpy`` Generator per
     group x phase x channel, seeded from ``seed`` and the position).
+    ``ComparisonResult.from_dict`` gives its typed form.
     """
+    return _summary(groups, outcomes, baseline, options, seed=seed, n_boot=n_boot, n_perm=n_perm, alpha=alpha,
+                    ci_level=ci_level, model=model, model_method=model_method, cache=cache, jobs=jobs,
+                    quantity=quantity).to_dict()
+
+
+def _summary(groups: Sequence[Group], outcomes: Sequence[TaskOutcome], baseline: str | None, options: Any, *,
+             seed: int, n_boot: int, n_perm: int, alpha: float, ci_level: float, model: bool,
+             model_method: str | None, cache: ResultCache | None, jobs: int | None,
+             quantity: str) -> ComparisonResult:
+    """:func:`summarize` as a typed result (``group_pooled``, ``spectrum`` and ``run`` left None)."""
     from .._versions import versions
 
     groups = [dataclasses.replace(g) for g in groups]  # densities may be filled in below: not the caller's objects
@@ -430,22 +445,21 @@ def summarize(
         model_out = model_predictions(groups, baseline, options, method=model_method, cache=cache, jobs=jobs)
     else:
         model_out = {"available": False, "reason": "disabled (--no-model)"}
-    out = {
-        "schema": COMPARE_SCHEMA,
-        "versions": versions(),
-        "baseline": baseline,
-        "phases": list(S.PHASES),
-        "channels": list(S.CHANNELS),
-        "settings": _settings_record(settings, options, quantity),
-        "groups": [_group_record(g, baseline, read[g.label]) for g in groups],
-        "failed": failed,
-        "stats": stats_out,
-        "displacement": displacement,
-        "model": model_out,
-        "flights": flights_out,
-        "warnings": warnings,
-    }
-    return to_jsonable(out)
+    return ComparisonResult(
+        schema=COMPARE_SCHEMA,
+        versions=to_jsonable(versions()),
+        baseline=baseline,
+        phases=list(S.PHASES),
+        channels=list(S.CHANNELS),
+        settings=_settings_record(settings, options, quantity),
+        groups=[_group_record(g, baseline, read[g.label]) for g in groups],
+        failed=failed,
+        stats=stats_out,
+        displacement=to_jsonable(displacement),
+        model=to_jsonable(model_out),
+        flights=flights_out,
+        warnings=warnings,
+    )
 
 
 @dataclass
@@ -453,15 +467,15 @@ class _GroupRead:
     """What one group's analysis outcomes give, in the order of its logs.
 
     ``logs`` is the per-log status list, ``failed`` the failed logs,
-    ``flights`` one record per flight, ``ids`` the flight ids,
+    ``flights`` one record per flight, ``ids`` the flight ids (all in ``comparison.json`` form),
     ``matrix`` per phase the ``(n_flights, n_channels)`` exponents (NaN where
     missing) and ``densities`` the ``(density, source)`` pairs the analyses used.
     """
 
-    logs: list
-    failed: list
-    flights: list
-    ids: list
+    logs: list[LogStatus]
+    failed: list[FailedLog]
+    flights: list[FlightRecord]
+    ids: list[str]
     matrix: dict
     densities: set
 
@@ -473,12 +487,12 @@ def _read_group(g: Group, outcomes: Sequence[TaskOutcome], quantity: str) -> _Gr
     rows: dict[str, list[list[float]]] = {p: [] for p in S.PHASES}
     out = _GroupRead(logs=[], failed=[], flights=[], ids=[], matrix={}, densities=set())
     for o in outcomes:
-        entry = {"path": str(o.task.path), "name": o.task.path.name,
-                 "status": "failed" if o.status == "failed" else "ok",
-                 "sha256": o.sha256, "error": o.error, "n_flights": 0}
+        entry = LogStatus(path=str(o.task.path), name=o.task.path.name,
+                          status="failed" if o.status == "failed" else "ok",
+                          sha256=o.sha256, error=o.error, n_flights=0)
         if o.status == "failed" or o.result is None:
-            out.failed.append({"group": g.label, "path": str(o.task.path), "name": o.task.path.name,
-                               "error": o.error or "no result"})
+            out.failed.append(FailedLog(group=g.label, path=str(o.task.path), name=o.task.path.name,
+                                        error=o.error or "no result"))
             out.logs.append(entry)
             continue
         res = o.result
@@ -486,11 +500,11 @@ def _read_group(g: Group, outcomes: Sequence[TaskOutcome], quantity: str) -> _Gr
         if isinstance(cable.get("density_g_cm3"), (int, float)):
             out.densities.add((float(cable["density_g_cm3"]), str(cable.get("source"))))
         fv = S.flight_values(res, quantity=quantity)
-        entry["cells"] = _cell_counts(res)
-        entry["n_flights"] = len(fv)
-        entry["analysis_warnings"] = [str(w)[:300] for w in ((res.get("summary") or {}).get("warnings") or [])][:50]
+        entry.cells = CellCounts(**_cell_counts(res))
+        entry.n_flights = len(fv)
+        entry.analysis_warnings = [str(w)[:300] for w in ((res.get("summary") or {}).get("warnings") or [])][:50]
         if not fv:
-            entry["note"] = "no flight found in this log"
+            entry.note = "no flight found in this log"
         out.logs.append(entry)
         for rec in fv:
             fid = f"{o.task.path.name}#{rec['flight']}"
@@ -502,17 +516,17 @@ def _read_group(g: Group, outcomes: Sequence[TaskOutcome], quantity: str) -> _Gr
     return out
 
 
-def _flight_record(g: Group, o: TaskOutcome, rec: dict, fid: str) -> dict:
+def _flight_record(g: Group, o: TaskOutcome, rec: dict, fid: str) -> FlightRecord:
     """The ``flights`` entry of one flight: its exponents and the largest takeoff displacements."""
     tr = _trace(rec["takeoff_displacement"])
-    return {
-        "group": g.label, "log": o.task.path.name, "path": str(o.task.path), "flight": rec["flight"],
-        "id": fid, "start_s": rec["start_s"], "phases_present": rec["phases_present"],
-        "exponents": rec["values"], "reasons": rec["reasons"],
-        "takeoff_max_abs_x_m": _max_abs(tr["x_m"]) if tr else None,
-        "takeoff_max_abs_y_m": _max_abs(tr["y_m"]) if tr else None,
-        "takeoff_displacement": tr,
-    }
+    return FlightRecord(
+        group=g.label, log=o.task.path.name, path=str(o.task.path), flight=to_jsonable(rec["flight"]),
+        id=fid, start_s=to_jsonable(rec["start_s"]), phases_present=rec["phases_present"],
+        exponents=to_jsonable(rec["values"]), reasons=to_jsonable(rec["reasons"]),
+        takeoff_max_abs_x_m=_max_abs(tr["x_m"]) if tr else None,
+        takeoff_max_abs_y_m=_max_abs(tr["y_m"]) if tr else None,
+        takeoff_displacement=tr,
+    )
 
 
 def _assign_density(g: Group, densities: set) -> str | None:
@@ -557,7 +571,7 @@ class _StatSettings:
     ci_level: float
 
 
-def _phase_stats(X, B, against_baseline: bool, pos: tuple, st: _StatSettings) -> dict:
+def _phase_stats(X, B, against_baseline: bool, pos: tuple, st: _StatSettings) -> PhaseStats:
     """Statistics of one group x phase: per channel, and (not for the baseline) the overall change.
 
     ``X`` and ``B`` are the group's and the baseline's ``(n_flights,
@@ -571,37 +585,42 @@ def _phase_stats(X, B, against_baseline: bool, pos: tuple, st: _StatSettings) ->
         rng = np.random.default_rng([*pos, ci])
         chans[c] = rec = _channel_stats(X[:, ci], rng, st)
         if against_baseline:
-            rec["vs_baseline"] = _vs_baseline(X[:, ci], B[:, ci], rec["mean"], rng, st)
-            pvals.append(rec["vs_baseline"]["p_value"])
-    phase_rec: dict[str, Any] = {"channels": chans, "n_flights": int(X.shape[0])}
+            rec.vs_baseline = _vs_baseline(X[:, ci], B[:, ci], rec.mean, rng, st)
+            pvals.append(rec.vs_baseline.p_value)
+    phase_rec = PhaseStats(channels=chans, n_flights=int(X.shape[0]))
     if against_baseline:
         for c, pa in zip(S.CHANNELS, S.holm(pvals)):
-            vb = chans[c]["vs_baseline"]
-            vb["p_holm"] = pa
-            vb["significant"] = None if pa is None else bool(pa < st.alpha)
-        phase_rec["overall"] = _overall_change(chans, X, B, np.random.default_rng([*pos, 99]), st)
+            vb = chans[c].vs_baseline
+            vb.p_holm = pa
+            vb.significant = None if pa is None else bool(pa < st.alpha)
+        phase_rec.overall = _overall_change(chans, X, B, np.random.default_rng([*pos, 99]), st)
     return phase_rec
 
 
-def _channel_stats(col, rng, st: _StatSettings) -> dict:
+def _channel_stats(col, rng, st: _StatSettings) -> ChannelStats:
     """Count, mean with its bootstrap CI, median, std and values of one channel's per-flight exponents."""
     import numpy as np
 
     fin = col[np.isfinite(col)]
     n = int(fin.size)
     lo, hi = S.bootstrap_mean_ci(fin, rng, st.n_boot, st.ci_level)
-    return {
-        "n": n, "n_missing": int(col.size - n), "mean": float(fin.mean()) if n else None,
-        "median": float(np.median(fin)) if n else None,
-        "std": float(fin.std(ddof=1)) if n > 1 else None,
-        "ci_low": lo, "ci_high": hi,
-        "values": [None if not math.isfinite(v) else float(v) for v in col],
-        "note": None if n >= 2 else (
+    return ChannelStats(
+        n=n, n_missing=int(col.size - n), mean=_finite(float(fin.mean())) if n else None,
+        median=_finite(float(np.median(fin))) if n else None,
+        std=_finite(float(fin.std(ddof=1))) if n > 1 else None,
+        ci_low=_finite(lo), ci_high=_finite(hi),
+        values=[None if not math.isfinite(v) else float(v) for v in col],
+        note=None if n >= 2 else (
             "no flight with an estimate" if n == 0 else "one flight: no CI and no significance claim"),
-    }
+    )
 
 
-def _vs_baseline(col, bcol, mean, rng, st: _StatSettings) -> dict:
+def _finite(v: float | None) -> float | None:
+    """``v``, or None when it is not finite (as strict JSON has it)."""
+    return v if v is None or math.isfinite(v) else None
+
+
+def _vs_baseline(col, bcol, mean, rng, st: _StatSettings) -> VsBaseline:
     """One channel against the baseline: % change with its bootstrap CI, difference, Mann-Whitney test."""
     import numpy as np
 
@@ -614,17 +633,17 @@ def _vs_baseline(col, bcol, mean, rng, st: _StatSettings) -> dict:
     note = mw["note"]
     if pct is None and mean is not None and bmean is not None:
         note = f"baseline mean is 0 (|mean| <= {S.PCT_FLOOR:g} 1/s): percentage change undefined"
-    return {
-        "baseline_mean": bmean, "pct_change": pct, "arrow": S.arrow(pct),
-        "pct_ci_low": plo, "pct_ci_high": phi,
-        "difference": (mean - bmean) if mean is not None and bmean is not None else None,
-        "p_value": mw["p_value"], "u": mw["u"], "test_method": mw["method"],
-        "min_attainable_p": mw["min_attainable_p"],
-        "n_group": mw["n_group"], "n_baseline": mw["n_baseline"], "note": note,
-    }
+    return VsBaseline(
+        baseline_mean=_finite(bmean), pct_change=_finite(pct), arrow=S.arrow(pct),
+        pct_ci_low=_finite(plo), pct_ci_high=_finite(phi),
+        difference=_finite(mean - bmean) if mean is not None and bmean is not None else None,
+        p_value=mw["p_value"], u=mw["u"], test_method=mw["method"],
+        min_attainable_p=mw["min_attainable_p"],
+        n_group=mw["n_group"], n_baseline=mw["n_baseline"], note=note,
+    )
 
 
-def _overall_change(chans: dict, X, B, rng, st: _StatSettings) -> dict:
+def _overall_change(chans: dict, X, B, rng, st: _StatSettings) -> OverallChange:
     """The phase's overall change over the channels with a % change, with its permutation test.
 
     :func:`_common_overall` later restricts it to the channel set shared by every group.
@@ -632,56 +651,57 @@ def _overall_change(chans: dict, X, B, rng, st: _StatSettings) -> dict:
     import numpy as np
 
     ov = S.overall_permutation_test(X, B, rng, st.n_perm)
-    used = [c for c in S.CHANNELS if chans[c]["vs_baseline"]["pct_change"] is not None]
-    total = sum(abs(chans[c]["vs_baseline"]["pct_change"]) for c in used) if used else None
-    signed = sum(chans[c]["vs_baseline"]["pct_change"] for c in used) if used else None
-    return {
-        "overall_change_pct": total,
-        "signed_sum_pct": signed,
-        "channels_used": used,
-        "direction": None if signed is None else ("less stable" if signed > 0 else "more stable" if signed < 0 else "unchanged"),
-        "p_value": ov["p_value"], "n_perm": ov["n_perm"], "exact": ov["exact"],
-        "significant": None if ov["p_value"] is None else bool(ov["p_value"] < st.alpha),
-        "n_group": int(np.isfinite(X).any(axis=1).sum()) if X.size else 0,
-        "n_baseline": int(np.isfinite(B).any(axis=1).sum()) if B.size else 0,
-        "note": ov["note"],
-    }
+    used = [c for c in S.CHANNELS if chans[c].vs_baseline.pct_change is not None]
+    total = sum(abs(chans[c].vs_baseline.pct_change) for c in used) if used else None
+    signed = sum(chans[c].vs_baseline.pct_change for c in used) if used else None
+    return OverallChange(
+        overall_change_pct=total,
+        signed_sum_pct=signed,
+        channels_used=used,
+        direction=_direction(signed),
+        p_value=ov["p_value"], n_perm=ov["n_perm"], exact=ov["exact"],
+        significant=None if ov["p_value"] is None else bool(ov["p_value"] < st.alpha),
+        n_group=int(np.isfinite(X).any(axis=1).sum()) if X.size else 0,
+        n_baseline=int(np.isfinite(B).any(axis=1).sum()) if B.size else 0,
+        note=ov["note"],
+    )
 
 
-def _settings_record(st: _StatSettings, options: Any, quantity: str) -> dict:
+def _direction(signed: float | None) -> str | None:
+    """What the sign of the signed sum of % changes says (> 0: less stable)."""
+    return None if signed is None else ("less stable" if signed > 0 else "more stable" if signed < 0 else "unchanged")
+
+
+def _settings_record(st: _StatSettings, options: Any, quantity: str) -> ComparisonSettings:
     """The ``settings`` entry of ``comparison.json``: the statistics' settings and what they mean."""
-    return {
-        "seed": st.seed, "n_boot": st.n_boot, "n_perm": st.n_perm, "alpha": st.alpha, "ci_level": st.ci_level,
-        "test": TEST_DESCRIPTION,
-        "pct_change": "100 * (mean_group - mean_baseline) / |mean_baseline| of per-flight exponents "
-                      f"(undefined when |mean_baseline| <= {S.PCT_FLOOR:g} 1/s; same rule for the model)",
-        "pct_floor_1_s": S.PCT_FLOOR,
-        "overall": "over one channel set per phase, the same for every group (channels with a % change in "
-                   "every group, baseline CI not covering 0): signed_sum_pct = the paper's signed sum of % "
-                   "changes (Tang et al. 2024, Tables 2-4; > 0: less stable); sum_abs_pct (= "
-                   "overall_change_pct) = the sum of magnitudes, the size of the change",
-        "quantity": quantity,
-        "estimator_config": "shared by every log and group (analysis options' estimator_config)"
-                            if _opt(options, "estimator_config") is not None else "per log",
-        "per_flight": "a flight's exponent per phase and channel is the duration-weighted mean over its "
-                      "segments of that phase; flights without an estimate are missing, not zero",
-        "analysis_options": options_dict(options) if options is not None else None,
-    }
+    return ComparisonSettings(
+        seed=to_jsonable(st.seed), n_boot=to_jsonable(st.n_boot), n_perm=to_jsonable(st.n_perm),
+        alpha=to_jsonable(st.alpha), ci_level=to_jsonable(st.ci_level),
+        test=TEST_DESCRIPTION,
+        pct_change="100 * (mean_group - mean_baseline) / |mean_baseline| of per-flight exponents "
+                   f"(undefined when |mean_baseline| <= {S.PCT_FLOOR:g} 1/s; same rule for the model)",
+        pct_floor_1_s=S.PCT_FLOOR,
+        overall="over one channel set per phase, the same for every group (channels with a % change in "
+                "every group, baseline CI not covering 0): signed_sum_pct = the paper's signed sum of % "
+                "changes (Tang et al. 2024, Tables 2-4; > 0: less stable); sum_abs_pct (= "
+                "overall_change_pct) = the sum of magnitudes, the size of the change",
+        quantity=quantity,
+        estimator_config="shared by every log and group (analysis options' estimator_config)"
+                         if _opt(options, "estimator_config") is not None else "per log",
+        per_flight="a flight's exponent per phase and channel is the duration-weighted mean over its "
+                   "segments of that phase; flights without an estimate are missing, not zero",
+        analysis_options=options_dict(options) if options is not None else None,
+    )
 
 
-def _group_record(g: Group, baseline: str, read: _GroupRead) -> dict:
+def _group_record(g: Group, baseline: str, read: _GroupRead) -> GroupSummary:
     """The ``groups`` entry of one group: its description, logs, flights and cell counts."""
-    return {**g.to_dict(), "baseline": g.label == baseline, "n_logs": len(g.entries),
-            "n_logs_ok": sum(1 for e in read.logs if e["status"] != "failed"),
-            "n_flights": len(read.ids), "flights": read.ids, "log_status": read.logs,
-            "cells": {k: sum((e.get("cells") or {}).get(k, 0) for e in read.logs)
-                      for k in ("cells", "with_lambda_s", "significant", "refused")}}
-
-
-def _near_zero_baseline(rec: dict) -> bool:
-    """The baseline mean is not distinguishable from zero (its CI covers 0): a % change of it means nothing."""
-    vb = rec.get("vs_baseline") or {}
-    return vb.get("baseline_ci_covers_zero") is True
+    cells = [e.cells for e in read.logs if e.cells is not None]
+    return GroupSummary(**to_jsonable(g.to_dict()), baseline=g.label == baseline, n_logs=len(g.entries),
+                        n_logs_ok=sum(1 for e in read.logs if e.status != "failed"),
+                        n_flights=len(read.ids), flights=read.ids, log_status=read.logs,
+                        cells=CellCounts(**{k: sum(getattr(c, k) for c in cells)
+                                            for k in ("cells", "with_lambda_s", "significant", "refused")}))
 
 
 def _common_overall(groups, baseline, stats_out) -> None:
@@ -692,39 +712,41 @@ def _common_overall(groups, baseline, stats_out) -> None:
     """
     others = [g.label for g in groups if g.label != baseline]
     for p in S.PHASES:
-        base = stats_out[baseline][p]["channels"]
+        base = stats_out[baseline][p].channels
         flagged = [c for c in S.CHANNELS
-                   if base[c].get("ci_low") is not None and base[c]["ci_low"] <= 0 <= base[c]["ci_high"]]
+                   if base[c].ci_low is not None and base[c].ci_low <= 0 <= base[c].ci_high]
         common = [c for c in S.CHANNELS if c not in flagged
-                  and all(stats_out[g][p]["channels"][c]["vs_baseline"]["pct_change"] is not None for g in others)]
+                  and all(stats_out[g][p].channels[c].vs_baseline.pct_change is not None for g in others)]
         for g in others:
-            chans = stats_out[g][p]["channels"]
+            chans = stats_out[g][p].channels
             for c in flagged:
-                chans[c]["vs_baseline"]["baseline_ci_covers_zero"] = True
-            ov = stats_out[g][p].get("overall")
+                chans[c].vs_baseline.baseline_ci_covers_zero = True
+            ov = stats_out[g][p].overall
             if ov is None:
                 continue
-            pcts = [chans[c]["vs_baseline"]["pct_change"] for c in common]
-            ov["channels_used"] = common
-            ov["channels_flagged_near_zero_baseline"] = flagged
-            ov["signed_sum_pct"] = sum(pcts) if pcts else None
-            ov["sum_abs_pct"] = sum(abs(v) for v in pcts) if pcts else None
-            ov["overall_change_pct"] = ov["sum_abs_pct"]
-            ov["direction"] = (None if ov["signed_sum_pct"] is None else "less stable" if ov["signed_sum_pct"] > 0
-                               else "more stable" if ov["signed_sum_pct"] < 0 else "unchanged")
+            pcts = [chans[c].vs_baseline.pct_change for c in common]
+            ov.channels_used = common
+            ov.channels_flagged_near_zero_baseline = flagged
+            ov.signed_sum_pct = sum(pcts) if pcts else None
+            ov.sum_abs_pct = sum(abs(v) for v in pcts) if pcts else None
+            ov.overall_change_pct = ov.sum_abs_pct
+            ov.direction = _direction(ov.signed_sum_pct)
 
 
 def _displacement_stats(groups, baseline, flights, seed, n_boot, ci_level, alpha) -> dict:
     """Group statistics of the largest |x| and |y| displacement during takeoff (the paper's Fig. 15)."""
     import numpy as np
 
+    def col(label: str, k: str):
+        return np.array([getattr(f, k) for f in flights if f.group == label and getattr(f, k) is not None],
+                        dtype=float)
+
+    base = {k: col(baseline, k) for k in ("takeoff_max_abs_x_m", "takeoff_max_abs_y_m")}
     out: dict[str, Any] = {}
-    base = {k: np.array([f[k] for f in flights if f["group"] == baseline and f[k] is not None], dtype=float)
-            for k in ("takeoff_max_abs_x_m", "takeoff_max_abs_y_m")}
     for gi, g in enumerate(groups):
         rec = {}
         for ki, k in enumerate(("takeoff_max_abs_x_m", "takeoff_max_abs_y_m")):
-            vals = np.array([f[k] for f in flights if f["group"] == g.label and f[k] is not None], dtype=float)
+            vals = col(g.label, k)
             rng = np.random.default_rng([seed, gi, 7, ki])
             mean = float(vals.mean()) if vals.size else None
             lo, hi = S.bootstrap_mean_ci(vals, rng, n_boot, ci_level)
