@@ -1,7 +1,13 @@
-"""Shared test fixtures.
+"""Shared test fixtures and factories.
 
 Real logs live beside the project in ``../shared/real_logs`` and are read in
 place; tests that need them skip, saying why, when that folder is absent.
+
+Synthetic flights have one builder, :func:`flight_from_arrays` (a ``Flight``, the
+readers' contract, from arrays); :func:`profile` + :func:`make_flight` give the
+piecewise-linear altitude profiles of the segmentation tests and
+:func:`synthetic_flight` the takeoff-hover-landing flight with Lorenz signals of
+the analysis tests.
 """
 
 from __future__ import annotations
@@ -9,6 +15,8 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+import numpy as np
+import pandas as pd
 import pytest
 
 try:  # hypothesis is a test extra; property tests import it themselves
@@ -73,3 +81,119 @@ def pytest_terminal_summary(terminalreporter, exitstatus, config):  # noqa: ARG0
         terminalreporter.section("logcheck: what the analysis says about the real logs")
         for line in REPORT_LINES:
             terminalreporter.write_line(line)
+
+
+# --------------------------------------------------------------------------- synthetic flights
+
+#: A hostile string carried by the synthetic flight's log texts (must come out escaped).
+EVIL = "<script>alert(1)</script>"
+
+
+def flight_from_arrays(t, *, z, x=None, y=None, roll=None, pitch=None, yaw=None, altitude_column="baro_alt_m",
+                       altitude=None, throttle=None, velocity=None, events=(), armed=(), modes=(),
+                       position_source="synthetic GPS + baro", path="synthetic.bin", **extra):
+    """A :class:`~logcheck.flight.Flight` built directly from arrays on one time base ``t`` (s).
+
+    ``x``, ``y`` default to NaN (no horizontal position), the attitude to zero;
+    ``altitude`` (default ``z``) goes in ``altitude[altitude_column]``; ``events``
+    are ``(time, name[, id])``, ``armed`` ``(time, bool)``, ``modes``
+    ``(time, mode, number)``; ``extra`` are further ``Flight`` fields (messages,
+    params, firmware, warnings, ...).
+    """
+    from logcheck.flight import Flight
+
+    t = np.asarray(t, dtype=float)
+    n = t.size
+    nan, zero = np.full(n, np.nan), np.zeros(n)
+    idx = pd.Index(t, name="time_s")
+    position = pd.DataFrame({"x_m": nan if x is None else x, "y_m": nan if y is None else y, "z_m": z}, index=idx)
+    attitude = pd.DataFrame({"roll_rad": zero if roll is None else np.asarray(roll, dtype=float),
+                             "pitch_rad": zero if pitch is None else pitch,
+                             "yaw_rad": zero if yaw is None else yaw}, index=idx)
+    ev = pd.DataFrame({"time_s": [float(e[0]) for e in events], "event": [e[1] for e in events],
+                       "id": [e[2] if len(e) > 2 else 0 for e in events]})
+    ar = pd.DataFrame({"time_s": [float(a[0]) for a in armed], "armed": [bool(a[1]) for a in armed]})
+    md = pd.DataFrame({"time_s": [m[0] for m in modes], "mode": [m[1] for m in modes], "mode_num": [m[2] for m in modes]})
+    thr = pd.DataFrame() if throttle is None else pd.DataFrame({"throttle": np.asarray(throttle, dtype=float)}, index=idx)
+    vel = pd.DataFrame() if velocity is None else pd.DataFrame(velocity, index=idx)
+    return Flight(
+        path=Path(path), format="dataflash-bin", position=position, position_source=position_source,
+        attitude=attitude, rates=pd.DataFrame(), velocity=vel,
+        altitude=pd.DataFrame({altitude_column: z if altitude is None else altitude}, index=idx),
+        throttle=thr, modes=md, events=ev, armed=ar, landed_state=pd.DataFrame({"time_s": [], "landed_state": []}),
+        meta={"start_s": float(t[0]), "end_s": float(t[-1])}, **extra)
+
+
+def profile(segments, hz=10.0, t0=100.0, z0=0.0):
+    """Piecewise-linear altitude/north-position profile.
+
+    ``segments``: list of ``(duration_s, climb_m_s, north_speed_m_s)``.
+    Returns ``t, z, x, joints`` with ``joints[i]`` the time segment ``i`` starts
+    (and ``joints[-1]`` the end).
+    """
+    t_parts, z_parts, x_parts = [np.array([t0])], [np.array([z0])], [np.array([0.0])]
+    t, z, x = t0, z0, 0.0
+    joints = [t0]
+    for d, c, v in segments:
+        k = int(round(d * hz))
+        tt = t + np.arange(1, k + 1) / hz
+        t_parts.append(tt)
+        z_parts.append(z + c * (tt - t))
+        x_parts.append(x + v * (tt - t))
+        z, x, t = z + c * d, x + v * d, t + d
+        joints.append(t)
+    return np.concatenate(t_parts), np.concatenate(z_parts), np.concatenate(x_parts), joints
+
+
+def make_flight(t, z, x=None, *, armed=None, events=None, throttle=None, tilt=None, z_noise=0.03, xy_noise=0.05,
+                seed=0, velocity=None):
+    """A profile's flight with sensor noise: ``z`` and (when given) ``x`` plus Gaussian noise, ``y`` noise only."""
+    rng = np.random.default_rng(seed)
+    zn = z + rng.normal(0.0, z_noise, z.size)
+    if x is None:
+        xs = ys = None
+    else:
+        xs = x + rng.normal(0.0, xy_noise, z.size)
+        ys = rng.normal(0.0, xy_noise, z.size)
+    return flight_from_arrays(t, z=zn, x=xs, y=ys, roll=tilt, throttle=throttle, velocity=velocity,
+                              events=events or [], armed=armed or [])
+
+
+def synthetic_flight(*, takeoff_s=25.0, hover_s=90.0, landing_s=40.0, hz=10.0, gps=True, msg=EVIL,
+                     path="synthetic.bin"):
+    """One takeoff-hover-landing flight whose horizontal position and attitude carry Lorenz signals.
+
+    They are sampled at dt = 0.02 Lorenz time units per 0.1 s of flight time, so the
+    true largest exponent is 0.906 * 0.02 / 0.1 = 0.181 per second; yaw wraps through
+    +-pi; the log texts carry :data:`EVIL`.
+    """
+    from logcheck.lyapunov.systems import lorenz
+
+    ground = 10.0
+    n = int(round((2 * ground + takeoff_s + hover_s + landing_s) * hz))
+    t = 100.0 + np.arange(n) / hz
+    tr = t - t[0]
+    climb = 20.0 / takeoff_s
+    z = np.select(
+        [tr < ground, tr < ground + takeoff_s, tr < ground + takeoff_s + hover_s,
+         tr < ground + takeoff_s + hover_s + landing_s],
+        [0.0, (tr - ground) * climb, 20.0, 20.0 - (tr - ground - takeoff_s - hover_s) * (20.0 / landing_s)],
+        0.0,
+    )
+    rng = np.random.default_rng(1)
+    z = z + rng.normal(0, 0.02, n)
+    L = lorenz(n, dt=0.02 * (10.0 / hz))
+    Lz = (L - L.mean(0)) / L.std(0)
+    x = 0.15 * Lz[:, 0] + 0.002 * tr  # slow drift, removed by detrending (speed < the hover limit)
+    y = 0.15 * Lz[:, 1]
+    yaw = np.angle(np.exp(1j * (3.0 + 0.004 * tr + 0.05 * Lz[:, 1])))  # crosses +pi repeatedly
+    thr = np.where((tr > ground) & (tr < n / hz - ground), 0.5, 0.0)
+    msgs = pd.DataFrame({"Message": ["ArduCopter V3.2.1 (test)", msg]}, index=pd.Index([t[0], t[0] + 1.0], name="time_s"))
+    return flight_from_arrays(
+        t, z=z, x=x if gps else None, y=y if gps else None, roll=0.05 * Lz[:, 0], pitch=0.04 * Lz[:, 2], yaw=yaw,
+        altitude_column="ctun_alt_m", throttle=thr, position_source="synthetic", path=path,
+        events=[(t[0] + 2.0, "ARMED", 10), (t[-1] - 2.0, "DISARMED", 11)],
+        armed=[(t[0] + 2.0, True), (t[-1] - 2.0, False)], modes=[(t[0], f"AUTO {EVIL}", 3)],
+        messages={"MSG": msgs}, message_counts={"MSG": 2, "ATT": n, f"X{EVIL}": 1},
+        params={"FRAME": 1.0}, firmware="ArduCopter V3.2.1 (test)", vehicle="copter", frame=EVIL,
+        warnings=[f"log warning with {EVIL}"])

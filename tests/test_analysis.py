@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
-from conftest import chromium_executable
+from conftest import chromium_executable, synthetic_flight
 
 from logcheck.analysis import (
     ALL_CHANNELS,
@@ -24,68 +23,9 @@ from logcheck.analysis import (
 )
 from logcheck.errors import LogcheckError
 from logcheck.report.analysis_report import write_report
-from logcheck.flight import Flight
 
 # Fast estimator settings for most tests (the defaults are exercised in test_analysis_cli.py).
 FAST = dict(n_surrogates=9, n_boot=30, linear_region_min_samples=300, local_surrogates=9)
-EVIL = "<script>alert(1)</script>"
-
-
-def _lorenz(n: int, dt: float = 0.02) -> np.ndarray:
-    from logcheck.lyapunov.systems import lorenz
-
-    return lorenz(n, dt=dt)
-
-
-def synthetic_flight(*, takeoff_s=25.0, hover_s=90.0, landing_s=40.0, hz=10.0, gps=True, msg=EVIL,
-                     path="synthetic.bin") -> Flight:
-    """A Flight (the readers' contract) with one takeoff-hover-landing flight.
-
-    Horizontal position and attitude carry Lorenz-system signals (sampled at
-    dt = 0.02 Lorenz time units per 0.1 s of flight time, so the true largest
-    exponent is 0.906 * 0.02 / 0.1 = 0.181 per second); yaw wraps through +-pi.
-    """
-    ground = 10.0
-    n = int(round((2 * ground + takeoff_s + hover_s + landing_s) * hz))
-    t = 100.0 + np.arange(n) / hz
-    tr = t - t[0]
-    climb = 20.0 / takeoff_s
-    z = np.select(
-        [tr < ground, tr < ground + takeoff_s, tr < ground + takeoff_s + hover_s,
-         tr < ground + takeoff_s + hover_s + landing_s],
-        [0.0, (tr - ground) * climb, 20.0, 20.0 - (tr - ground - takeoff_s - hover_s) * (20.0 / landing_s)],
-        0.0,
-    )
-    rng = np.random.default_rng(1)
-    z = z + rng.normal(0, 0.02, n)
-    L = _lorenz(n, dt=0.02 * (10.0 / hz))
-    Lz = (L - L.mean(0)) / L.std(0)
-    x = 0.15 * Lz[:, 0] + 0.002 * tr  # slow drift, removed by detrending (speed < the hover limit)
-    y = 0.15 * Lz[:, 1]
-    if not gps:
-        x = np.full(n, np.nan)
-        y = np.full(n, np.nan)
-    idx = pd.Index(t, name="time_s")
-    position = pd.DataFrame({"x_m": x, "y_m": y, "z_m": z}, index=idx)
-    roll = 0.05 * Lz[:, 0]
-    pitch = 0.04 * Lz[:, 2]
-    yaw = np.angle(np.exp(1j * (3.0 + 0.004 * tr + 0.05 * Lz[:, 1])))  # crosses +pi repeatedly
-    attitude = pd.DataFrame({"roll_rad": roll, "pitch_rad": pitch, "yaw_rad": yaw}, index=idx)
-    thr = np.where((tr > ground) & (tr < n / hz - ground), 0.5, 0.0)
-    events = pd.DataFrame({"time_s": [t[0] + 2.0, t[-1] - 2.0], "event": ["ARMED", "DISARMED"], "id": [10, 11]})
-    armed = pd.DataFrame({"time_s": [t[0] + 2.0, t[-1] - 2.0], "armed": [True, False]})
-    msgs = pd.DataFrame({"Message": ["ArduCopter V3.2.1 (test)", msg]}, index=pd.Index([t[0], t[0] + 1.0], name="time_s"))
-    return Flight(
-        path=Path(path), format="dataflash-bin", position=position, position_source="synthetic",
-        attitude=attitude, rates=pd.DataFrame(), velocity=pd.DataFrame(),
-        altitude=pd.DataFrame({"ctun_alt_m": z}, index=idx),
-        throttle=pd.DataFrame({"throttle": thr}, index=idx),
-        modes=pd.DataFrame({"time_s": [t[0]], "mode": [f"AUTO {EVIL}"], "mode_num": [3]}),
-        events=events, armed=armed, landed_state=pd.DataFrame({"time_s": [], "landed_state": []}),
-        messages={"MSG": msgs}, message_counts={"MSG": 2, "ATT": n, f"X{EVIL}": 1},
-        params={"FRAME": 1.0}, firmware="ArduCopter V3.2.1 (test)", vehicle="copter", frame=EVIL,
-        warnings=[f"log warning with {EVIL}"], meta={"start_s": float(t[0]), "end_s": float(t[-1])},
-    )
 
 
 @pytest.fixture(scope="module")

@@ -56,7 +56,7 @@ def test_report_shows_the_spectrum_section_and_the_terminal_summary(with_spectru
 def test_without_the_option_the_entry_says_it_was_not_requested():
     from logcheck.analysis import analyze_flight
 
-    from test_analysis import synthetic_flight
+    from conftest import synthetic_flight
 
     res = analyze_flight(synthetic_flight(hover_s=40.0),
                          AnalysisOptions(cable_density_g_cm3=0.92, model=False, n_surrogates=0, n_boot=0,
@@ -68,7 +68,7 @@ def test_without_the_option_the_entry_says_it_was_not_requested():
 
 
 def test_compare_sets_each_cable_group_measured_spectrum_beside_its_model(with_spectrum, tmp_path):
-    from logcheck.compare.core import group_spectra
+    from logcheck.compare.model import group_spectra
     from logcheck.compare.inputs import Group, LogEntry
     from logcheck.compare.runner import Task, TaskOutcome
     from logcheck.report import figures

@@ -305,7 +305,7 @@ def test_compare_with_damaged_entries_equals_a_cold_run(tmp_path, damage, resum)
 @pytest.mark.parametrize("payload", [{}, {"per_channel": {}}, {"per_channel": None}, {"status": "ok"}])
 def test_emptied_model_prediction_entry_is_recomputed(tmp_path, monkeypatch, payload):
     """The model's cached predictions: a damaged entry is a miss (recomputed), not a crash or a wrong number."""
-    import logcheck.compare.core as core
+    import logcheck.compare.model as core
 
     calls = []
 

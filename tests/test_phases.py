@@ -17,7 +17,7 @@ import pandas as pd
 import pytest
 
 from logcheck.errors import LogcheckError, ParameterError
-from logcheck.flight import Flight
+from conftest import make_flight, profile
 from logcheck.phases import (
     Segmentation,
     SegmentParams,
@@ -30,79 +30,6 @@ TOL_S = 1.0
 
 
 # --------------------------------------------------------------------------- synthetic flights
-
-
-def profile(segments, hz=10.0, t0=100.0, z0=0.0):
-    """Piecewise-linear altitude/north-position profile.
-
-    ``segments``: list of ``(duration_s, climb_m_s, north_speed_m_s)``.
-    Returns ``t, z, x, joints`` with ``joints[i]`` the time segment ``i`` starts
-    (and ``joints[-1]`` the end).
-    """
-    t_parts, z_parts, x_parts = [np.array([t0])], [np.array([z0])], [np.array([0.0])]
-    t, z, x = t0, z0, 0.0
-    joints = [t0]
-    for d, c, v in segments:
-        n = int(round(d * hz))
-        tt = t + np.arange(1, n + 1) / hz
-        t_parts.append(tt)
-        z_parts.append(z + c * (tt - t))
-        x_parts.append(x + v * (tt - t))
-        z, x, t = z + c * d, x + v * d, t + d
-        joints.append(t)
-    return np.concatenate(t_parts), np.concatenate(z_parts), np.concatenate(x_parts), joints
-
-
-def make_flight(
-    t,
-    z,
-    x=None,
-    *,
-    armed=None,
-    events=None,
-    throttle=None,
-    tilt=None,
-    z_noise=0.03,
-    xy_noise=0.05,
-    seed=0,
-    velocity=None,
-):
-    """A :class:`Flight` built directly from arrays (the reader's contract)."""
-    rng = np.random.default_rng(seed)
-    idx = pd.Index(np.asarray(t, dtype=float), name="time_s")
-    zn = z + rng.normal(0.0, z_noise, z.size)
-    if x is None:
-        xs = ys = np.full(z.size, np.nan)
-    else:
-        xs = x + rng.normal(0.0, xy_noise, z.size)
-        ys = rng.normal(0.0, xy_noise, z.size)
-    position = pd.DataFrame({"x_m": xs, "y_m": ys, "z_m": zn}, index=idx)
-    roll = np.zeros(z.size) if tilt is None else np.asarray(tilt, dtype=float)
-    attitude = pd.DataFrame({"roll_rad": roll, "pitch_rad": np.zeros(z.size), "yaw_rad": np.zeros(z.size)}, index=idx)
-    events = events or []
-    ev = pd.DataFrame(
-        {"time_s": [float(e[0]) for e in events], "event": [e[1] for e in events], "id": [0] * len(events)}
-    )
-    armed = armed or []
-    ar = pd.DataFrame({"time_s": [float(a[0]) for a in armed], "armed": [bool(a[1]) for a in armed]})
-    thr = pd.DataFrame({"throttle": np.asarray(throttle, dtype=float)}, index=idx) if throttle is not None else pd.DataFrame()
-    vel = pd.DataFrame() if velocity is None else pd.DataFrame(velocity, index=idx)
-    return Flight(
-        path=Path("synthetic.bin"),
-        format="dataflash-bin",
-        position=position,
-        position_source="synthetic GPS + baro",
-        attitude=attitude,
-        rates=pd.DataFrame(),
-        velocity=vel,
-        altitude=pd.DataFrame({"baro_alt_m": zn}, index=idx),
-        throttle=thr,
-        modes=pd.DataFrame({"time_s": [], "mode": [], "mode_num": []}),
-        events=ev,
-        armed=ar,
-        landed_state=pd.DataFrame({"time_s": [], "landed_state": []}),
-        meta={"start_s": float(t[0]), "end_s": float(t[-1])},
-    )
 
 
 def kinds(fl):

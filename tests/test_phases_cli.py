@@ -12,7 +12,8 @@ import pytest
 import logcheck
 from logcheck.cli import main
 
-from test_phases import MISSION, make_flight, profile
+from conftest import make_flight, profile
+from test_phases import MISSION
 
 
 @pytest.fixture

@@ -14,7 +14,8 @@ import pytest
 from logcheck.logs.events import autopilot_evidence
 from logcheck.phases import segment
 
-from test_phases import _bumps, kinds, make_flight, profile
+from conftest import make_flight, profile
+from test_phases import _bumps, kinds
 
 TOL_S = 1.0
 

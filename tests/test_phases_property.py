@@ -28,7 +28,8 @@ from hypothesis import strategies as st
 
 from logcheck.phases import segment
 
-from test_phases import assert_tiles, kinds, make_flight, profile
+from conftest import make_flight, profile
+from test_phases import assert_tiles, kinds
 
 TOL_S = 1.0
 

@@ -7,14 +7,17 @@
 >>> res.to_dict()["stats"]["PVC"]["takeoff"]["overall"]         # doctest: +SKIP
 
 Modules: :mod:`.inputs` (manifest and ``--group`` parsing), :mod:`.runner`
-(cache, processes, Dask), :mod:`.stats` (the statistics), :mod:`.core`
-(putting it together), :mod:`.result` and :mod:`.result_stats` (the typed
-result: the ``comparison.json`` schema).
+(cache, processes, Dask), :mod:`.stats` (the statistical primitives),
+:mod:`.group_stats` (the per group x phase statistics), :mod:`.model` (the
+model's predictions and spectra per cable), :mod:`.group_cache` (cache entries
+of the cross-log work), :mod:`.core` (putting it together), :mod:`.result` and
+:mod:`.result_stats` (the typed result: the ``comparison.json`` schema).
 """
 
 from __future__ import annotations
 
-from .core import compare_groups, model_predictions, summarize
+from .core import compare_groups, summarize
+from .model import model_predictions
 from .result import (COMPARE_SCHEMA, CellCounts, ChannelStats, ComparisonResult, ComparisonSettings, FailedLog,
                      FlightRecord, GroupSummary, LogStatus, OverallChange, PhaseStats, RunInfo, RunLog, VsBaseline)
 from .inputs import Group, LogEntry, groups_from_specs, read_manifest, truth_density

@@ -17,16 +17,19 @@ from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
 from .._jsonutil import to_jsonable
-from ..cache import ResultCache, cache_key
+from ..cache import ResultCache
 from ..errors import LogcheckError
 from .group_cache import get_group, get_shared, put_group, put_shared, shared_keys
-from .inputs import Group
-from .result import (COMPARE_SCHEMA, CellCounts, ChannelStats, ComparisonResult, ComparisonSettings, FailedLog,
-                     FlightRecord, GroupSummary, LogStatus, OverallChange, PhaseStats, RunInfo, RunLog, VsBaseline)
+from .inputs import Group, assign_density, shared_sidecar_warnings
+from .group_stats import StatSettings, common_overall, displacement_stats, phase_stats
+from .model import group_spectra, model_predictions
+from .result import (COMPARE_SCHEMA, CellCounts, ComparisonResult, ComparisonSettings, FailedLog, FlightRecord,
+                     GroupSummary, LogStatus, RunInfo, RunLog)
 from .runner import DEFAULT_ANALYZER, Task, TaskOutcome, analyzer_name, options_dict, run_tasks
+from .runner import option_value as _opt
 from . import stats as S
 
-__all__ = ["COMPARE_SCHEMA", "ComparisonResult", "compare_groups", "model_predictions", "summarize"]
+__all__ = ["COMPARE_SCHEMA", "ComparisonResult", "compare_groups", "summarize"]
 
 _MAX_TRACE = 2000  # points kept per takeoff displacement trace (the analysis gives <= 500)
 
@@ -55,14 +58,6 @@ def _preprocessing(options: Any) -> dict:
     from ..series import DEFAULT_PREPROCESSING
 
     return options.channel_preprocessing() if hasattr(options, "channel_preprocessing") else dict(DEFAULT_PREPROCESSING)
-
-
-def _opt(options: Any, name: str, default=None):
-    if options is None:
-        return default
-    if isinstance(options, dict):
-        return options.get(name, default)
-    return getattr(options, name, default)
 
 
 def compare_groups(
@@ -189,75 +184,6 @@ def _run_info(outcomes: Sequence[TaskOutcome], analyzer, cache, jobs, scheduler,
         else {"enabled": False},
         logs=[RunLog(path=str(o.task.path), group=o.task.group, status=o.status, seconds=o.seconds) for o in outcomes],
     )
-
-
-def group_spectra(groups: Sequence[Group], outcomes: Sequence[TaskOutcome]) -> dict:
-    """Per cable group and phase: the measured state-space spectra of its logs and the closed-loop model's.
-
-    Each log's analysis (``analyze --spectrum``) measured its spectrum and computed the
-    closed-loop model for its cable; here they are set side by side: per exponent the mean,
-    minimum and maximum over the group's logs, each log's values and CI, and the model's
-    spectrum (the same for every log of a group with one density; the first is kept and a
-    differing one is flagged).
-    """
-    out: dict[str, Any] = {}
-    for g in groups:
-        phases: dict[str, dict] = {}
-        for o in outcomes:
-            if o.task.group != g.label or o.result is None:
-                continue
-            for ph, e in (((o.result.get("spectrum") or {}).get("phases")) or {}).items():
-                rec = phases.setdefault(ph, {"logs": [], "model_closed_loop": None, "model_density_g_cm3": None,
-                                             "notes": [], "model_logged": []})
-                ex = [float(v) for v in (e.get("exponents") or [])]
-                rec["logs"].append({"name": o.task.path.name, "exponents": ex,
-                                    "ci_low": e.get("ci_low") or [], "ci_high": e.get("ci_high") or [],
-                                    "n_reference_points": e.get("n_reference_points"),
-                                    "reason": e.get("reason") or (None if ex else "; ".join(e.get("warnings") or []))})
-                ml = e.get("model_logged")
-                if ml:
-                    rec["model_logged"].append({"name": o.task.path.name, "draws_mean": ml.get("draws_mean") or [],
-                                                "limit": ml.get("exponents") or [], "z": ml.get("z") or [],
-                                                "agrees": bool(ml.get("agrees"))})
-                mdl = e.get("model_closed_loop")
-                if mdl and rec["model_closed_loop"] is None:
-                    rec["model_closed_loop"], rec["model_density_g_cm3"] = list(mdl), e.get("density_g_cm3")
-                elif mdl and e.get("density_g_cm3") != rec["model_density_g_cm3"]:
-                    rec["notes"].append(f"{o.task.path.name}: its model used {e.get('density_g_cm3')} g/cm^3")
-        for rec in phases.values():
-            sets = [lg["exponents"] for lg in rec["logs"] if lg["exponents"]]
-            n = min((len(v) for v in sets), default=0)
-            cols = [[v[i] for v in sets] for i in range(n)]
-            rec["n_logs"] = len(sets)
-            rec["mean"] = [sum(c) / len(c) for c in cols]
-            rec["min"] = [min(c) for c in cols]
-            rec["max"] = [max(c) for c in cols]
-            _summarise_predictions(rec)
-        out[g.label] = {"density_g_cm3": g.density_g_cm3, "phases": phases}
-    return {"requested": True, "groups": out,
-            "definition": "measured: each log's Lyapunov spectrum of the logged rigid-body state (analyze --spectrum), "
-                          "sorted; mean/min/max over the group's logs per exponent; model_closed_loop: the tethered "
-                          "model flown by the ArduCopter-like controller for the group's cable; model_logged (hover): "
-                          "the same model linearised with the mission's disturbances, its prediction of each log's "
-                          "measured spectrum (logcheck.sim.linear)"}
-
-
-def _summarise_predictions(rec: dict) -> None:
-    """The model's predictions of the measured spectra (hover), summarised over a group's logs.
-
-    ``model_logged`` stays the per-log list; ``model_logged_mean`` is the mean over the logs of the
-    predicted measured exponents (each log's own length and estimator settings), ``model_logged_limit``
-    the first log's limit on an endless log, ``n_agree`` how many logs agree with their prediction.
-    """
-    preds = rec.get("model_logged") or []
-    if not preds:
-        rec.pop("model_logged", None)
-        return
-    n = min(len(p["draws_mean"]) for p in preds)
-    rec["model_logged_mean"] = [sum(p["draws_mean"][i] for p in preds) / len(preds) for i in range(n)]
-    rec["model_logged_limit"] = list(preds[0]["limit"])
-    rec["n_agree"] = sum(1 for p in preds if p["agrees"])
-    rec["n_predicted"] = len(preds)
 
 
 def _shared_parameters_cached(groups: Sequence[Group], options: Any, cache, seed: int):
@@ -431,16 +357,16 @@ def _summary(groups: Sequence[Group], outcomes: Sequence[TaskOutcome], baseline:
     read = {g.label: _read_group(g, by_group[g.label], quantity) for g in groups}
     failed = [f for g in groups for f in read[g.label].failed]
     flights_out = [f for g in groups for f in read[g.label].flights]
-    warnings = [w for w in (_assign_density(g, read[g.label].densities) for g in groups) if w is not None]
-    warnings += _shared_sidecar_warnings(groups)  # one simulated flight in two formats would count twice
+    warnings = [w for w in (assign_density(g, read[g.label].densities) for g in groups) if w is not None]
+    warnings += shared_sidecar_warnings(groups)  # one simulated flight in two formats would count twice
     matrix = {g.label: read[g.label].matrix for g in groups}
-    settings = _StatSettings(seed, n_boot, n_perm, alpha, ci_level)
-    stats_out = {g.label: {p: _phase_stats(matrix[g.label][p], matrix[baseline][p], g.label != baseline,
+    settings = StatSettings(seed, n_boot, n_perm, alpha, ci_level)
+    stats_out = {g.label: {p: phase_stats(matrix[g.label][p], matrix[baseline][p], g.label != baseline,
                                            (seed, gi, pi), settings)
                            for pi, p in enumerate(S.PHASES)}
                  for gi, g in enumerate(groups)}
-    _common_overall(groups, baseline, stats_out)
-    displacement = _displacement_stats(groups, baseline, flights_out, seed, n_boot, ci_level, alpha)
+    common_overall(groups, baseline, stats_out)
+    displacement = displacement_stats(groups, baseline, flights_out, seed, n_boot, ci_level, alpha)
     if model:
         model_out = model_predictions(groups, baseline, options, method=model_method, cache=cache, jobs=jobs)
     else:
@@ -529,150 +455,7 @@ def _flight_record(g: Group, o: TaskOutcome, rec: dict, fid: str) -> FlightRecor
     )
 
 
-def _assign_density(g: Group, densities: set) -> str | None:
-    """Give ``g`` the cable density its analyses agree on, when it has none; a warning when they disagree."""
-    if g.density_g_cm3 is None and len(densities) == 1:
-        d, src = densities.pop()
-        g.density_g_cm3, g.density_source = d, f"analysis ({src})"
-    elif g.density_g_cm3 is None and len(densities) > 1:
-        return (f"group {g.label}: its logs were analysed with different cable densities "
-                f"({', '.join(sorted(f'{d:g}' for d, _ in densities))}); no model prediction")
-    return None
-
-
-def _shared_sidecar_warnings(groups: Sequence[Group]) -> list[str]:
-    """Warn about logs of a group that share a truth sidecar (the .bin and .tlog of one simulated flight)."""
-    from ..truth import sidecar_path
-
-    warnings = []
-    for g in groups:
-        seen: dict[str, str] = {}
-        for e in g.entries:
-            sc = sidecar_path(e.path)
-            if sc is None:
-                continue
-            key = str(sc.resolve())
-            if key in seen:
-                warnings.append(f"group {g.label}: {seen[key]} and {e.path.name} share the truth sidecar "
-                                f"{sc.name} (one simulated flight in two formats?): its flights count twice")
-            else:
-                seen[key] = e.path.name
-    return warnings
-
-
-@dataclass(frozen=True)
-class _StatSettings:
-    """The statistics' settings: seed, bootstrap and permutation draws, significance level, CI level."""
-
-    seed: int
-    n_boot: int
-    n_perm: int
-    alpha: float
-    ci_level: float
-
-
-def _phase_stats(X, B, against_baseline: bool, pos: tuple, st: _StatSettings) -> PhaseStats:
-    """Statistics of one group x phase: per channel, and (not for the baseline) the overall change.
-
-    ``X`` and ``B`` are the group's and the baseline's ``(n_flights,
-    n_channels)`` exponents; ``pos`` = ``(seed, group index, phase index)``
-    seeds one generator per channel (and one for the permutation test).
-    """
-    import numpy as np
-
-    chans, pvals = {}, []
-    for ci, c in enumerate(S.CHANNELS):
-        rng = np.random.default_rng([*pos, ci])
-        chans[c] = rec = _channel_stats(X[:, ci], rng, st)
-        if against_baseline:
-            rec.vs_baseline = _vs_baseline(X[:, ci], B[:, ci], rec.mean, rng, st)
-            pvals.append(rec.vs_baseline.p_value)
-    phase_rec = PhaseStats(channels=chans, n_flights=int(X.shape[0]))
-    if against_baseline:
-        for c, pa in zip(S.CHANNELS, S.holm(pvals)):
-            vb = chans[c].vs_baseline
-            vb.p_holm = pa
-            vb.significant = None if pa is None else bool(pa < st.alpha)
-        phase_rec.overall = _overall_change(chans, X, B, np.random.default_rng([*pos, 99]), st)
-    return phase_rec
-
-
-def _channel_stats(col, rng, st: _StatSettings) -> ChannelStats:
-    """Count, mean with its bootstrap CI, median, std and values of one channel's per-flight exponents."""
-    import numpy as np
-
-    fin = col[np.isfinite(col)]
-    n = int(fin.size)
-    lo, hi = S.bootstrap_mean_ci(fin, rng, st.n_boot, st.ci_level)
-    return ChannelStats(
-        n=n, n_missing=int(col.size - n), mean=_finite(float(fin.mean())) if n else None,
-        median=_finite(float(np.median(fin))) if n else None,
-        std=_finite(float(fin.std(ddof=1))) if n > 1 else None,
-        ci_low=_finite(lo), ci_high=_finite(hi),
-        values=[None if not math.isfinite(v) else float(v) for v in col],
-        note=None if n >= 2 else (
-            "no flight with an estimate" if n == 0 else "one flight: no CI and no significance claim"),
-    )
-
-
-def _finite(v: float | None) -> float | None:
-    """``v``, or None when it is not finite (as strict JSON has it)."""
-    return v if v is None or math.isfinite(v) else None
-
-
-def _vs_baseline(col, bcol, mean, rng, st: _StatSettings) -> VsBaseline:
-    """One channel against the baseline: % change with its bootstrap CI, difference, Mann-Whitney test."""
-    import numpy as np
-
-    fin = col[np.isfinite(col)]
-    bfin = bcol[np.isfinite(bcol)]
-    bmean = float(bfin.mean()) if bfin.size else None
-    pct = S.pct_change(mean, bmean, S.PCT_FLOOR)
-    plo, phi = S.bootstrap_pct_change_ci(fin, bfin, rng, st.n_boot, st.ci_level)
-    mw = S.mann_whitney(fin, bfin)
-    note = mw["note"]
-    if pct is None and mean is not None and bmean is not None:
-        note = f"baseline mean is 0 (|mean| <= {S.PCT_FLOOR:g} 1/s): percentage change undefined"
-    return VsBaseline(
-        baseline_mean=_finite(bmean), pct_change=_finite(pct), arrow=S.arrow(pct),
-        pct_ci_low=_finite(plo), pct_ci_high=_finite(phi),
-        difference=_finite(mean - bmean) if mean is not None and bmean is not None else None,
-        p_value=mw["p_value"], u=mw["u"], test_method=mw["method"],
-        min_attainable_p=mw["min_attainable_p"],
-        n_group=mw["n_group"], n_baseline=mw["n_baseline"], note=note,
-    )
-
-
-def _overall_change(chans: dict, X, B, rng, st: _StatSettings) -> OverallChange:
-    """The phase's overall change over the channels with a % change, with its permutation test.
-
-    :func:`_common_overall` later restricts it to the channel set shared by every group.
-    """
-    import numpy as np
-
-    ov = S.overall_permutation_test(X, B, rng, st.n_perm)
-    used = [c for c in S.CHANNELS if chans[c].vs_baseline.pct_change is not None]
-    total = sum(abs(chans[c].vs_baseline.pct_change) for c in used) if used else None
-    signed = sum(chans[c].vs_baseline.pct_change for c in used) if used else None
-    return OverallChange(
-        overall_change_pct=total,
-        signed_sum_pct=signed,
-        channels_used=used,
-        direction=_direction(signed),
-        p_value=ov["p_value"], n_perm=ov["n_perm"], exact=ov["exact"],
-        significant=None if ov["p_value"] is None else bool(ov["p_value"] < st.alpha),
-        n_group=int(np.isfinite(X).any(axis=1).sum()) if X.size else 0,
-        n_baseline=int(np.isfinite(B).any(axis=1).sum()) if B.size else 0,
-        note=ov["note"],
-    )
-
-
-def _direction(signed: float | None) -> str | None:
-    """What the sign of the signed sum of % changes says (> 0: less stable)."""
-    return None if signed is None else ("less stable" if signed > 0 else "more stable" if signed < 0 else "unchanged")
-
-
-def _settings_record(st: _StatSettings, options: Any, quantity: str) -> ComparisonSettings:
+def _settings_record(st: StatSettings, options: Any, quantity: str) -> ComparisonSettings:
     """The ``settings`` entry of ``comparison.json``: the statistics' settings and what they mean."""
     return ComparisonSettings(
         seed=to_jsonable(st.seed), n_boot=to_jsonable(st.n_boot), n_perm=to_jsonable(st.n_perm),
@@ -703,200 +486,3 @@ def _group_record(g: Group, baseline: str, read: _GroupRead) -> GroupSummary:
                         cells=CellCounts(**{k: sum(getattr(c, k) for c in cells)
                                             for k in ("cells", "with_lambda_s", "significant", "refused")}))
 
-
-def _common_overall(groups, baseline, stats_out) -> None:
-    """Overall change of every group over ONE channel set per phase (defined for every group), in place.
-
-    Channels whose baseline mean is not distinguishable from zero are flagged and left out, so that a
-    near-zero baseline cannot turn into a 1,000 % change.
-    """
-    others = [g.label for g in groups if g.label != baseline]
-    for p in S.PHASES:
-        base = stats_out[baseline][p].channels
-        flagged = [c for c in S.CHANNELS
-                   if base[c].ci_low is not None and base[c].ci_low <= 0 <= base[c].ci_high]
-        common = [c for c in S.CHANNELS if c not in flagged
-                  and all(stats_out[g][p].channels[c].vs_baseline.pct_change is not None for g in others)]
-        for g in others:
-            chans = stats_out[g][p].channels
-            for c in flagged:
-                chans[c].vs_baseline.baseline_ci_covers_zero = True
-            ov = stats_out[g][p].overall
-            if ov is None:
-                continue
-            pcts = [chans[c].vs_baseline.pct_change for c in common]
-            ov.channels_used = common
-            ov.channels_flagged_near_zero_baseline = flagged
-            ov.signed_sum_pct = sum(pcts) if pcts else None
-            ov.sum_abs_pct = sum(abs(v) for v in pcts) if pcts else None
-            ov.overall_change_pct = ov.sum_abs_pct
-            ov.direction = _direction(ov.signed_sum_pct)
-
-
-def _displacement_stats(groups, baseline, flights, seed, n_boot, ci_level, alpha) -> dict:
-    """Group statistics of the largest |x| and |y| displacement during takeoff (the paper's Fig. 15)."""
-    import numpy as np
-
-    def col(label: str, k: str):
-        return np.array([getattr(f, k) for f in flights if f.group == label and getattr(f, k) is not None],
-                        dtype=float)
-
-    base = {k: col(baseline, k) for k in ("takeoff_max_abs_x_m", "takeoff_max_abs_y_m")}
-    out: dict[str, Any] = {}
-    for gi, g in enumerate(groups):
-        rec = {}
-        for ki, k in enumerate(("takeoff_max_abs_x_m", "takeoff_max_abs_y_m")):
-            vals = col(g.label, k)
-            rng = np.random.default_rng([seed, gi, 7, ki])
-            mean = float(vals.mean()) if vals.size else None
-            lo, hi = S.bootstrap_mean_ci(vals, rng, n_boot, ci_level)
-            r = {"n": int(vals.size), "mean": mean, "ci_low": lo, "ci_high": hi}
-            if g.label != baseline:
-                bmean = float(base[k].mean()) if base[k].size else None
-                pct = S.pct_change(mean, bmean, S.PCT_FLOOR)
-                mw = S.mann_whitney(vals, base[k])
-                r.update(pct_change=pct, arrow=S.arrow(pct), p_value=mw["p_value"], note=mw["note"],
-                         significant=None if mw["p_value"] is None else bool(mw["p_value"] < alpha))
-            rec[k] = r
-        out[g.label] = rec
-    return out
-
-
-def _model_overrides(g: Group) -> dict:
-    """Cable properties of a group that override the model parameter set (``load_params(overrides=...)``)."""
-    ov = {}
-    if g.length_m is not None:
-        ov["cable.length_m"] = g.length_m
-    if g.cross_section_m2 is not None:
-        ov["cable.cross_section_m2"] = g.cross_section_m2
-    return ov
-
-
-def model_task(preset, path, overrides: dict, phase: str, density: float, method: str) -> tuple[str, Any]:
-    """One model prediction: ``phase_spectrum(load_params(preset, path, overrides), phase, density, method).per_channel``.
-
-    Top-level so it can run in a worker process; returns ``("ok", per_channel)`` or ``("error", message)``.
-    """
-    try:
-        from .. import model as M
-
-        params = M.load_params(preset=preset, path=path, overrides=overrides or None)
-        spec = M.phase_spectrum(params, phase, density, method=method)
-        out = {"per_channel": to_jsonable(dict(spec.per_channel)), "status": getattr(spec, "status", None),
-               "warnings": [str(w)[:300] for w in (getattr(spec, "warnings", None) or [])][:10]}
-        out.update(_history(spec))
-        return "ok", out
-    except Exception as exc:  # noqa: BLE001 - reported as a warning, the comparison goes on
-        return "error", " ".join(f"{type(exc).__name__}: {exc}".split())[:300]
-
-
-#: Rows of a model's convergence history kept per cable and phase (for the Figs. 8-10 panels).
-MAX_HISTORY_ROWS = 300
-
-
-def _history(spec) -> dict:
-    """The running estimates of the paper's six per-channel exponents (``history_t``, ``history``), decimated."""
-    import numpy as np
-
-    ht, h = getattr(spec, "history_t", None), getattr(spec, "history", None)
-    if ht is None or h is None:
-        return {}
-    ht, h = np.asarray(ht, dtype=float), np.asarray(h, dtype=float)
-    if h.ndim != 2 or h.shape[0] != ht.size or ht.size == 0:
-        return {}
-    from ..analysis.result import _decimate
-
-    keep = _decimate(ht.size, MAX_HISTORY_ROWS)
-    return {"history_t": to_jsonable(ht[keep].tolist()),
-            "history": to_jsonable(h[keep][:, :len(S.CHANNELS)].tolist())}
-
-
-def model_predictions(groups: Sequence[Group], baseline: str, options: Any = None, *,
-                      method: str | None = None, cache: ResultCache | None = None,
-                      phases: Sequence[str] = S.PHASES, jobs: int | None = 1) -> dict:
-    """The tethered model's per-phase, per-channel exponents for each group's cable.
-
-    For each group with a known density and each phase this is exactly
-    ``logcheck.model.phase_spectrum(load_params(preset, path, overrides), phase, density, method=method).per_channel``
-    with the parameter set named by the analysis options (``params_preset``,
-    ``params_path``) and, as ``overrides``, the group's ``cable.length_m`` /
-    ``cable.cross_section_m2`` when the manifest gives them.  Added: the
-    percentage change against the baseline cable and the overall (sum of |%|)
-    change.  Predictions are cached like analyses; misses run in ``jobs``
-    processes.
-    """
-    preset, ppath = _opt(options, "params_preset"), _opt(options, "params_path")
-    try:
-        from .. import model as M
-
-        base_params = M.load_params(preset=preset, path=ppath)
-    except Exception as exc:  # noqa: BLE001 - the model module may be absent or the preset invalid
-        return {"available": False, "reason": " ".join(f"model unavailable: {type(exc).__name__}: {exc}".split())[:300],
-                "groups": {}, "warnings": []}
-    method = method or _opt(options, "model_method") or "spectrum"
-    from .. import __version__
-    from ..cache import code_fingerprint
-
-    version = f"{__version__}+{code_fingerprint()[:16]}"
-
-    pdict = to_jsonable(base_params.to_dict()) if hasattr(base_params, "to_dict") else repr(base_params)
-    warnings: list[str] = []
-    wanted: list[tuple[str, str, dict, float, str]] = []  # (label, phase, overrides, density, key)
-    per: dict[str, dict[str, dict]] = {}
-    for g in groups:
-        if g.density_g_cm3 is None:
-            warnings.append(f"group {g.label}: cable density unknown, no model prediction")
-            continue
-        per[g.label] = {}
-        ov = _model_overrides(g)
-        for p in phases:
-            key = cache_key("0" * 64, {"params": pdict, "overrides": ov, "phase": p, "density": g.density_g_cm3,
-                                       "method": method}, version, "logcheck.model:phase_spectrum")
-            hit = cache.get(key, kind="model") if cache is not None else None
-            if hit is not None:
-                per[g.label][p] = hit
-            else:
-                wanted.append((g.label, p, ov, g.density_g_cm3, key))
-    args = [(preset, ppath, ov, p, d, method) for _, p, ov, d, _ in wanted]
-    if len(args) > 1 and jobs and jobs > 1:
-        from .._parallel import process_pool
-
-        with process_pool(min(jobs, len(args))) as pool:
-            outs = list(pool.map(model_task, *zip(*args)))
-    else:
-        outs = [model_task(*a) for a in args]
-    for (lab, p, ov, d, key), (status, payload) in zip(wanted, outs):
-        if status != "ok":
-            warnings.append(f"model {p} at {d:g} g/cm3 ({lab}): {payload}")
-            continue
-        per[lab][p] = payload
-        if cache is not None:
-            cache.put(key, payload, meta={"phase": p, "density": d, "method": method, "overrides": ov}, kind="model")
-    for lab, phs in per.items():
-        for p, rec in phs.items():
-            for w in rec.get("warnings") or []:
-                warnings.append(f"model {p} ({lab}): {w}")
-    out_groups: dict[str, dict] = {}
-    for lab, phs in per.items():
-        out_groups[lab] = {}
-        for p in phases:
-            if p not in phs:
-                continue
-            rec = {"per_channel": phs[p]["per_channel"], "status": phs[p].get("status")}
-            if phs[p].get("history_t") is not None:
-                rec["history_t"], rec["history"] = phs[p]["history_t"], phs[p]["history"]
-            if lab != baseline and p in per.get(baseline, {}):
-                b = per[baseline][p]["per_channel"]
-                pct = {c: S.pct_change(rec["per_channel"].get(c), b.get(c), S.PCT_FLOOR) for c in S.CHANNELS}
-                rec["pct_change"] = pct
-                rec["arrows"] = {c: S.arrow(v) for c, v in pct.items()}
-                vals = [abs(v) for v in pct.values() if v is not None]
-                rec["overall_change_pct"] = sum(vals) if vals else None
-            out_groups[lab][p] = rec
-    g_by = {g.label: g for g in groups}
-    return {"available": any(out_groups.values()), "method": method, "preset": preset,
-            "params_path": None if ppath is None else str(ppath),
-            "inputs": {lab: {"density_g_cm3": g_by[lab].density_g_cm3, "overrides": _model_overrides(g_by[lab])}
-                       for lab in out_groups},
-            "groups": out_groups, "warnings": list(dict.fromkeys(warnings)),
-            "reason": None if any(out_groups.values()) else "no group has a known cable density"}

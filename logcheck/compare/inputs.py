@@ -44,7 +44,7 @@ import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any, Iterable, Sequence
 
 from ..errors import LogcheckError
 from ..truth import sidecar_path, truth_density
@@ -333,3 +333,32 @@ def groups_from_specs(
         if g.density_g_cm3 is None:
             _fill_density(g, f"--group {g.label}")
     return list(groups.values())
+
+
+def assign_density(g: Group, densities: set) -> str | None:
+    """Give ``g`` the cable density its analyses agree on, when it has none; a warning when they disagree."""
+    if g.density_g_cm3 is None and len(densities) == 1:
+        d, src = densities.pop()
+        g.density_g_cm3, g.density_source = d, f"analysis ({src})"
+    elif g.density_g_cm3 is None and len(densities) > 1:
+        return (f"group {g.label}: its logs were analysed with different cable densities "
+                f"({', '.join(sorted(f'{d:g}' for d, _ in densities))}); no model prediction")
+    return None
+
+
+def shared_sidecar_warnings(groups: Sequence[Group]) -> list[str]:
+    """Warn about logs of a group that share a truth sidecar (the .bin and .tlog of one simulated flight)."""
+    warnings = []
+    for g in groups:
+        seen: dict[str, str] = {}
+        for e in g.entries:
+            sc = sidecar_path(e.path)
+            if sc is None:
+                continue
+            key = str(sc.resolve())
+            if key in seen:
+                warnings.append(f"group {g.label}: {seen[key]} and {e.path.name} share the truth sidecar "
+                                f"{sc.name} (one simulated flight in two formats?): its flights count twice")
+            else:
+                seen[key] = e.path.name
+    return warnings

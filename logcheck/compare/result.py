@@ -8,8 +8,8 @@ loaded file (``ComparisonResult.from_dict(json.load(f))``); a field documented a
 *absent when None* is left out of the JSON instead of being written as ``null``.
 
 Free-form leaves stay plain ``dict``s, described where they are made: the analysis
-options, the cache counters, the model predictions (:func:`logcheck.compare.core.model_predictions`),
-the measured spectra (:func:`logcheck.compare.core.group_spectra`), the pooled cells of
+options, the cache counters, the model predictions (:func:`logcheck.compare.model.model_predictions`),
+the measured spectra (:func:`logcheck.compare.model.group_spectra`), the pooled cells of
 each group (``group_pooled``) and the takeoff displacement statistics.
 
 Units: exponents and their means, CIs and differences in 1/s; percentage changes in %;
@@ -254,14 +254,14 @@ class ComparisonResult(_Record):
         ``n``, ``mean``, ``ci_low``, ``ci_high`` (m) and, not for the baseline, ``pct_change``,
         ``arrow``, ``p_value``, ``note``, ``significant`` (free-form).
     model : dict
-        The tethered model's predictions (:func:`logcheck.compare.core.model_predictions`; free-form).
+        The tethered model's predictions (:func:`logcheck.compare.model.model_predictions`; free-form).
     flights : list of FlightRecord
     warnings : list of str
     group_pooled : dict, absent when None
         ``{label: {phase: {channel: cell}}}``: every segment of a group pooled (free-form cells;
         empty when the parameters were not shared).  Absent from :func:`summarize`'s dict.
     spectrum : dict, absent when None
-        The measured and modelled spectra per group (:func:`logcheck.compare.core.group_spectra`; free-form).
+        The measured and modelled spectra per group (:func:`logcheck.compare.model.group_spectra`; free-form).
     run : RunInfo, absent when None
         How the comparison ran (run-specific).
     outcomes : list of TaskOutcome

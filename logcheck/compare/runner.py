@@ -73,6 +73,15 @@ def analyzer_name(analyzer: str | Callable) -> str:
     return f"{getattr(analyzer, '__module__', '?')}:{getattr(analyzer, '__qualname__', repr(analyzer))}"
 
 
+def option_value(options: Any, name: str, default=None):
+    """One analysis option from an ``AnalysisOptions``, a dict or None."""
+    if options is None:
+        return default
+    if isinstance(options, dict):
+        return options.get(name, default)
+    return getattr(options, name, default)
+
+
 def _resolve(analyzer: str | Callable) -> Callable:
     if callable(analyzer):
         return analyzer

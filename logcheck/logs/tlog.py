@@ -48,6 +48,10 @@ vehicle time when none precedes it).  The autopilot can reboot inside a tlog
 at the largest time seen before it, so time stays monotonic; a warning gives
 the number of reboots and ``meta['time_jumps']`` the shifts.  Every table also
 has ``wall_unix_s``, the tlog receive time.
+
+Size: about 470 lines of code (150 of docstrings): one reader, whose window-by-window scan, vehicle
+choice and time base share the per-record arrays and the memory rules above; the framing and the
+decoding are modules of their own (:mod:`~logcheck.logs.mavlink_frame`, :mod:`~logcheck.logs.mavlink_decode`).
 """
 
 from __future__ import annotations
