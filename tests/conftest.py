@@ -12,6 +12,7 @@ the analysis tests.
 
 from __future__ import annotations
 
+import math
 import os
 from pathlib import Path
 
@@ -197,3 +198,87 @@ def synthetic_flight(*, takeoff_s=25.0, hover_s=90.0, landing_s=40.0, hz=10.0, g
         messages={"MSG": msgs}, message_counts={"MSG": 2, "ATT": n, f"X{EVIL}": 1},
         params={"FRAME": 1.0}, firmware="ArduCopter V3.2.1 (test)", vehicle="copter", frame=EVIL,
         warnings=[f"log warning with {EVIL}"])
+
+
+# --------------------------------------------------------------------------- segmentation helpers
+
+def kinds(fl):
+    """The phase names of a segmented flight, in order."""
+    return [p.phase for p in fl.phases]
+
+
+def assert_tiles(seg):
+    """Phases are contiguous inside each flight and flights do not overlap."""
+    prev_end = -math.inf
+    for f in seg.flights:
+        assert f.start_s >= prev_end
+        prev_end = f.end_s
+        assert f.phases[0].start_s == pytest.approx(f.start_s)
+        assert f.phases[-1].end_s == pytest.approx(f.end_s)
+        for a, b in zip(f.phases, f.phases[1:]):
+            assert a.end_s == pytest.approx(b.start_s)
+            assert a.phase != b.phase
+        for p in f.phases:
+            assert p.duration_s == pytest.approx(p.end_s - p.start_s)
+            assert p.alt_min_m <= p.alt_max_m
+
+
+# A mission of the tethered-UAV experiments: arm, climb, hover, fly along,
+# hover again, LAND mode (1.5 m/s, then 0.5 m/s near the ground), disarm.
+MISSION = [
+    (10, 0, 0),  # on the ground, armed from t=102
+    (5, 1.0, 0),  # takeoff 110-115
+    (20, 0, 0),  # hover 115-135
+    (15, 0, 3.0),  # level transit 135-150 (maneuver, not hover)
+    (10, 0, 0),  # hover 150-160
+    (2, -1.5, 0),  # LAND, fast part 160-162
+    (4, -0.5, 0),  # LAND, slow part 162-166 (same landing)
+    (10, 0, 0),  # on the ground
+]
+
+
+def mission_flight(**kw):
+    t, z, x, j = profile(MISSION)
+    return make_flight(t, z, x, armed=[(102.0, True), (172.0, False)], **kw), j
+
+
+def bumps(t, centres, amp, width):
+    """Out-and-back bumps ``amp * sin^2(pi (t - c) / width)`` for ``|t - c| < width / 2``.
+
+    Peak rate ``amp * pi / width``; the displacement returns to zero after each bump.
+    """
+    out = np.zeros_like(t)
+    for c in centres:
+        sel = np.abs(t - c) < width / 2
+        out[sel] += amp * np.sin(np.pi * (t[sel] - c + width / 2) / width) ** 2
+    return out
+
+
+# --------------------------------------------------------------------------- multivariate series
+
+def henon_xy(n, a=1.4, b=0.3):
+    """Both coordinates of the Henon map (exponents 0.4192 and -1.6232 per iteration), transient dropped."""
+    x, y = 0.1, 0.1
+    out = np.empty((n, 2))
+    for i in range(n + 1000):
+        x, y = 1.0 - a * x * x + y, b * x
+        if i >= 1000:
+            out[i - 1000] = (x, y)
+    return out
+
+
+def noisy_linear(n=6000, dt=0.1, seed=1):
+    """A 4-state stable linear system (two damped modes, known A) driven by white noise: ``(X, A)``."""
+    from scipy.linalg import expm
+
+    rng = np.random.default_rng(seed)
+    A = np.array([[-0.2, 1.0, 0, 0], [-1.0, -0.2, 0, 0], [0, 0, -0.5, 0.3], [0, 0, 0, -1.0]])
+    T = rng.standard_normal((4, 4))
+    A = T @ A @ np.linalg.inv(T)
+    Phi = expm(A * dt)
+    x = np.zeros(4)
+    X = np.empty((n, 4))
+    for i in range(n):
+        x = Phi @ x + 0.1 * rng.standard_normal(4)
+        X[i] = x
+    return X, A

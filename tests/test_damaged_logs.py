@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import json
 import os
-import struct
 from functools import lru_cache
 
 import numpy as np

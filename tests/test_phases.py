@@ -9,7 +9,6 @@ sensor noise added to altitude and position.
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 
 import numpy as np
@@ -17,9 +16,8 @@ import pandas as pd
 import pytest
 
 from logcheck.errors import LogcheckError, ParameterError
-from conftest import make_flight, profile
+from conftest import MISSION, assert_tiles, bumps as _bumps, kinds, make_flight, mission_flight, profile
 from logcheck.phases import (
-    Segmentation,
     SegmentParams,
     load_override,
     override_from_dict,
@@ -32,10 +30,6 @@ TOL_S = 1.0
 # --------------------------------------------------------------------------- synthetic flights
 
 
-def kinds(fl):
-    return [p.phase for p in fl.phases]
-
-
 def assert_boundaries(fl, expected):
     """``expected``: list of (phase, start_s, end_s); each boundary within TOL_S."""
     got = [(p.phase, p.start_s, p.end_s) for p in fl.phases]
@@ -43,41 +37,6 @@ def assert_boundaries(fl, expected):
     for (k, a, b), (_, ea, eb) in zip(got, expected):
         assert abs(a - ea) <= TOL_S, f"{k} starts at {a:.2f}, truth {ea:.2f}"
         assert abs(b - eb) <= TOL_S, f"{k} ends at {b:.2f}, truth {eb:.2f}"
-
-
-def assert_tiles(seg: Segmentation):
-    """Phases are contiguous inside each flight and flights do not overlap."""
-    prev_end = -math.inf
-    for f in seg.flights:
-        assert f.start_s >= prev_end
-        prev_end = f.end_s
-        assert f.phases[0].start_s == pytest.approx(f.start_s)
-        assert f.phases[-1].end_s == pytest.approx(f.end_s)
-        for a, b in zip(f.phases, f.phases[1:]):
-            assert a.end_s == pytest.approx(b.start_s)
-            assert a.phase != b.phase
-        for p in f.phases:
-            assert p.duration_s == pytest.approx(p.end_s - p.start_s)
-            assert p.alt_min_m <= p.alt_max_m
-
-
-# A mission of the tethered-UAV experiments: arm, climb, hover, fly along,
-# hover again, LAND mode (1.5 m/s, then 0.5 m/s near the ground), disarm.
-MISSION = [
-    (10, 0, 0),  # on the ground, armed from t=102
-    (5, 1.0, 0),  # takeoff 110-115
-    (20, 0, 0),  # hover 115-135
-    (15, 0, 3.0),  # level transit 135-150 (maneuver, not hover)
-    (10, 0, 0),  # hover 150-160
-    (2, -1.5, 0),  # LAND, fast part 160-162
-    (4, -0.5, 0),  # LAND, slow part 162-166 (same landing)
-    (10, 0, 0),  # on the ground
-]
-
-
-def mission_flight(**kw):
-    t, z, x, j = profile(MISSION)
-    return make_flight(t, z, x, armed=[(102.0, True), (172.0, False)], **kw), j
 
 
 def test_mission_boundaries_within_one_second():
@@ -579,18 +538,6 @@ def test_slow_hop_with_quiet_sensors():
 
 
 # --------------------------------------------------------------------------- gusty hovers
-
-
-def _bumps(t, centres, amp, width):
-    """Out-and-back bumps ``amp * sin^2(pi (t - c) / width)`` for ``|t - c| < width / 2``.
-
-    Peak rate ``amp * pi / width``; the displacement returns to zero after each bump.
-    """
-    out = np.zeros_like(t)
-    for c in centres:
-        sel = np.abs(t - c) < width / 2
-        out[sel] += amp * np.sin(np.pi * (t[sel] - c + width / 2) / width) ** 2
-    return out
 
 
 def test_gusty_long_hover_is_one_hover():

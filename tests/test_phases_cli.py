@@ -12,8 +12,7 @@ import pytest
 import logcheck
 from logcheck.cli import main
 
-from conftest import make_flight, profile
-from test_phases import MISSION
+from conftest import MISSION, make_flight, profile
 
 
 @pytest.fixture

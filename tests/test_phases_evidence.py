@@ -14,8 +14,7 @@ import pytest
 from logcheck.logs.events import autopilot_evidence
 from logcheck.phases import segment
 
-from conftest import make_flight, profile
-from test_phases import _bumps, kinds
+from conftest import bumps as _bumps, kinds, make_flight, profile
 
 TOL_S = 1.0
 

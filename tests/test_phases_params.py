@@ -12,8 +12,7 @@ from logcheck.cli import main
 from logcheck.errors import LogcheckError, ParameterError
 from logcheck.phases import SegmentParams, segment
 
-from conftest import make_flight, profile
-from test_phases import MISSION, mission_flight
+from conftest import MISSION, make_flight, mission_flight, profile
 
 
 def test_every_numeric_threshold_has_a_range_that_contains_its_default():

@@ -28,8 +28,7 @@ from hypothesis import strategies as st
 
 from logcheck.phases import segment
 
-from conftest import make_flight, profile
-from test_phases import assert_tiles, kinds
+from conftest import assert_tiles, kinds, make_flight, profile
 
 TOL_S = 1.0
 

@@ -19,7 +19,7 @@ import logcheck
 from logcheck.cli import main
 from logcheck.phases import SegmentParams, segment
 
-from conftest import SAMPLE_LOGS, real_log
+from conftest import SAMPLE_LOGS, kinds, real_log
 
 FIVE = "ac3x_pixhawk_quad_five_flights_2015-07-05.tlog"
 DISARMED = "ac34dev_pixhawk_quad_disarmed_no_gps_fix.tlog"
@@ -42,9 +42,6 @@ def flight_and_seg(name):
     f = _read(name)
     return f, segment(f)
 
-
-def kinds(fl):
-    return [p.phase for p in fl.phases]
 
 
 def armed_spells(f):

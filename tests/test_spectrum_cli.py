@@ -15,7 +15,7 @@ SAMPLES = Path(__file__).resolve().parents[1] / "sample_logs"
 
 @pytest.fixture(scope="module")
 def henon_csv(tmp_path_factory):
-    from test_statespace import henon_xy
+    from conftest import henon_xy
 
     p = tmp_path_factory.mktemp("csv") / "henon.csv"
     np.savetxt(p, henon_xy(3000), delimiter=",", header="x,y", comments="")

@@ -10,35 +10,11 @@ import math
 
 import numpy as np
 import pytest
-from scipy.linalg import expm
+from conftest import henon_xy, noisy_linear
 
 from logcheck.errors import LogcheckError
 from logcheck.lyapunov.statespace import statespace_spectrum
 from logcheck.lyapunov.systems import cached
-
-
-def henon_xy(n, a=1.4, b=0.3):
-    x, y = 0.1, 0.1
-    out = np.empty((n, 2))
-    for i in range(n + 1000):
-        x, y = 1.0 - a * x * x + y, b * x
-        if i >= 1000:
-            out[i - 1000] = (x, y)
-    return out
-
-
-def noisy_linear(n=6000, dt=0.1, seed=1):
-    rng = np.random.default_rng(seed)
-    A = np.array([[-0.2, 1.0, 0, 0], [-1.0, -0.2, 0, 0], [0, 0, -0.5, 0.3], [0, 0, 0, -1.0]])
-    T = rng.standard_normal((4, 4))
-    A = T @ A @ np.linalg.inv(T)
-    Phi = expm(A * dt)
-    x = np.zeros(4)
-    X = np.empty((n, 4))
-    for i in range(n):
-        x = Phi @ x + 0.1 * rng.standard_normal(4)
-        X[i] = x
-    return X, A
 
 
 @pytest.fixture(scope="module")

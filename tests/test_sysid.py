@@ -41,7 +41,7 @@ def test_var_poles_agree_with_statespace_spectrum():
     """For a linear stable system the Lyapunov exponents are the poles' real parts: the two methods agree."""
     from logcheck.lyapunov.statespace import statespace_spectrum
 
-    from test_statespace import noisy_linear
+    from conftest import noisy_linear
 
     X, A = noisy_linear()
     v = fit_var(X, 0.1, n_boot=20)
