@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import re
 
-__all__ = ["escape_control", "guard_formula", "safe_cell", "FORMULA_STARTS"]
+__all__ = ["escape_control", "guard_formula", "safe_cell", "brief", "FORMULA_STARTS"]
 
 #: First characters that make a spreadsheet evaluate a cell.
 FORMULA_STARTS = ("=", "+", "-", "@")
@@ -52,3 +52,19 @@ def guard_formula(text: str) -> str:
 def safe_cell(text) -> str:
     """A CSV cell from untrusted text: control characters escaped, formulas guarded."""
     return guard_formula(escape_control(text))
+
+
+def brief(values, k: int = 6, fmt: str = ".3g") -> str:
+    """At most ``k`` numbers of ``values`` for a repr (``None`` / NaN as ``nan``), with how many more."""
+    try:
+        vals = list(values)
+    except TypeError:
+        return repr(values)
+    out = []
+    for v in vals[:k]:
+        try:
+            out.append(format(float(v), fmt))
+        except (TypeError, ValueError):
+            out.append("nan")
+    more = f", ... ({len(vals)} in all)" if len(vals) > k else ""
+    return "[" + ", ".join(out) + more + "]"

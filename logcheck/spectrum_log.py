@@ -80,7 +80,7 @@ class PhaseSpectrum:
         return d
 
 
-@dataclass
+@dataclass(repr=False)
 class LogSpectrum:
     """All phases of one log (see :func:`log_spectrum`)."""
 
@@ -93,6 +93,13 @@ class LogSpectrum:
     def to_dict(self) -> dict[str, Any]:
         return {"log": self.path, "density_g_cm3": self.density_g_cm3, "density_source": self.density_source,
                 "phases": [p.to_dict() for p in self.phases], "warnings": list(self.warnings)}
+
+    def __repr__(self) -> str:
+        from ._textsafe import escape_control
+
+        dens = "unknown" if self.density_g_cm3 is None else f"{self.density_g_cm3:g} g/cm^3 ({self.density_source})"
+        return (f"<LogSpectrum {escape_control(str(self.path))[:120]}: phases {', '.join(self.phases) or 'none'}; "
+                f"cable {dens}; {len(self.warnings)} warning(s)>")
 
 
 def read_truth(log_path: Path) -> dict | None:

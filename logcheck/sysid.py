@@ -42,7 +42,7 @@ __all__ = ["LinearModel", "fit_ar", "fit_var", "identify", "poles_table", "compa
 MAX_ORDER = 50
 
 
-@dataclass
+@dataclass(repr=False)
 class LinearModel:
     """A fitted AR / VAR model and its poles.
 
@@ -92,6 +92,10 @@ class LinearModel:
             "ci_level": self.ci_level, "n_boot": self.n_boot, "n": self.n, "n_segments": self.n_segments,
             "residual_std": self.residual_std, "warnings": list(self.warnings),
         }
+
+    def __repr__(self) -> str:
+        return (f"<LinearModel {self.kind}({self.order}) of {len(self.columns)} series, n={self.n}: slowest decay "
+                f"{self.slowest_decay_rate_1_s:.4g} 1/s, damping {self.slowest_damping:.3g}, {len(self.poles)} poles>")
 
 
 def _segments(data):

@@ -16,7 +16,7 @@ import numpy as np
 __all__ = ["LyapunovEstimate"]
 
 
-@dataclass
+@dataclass(repr=False)
 class LyapunovEstimate:
     """Result of :func:`estimate_lle`.
 
@@ -199,6 +199,13 @@ class LyapunovEstimate:
             if seq is not None:
                 kw[name] = np.array([math.nan if a is None else a for a in seq], dtype=dtype)
         return cls(**kw)
+
+    def __repr__(self) -> str:
+        if not self.ok:
+            return f"<LyapunovEstimate refused: {str(self.reason)[:120]} (n={self.n})>"
+        p = "" if math.isnan(self.surrogate_p) else f", surrogate p {self.surrogate_p:.3g}"
+        return (f"<LyapunovEstimate lambda_max {self.lambda_max:.4g} [{self.ci_low:.4g}, {self.ci_high:.4g}] per unit "
+                f"time{p}; n={self.n}, dt={self.dt:g}, lag={self.lag}, m={self.embedding_dimension}>")
 
 
 def _refuse(est: LyapunovEstimate, reason: str) -> LyapunovEstimate:

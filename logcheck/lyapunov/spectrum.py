@@ -47,7 +47,7 @@ __all__ = ["SpectrumResult", "lyapunov_spectrum", "lyapunov_spectrum_map", "fini
            "complex_step_jacobian"]
 
 
-@dataclass
+@dataclass(repr=False)
 class SpectrumResult:
     """A Lyapunov spectrum and how it converged.
 
@@ -121,6 +121,11 @@ class SpectrumResult:
             d["history_t"] = self.history_t.tolist()
             d["history"] = self.history.tolist()
         return d
+
+    def __repr__(self) -> str:
+        from .._textsafe import brief
+
+        return f"<SpectrumResult {brief(self.exponents)} (t {self.t_start:g}..{self.t_final:g}, {self.nfev} evaluations)>"
 
 
 # ---------------------------------------------------------------------------

@@ -97,7 +97,7 @@ M_CANDIDATES = (1, 2, 4, 8, 16, 32)
 STEP_GAIN = 0.7
 
 
-@dataclass
+@dataclass(repr=False)
 class StateSpaceSpectrum:
     """The spectrum measured in a state space, with its choices and CIs.
 
@@ -174,6 +174,12 @@ class StateSpaceSpectrum:
             d["history_t"] = self.history_t.tolist()
             d["history"] = self.history.tolist()
         return d
+
+    def __repr__(self) -> str:
+        from .._textsafe import brief
+
+        return (f"<StateSpaceSpectrum {brief(self.exponents)} per unit time; {len(self.columns)} states, n={self.n} "
+                f"in {self.n_segments} segment(s), {self.neighbours} neighbours, step {self.step}>")
 
 
 def _as_segments(segments, names) -> tuple[list[np.ndarray], list[str]]:

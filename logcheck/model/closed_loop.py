@@ -344,7 +344,7 @@ class ClosedLoopSystem:
         return sol.x
 
 
-@dataclass
+@dataclass(repr=False)
 class ClosedLoopSpectrum:
     """The closed loop's Lyapunov spectrum for one phase and cable density.
 
@@ -409,6 +409,12 @@ class ClosedLoopSpectrum:
             d["history_t"] = self.history_t.tolist()
             d["history"] = self.history.tolist()
         return d
+
+    def __repr__(self) -> str:
+        from .._textsafe import brief
+
+        return (f"<ClosedLoopSpectrum {self.phase} at {self.density_g_cm3:g} g/cm^3: {brief(self.spectrum)} 1/s "
+                f"({len(self.states)} states); {self.status}>")
 
 
 def closed_loop_spectrum(params, phase: str, density_g_cm3: float | None = None, *, gains=None,

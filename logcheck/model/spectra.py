@@ -231,7 +231,7 @@ class PhaseSystem:
                 f"(4 x rotor.max_thrust_per_rotor_n)")
 
 
-@dataclass
+@dataclass(repr=False)
 class ModelSpectrum:
     """The model's Lyapunov spectrum for one phase and cable density.
 
@@ -301,6 +301,12 @@ class ModelSpectrum:
             d["history_t"] = self.history_t.tolist()
             d["history"] = self.history.tolist()
         return d
+
+    def __repr__(self) -> str:
+        from .._textsafe import brief
+
+        return (f"<ModelSpectrum {self.phase} at {self.density_g_cm3:g} g/cm^3 ({self.method}, {self.variant}): "
+                f"{brief(self.spectrum)} 1/s; {self.status}>")
 
 
 def phase_spectrum(

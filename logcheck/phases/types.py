@@ -55,7 +55,7 @@ class Phase:
         }
 
 
-@dataclass
+@dataclass(repr=False)
 class FlightSegment:
     """One flight, liftoff to touchdown (or crash, or the end of the log).
 
@@ -88,8 +88,12 @@ class FlightSegment:
             "phases": [p.to_dict() for p in self.phases],
         }
 
+    def __repr__(self) -> str:
+        names = ", ".join(p.phase for p in self.phases)
+        return f"<FlightSegment {self.index}: {self.start_s:.1f}-{self.end_s:.1f} s, ended {self.ended}; {names}>"
 
-@dataclass
+
+@dataclass(repr=False)
 class Segmentation:
     """The result of :func:`segment`.
 
@@ -156,6 +160,12 @@ class Segmentation:
             "events": [{"time_s": _r(t), "event": n} for t, n in self.events],
             "warnings": list(self.warnings),
         }
+
+    def __repr__(self) -> str:
+        fl = "; ".join(f"{f.index}: {f.start_s:.1f}-{f.end_s:.1f} s ({len(f.phases)} phases)" for f in self.flights[:8])
+        more = f"; ... ({len(self.flights)} flights)" if len(self.flights) > 8 else ""
+        return (f"<Segmentation ({self.source}) {len(self.flights)} flight(s){': ' + fl if fl else ''}{more}; "
+                f"{len(self.ground)} ground spell(s), {len(self.warnings)} warning(s)>")
 
 
 def _r(x, nd: int = 3):

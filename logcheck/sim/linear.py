@@ -382,7 +382,7 @@ N_COMPARED = 5
 Z_BOUND = 2.576
 
 
-@dataclass
+@dataclass(repr=False)
 class LoggedPrediction:
     """What the model predicts a log's measured spectrum to be, and whether the measurement agrees.
 
@@ -414,6 +414,13 @@ class LoggedPrediction:
                 "draws_low": f(self.draws_low), "draws_high": f(self.draws_high), "n_draws": int(self.n_draws),
                 "z": f(self.z), "n_compared": int(self.n_compared), "z_bound": Z_BOUND, "agrees": bool(self.agrees),
                 "disturbances": self.disturbances, "loop_rates": f(self.loop_rates[:12])}
+
+    def __repr__(self) -> str:
+        from .._textsafe import brief
+
+        verdict = "agrees" if self.agrees else "does not agree"
+        return (f"<LoggedPrediction limit {brief(self.exponents, 5)}, mean of {self.n_draws} model logs "
+                f"{brief(self.draws_mean, 5)} 1/s; z {brief(self.z, 5, '.2f')}: {verdict}>")
 
 
 def predict_measured(lin: LinearHover, measured, lengths: Sequence[int], *, states: Sequence[str] = LOGGED_STATES,

@@ -18,7 +18,7 @@ from .mission import Mission
 __all__ = ["SimResult"]
 
 
-@dataclass
+@dataclass(repr=False)
 class SimResult:
     """Everything a simulation produced, sampled at the controller rate.
 
@@ -48,6 +48,11 @@ class SimResult:
     @property
     def dt(self) -> float:
         return float(self.t[1] - self.t[0])
+
+    def __repr__(self) -> str:
+        t = self.t
+        span = f"{t[0]:.1f}-{t[-1]:.1f} s" if len(t) else "empty"
+        return f"<SimResult {span}, {len(t)} steps, {len(self.events)} events, {len(self.modes)} mode changes>"
 
 
 def _round_times(obj):
