@@ -262,6 +262,7 @@ def test_surrogates_split_over_workers_give_identical_results(monkeypatch):
     assert all(t > 0 for t in res.timings["tasks_cpu_s"].values())
 
 
+@pytest.mark.slow
 def test_report_files_are_the_same_whether_figures_are_drawn_while_the_pdf_is_laid_out(tmp_path):
     # jobs=2: the figures are drawn in a pool while the PDF reads them one by one; jobs=1: in this process
     fl = synthetic_flight(hover_s=60.0)

@@ -54,6 +54,7 @@ def default_report(sim_log, tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 def test_default_analysis_writes_every_file(default_report):
     names = sorted(p.name for p in default_report.iterdir() if p.name != ".logcheck-output.json")
     assert names == ["exponents.csv", "flight_vs_model.csv", "index.html", "local_stability.csv", "phases.csv",
@@ -117,6 +118,7 @@ def test_format_selection_and_force(sim_log, tmp_path, capsys):
     assert d["summary"]["cable"]["source"] == "cli" and d["options"]["model"] is False
 
 
+@pytest.mark.slow
 def test_msg_text_is_escaped_end_to_end(sim_log, tmp_path):
     raw = sim_log.read_bytes()
     old = b"APM 2.8 simulated by logcheck; tethered quad"

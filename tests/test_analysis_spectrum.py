@@ -19,6 +19,7 @@ def with_spectrum():
     return analyze_log(SAMPLE, AnalysisOptions(spectrum=True, n_surrogates=0, n_boot=20, local_surrogates=0, jobs=2))
 
 
+@pytest.mark.slow
 def test_results_set_measured_against_closed_loop_model_per_phase(with_spectrum):
     sp = with_spectrum.to_dict()["spectrum"]
     assert sp["requested"] is True

@@ -173,6 +173,7 @@ def _rerun_reads_no_log(groups, opts, first: dict, tmp_path) -> None:
     assert calls == [1]
 
 
+@pytest.mark.slow
 @pytest.mark.reallogs
 def test_compare_groups_of_real_logs_lists_failures(tmp_path, capsys, real_logs_dir):
     from logcheck.cli import main

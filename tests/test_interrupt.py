@@ -223,6 +223,7 @@ def test_interrupted_compare_leaves_no_workers_and_the_old_output(tmp_path, how)
     assert _temporaries(tmp_path) == []
 
 
+@pytest.mark.slow
 def test_compare_killed_while_writing_then_rerun(tmp_path):
     """SIGKILL at the moment the report folder is being written: old or new complete, never half; the next run tidies up."""
     groups = _synthetic_groups(tmp_path / "logs")

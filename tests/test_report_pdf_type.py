@@ -25,6 +25,7 @@ def _font_sizes(pdf: Path) -> set[float]:
     return out
 
 
+@pytest.mark.slow
 def test_the_sample_report_has_no_text_below_7_pt(tmp_path):
     if not COMMITTED.is_file():
         pytest.skip("the committed sample report is absent")
@@ -50,6 +51,7 @@ def test_a_wide_table_is_split_by_columns_with_its_key_repeated(tmp_path):
     assert parts >= 2 and text.count("row2") == parts  # the key column in every part
 
 
+@pytest.mark.slow
 def test_no_near_empty_pages_in_the_committed_reports():
     from logcheck.report.analysis_report import build_report
     from logcheck.report.compare_report import build_report as build_comparison

@@ -47,6 +47,7 @@ def test_loop_block_is_the_closed_loop_model(lin):
     assert lin.phi.shape == (lin.n_loop + lin.gamma.shape[1],) * 2 and lin.H.shape == (12, lin.phi.shape[0])
 
 
+@pytest.mark.slow
 def test_second_order_statistics_match_the_simulator(lin, long_hover):
     """The logged state's standard deviations and 1 s autocorrelations predicted from the equations match a 600 s
     simulated hover (nonlinear drag, the discrete controller, every noise source).  Measured (seed 3): std within

@@ -61,6 +61,7 @@ def sample_hover():
     return json.loads(buf.getvalue())
 
 
+@pytest.mark.slow
 def test_spectrum_log_json_contract(sample_hover):
     d = sample_hover
     assert set(d) >= {"phases"}

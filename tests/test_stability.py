@@ -52,6 +52,7 @@ def real_results():
     return _analysed_real_logs()
 
 
+@pytest.mark.slow
 def test_every_real_log_with_data_gets_a_short_horizon_exponent_in_every_cell(real_results):
     checked = 0
     for path, d in real_results:
@@ -122,6 +123,7 @@ def test_sample_logs_fill_all_eighteen_cells(name):
             assert c["lambda_s_ci"][0] <= c["lambda_s_ci"][1] and c["source"] and c["n_segments"] >= 1
 
 
+@pytest.mark.slow
 def test_estimator_config_from_results_json_reproduces_the_run(tmp_path):
     log = SAMPLE_LOGS / "sim_d138_s1.bin"
     first = analyze_log(log, AnalysisOptions(**OPTS)).to_dict()
