@@ -119,3 +119,16 @@ def test_no_altitude_is_exit_2(tmp_path, monkeypatch, capsys):
 def test_missing_file_is_exit_2(tmp_path, capsys):
     assert main(["segment", str(tmp_path / "nope.bin")]) == 2
     assert "nope.bin: no such file" in capsys.readouterr().err
+
+
+def test_set_items_go_through_the_one_assignment_parser():
+    """``--set`` of segment/analyze and of model share one KEY=VALUE parser (logcheck.cli._checks)."""
+    from logcheck.cli._checks import segment_set_options, split_assignment
+    from logcheck.errors import ParameterError
+
+    assert segment_set_options(["segment.min-hover-s = 5", "hover_radius_m=2"]) == {
+        "min_hover_s": "5", "hover_radius_m": "2"}
+    assert split_assignment(" uav.mass_kg = 1.5 ", "--set") == ("uav.mass_kg", "1.5")
+    for bad in ("bogus", "=3", "k=" + "x" * 600):
+        with pytest.raises(ParameterError, match=r"^--set '.*': expected"):
+            split_assignment(bad, "--set")

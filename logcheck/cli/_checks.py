@@ -16,7 +16,8 @@ from typing import Callable, Optional
 from logcheck._atomic import preflight_output_dir, preflight_output_file
 from logcheck.errors import input_error
 
-__all__ = ["MAX_SEED", "bounded_float", "check_input_file", "check_output_dir", "check_output_file"]
+__all__ = ["MAX_SEED", "bounded_float", "check_input_file", "check_output_dir", "check_output_file",
+           "segment_set_options", "split_assignment"]
 
 #: Largest accepted ``--seed`` (numpy seeds are non-negative; 2**63 - 1 keeps them in int64).
 MAX_SEED = 2**63 - 1
@@ -76,3 +77,37 @@ def bounded_float(option: str, low: float, high: float, *, low_open: bool = Fals
         return value
 
     return check
+
+
+#: Longest ``KEY=VALUE`` option value accepted.
+MAX_ASSIGNMENT_CHARS = 500
+
+
+def split_assignment(text: str, option: str, shape: str = "KEY=VALUE") -> tuple[str, str]:
+    """``KEY=VALUE`` (an option's value such as ``--set``, ``--group``) as ``(key, value)``, both stripped.
+
+    The one parser of the CLI's assignments; a one-line error naming the option when
+    there is no ``=``, no key or more than :data:`MAX_ASSIGNMENT_CHARS` characters.
+    """
+    from logcheck.errors import ParameterError
+
+    if "=" not in text or len(text) > MAX_ASSIGNMENT_CHARS:
+        raise ParameterError(f"{option} {text[:60]!r}: expected {shape}")
+    key, value = (part.strip() for part in text.split("=", 1))
+    if not key:
+        raise ParameterError(f"{option} {text[:60]!r}: expected {shape} (the part before '=' is empty)")
+    return key, value
+
+
+def segment_set_options(items) -> dict[str, str]:
+    """``--set key=value`` items of ``segment`` / ``analyze`` as a dict of segmentation parameters.
+
+    Keys may be written with ``-`` or ``_`` and with a ``segment.`` prefix; the values
+    are checked by :meth:`logcheck.phases.SegmentParams.from_dict`.
+    """
+    out: dict[str, str] = {}
+    for item in items or ():
+        k, v = split_assignment(item, "--set", "key=value")
+        k = k.replace("-", "_")
+        out[k[len("segment."):] if k.startswith("segment.") else k] = v
+    return out

@@ -14,7 +14,7 @@ from typing import List, Optional
 
 import typer
 
-from ._checks import MAX_SEED, bounded_float, check_input_file, check_output_dir
+from ._checks import MAX_SEED, bounded_float, check_input_file, check_output_dir, segment_set_options
 from .app import ProgressDisplay, app, emit_warnings, jobs_option, print_json, quiet_option, with_schema
 
 
@@ -113,10 +113,10 @@ def segment_options(config: Optional[Path], set_: Optional[List[str]]) -> Option
         return None
     from dataclasses import asdict
 
-    from logcheck.phases import SegmentParams, parse_set_options
+    from logcheck.phases import SegmentParams
 
     params = SegmentParams.from_toml(config) if config is not None else SegmentParams()
-    changes = parse_set_options(set_ or [])
+    changes = segment_set_options(set_ or [])
     if changes:
         params = params.replace(where="--set segment", **changes)
     return asdict(params)

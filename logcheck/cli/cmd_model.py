@@ -7,7 +7,7 @@ from typing import List, Optional
 
 import typer
 
-from ._checks import bounded_float, check_input_file, check_output_file
+from ._checks import bounded_float, check_input_file, check_output_file, split_assignment
 from .app import app, emit_warnings, jobs_option, print_json, quiet_option, resolve_jobs
 
 
@@ -159,16 +159,10 @@ def _closed_loop_text(results, cl) -> str:
 
 def _parse_assignment(text: str, option: str):
     """``KEY=VALUE`` with VALUE in TOML syntax (bare words are strings)."""
-    from logcheck.errors import ParameterError
-
     from logcheck._toml import toml_module
 
     toml = toml_module()
-    if "=" not in text:
-        raise ParameterError(f"{option} {text!r}: expected KEY=VALUE")
-    key, raw = (s.strip() for s in text.split("=", 1))
-    if not key or len(text) > 500:
-        raise ParameterError(f"{option} {text[:60]!r}: expected KEY=VALUE")
+    key, raw = split_assignment(text, option)
     try:
         value = toml.loads(f"v = {raw}")["v"]
     except toml.TOMLDecodeError:

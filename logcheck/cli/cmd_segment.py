@@ -7,7 +7,7 @@ from typing import List, Optional
 
 import typer
 
-from ._checks import check_input_file, check_output_file
+from ._checks import check_input_file, check_output_file, segment_set_options
 from .app import app, emit_warnings, print_json, quiet_option, with_schema
 
 
@@ -28,14 +28,14 @@ def segment_cmd(
 ) -> None:
     """Find every flight in LOG and label takeoff, hover, landing, maneuver and ground phases."""
     from logcheck import read_log
-    from logcheck.phases import SegmentParams, format_table, load_override, parse_set_options, plot_segmentation, segment
+    from logcheck.phases import SegmentParams, format_table, load_override, plot_segmentation, segment
 
     check_input_file(log, "log")
     for p in (config, phases):
         check_input_file(p, "TOML file")
     check_output_file(plot, option="--plot")
     params = SegmentParams.from_toml(config) if config is not None else SegmentParams()
-    changes = parse_set_options(set_ or [])
+    changes = segment_set_options(set_ or [])
     if changes:
         params = params.replace(where="--set segment", **changes)
     override = load_override(phases) if phases is not None else None

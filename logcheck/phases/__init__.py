@@ -15,7 +15,7 @@ from __future__ import annotations
 from .override import Override, OverrideFlight, load_override, override_from_dict
 from .params import SegmentParams
 from .plot import PHASE_COLOURS, format_table, plot_segmentation
-from .segment import parse_set_options, segment
+from .segment import segment
 from .signals import _despike, _savgol
 from .types import ENDINGS, PHASE_KINDS, FlightSegment, Phase, Segmentation
 
@@ -31,7 +31,6 @@ __all__ = [
     "segment",
     "load_override",
     "override_from_dict",
-    "parse_set_options",
     "format_table",
     "plot_segmentation",
     "PHASE_COLOURS",

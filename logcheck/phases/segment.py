@@ -157,7 +157,7 @@ simplified least squares procedures", Anal. Chem. 36 (1964) 1627-1639.
 from __future__ import annotations
 
 import os
-from typing import Any, Iterable, Mapping
+from typing import Any, Mapping
 
 from ..errors import ParameterError
 from .override import Override, _apply_override, load_override, override_from_dict
@@ -202,19 +202,5 @@ def segment(flight, params: SegmentParams | Mapping[str, Any] | None = None, ove
     from .auto import _auto
 
     return _auto(flight, p)
-
-
-def parse_set_options(items: Iterable[str]) -> dict[str, str]:
-    """Turn CLI ``--set key=value`` items into a dict (values validated later)."""
-    out: dict[str, str] = {}
-    for item in items or ():
-        if "=" not in item:
-            raise ParameterError(f"--set {item}: expected key=value")
-        k, v = item.split("=", 1)
-        k = k.strip().replace("-", "_")
-        if k.startswith("segment."):
-            k = k[len("segment."):]
-        out[k] = v.strip()
-    return out
 
 
