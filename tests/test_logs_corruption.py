@@ -295,3 +295,44 @@ def test_fuzz_slices_of_real_logs(which, start, length, flips):
     # the tidy layer copes with whatever survived
     f = flight_from_raw(raw)
     assert f.position.index.is_monotonic_increasing and f.attitude.index.is_monotonic_increasing
+
+
+def test_signalling_nan_floats_are_read_as_quiet_nans():
+    """A damaged float field can hold a signalling-NaN bit pattern; the reader hands it on as an ordinary NaN,
+    so that no later cast or comparison raises NumPy's 'invalid value' RuntimeWarning far from the reader."""
+    import warnings
+
+    from logcheck.logs.dataflash_bin import _Fmt, decode_rows
+
+    snan32 = bytes.fromhex("0100807f")  # 0x7f800001, little-endian: exponent all ones, quiet bit clear
+    rows = np.frombuffer(snan32 + np.float32(1.5).tobytes() + bytes.fromhex("017c"), np.uint8)
+    f32 = rows[:8].reshape(2, 4).copy()
+    f16 = np.frombuffer(bytes.fromhex("017c") + np.float16(2.0).tobytes(), np.uint8).reshape(2, 2).copy()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.warns(RuntimeWarning):  # the raw bit pattern does warn on a cast: what the reader prevents
+            np.frombuffer(snan32, "<f4").astype(np.float64)
+        v = decode_rows(f32, _Fmt(200, "TST", 7, "f", ["V"], 7), ["V"])["V"]
+        g = decode_rows(f16, _Fmt(201, "TSH", 5, "g", ["H"], 5), ["H"])["H"]
+        v64 = v.astype(np.float64)
+        assert np.isnan(v64[0]) and v64[1] == 1.5 and (v == v).tolist() == [False, True]
+        assert np.isnan(g[0]) and g[1] == 2.0
+
+
+def test_a_damaged_real_log_reads_without_numpy_warnings(tmp_path):
+    import warnings
+
+    from conftest import real_log
+    from logcheck import read_log
+
+    src = real_log("ac313_pixhawk_copter_loiter_circle_rtl_2014-10-18a.bin").read_bytes()
+    rng = np.random.default_rng(0)
+    b = np.frombuffer(src, np.uint8).copy()
+    idx = rng.choice(b.size, b.size // 100, replace=False)  # 1 % of the bytes replaced
+    b[idx] = rng.integers(0, 256, idx.size)
+    p = tmp_path / "damaged.bin"
+    p.write_bytes(b.tobytes())
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        f = read_log(p)
+    assert len(f.attitude) > 1000 and any("skipped" in w or "recovered" in w or "repaired" in w for w in f.warnings)

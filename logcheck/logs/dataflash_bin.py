@@ -461,11 +461,26 @@ def decode_rows(rows: np.ndarray, fmt: _Fmt, columns: list[str]) -> dict[str, np
             out[col] = _decode_strings(v)
         elif div is not None:
             out[col] = v.astype(np.float64) / div
-        elif kind == "float" and ch == "g":
-            out[col] = v.astype(np.float64)
+        elif kind == "float":
+            out[col] = _quiet_nans(v.astype(np.float64) if ch == "g" else np.ascontiguousarray(v))
         else:
             out[col] = np.ascontiguousarray(v)
     return out
+
+
+def _quiet_nans(a: np.ndarray) -> np.ndarray:
+    """``a`` with every NaN a quiet NaN.
+
+    A damaged float field can hold a signalling NaN bit pattern. Left as it is, any later
+    cast (float32 to float64) or comparison would raise NumPy's "invalid value" RuntimeWarning
+    far from the reader. The values are not changed: NaN stays NaN.
+    """
+    with np.errstate(invalid="ignore"):
+        bad = a != a
+        if bad.any():
+            a = a.copy() if not a.flags.writeable else a
+            a[bad] = np.nan
+    return a
 
 
 _MAX_FMT_BODIES = 8192  # distinct FMT bodies examined (a real log has a few hundred)
