@@ -138,3 +138,14 @@ def test_summarize_keeps_giving_the_dict(synthetic_run):
     assert isinstance(d, dict) and list(d) == list(full)[:-3]
     assert json.dumps(d["stats"]) == json.dumps(full["stats"])
     assert ComparisonResult.from_dict(d).run is None
+
+
+def test_the_report_writer_takes_the_typed_result(synthetic_run, tmp_path):
+    from logcheck.report.compare_report import write_comparison_report
+
+    _, res = synthetic_run
+    a = write_comparison_report(tmp_path / "typed", res, ("json",))
+    b = write_comparison_report(tmp_path / "dict", res.to_dict(), ("json",))
+    assert sorted(p.name for p in a) == sorted(p.name for p in b) and len(a) >= 3
+    for p in a:
+        assert p.read_bytes() == (tmp_path / "dict" / p.name).read_bytes(), p.name

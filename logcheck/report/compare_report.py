@@ -582,14 +582,18 @@ def flights_csv(data: dict) -> str:
     return _csv(rows)
 
 
-def write_comparison_report(outdir: str | os.PathLike, data: dict, formats: Sequence[str] = ("html", "pdf", "json"),
+def write_comparison_report(outdir: str | os.PathLike, data, formats: Sequence[str] = ("html", "pdf", "json"),
                             force: bool = False, jobs: int | None = None) -> list[Path]:
     """Write the report files into ``outdir`` atomically; returns the written paths.
 
-    ``formats`` chooses among ``html``, ``pdf`` and ``json``; the CSV tables are always written.
-    ``jobs`` processes draw the figures (default: all cores); the files do not depend on it.
+    ``data`` is a :class:`~logcheck.compare.result.ComparisonResult` or its ``to_dict()`` (a loaded
+    ``comparison.json``).  ``formats`` chooses among ``html``, ``pdf`` and ``json``; the CSV tables are
+    always written.  ``jobs`` processes draw the figures (default: all cores); the files do not depend on it.
     """
     import contextlib
+
+    if hasattr(data, "to_dict") and not isinstance(data, dict):
+        data = data.to_dict()
 
     from logcheck._jsonutil import dumps
 
