@@ -80,6 +80,19 @@ def test_wrong_schema_is_refused_in_one_line():
         AnalysisResult.from_dict(d)
 
 
+def test_a_damaged_document_is_refused_in_one_line():
+    if not COMMITTED.is_file():
+        pytest.skip("the committed sample report is absent")
+    d = json.loads(COMMITTED.read_text())
+    del d["flights"][0]["phases"][0]["start_s"]
+    with pytest.raises(LogcheckError, match=r"^results: not a logcheck.analysis/2 document \(KeyError: 'start_s'\)$"):
+        AnalysisResult.from_dict(d)
+    d = json.loads(COMMITTED.read_text())
+    d["flights"][0]["phases"][1]["channels"] = ["not", "a", "mapping"]
+    with pytest.raises(LogcheckError, match="not a logcheck.analysis/2 document"):
+        AnalysisResult.from_dict(d)
+
+
 def test_estimate_round_trips_through_its_dict():
     x = logistic(3000)
     est = estimate_lle(x, 1.0, n_surrogates=4, n_boot=30, seed=1)

@@ -401,8 +401,11 @@ class AnalysisResult:
         if missing:
             raise LogcheckError(f"results: no {', '.join(missing)}")
         kw = {k: d[k] for k in _TOP}
-        kw["summary"] = Summary.from_dict(d["summary"] or {})
-        kw["flights"] = [FlightResult.from_dict(f) for f in d["flights"] or []]
+        try:
+            kw["summary"] = Summary.from_dict(d["summary"] or {})
+            kw["flights"] = [FlightResult.from_dict(f) for f in d["flights"] or []]
+        except (KeyError, TypeError, AttributeError) as exc:  # a damaged or hand-edited document
+            raise LogcheckError(f"results: not a {SCHEMA} document ({type(exc).__name__}: {str(exc)[:80]})") from None
         return cls(**kw)
 
     def _summary_lines(self) -> list[tuple[str, str]]:
