@@ -14,6 +14,12 @@ matplotlib or pymavlink were loaded at all.
 Commands: ``--help``; ``info LOG --json`` on the smallest sample log of each
 format in ``sample_logs/`` (a .bin and a .tlog) and on the smallest real log.
 
+Each command runs once first: it writes logcheck's bytecode cache
+(``__pycache__``), as the first run on a user's machine does, and the runs
+measured read it.  The children run with ``PYTHONDONTWRITEBYTECODE`` removed
+from their environment (this sandbox sets it; without a cache every run would
+also compile logcheck's sources, 0.05-0.1 s, which a user pays once).
+
 Usage::
 
     .venv/bin/python benchmarks/bench_import.py [--repeat 7]
@@ -22,6 +28,7 @@ Usage::
 from __future__ import annotations
 
 import argparse
+import os
 import re
 import statistics
 import subprocess
@@ -35,12 +42,19 @@ _LINE = re.compile(r"import time:\s+(\d+) \|\s+(\d+) \|( *)(\S+)")
 _RUN = "import sys; from logcheck.cli import main; sys.exit(main(sys.argv[1:]))"
 
 
+def _child_env() -> dict:
+    """The children's environment: bytecode caching on, as on a user's machine (see the module docstring)."""
+    env = dict(os.environ)
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
+    return env
+
+
 def import_profile(args: list[str]) -> tuple[float, list[tuple[str, float]], set[str]]:
     """(total import seconds, top-level imports with their cumulative seconds, every module imported)."""
     cmd = [sys.executable, "-X", "importtime", "-c", _RUN, *args] if args is not None else None
     if args == ["<python>"]:
         cmd = [sys.executable, "-X", "importtime", "-c", "pass"]
-    res = subprocess.run(cmd, capture_output=True, text=True, cwd=str(ROOT))
+    res = subprocess.run(cmd, capture_output=True, text=True, cwd=str(ROOT), env=_child_env())
     top: list[tuple[str, float]] = []
     mods: set[str] = set()
     for line in res.stderr.splitlines():
@@ -68,10 +82,14 @@ def main(argv=None) -> int:
             logs.append(real[0])
     cases = [("python alone (baseline)", ["<python>"]), ("logcheck --help", ["--help"])]
     cases += [(f"logcheck info {p.name} --json", ["info", str(p), "--json"]) for p in logs]
-    print(f"python {sys.version.split()[0]}; {args.repeat} runs each; seconds of import time (-X importtime)")
+    import typer
+
+    print(f"python {sys.version.split()[0]}, typer {typer.__version__}; {args.repeat} runs each after one warm-up "
+          f"run; seconds of import time (-X importtime), bytecode cache in use")
     base_min = None
     worst = 0.0
     for label, a in cases:
+        import_profile(a)  # warm-up: writes the bytecode cache, fills the page cache
         runs = [import_profile(a) for _ in range(args.repeat)]
         totals = [r[0] for r in runs]
         best = min(range(len(runs)), key=lambda i: totals[i])
