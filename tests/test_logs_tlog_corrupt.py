@@ -270,7 +270,7 @@ def test_block_wise_time_helpers_match_the_one_pass_ones(seed):
         filled = tlog._fill_forward(got.copy(), block=block)
         ref_f = fill_forward(got)[0] if np.isfinite(got).any() else got
         assert np.array_equal(filled, ref_f, equal_nan=True)
-        mono, jumps = tlog._make_monotonic(filled.copy(), block=block)
+        mono, jumps = make_monotonic(filled.copy(), copy=False, block=block)
         ref_m, ref_j = make_monotonic(filled)
         assert np.array_equal(mono, ref_m, equal_nan=True) and jumps == ref_j
         assert tlog._finite_range(filled, block=block) == (

@@ -131,6 +131,8 @@ class ChannelResult:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> "ChannelResult":
+        from dataclasses import fields
+
         from ..lyapunov.result import LyapunovEstimate
 
         est = None
@@ -139,7 +141,7 @@ class ChannelResult:
             est = LyapunovEstimate.from_dict(d, times=curve.get("t_s"), divergence=curve.get("mean_log_distance"))
         own = {"unit", "preprocessing", "n_raw", "hold_removed", "seed", "divergence_curve", *_CHANNEL_CORE}
         if est is not None:
-            own |= set(est.to_dict(curves=False, versions=False))
+            own |= {f.name for f in fields(LyapunovEstimate)}
         local = {k: v for k, v in d.items() if k not in own}
         return cls(unit=d.get("unit"), lambda_max=d.get("lambda_max"), ci_low=d.get("ci_low"), ci_high=d.get("ci_high"),
                    surrogate_p=d.get("surrogate_p"), reason=d.get("reason"), preprocessing=d.get("preprocessing"),
@@ -167,12 +169,9 @@ class ChannelComparison:
     note: str | None = None
 
     def to_dict(self) -> dict[str, Any]:
-        d = {k: getattr(self, k) for k in ("flight", "ci_low", "ci_high", "surrogate_p", "model", "difference",
-                                           "ratio", "model_in_ci", "same_sign")}
-        for k in ("reason", "note"):
-            if getattr(self, k) is not None:
-                d[k] = getattr(self, k)
-        return d
+        """The fields in order; ``reason`` and ``note`` only when they say something."""
+        return {k: v for k, v in ((k, getattr(self, k)) for k in self.__dataclass_fields__)
+                if v is not None or k not in ("reason", "note")}
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> "ChannelComparison":
@@ -318,11 +317,6 @@ class Summary:
         return cls(**{k: d.get(k) for k in cls.__dataclass_fields__})
 
 
-#: The top-level keys of ``results.json``, in order; each is a field of :class:`AnalysisResult`.
-_TOP = ("schema", "generator", "versions", "input", "summary", "options", "parameters", "flights", "pooled",
-        "spectrum", "estimator_config", "model", "timeline", "log_messages", "log_parameters", "message_counts")
-
-
 @dataclass(repr=False)
 class AnalysisResult:
     """The analysis of one log; :meth:`to_dict` is ``results.json`` (schema ``logcheck.analysis/2``).
@@ -380,7 +374,7 @@ class AnalysisResult:
     log_messages: list[dict[str, Any]]
     log_parameters: dict[str, float | None]
     message_counts: dict[str, int]
-    timings: dict[str, Any] = field(default_factory=dict, compare=False)
+    timings: dict[str, Any] = field(default_factory=dict, compare=False, metadata={"json": False})
 
     @property
     def warnings(self) -> list[str]:
@@ -389,7 +383,7 @@ class AnalysisResult:
     def to_dict(self) -> dict[str, Any]:
         from .._jsonutil import to_jsonable
 
-        return to_jsonable({k: getattr(self, k) for k in _TOP})
+        return to_jsonable({k: getattr(self, k) for k in _top_keys()})
 
     @classmethod
     def from_dict(cls, d: dict) -> "AnalysisResult":
@@ -397,10 +391,11 @@ class AnalysisResult:
         if not isinstance(d, dict) or d.get("schema") != SCHEMA:
             got = d.get("schema") if isinstance(d, dict) else type(d).__name__
             raise LogcheckError(f"results: schema {got!r} is not {SCHEMA}")
-        missing = [k for k in _TOP if k not in d]
+        top = _top_keys()
+        missing = [k for k in top if k not in d]
         if missing:
             raise LogcheckError(f"results: no {', '.join(missing)}")
-        kw = {k: d[k] for k in _TOP}
+        kw = {k: d[k] for k in top}
         try:
             kw["summary"] = Summary.from_dict(d["summary"] or {})
             kw["flights"] = [FlightResult.from_dict(f) for f in d["flights"] or []]
@@ -461,6 +456,13 @@ class AnalysisResult:
         """The ``occurrence``-th phase called ``phase`` in flight ``flight`` (or None)."""
         found = [p for f in self.flights if f.index == flight for p in f.phases if p.phase == phase]
         return found[occurrence] if occurrence < len(found) else None
+
+
+def _top_keys() -> list[str]:
+    """The top-level keys of ``results.json``, in order: the fields of :class:`AnalysisResult` that are written."""
+    from dataclasses import fields
+
+    return [f.name for f in fields(AnalysisResult) if f.metadata.get("json", True)]
 
 
 def _decimate(n: int, limit: int):

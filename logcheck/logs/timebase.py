@@ -37,8 +37,8 @@ def fill_forward(t: np.ndarray) -> tuple[np.ndarray, int]:
     return filled, first
 
 
-def make_monotonic(t: np.ndarray, step_s: float = REBOOT_STEP_S,
-                   copy: bool = True) -> tuple[np.ndarray, list[tuple[int, float]]]:
+def make_monotonic(t: np.ndarray, step_s: float = REBOOT_STEP_S, copy: bool = True,
+                   block: int = 1 << 18) -> tuple[np.ndarray, list[tuple[int, float]]]:
     """Remove large backwards jumps (reboots, concatenated logs) from a file-order time array.
 
     Where the time drops by more than ``step_s`` from one message to the next,
@@ -46,7 +46,10 @@ def make_monotonic(t: np.ndarray, step_s: float = REBOOT_STEP_S,
     largest time seen before it.  Smaller backwards steps (messages of
     different types logged slightly out of order) are left alone.  With
     ``copy=False`` a float64 ``t`` is shifted in place and returned (a reader's
-    file-order array of every message is not held twice).
+    file-order array of every message is not held twice).  The drops are found
+    ``block`` entries at a time, so the temporaries are one block's; a segment is
+    shifted only after the segments before it, so its first value is still the
+    unshifted one when its shift is computed.
 
     Returns
     -------
@@ -56,19 +59,19 @@ def make_monotonic(t: np.ndarray, step_s: float = REBOOT_STEP_S,
     """
     t = np.asarray(t, dtype=np.float64)
     out = t.copy() if copy else t
-    if len(t) < 2:
+    n = len(out)
+    if n < 2:
         return out, []
-    drops = np.flatnonzero(t[1:] < t[:-1] - step_s) + 1
+    drops = np.concatenate([np.flatnonzero(out[a + 1 : b + 1] < out[a:b] - step_s) + (a + 1)
+                            for a, b in ((a, min(n - 1, a + block)) for a in range(0, n - 1, block))])
     if len(drops) == 0:
         return out, []
-    if not copy:
-        t = t.copy()  # the segment starts below read the unshifted times
     jumps: list[tuple[int, float]] = []
-    bounds = [int(d) for d in drops] + [len(t)]
+    bounds = [int(d) for d in drops] + [n]
     prev_max = float(np.max(out[: bounds[0]]))
     for k in range(len(drops)):
         start, end = bounds[k], bounds[k + 1]
-        shift = prev_max - float(t[start])
+        shift = prev_max - float(out[start])
         out[start:end] += shift
         jumps.append((start, shift))
         prev_max = max(prev_max, float(np.max(out[start:end])))

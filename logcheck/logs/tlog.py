@@ -62,7 +62,7 @@ import numpy as np
 
 from . import RawLog
 from .formats import MAV_TYPE_VEHICLE
-from .timebase import REBOOT_STEP_S, drop_time_outliers
+from .timebase import drop_time_outliers, make_monotonic
 
 _MIN_TS = 631152000 * 10**6  # 1990-01-01 in us
 _MAX_TS = 4102444800 * 10**6  # 2100-01-01 in us
@@ -211,34 +211,6 @@ def _fill_forward(t: np.ndarray, block: int = 1 << 18) -> np.ndarray:
         blk[first:] = blk[ix]  # ix points at non-NaN entries, which this does not change
         last = blk[-1]
     return t
-
-
-def _make_monotonic(t: np.ndarray, step_s: float = REBOOT_STEP_S, block: int = 1 << 18):
-    """:func:`logcheck.logs.timebase.make_monotonic` in place, without its copies of ``t``.
-
-    The drops are found block by block; a segment is shifted only after the
-    segments before it, so its first value is still the unshifted one when
-    its shift is computed.  Returns ``(t, jumps)`` with the values and jumps
-    of ``make_monotonic(t)``.
-    """
-    n = len(t)
-    if n < 2:
-        return t, []
-    parts = [np.flatnonzero(t[a + 1 : b + 1] < t[a:b] - step_s) + (a + 1)
-             for a, b in ((a, min(n - 1, a + block)) for a in range(0, n - 1, block))]
-    drops = np.concatenate(parts)
-    if len(drops) == 0:
-        return t, []
-    jumps: list[tuple[int, float]] = []
-    bounds = [int(d) for d in drops] + [n]
-    prev_max = float(np.max(t[: bounds[0]]))
-    for k in range(len(drops)):
-        start, end = bounds[k], bounds[k + 1]
-        shift = prev_max - float(t[start])
-        t[start:end] += shift
-        jumps.append((start, shift))
-        prev_max = max(prev_max, float(np.max(t[start:end])))
-    return t, jumps
 
 
 def _finite_range(t: np.ndarray, block: int = 1 << 18) -> tuple[float | None, float | None]:
@@ -572,7 +544,7 @@ def _time_base(raw: RawLog, rows_of: dict, n_mine: int) -> None:
             del ms
     has_clock = bool(np.isfinite(filled).any())
     filled = _fill_forward(filled)
-    filled, jumps = _make_monotonic(filled)
+    filled, jumps = make_monotonic(filled, copy=False)
     if jumps:
         raw.warnings.append(f"the autopilot rebooted {len(jumps)} time(s) in this log (time_boot_ms went back); "
                             "later boot segments shifted forward to keep time monotonic")
