@@ -12,6 +12,14 @@ axis (``_nn_time_tree``).  On the simulated 10-minute log's 50 Hz hover
 attitude (N = 27,000, m = 6, w ~ 150) this took 0.53 s instead of 0.66 s for
 all reference points, and 95 ms instead of 130 ms for a surrogate's 3,800.
 Exact duplicates (distance 0, e.g. sample-and-hold logging) can be skipped.
+
+For the sizes of a flight phase (up to ~8,000 candidates, Euclidean norm)
+:func:`nearest_neighbors` uses the blocked exact search of
+:mod:`logcheck.lyapunov.nnblock` where :func:`blocked_pays` expects it to be
+faster, and answers exactly as the tree search would (same neighbours, same
+distance bits; ties are handed to the tree search): 1.6-2.5 times faster on the
+sample log's calls (``benchmarks/bench_neighbors.py``), results.json
+unchanged on five logs (two simulated, three real: .bin, .log, .tlog).
 """
 
 from __future__ import annotations
@@ -160,6 +168,225 @@ def _plan_k(rank: np.ndarray, kmax: int) -> list[int]:
     return best[1]
 
 
+def _probe_points(nref: int, kcap: int):
+    """Positions (in the reference array) of the probe, or None when the fixed schedule is used."""
+    if nref > 4 * _PROBE_N and kcap > 8:
+        return np.unique(np.linspace(0, nref - 1, _PROBE_N).round().astype(np.int64))
+    return None
+
+
+def _fixed_plan(kcap: int) -> list[int]:
+    return [min(8, kcap), min(32, kcap)] if kcap > 8 else [kcap]
+
+
+def _probe(tree, P, qi, ncand, theiler, p, exclude_zero, kcap):
+    """First valid neighbour among the ``min(_PROBE_K, kcap)`` nearest of each probe point: (j, d, 1-based rank)."""
+    kp = int(min(_PROBE_K, kcap))
+    d, j = tree.query(P[qi], k=kp, p=p, workers=1)
+    d = d.reshape(qi.size, -1)
+    j = j.reshape(qi.size, -1)
+    ok = (j < ncand) & (np.abs(j - qi[:, None]) > theiler)
+    if exclude_zero:
+        ok &= d > 0
+    found = ok.any(axis=1)
+    first = ok.argmax(axis=1)
+    rows = np.arange(qi.size)
+    return (np.where(found, j[rows, first], -1), np.where(found, d[rows, first], np.inf),
+            np.where(found, first + 1, np.inf))
+
+
+def _tree_search(P, ref, ncand, theiler, p, workers, exclude_zero, k0, max_k, subset=None, plan=None):
+    """The k-d tree search (probe, k schedule, time-halving search) for the references ``ref[subset]``.
+
+    The probe and the k schedule are those of the whole ``ref`` (as when all
+    of them are searched), and every reference's answer depends only on its
+    own queries, so the answers for ``subset`` are those that a search of all
+    of ``ref`` gives them, ties included.  ``plan``, when given, is the
+    schedule the probe of all of ``ref`` leads to (only the probe points in
+    ``subset`` are then queried with the probe's ``k``).  ``P`` is C-contiguous
+    float64 and ``theiler >= 0``; ``ncand >= 1`` and ``ref`` non-empty.
+    """
+    from scipy.spatial import cKDTree
+
+    sub = np.arange(ref.size) if subset is None else np.asarray(subset, dtype=np.int64)
+    nn = np.full(ref.size, -1, dtype=np.int64)
+    dist = np.full(ref.size, np.inf)
+    tree = cKDTree(P[:ncand])
+    if k0 is not None:
+        mk = 32 if max_k is None else int(max_k)
+        j, d = _query_valid(tree, 0, P, ref[sub], theiler, p, workers, exclude_zero, int(k0), max(int(k0), mk))
+        nn[sub] = j
+        dist[sub] = d
+    else:
+        kcap = int(min(ncand, 128 if max_k is None else max(int(max_k), 1)))
+        todo = sub
+        pi = _probe_points(ref.size, kcap)
+        if pi is not None:
+            if plan is not None:
+                pi = np.intersect1d(pi, sub)
+            if pi.size:
+                j, d, rank = _probe(tree, P, ref[pi], ncand, theiler, p, exclude_zero, kcap)
+                rows = np.nonzero(j >= 0)[0]
+                nn[pi[rows]] = j[rows]
+                dist[pi[rows]] = d[rows]
+                if plan is None:
+                    plan = _plan_k(rank, kcap)
+                todo = np.setdiff1d(todo, pi[rows])
+        elif plan is None:
+            plan = _fixed_plan(kcap)
+        k_done = 0
+        for k in plan:
+            if todo.size == 0 or k <= k_done:
+                continue
+            jj, dd = _query_valid(tree, 0, P, ref[todo], theiler, p, workers, exclude_zero, k, k, k_from=k_done)
+            hit = jj >= 0
+            nn[todo[hit]] = jj[hit]
+            dist[todo[hit]] = dd[hit]
+            todo = todo[~hit]
+            k_done = k
+    del tree
+    todo = sub[nn[sub] < 0]
+    if todo.size:
+        leaf = _leaf_size(theiler)
+        inside = todo[ref[todo] < ncand]
+        if inside.size:
+            j, d = _nn_time_tree(P, ref[inside], ncand, theiler, p, workers, exclude_zero, leaf)
+            nn[inside] = j
+            dist[inside] = d
+        outside = todo[ref[todo] >= ncand]
+        if outside.size:  # references beyond the candidate range: brute force is bounded by ncand
+            tree = cKDTree(P[:ncand])
+            j, d = _query_valid(tree, 0, P, ref[outside], theiler, p, workers, exclude_zero, 8, ncand)
+            nn[outside] = j
+            dist[outside] = d
+    return nn[sub], dist[sub]
+
+
+def _leaf_size(theiler: int) -> int:
+    """Largest time span that :func:`_nn_time_tree` searches by direct distances."""
+    return int(max(4 * (theiler + 1), 1024))
+
+
+def blocked_pays(ncand: int, d: int, theiler: int) -> bool:
+    """Whether the blocked search (:mod:`logcheck.lyapunov.nnblock`) is expected to beat the tree search.
+
+    CPU time per reference point, measured with ``benchmarks/bench_neighbors.py --grid``
+    (50 Hz roll of the sample log, m = 6, 2-core machine): the tree search
+    takes about ``2.5 + 0.085 w`` microseconds (its k grows with the Theiler
+    window), the blocked one ``1.8 + 0.0018 ncand`` (about 1.8 ns per candidate
+    for d = 6, mostly the matrix product).  E.g. blocked for 700-1,200 points
+    with w = 28-60 and for 5,600 with w = 145; the tree for w = 10 beyond
+    ~500 points and for more than ~8,000 points.
+    """
+    return 1.8 + 0.0018 * ncand * (d + 1) / 7.0 < 2.5 + 0.085 * min(int(theiler), 400)
+
+
+def _own_leaf(ref, ncand, leaf):
+    """The time span ``[lo, hi)`` in which :func:`_nn_time_tree` ends for each reference (``ref < ncand``)."""
+    lo = np.zeros(ref.size, dtype=np.int64)
+    hi = np.full(ref.size, ncand, dtype=np.int64)
+    while True:
+        big = hi - lo > leaf
+        if not big.any():
+            return lo, hi
+        mid = (lo + hi) // 2
+        left = ref < mid
+        hi = np.where(big & left, mid, hi)
+        lo = np.where(big & ~left, mid, lo)
+
+
+def _blocked_search(P, ref, ncand, theiler, workers, exclude_zero, max_k):
+    """Euclidean search by :func:`logcheck.lyapunov.nnblock.blocked_nn`, answering as :func:`_tree_search` does.
+
+    The neighbour is the exact minimum in the tree's arithmetic.  Its distance
+    is the tree's, except where the tree search would have found it by direct
+    distances (``_nn_time_tree``'s final span, ``numpy.einsum``, which adds in
+    another order): the rank of the neighbour and the k schedule tell which,
+    and the einsum value is recomputed for that pair.  References whose answer
+    the tree search may break differently are searched by it: an exact tie
+    (the tree's order decides), a near-tie (within ``NEAR_TIE``) unless the
+    tree's queries certainly find it, and a band point at exactly the
+    neighbour's distance.  (With such a point the tree search can return a
+    farther neighbour: its second round looks only at ranks ``k1 + 1 .. k2``,
+    and the tree may order the two equal distances differently in the two
+    rounds, so that the neighbour falls below ``k1`` in the second.  Kept as
+    it was, so that results do not change.)
+    """
+    from .nnblock import blocked_nn
+
+    lo = np.clip(ref - theiler, 0, ncand)
+    hi = np.clip(ref + theiler + 1, 0, ncand)
+    j, e, tie, n_less, n_tie = blocked_nn(P[:ncand], P[ref], lo, hi, exclude_zero=exclude_zero, need_rank=True)
+    found = j >= 0
+    r_lo = 1 + n_less  # rank of the neighbour in the tree's sorted answer: r_lo .. r_lo + n_tie
+    r_hi = r_lo + n_tie
+    kcap = int(min(ncand, 128 if max_k is None else max(int(max_k), 1)))
+    pi = _probe_points(ref.size, kcap)
+    in_probe = np.zeros(ref.size, dtype=bool)
+    kp = int(min(_PROBE_K, kcap))
+    if pi is None:
+        plan = _fixed_plan(kcap)
+    else:
+        in_probe[pi] = True
+        if (found[pi] & (n_tie[pi] > 0)).any():
+            from scipy.spatial import cKDTree
+
+            rank = _probe(cKDTree(P[:ncand]), P, ref[pi], ncand, theiler, 2.0, exclude_zero, kcap)[2]
+        else:
+            rank = np.where(found[pi] & (r_lo[pi] <= kp), r_lo[pi], np.inf)
+        plan = _plan_k(rank, kcap)
+    K = max(plan)
+    outside = ref >= ncand  # never reach the time-halving search
+    tree_lo = (r_lo <= K) | (in_probe & (r_lo <= kp)) | outside  # found by a tree query at rank r_lo ...
+    tree_hi = (r_hi <= K) | (in_probe & (r_hi <= kp)) | outside  # ... and at rank r_hi
+    sure_tree = tree_lo & tree_hi
+    sure_halving = ~tree_lo & ~tree_hi
+    llo, lhi = _own_leaf(ref, ncand, _leaf_size(theiler))
+    in_leaf = found & ~outside & (j >= llo) & (j < lhi)
+    redo = (tie == 2) | ((tie == 1) & ~sure_tree) | (n_tie > 0) | (in_leaf & ~sure_tree & ~sure_halving)
+    dist = np.sqrt(e)
+    direct = np.nonzero(in_leaf & sure_halving & ~redo)[0]
+    if direct.size:
+        diff = P[ref[direct]] - P[j[direct]]
+        dist[direct] = np.sqrt(np.einsum("ij,ij->i", diff, diff))  # as _pair_dist (same einsum kernel per row)
+    redo = np.nonzero(redo)[0]
+    if redo.size:
+        j[redo], dist[redo] = _tree_search(P, ref, ncand, theiler, 2.0, workers, exclude_zero, None, max_k,
+                                           subset=redo, plan=plan)
+    return j, dist
+
+
+def padded_positions(seg, theiler):
+    """Positions of the stacked vectors on one axis with ``theiler + 1`` empty rows between segments."""
+    n = seg.size
+    starts = np.r_[0, np.flatnonzero(np.diff(seg)) + 1]
+    shift = np.zeros(n, dtype=np.int64)
+    shift[starts[1:]] = theiler + 1
+    return np.arange(n, dtype=np.int64) + np.cumsum(shift)
+
+
+def padded_search(Y, pos, eligible, theiler, workers, refs, subset=None):
+    """The k-d tree search for pooled segments (``refs[subset]``, indices into ``Y``), on a padded copy.
+
+    The stacked segments are laid out on one index axis with more than ``theiler``
+    far-away padding rows between segments, so that its Theiler exclusion
+    excludes temporal neighbours within a segment and nothing across segments.
+    Points that may not be neighbours (too close to their segment's end) are
+    moved far away in the copy as well.
+    """
+    scale = float(np.max(np.abs(Y))) if Y.size else 1.0
+    far = 1e6 * (scale + 1.0)
+    P = np.full((int(pos[-1]) + 1, Y.shape[1]), far)
+    P[pos[eligible]] = Y[eligible]
+    back = np.full(P.shape[0], -1, dtype=np.int64)
+    back[pos] = np.arange(pos.size)
+    nn, dist = _tree_search(P, pos[refs], P.shape[0], int(max(theiler, 0)), 2.0, workers, True, None, None, subset=subset)
+    ok = (nn >= 0) & (dist < 0.5 * far)
+    out = np.full(nn.size, -1, dtype=np.int64)
+    out[ok] = back[nn[ok]]
+    return out
+
+
 def nearest_neighbors(
     points,
     theiler: int,
@@ -218,71 +445,15 @@ def nearest_neighbors(
     dist : numpy.ndarray of float64
         Distance to it (``inf`` when none).
     """
-    from scipy.spatial import cKDTree
-
     P = np.ascontiguousarray(np.asarray(points, dtype=np.float64))
     if P.ndim == 1:
         P = P[:, None]
     n = P.shape[0]
     ncand = n if candidates is None else int(min(candidates, n))
     ref = np.arange(n, dtype=np.int64) if ref is None else np.asarray(ref, dtype=np.int64)
-    nn = np.full(ref.size, -1, dtype=np.int64)
-    dist = np.full(ref.size, np.inf)
     if ncand < 1 or ref.size == 0:
-        return nn, dist
+        return np.full(ref.size, -1, dtype=np.int64), np.full(ref.size, np.inf)
     theiler = int(max(theiler, 0))
-    tree = cKDTree(P[:ncand])
-    if k0 is not None:
-        mk = 32 if max_k is None else int(max_k)
-        nn, dist = _query_valid(tree, 0, P, ref, theiler, p, workers, exclude_zero, int(k0), max(int(k0), mk))
-    else:
-        kcap = int(min(ncand, 128 if max_k is None else max(int(max_k), 1)))
-        todo = np.arange(ref.size)
-        if ref.size > 4 * _PROBE_N and kcap > 8:
-            # probe: the rank of the first valid neighbour decides the k schedule
-            pi = np.unique(np.linspace(0, ref.size - 1, _PROBE_N).round().astype(np.int64))
-            kp = int(min(_PROBE_K, kcap))
-            d, j = tree.query(P[ref[pi]], k=kp, p=p, workers=1)
-            d = d.reshape(pi.size, -1)
-            j = j.reshape(pi.size, -1)
-            ok = (j < ncand) & (np.abs(j - ref[pi][:, None]) > theiler)
-            if exclude_zero:
-                ok &= d > 0
-            found = ok.any(axis=1)
-            first = ok.argmax(axis=1)
-            rank = np.where(found, first + 1, np.inf)
-            rows = np.nonzero(found)[0]
-            nn[pi[rows]] = j[rows, first[rows]]
-            dist[pi[rows]] = d[rows, first[rows]]
-            plan = _plan_k(rank, kcap)
-            todo = np.setdiff1d(todo, pi[rows], assume_unique=True)
-        else:
-            plan = [min(8, kcap), min(32, kcap)] if kcap > 8 else [kcap]
-        k_done = 0
-        for k in plan:
-            if todo.size == 0 or k <= k_done:
-                continue
-            jj, dd = _query_valid(tree, 0, P, ref[todo], theiler, p, workers, exclude_zero, k, k, k_from=k_done)
-            hit = jj >= 0
-            nn[todo[hit]] = jj[hit]
-            dist[todo[hit]] = dd[hit]
-            todo = todo[~hit]
-            k_done = k
-    del tree
-    todo = np.nonzero(nn < 0)[0]
-    if todo.size:
-        leaf = int(max(4 * (theiler + 1), 1024))
-        inside = todo[ref[todo] < ncand]
-        if inside.size:
-            j, d = _nn_time_tree(P, ref[inside], ncand, theiler, p, workers, exclude_zero, leaf)
-            nn[inside] = j
-            dist[inside] = d
-        outside = todo[ref[todo] >= ncand]
-        if outside.size:  # references beyond the candidate range: brute force is bounded by ncand
-            tree = cKDTree(P[:ncand])
-            j, d = _query_valid(tree, 0, P, ref[outside], theiler, p, workers, exclude_zero, 8, ncand)
-            nn[outside] = j
-            dist[outside] = d
-    return nn, dist
-
-
+    if k0 is None and p == 2 and blocked_pays(ncand, P.shape[1], theiler) and np.isfinite(P).all():
+        return _blocked_search(P, ref, ncand, theiler, workers, exclude_zero, max_k)
+    return _tree_search(P, ref, ncand, theiler, p, workers, exclude_zero, k0, max_k)

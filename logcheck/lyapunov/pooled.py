@@ -359,36 +359,37 @@ def _neighbours(Y, seg, loc, eligible, theiler, workers, refs=None):
 
     ``refs`` (indices into ``Y``, all eligible) default to every eligible point.
 
-    The stacked segments are laid out on one index axis with more than ``theiler``
-    far-away padding rows between segments, so that the exact Theiler-excluded
-    search of :func:`logcheck.lyapunov.rosenstein.nearest_neighbors` excludes
-    temporal neighbours within a segment and nothing across segments.  Points
-    that may not be neighbours (too close to their segment's end) are moved far
-    away in the search copy as well.
+    Neighbours come from the eligible points, excluding those of the reference's
+    own segment within ``theiler`` steps.  Where it pays
+    (:func:`logcheck.lyapunov.neighbors.blocked_pays`) the search is the blocked
+    exact one of :func:`logcheck.lyapunov.nnblock.blocked_nn` (the Theiler band
+    of a reference is a contiguous run of the eligible points, which are
+    consecutive within a segment); references with an exact or near tie (also
+    with a point of their band) go to the k-d tree search on a padded copy
+    (:func:`logcheck.lyapunov.neighbors.padded_search`, the search used before),
+    so that every answer is the one that search gives.  Measured against it in
+    ``benchmarks/bench_neighbors.py``; identical answers on every call of the
+    five logs checked (``tests/test_neighbors.py`` for the segment rules).
     """
-    from .rosenstein import nearest_neighbors
+    from .neighbors import blocked_pays, padded_positions, padded_search
+    from .nnblock import blocked_nn
 
-    n, d = Y.shape
-    if eligible.size < 2:
-        return np.full(eligible.size if refs is None else refs.size, -1, dtype=np.int64)
-    if eligible.size <= BRUTE_FORCE_MAX:
-        return _neighbours_brute(Y, seg, loc, eligible, theiler, eligible if refs is None else refs)
-    gap = theiler + 1
-    starts = np.r_[0, np.flatnonzero(np.diff(seg)) + 1]
-    shift = np.zeros(n, dtype=np.int64)
-    shift[starts[1:]] = gap
-    pos = np.arange(n, dtype=np.int64) + np.cumsum(shift)
-    scale = float(np.max(np.abs(Y))) if Y.size else 1.0
-    far = 1e6 * (scale + 1.0)
-    P = np.full((int(pos[-1]) + 1, d), far)
-    P[pos[eligible]] = Y[eligible]
-    back = np.full(P.shape[0], -1, dtype=np.int64)
-    back[pos] = np.arange(n)
     refs = eligible if refs is None else refs
-    nn, dist = nearest_neighbors(P, theiler, ref=pos[refs], workers=workers, exclude_zero=True)
-    ok = (nn >= 0) & (dist < 0.5 * far)
-    out = np.full(refs.size, -1, dtype=np.int64)
-    out[ok] = back[nn[ok]]
+    if eligible.size < 2:
+        return np.full(refs.size, -1, dtype=np.int64)
+    if eligible.size <= BRUTE_FORCE_MAX:
+        return _neighbours_brute(Y, seg, loc, eligible, theiler, refs)
+    pos = padded_positions(seg, theiler)
+    if not blocked_pays(eligible.size, Y.shape[1], theiler) or not np.isfinite(Y[eligible]).all():
+        return padded_search(Y, pos, eligible, theiler, workers, refs)
+    pe = pos[eligible]
+    lo = np.searchsorted(pe, pos[refs] - theiler, side="left")
+    hi = np.searchsorted(pe, pos[refs] + theiler, side="right")
+    j, _, tie, _, n_tie = blocked_nn(Y[eligible], Y[refs], lo, hi, exclude_zero=True, need_rank=True)
+    out = np.where(j >= 0, eligible[np.maximum(j, 0)], -1)
+    redo = np.nonzero((tie > 0) | (n_tie > 0))[0]
+    if redo.size:
+        out[redo] = padded_search(Y, pos, eligible, theiler, workers, refs, redo)
     return out
 
 
