@@ -6,7 +6,8 @@ paragraphs, key/value lists, tables (split over pages with the header
 repeated, cells wrapped, marks shaded like the HTML) and figures (the PNG that
 the HTML inlines, scaled into the text column with its caption).  Fonts are
 embedded as TrueType (``pdf.fonttype = 42``) so that the text can be searched
-and extracted (e.g. with pypdf).  All text goes through
+and extracted (e.g. with pypdf); in a PDF, a page's strings are set in one text object
+from cached glyph metrics (:mod:`logcheck.report.pdf_text`).  All text goes through
 :func:`logcheck.report.figures.plain`, so ``$`` in log strings cannot switch on
 mathtext.  No dependency beyond matplotlib.
 
@@ -228,21 +229,44 @@ class _TextRun(Artist):
     A matplotlib ``Text`` per string measures every string before drawing it (about
     1 ms each, and a report has some 1,700); here a string is placed by the font's
     line metrics ("lp", as ``Text`` does for one line set ``va="top"``) and measured
-    only when it is right-aligned or centred.  Nothing is parsed as mathtext.
+    only when it is right-aligned or centred.  Nothing is parsed as mathtext.  In a
+    PDF the strings are set from cached glyph metrics in one text object per page
+    (:mod:`logcheck.report.pdf_text`); a string that needs shaping, and every string
+    with another renderer, goes through ``renderer.draw_text``.
     """
 
-    def __init__(self, page_h_in: float):
+    def __init__(self, page_h_in: float, writers: dict | None = None):
         super().__init__()
         self.set_zorder(3)  # as figure text: above the page's shading and rules
         self.page_h = page_h_in
         self.items: list[tuple] = []
+        self.writers = {} if writers is None else writers  # shared by the pages of a document
 
     def draw(self, renderer) -> None:
         from matplotlib.font_manager import FontProperties
 
+        from .pdf_text import face_metrics, writer_for
+
         scale = renderer.points_to_pixels(72.0)  # display units per inch
+        writer = writer_for(renderer, self.writers) if scale == 72.0 else None
         metrics: dict = {}
+        fast: list[tuple] = []
         gc = renderer.new_gc()
+
+        def flush() -> None:
+            block = writer.text_object(fast) if fast else b""
+            if block is None:  # a glyph without a 2-byte code: let matplotlib draw these too
+                for x, y, s, size, bold, color, _ in fast:
+                    gc.set_foreground(color)
+                    renderer.draw_text(gc, x, y, s, metrics[(size, bold)][0], 0.0, ismath=False)
+            elif block:
+                # Bring matplotlib's graphics state to this plain context first: that ends a clip
+                # left set by an artist drawn before (a figure's axes), as draw_text would.
+                gc.set_foreground("black")
+                renderer.check_gc(gc, gc.get_rgb())
+                writer.file.write(block)
+            fast.clear()
+
         try:
             for x_in, y_in, s, size, bold, color, ha in self.items:
                 if not s:
@@ -254,11 +278,26 @@ class _TextRun(Artist):
                     metrics[key] = (prop, h - d)
                 prop, ascent = metrics[key]
                 x = x_in * scale
+                y = (self.page_h - y_in) * scale - ascent
+                run = None
+                if writer is not None:
+                    face = face_metrics(bold)
+                    run = face.shape(s)
+                if run is not None:
+                    if ha != "left":
+                        w = face.advance(run) * size / face.upem
+                        x -= w if ha == "right" else w / 2
+                    fast.append((x, y, s, size, bold, color, run))
+                    continue
+                if fast:
+                    flush()
                 if ha != "left":
                     w = renderer.get_text_width_height_descent(s, prop, ismath=False)[0]
                     x -= w if ha == "right" else w / 2
                 gc.set_foreground(color)
-                renderer.draw_text(gc, x, (self.page_h - y_in) * scale - ascent, s, prop, 0.0, ismath=False)
+                renderer.draw_text(gc, x, y, s, prop, 0.0, ismath=False)
+            if fast:
+                flush()
         finally:
             gc.restore()
 
@@ -273,6 +312,7 @@ class _Pager:
         self.outline: list[tuple[int, str, int]] = []  # (level, heading, page) for the bookmarks
         self.fills: list[float] = []  # share of each finished page's text area in use
         self.fig = None
+        self._writers: dict = {}  # the document's text writer (see _TextRun)
         self.y = 0.0
         self.W, self.H = PAGE_SIZE_IN
         self.col_w = self.W - 2 * _MARGIN_X
@@ -316,7 +356,7 @@ class _Pager:
     # -- primitives ------------------------------------------------------------
     def text(self, x_in: float, y_in: float, s: str, size: float, bold=False, color="#1d2430", ha="left") -> None:
         if self._run is None:
-            self._run = _TextRun(self.H)
+            self._run = _TextRun(self.H, self._writers)
             self.fig.add_artist(self._run)
         self._run.items.append((x_in, y_in, clip(s, 2000), float(size), bool(bold), color, ha))
 
