@@ -29,8 +29,6 @@ import textwrap
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from matplotlib.artist import Artist
-
 from . import (
     BulletList,
     Cell,
@@ -44,6 +42,8 @@ from . import (
     Table,
 )
 from .figures import clip, plain
+from .pdf_png import PngArtist, PngPassthrough, parse_png
+from .pdf_text import TextRun
 
 __all__ = ["render_pdf", "PAGE_SIZE_IN"]
 
@@ -223,85 +223,6 @@ def _column_widths(longest: list, long_cols: list, size: float, col_w: float) ->
     return widths
 
 
-class _TextRun(Artist):
-    """Single-line strings of one page, drawn straight through the renderer.
-
-    A matplotlib ``Text`` per string measures every string before drawing it (about
-    1 ms each, and a report has some 1,700); here a string is placed by the font's
-    line metrics ("lp", as ``Text`` does for one line set ``va="top"``) and measured
-    only when it is right-aligned or centred.  Nothing is parsed as mathtext.  In a
-    PDF the strings are set from cached glyph metrics in one text object per page
-    (:mod:`logcheck.report.pdf_text`); a string that needs shaping, and every string
-    with another renderer, goes through ``renderer.draw_text``.
-    """
-
-    def __init__(self, page_h_in: float, writers: dict | None = None):
-        super().__init__()
-        self.set_zorder(3)  # as figure text: above the page's shading and rules
-        self.page_h = page_h_in
-        self.items: list[tuple] = []
-        self.writers = {} if writers is None else writers  # shared by the pages of a document
-
-    def draw(self, renderer) -> None:
-        from matplotlib.font_manager import FontProperties
-
-        from .pdf_text import face_metrics, writer_for
-
-        scale = renderer.points_to_pixels(72.0)  # display units per inch
-        writer = writer_for(renderer, self.writers) if scale == 72.0 else None
-        metrics: dict = {}
-        fast: list[tuple] = []
-        gc = renderer.new_gc()
-
-        def flush() -> None:
-            block = writer.text_object(fast) if fast else b""
-            if block is None:  # a glyph without a 2-byte code: let matplotlib draw these too
-                for x, y, s, size, bold, color, _ in fast:
-                    gc.set_foreground(color)
-                    renderer.draw_text(gc, x, y, s, metrics[(size, bold)][0], 0.0, ismath=False)
-            elif block:
-                # Bring matplotlib's graphics state to this plain context first: that ends a clip
-                # left set by an artist drawn before (a figure's axes), as draw_text would.
-                gc.set_foreground("black")
-                renderer.check_gc(gc, gc.get_rgb())
-                writer.file.write(block)
-            fast.clear()
-
-        try:
-            for x_in, y_in, s, size, bold, color, ha in self.items:
-                if not s:
-                    continue
-                key = (size, bold)
-                if key not in metrics:
-                    prop = FontProperties(family="DejaVu Sans", size=size, weight="bold" if bold else "normal")
-                    _, h, d = renderer.get_text_width_height_descent("lp", prop, ismath=False)
-                    metrics[key] = (prop, h - d)
-                prop, ascent = metrics[key]
-                x = x_in * scale
-                y = (self.page_h - y_in) * scale - ascent
-                run = None
-                if writer is not None:
-                    face = face_metrics(bold)
-                    run = face.shape(s)
-                if run is not None:
-                    if ha != "left":
-                        w = face.advance(run) * size / face.upem
-                        x -= w if ha == "right" else w / 2
-                    fast.append((x, y, s, size, bold, color, run))
-                    continue
-                if fast:
-                    flush()
-                if ha != "left":
-                    w = renderer.get_text_width_height_descent(s, prop, ismath=False)[0]
-                    x -= w if ha == "right" else w / 2
-                gc.set_foreground(color)
-                renderer.draw_text(gc, x, y, s, prop, 0.0, ismath=False)
-            if fast:
-                flush()
-        finally:
-            gc.restore()
-
-
 class _Pager:
     """Flow layout on A4 pages; ``y`` is the distance from the page top in inches."""
 
@@ -312,7 +233,8 @@ class _Pager:
         self.outline: list[tuple[int, str, int]] = []  # (level, heading, page) for the bookmarks
         self.fills: list[float] = []  # share of each finished page's text area in use
         self.fig = None
-        self._writers: dict = {}  # the document's text writer (see _TextRun)
+        self._writers: dict = {}  # the document's text writer (see TextRun)
+        self.images = PngPassthrough.for_pages(pdf)  # None: figures drawn with imshow
         self.y = 0.0
         self.W, self.H = PAGE_SIZE_IN
         self.col_w = self.W - 2 * _MARGIN_X
@@ -335,7 +257,7 @@ class _Pager:
         self._finish()
         self.fig = Figure(figsize=PAGE_SIZE_IN)
         FigureCanvasAgg(self.fig)
-        self._run = None  # the page's text, drawn in one artist (see _TextRun)
+        self._run = None  # the page's text, drawn in one artist (see TextRun)
         self.page_no += 1
         self.y = _MARGIN_TOP
 
@@ -356,7 +278,7 @@ class _Pager:
     # -- primitives ------------------------------------------------------------
     def text(self, x_in: float, y_in: float, s: str, size: float, bold=False, color="#1d2430", ha="left") -> None:
         if self._run is None:
-            self._run = _TextRun(self.H, self._writers)
+            self._run = TextRun(self.H, self._writers)
             self.fig.add_artist(self._run)
         self._run.items.append((x_in, y_in, clip(s, 2000), float(size), bool(bold), color, ha))
 
@@ -559,13 +481,17 @@ class _Pager:
         self.y += 0.12
 
     def figure(self, f: FigureBlock) -> None:
-        import numpy as np
-        from PIL import Image
+        png = parse_png(f.png) if self.images is not None else None
+        if png is not None:
+            h_px, w_px = png.height, png.width
+        else:
+            import numpy as np
+            from PIL import Image
 
-        # 8-bit RGB as the PNG holds it (matplotlib's imread would make float RGBA of it, and the
-        # PDF writer would convert it back)
-        img = np.asarray(Image.open(io.BytesIO(f.png)).convert("RGB"))
-        h_px, w_px = img.shape[:2]
+            # 8-bit RGB as the PNG holds it (matplotlib's imread would make float RGBA of it, and the
+            # PDF writer would convert it back)
+            img = np.asarray(Image.open(io.BytesIO(f.png)).convert("RGB"))
+            h_px, w_px = img.shape[:2]
         w = min(self.col_w, f.width_in)
         h = w * h_px / max(w_px, 1)
         cap = _wrap(f.caption, self.col_w, 8.0)
@@ -574,9 +500,12 @@ class _Pager:
         if h > max_h:
             w, h = w * max_h / h, max_h
         self.ensure(h + cap_h + 0.05)
-        ax = self.fig.add_axes([_MARGIN_X / self.W, 1 - (self.y + h) / self.H, w / self.W, h / self.H])
-        ax.imshow(img, interpolation="none", aspect="auto")  # embedded at its own resolution
-        ax.set_axis_off()
+        if png is not None:  # the PNG's own data becomes the image (see pdf_png)
+            self.fig.add_artist(PngArtist(self.images, png, _MARGIN_X, self.H - self.y - h, w, h))
+        else:
+            ax = self.fig.add_axes([_MARGIN_X / self.W, 1 - (self.y + h) / self.H, w / self.W, h / self.H])
+            ax.imshow(img, interpolation="none", aspect="auto")  # embedded at its own resolution
+            ax.set_axis_off()
         self.y += h + 0.06
         self.lines(cap, 8.0, color="#5b6573")
         self.y += 0.14

@@ -42,7 +42,9 @@ import inspect
 import unicodedata
 from typing import Iterable
 
-__all__ = ["FaceMetrics", "PdfTextWriter", "face_metrics", "simple_char", "writer_for"]
+from matplotlib.artist import Artist
+
+__all__ = ["FaceMetrics", "PdfTextWriter", "TextRun", "face_metrics", "simple_char", "writer_for"]
 
 #: Code-point blocks set glyph by glyph: Latin, IPA, spacing modifiers, Greek, Cyrillic, Armenian
 #: (below U+0590), phonetic extensions, Latin extended additional, Greek extended
@@ -285,3 +287,80 @@ def _compatible(renderer, f) -> bool:
         return callable(getattr(f, "write", None)) and callable(getattr(inner, "check_gc", None))
     except (AttributeError, ImportError, TypeError, ValueError):
         return False
+
+
+class TextRun(Artist):
+    """Single-line strings of one page, drawn straight through the renderer.
+
+    A matplotlib ``Text`` per string measures every string before drawing it (about
+    1 ms each, and a report has some 1,700); here a string is placed by the font's
+    line metrics ("lp", as ``Text`` does for one line set ``va="top"``) and measured
+    only when it is right-aligned or centred.  Nothing is parsed as mathtext.  In a
+    PDF the strings are set from cached glyph metrics in one text object per page
+    (:class:`PdfTextWriter`); a string that needs shaping, and every string with
+    another renderer, goes through ``renderer.draw_text``.
+    """
+
+    def __init__(self, page_h_in: float, writers: dict | None = None):
+        super().__init__()
+        self.set_zorder(3)  # as figure text: above the page's shading and rules
+        self.page_h = page_h_in
+        self.items: list[tuple] = []
+        self.writers = {} if writers is None else writers  # shared by the pages of a document
+
+    def draw(self, renderer) -> None:
+        from matplotlib.font_manager import FontProperties
+
+        scale = renderer.points_to_pixels(72.0)  # display units per inch
+        writer = writer_for(renderer, self.writers) if scale == 72.0 else None
+        metrics: dict = {}
+        fast: list[tuple] = []
+        gc = renderer.new_gc()
+
+        def flush() -> None:
+            block = writer.text_object(fast) if fast else b""
+            if block is None:  # a glyph without a 2-byte code: let matplotlib draw these too
+                for x, y, s, size, bold, color, _ in fast:
+                    gc.set_foreground(color)
+                    renderer.draw_text(gc, x, y, s, metrics[(size, bold)][0], 0.0, ismath=False)
+            elif block:
+                # Bring matplotlib's graphics state to this plain context first: that ends a clip
+                # left set by an artist drawn before (a figure's axes), as draw_text would.
+                gc.set_foreground("black")
+                renderer.check_gc(gc, gc.get_rgb())
+                writer.file.write(block)
+            fast.clear()
+
+        try:
+            for x_in, y_in, s, size, bold, color, ha in self.items:
+                if not s:
+                    continue
+                key = (size, bold)
+                if key not in metrics:
+                    prop = FontProperties(family="DejaVu Sans", size=size, weight="bold" if bold else "normal")
+                    _, h, d = renderer.get_text_width_height_descent("lp", prop, ismath=False)
+                    metrics[key] = (prop, h - d)
+                prop, ascent = metrics[key]
+                x = x_in * scale
+                y = (self.page_h - y_in) * scale - ascent
+                run = None
+                if writer is not None:
+                    face = face_metrics(bold)
+                    run = face.shape(s)
+                if run is not None:
+                    if ha != "left":
+                        w = face.advance(run) * size / face.upem
+                        x -= w if ha == "right" else w / 2
+                    fast.append((x, y, s, size, bold, color, run))
+                    continue
+                if fast:
+                    flush()
+                if ha != "left":
+                    w = renderer.get_text_width_height_descent(s, prop, ismath=False)[0]
+                    x -= w if ha == "right" else w / 2
+                gc.set_foreground(color)
+                renderer.draw_text(gc, x, y, s, prop, 0.0, ismath=False)
+            if fast:
+                flush()
+        finally:
+            gc.restore()
