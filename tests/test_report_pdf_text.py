@@ -148,3 +148,66 @@ def test_text_after_a_figure_is_not_clipped_to_it(tmp_path):
     assert flags and not any(flags)
     assert "A paragraph after the figure." in page.extract_text()
 
+
+
+def _glyph_xs(path, needle_codes: int) -> list[list[float]]:
+    """x positions (pt) of the glyphs of every TJ line with at least ``needle_codes`` glyphs, from the content
+    stream and the embedded fonts' /W widths (how a PDF viewer places them)."""
+    rd = pypdf.PdfReader(str(path))
+    page = rd.pages[0]
+    fonts = page["/Resources"]["/Font"].get_object()
+    widths = {}
+    for name, ref in fonts.items():
+        desc = ref.get_object()["/DescendantFonts"][0].get_object()
+        w, table = list(desc["/W"]), {}
+        i = 0
+        while i < len(w):
+            first, ws = int(w[i]), w[i + 1]
+            for k, v in enumerate(ws):
+                table[first + k] = float(v)
+            i += 2
+        widths[name] = table
+    ops = pypdf.generic.ContentStream(page.get_contents(), rd).operations
+    lines, x, font, size, cur = [], 0.0, None, 0.0, None
+    for operands, op in ops:
+        if op == b"Tm":
+            x = float(operands[4])
+            cur = []
+            lines.append(cur)
+        elif op == b"Tf":
+            font, size = operands[0], float(operands[1])
+        elif op == b"TJ" and cur is not None:
+            for el in operands[0]:
+                if isinstance(el, (int, float, pypdf.generic.FloatObject, pypdf.generic.NumberObject)):
+                    x -= float(el) / 1000 * size
+                else:
+                    data = bytes(el.original_bytes if hasattr(el, "original_bytes") else el)
+                    for j in range(0, len(data), 2):
+                        code = int.from_bytes(data[j:j + 2], "big")
+                        cur.append(x)
+                        x += widths[font][code] / 1000 * size
+    return [ln for ln in lines if len(ln) >= needle_codes]
+
+
+def test_glyphs_land_where_harfbuzz_puts_them(tmp_path):
+    from matplotlib.ft2font import LoadFlags
+
+    s = "AVAVAV To Ty Yo LT WAW kerning pairs"
+    r = Report(title="k")
+    r.paragraph(s)
+    out = tmp_path / "k.pdf"
+    render_pdf(r, out)
+    xs = _glyph_xs(out, len(s))
+    assert len(xs) == 1 and len(xs[0]) == len(s)
+    face = pdf_text.face_metrics(False)
+    if not hasattr(face.font, "_layout"):
+        pytest.skip("this matplotlib does not shape with libraqm")
+    face.font.clear()
+    face.font.set_size(9.3, 72)
+    hb = np.array([it.x for it in face.font._layout(s, LoadFlags.NO_HINTING)])
+    got = np.array(xs[0]) - xs[0][0]
+    # HarfBuzz rounds each advance to 1/64 px; the PDF's widths are rounded to 1/1000 em.
+    assert np.abs(got - hb).max() < len(s) * (1 / 128 + 9.3 / 2000)
+    # ... and the kerning is applied with the right sign: "AV" is set tighter than the advances alone.
+    a_w = face.glyph("A")[1] * 9.3 / face.upem
+    assert got[1] - got[0] < a_w - 0.3

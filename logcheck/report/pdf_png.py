@@ -58,14 +58,25 @@ class PngData:
 
 
 def parse_png(data: bytes) -> PngData | None:
-    """The image data of ``data`` if it is a PNG that can be embedded as it is, else ``None``.
+    """The image data of a PNG that can be embedded as it is.
 
-    Checked: the signature, every chunk's length and CRC, one header (8 bits per
-    component, grey or RGB, compression and filter method 0, not interlaced) before
-    the consecutive ``IDAT`` chunks, ``IEND`` at the end, no other critical chunk but a
-    palette suggestion in an RGB image, and rows that inflate to the header's size with
-    filter bytes 0-4.  Ancillary chunks (gamma, colour profile, transparency key,
-    text) are ignored, as the decoding path ignores them.
+    Parameters
+    ----------
+    data : bytes
+        A PNG file.
+
+    Returns
+    -------
+    PngData or None
+        ``None`` unless every check passes: the signature, every chunk's length and CRC,
+        one header (8 bits per component, grey or RGB, compression and filter method 0,
+        not interlaced) before the consecutive ``IDAT`` chunks, ``IEND`` at the end, no
+        other critical chunk but a palette suggestion in an RGB image, and rows that
+        inflate to the header's size with filter bytes 0-4.  Ancillary chunks (gamma,
+        colour profile, transparency key, text) are ignored, as the decoding path ignores
+        them.  Inflating the rows to check them is most of the cost: 0.12 s for the seven
+        1760-pixel-wide figures of the committed comparison report, against 1.1 s for
+        decoding and re-encoding them.
     """
     try:
         return _parse(memoryview(bytes(data)))

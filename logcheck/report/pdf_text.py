@@ -39,6 +39,7 @@ with another matplotlib release every string is drawn by matplotlib.
 from __future__ import annotations
 
 import inspect
+import threading
 import unicodedata
 from typing import Iterable
 
@@ -115,8 +116,20 @@ class FaceMetrics:
         return k
 
     def shape(self, s: str) -> list[tuple[str, int, int, int]] | None:
-        """``[(chars, glyph, advance, kerning before it), ...]`` in font units, or ``None`` when ``s`` needs
-        matplotlib's shaping (a character that is not :func:`simple_char` or has no glyph)."""
+        """Glyphs of a string, as HarfBuzz sets it in this face.
+
+        Parameters
+        ----------
+        s : str
+            One line of text.
+
+        Returns
+        -------
+        list of (str, int, int, int) or None
+            ``(characters, glyph index, advance, kerning before the glyph)`` per glyph, in font
+            units; the Latin ligatures take several characters.  ``None`` when ``s`` needs
+            matplotlib's shaping: a character that is not :func:`simple_char` or has no glyph.
+        """
         out: list[tuple[str, int, int, int]] = []
         prev = 0
         i, n = 0, len(s)
@@ -146,19 +159,31 @@ class FaceMetrics:
         return sum(a + k for _, _, a, k in run)
 
 
-_faces: dict[tuple[str, int], FaceMetrics] = {}
+_faces: dict[tuple[bool, int], FaceMetrics] = {}
 
 
 def face_metrics(bold: bool) -> FaceMetrics:
-    """The process-wide :class:`FaceMetrics` of DejaVu Sans (bold or regular), as ``findfont`` resolves it."""
-    from matplotlib import font_manager
+    """The metrics of the report's face, kept for the process.
 
-    prop = font_manager.FontProperties(family="DejaVu Sans", weight="bold" if bold else "normal")
-    font = font_manager.get_font(font_manager.findfont(prop))
-    key = (font.fname, int(font.face_index))
+    Parameters
+    ----------
+    bold : bool
+        DejaVu Sans Bold rather than DejaVu Sans, as ``matplotlib.font_manager.findfont`` resolves it.
+
+    Returns
+    -------
+    FaceMetrics
+        One per face and thread (matplotlib keeps one ``FT2Font`` per thread, and a face's glyph
+        slot is not shared between threads).  Looking it up is a dict access: building the
+        ``FontProperties`` and calling ``findfont`` for each of 1,355 strings cost 0.05 s.
+    """
+    key = (bool(bold), threading.get_ident())
     m = _faces.get(key)
-    if m is None or m.font is not font:
-        m = _faces[key] = FaceMetrics(font)
+    if m is None:
+        from matplotlib import font_manager
+
+        prop = font_manager.FontProperties(family="DejaVu Sans", weight="bold" if bold else "normal")
+        m = _faces[key] = FaceMetrics(font_manager.get_font(font_manager.findfont(prop)))
     return m
 
 
@@ -205,12 +230,6 @@ class PdfTextWriter:
             c = self._colors[color] = b"%s %s %s rg" % tuple(_num(v) for v in to_rgb(color))
         return c
 
-    def width(self, s: str, size: float, bold: bool) -> float | None:
-        """Advance width of ``s`` in points (as matplotlib measures it), ``None`` if it is not set here."""
-        face = face_metrics(bold)
-        run = face.shape(s)
-        return None if run is None else face.advance(run) * size / face.upem
-
     def text_object(self, items: Iterable[tuple]) -> bytes | None:
         """One ``q BT ... ET Q`` block for ``items`` ``(x_pt, y_pt, s, size, bold, color, run)`` where ``run`` is
         the string shaped by :meth:`FaceMetrics.shape`; ``None`` if a glyph cannot be given a 2-byte code."""
@@ -247,9 +266,23 @@ class PdfTextWriter:
 
 
 def writer_for(renderer, cache: dict) -> PdfTextWriter | None:
-    """The :class:`PdfTextWriter` of ``renderer``'s document (kept in ``cache``), or ``None`` when the renderer
-    is not matplotlib's PDF renderer with the internals this module writes through, or fonts are not
-    embedded as TrueType (``pdf.fonttype`` 42) or ``pdf.use14corefonts`` is on."""
+    """The text writer of the document that ``renderer`` draws into.
+
+    Parameters
+    ----------
+    renderer
+        The renderer handed to an artist's ``draw``.
+    cache : dict
+        Holds the writer of each document (``id(PdfFile) -> (PdfFile, writer or None)``), so that
+        the checks run once per document; the caller keeps one dict per document.
+
+    Returns
+    -------
+    PdfTextWriter or None
+        ``None`` when the renderer is not matplotlib's PDF renderer with the internals this
+        module writes through, or fonts are not embedded as TrueType (``pdf.fonttype`` 42) or
+        ``pdf.use14corefonts`` is on: then every string is drawn with ``renderer.draw_text``.
+    """
     import matplotlib as mpl
 
     f = getattr(renderer, "file", None)
@@ -258,11 +291,8 @@ def writer_for(renderer, cache: dict) -> PdfTextWriter | None:
     entry = cache.get(id(f))
     if entry is not None and entry[0] is f:
         return entry[1]
-    w = None
-    if _compatible(renderer, f):
-        w = PdfTextWriter(f)
-    if mpl.rcParams["pdf.fonttype"] != 42 or mpl.rcParams["pdf.use14corefonts"]:
-        w = None
+    truetype = mpl.rcParams["pdf.fonttype"] == 42 and not mpl.rcParams["pdf.use14corefonts"]
+    w = PdfTextWriter(f) if truetype and _compatible(renderer, f) else None
     cache[id(f)] = (f, w)
     return w
 
