@@ -25,9 +25,11 @@ instead of the stand-in.  It relies on two internals of matplotlib's
 
 Measured on the committed comparison report (7 figures, 12 pages), CPU time of
 the main process in one session: placing and writing the figures fell from
-1.1 s (PIL decoding and ``imshow`` 0.55 s, ``writeImages`` 0.56 s) to 0.05 s;
-the images in the PDF have the same pixels (read back with pypdf in
-``tests/test_report_pdf_png.py``).
+1.1 s (PIL decoding and ``imshow`` 0.55 s, ``writeImages`` 0.56 s) to 0.15 s,
+0.12 s of which is :func:`parse_png` inflating the rows to check them; the
+images in the PDF have the same pixels (read back with pypdf in
+``tests/test_report_pdf_png.py``), stored top row first as in the PNG (matplotlib
+stores them bottom row first and flips them when drawing).
 """
 
 from __future__ import annotations

@@ -1,8 +1,8 @@
 """Text of the PDF reports set from cached glyph metrics and written straight into matplotlib's PDF page.
 
 matplotlib 3.11 shapes every string it draws in a PDF with libraqm/HarfBuzz
-(``RendererPdf.draw_text``: one ``ft2font._layout`` call, about 0.45 ms for a
-12-character string, then a ``load_glyph`` and a ``track_glyph`` call per
+(``RendererPdf.draw_text``: one ``ft2font._layout`` call, about 0.08 ms plus
+0.02 ms a character, then a ``load_glyph`` and a ``track_glyph`` call per
 character and a ``q cm BT ... ET Q`` block per string), and measures a
 right-aligned or centred string by shaping it once more.  A report's strings
 are short, plain Latin/Greek/symbol runs in one face (DejaVu Sans, regular or
@@ -18,11 +18,13 @@ maps: the text stays extractable) by matplotlib exactly as before.
 Measured on the committed comparison report (1,355 strings, 12 pages) in one
 session, CPU time of the main process: drawing and measuring the text fell
 from 1.65 s (``draw_text`` 1.35 s + ``get_text_width_height_descent`` 0.3 s)
-to about 0.1 s.  Glyph positions agree with matplotlib's to 1/64 pt per glyph:
-HarfBuzz rounds each advance to 1/64 px, these are exact (over a 100-character
-line the drift is at most 0.3 pt, checked on every string of the committed
-reports); the Latin ligatures ff, fi, fl, ffi and ffl are kept as HarfBuzz
-sets them in DejaVu Sans.
+to 0.09 s, and ``render_pdf`` as a whole from 3.1 s to 1.7 s (0.74 s with the
+figures of :mod:`logcheck.report.pdf_png`).  Glyphs and kerning agree with
+HarfBuzz's to its rounding of each advance to 1/64 px (these are exact; over a
+100-character line the positions drift apart by at most 0.3 pt, checked on
+every string of the committed reports); the Latin ligatures ff, fi, fl, ffi and
+ffl are kept as HarfBuzz sets them in DejaVu Sans.  The extracted text of the
+committed reports is the same on every page.
 
 A string is set this way only when every character is "simple" (see
 :func:`simple_char`: Latin, Greek, Cyrillic, punctuation, arrows, mathematical
