@@ -114,10 +114,13 @@ def test_nearest_neighbors_answers_as_the_tree_search(kind, n, w, monkeypatch):
         jb, db = N.nearest_neighbors(P, w, ref=ref, candidates=ncand, workers=1)
         assert np.array_equal(jb, jt)
         assert np.array_equal(db, dt)  # distances bit for bit (einsum where the tree search used it)
-        if kind != "quantised":  # no ties: also the exact minimum
-            bj, be, _ = _reference(P, ref, ncand, w)
+        bj, be, ties = _reference(P, ref, ncand, w)
+        # the exact minimum distance everywhere; with ties (quantised data) any of the tied points
+        np.testing.assert_allclose(db ** 2, be, rtol=1e-13)
+        if kind != "quantised":
             assert np.array_equal(jb, bj)
-            np.testing.assert_allclose(db ** 2, be, rtol=1e-13)
+        else:
+            assert all(int(j) in t for j, t in zip(jb, ties))
 
 
 def test_nearest_neighbors_edge_cases(monkeypatch):

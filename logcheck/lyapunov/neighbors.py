@@ -33,7 +33,12 @@ def _query_valid(tree, offset, P, qi, theiler, p, workers, exclude_zero, k0, max
     """Nearest point of ``tree`` (holding points ``offset..``) outside the Theiler window of each query.
 
     ``k`` grows (k0, 4 k0, ...) only for the queries still unresolved; ``k_from``
-    neighbours already seen to be invalid are skipped.
+    neighbours already seen to be invalid only raise the first ``k``.  Every
+    round reads ranks ``1..k`` again, not only the new ones: among points at
+    exactly the same distance (quantised logs) cKDTree may order them
+    differently for another ``k``, so a valid neighbour seen at rank ``k + 1``
+    of one query can sit at rank ``k`` of the next (reading only the new ranks
+    then returned a farther neighbour; found on the sample log's roll).
     Returns (j, d) with j = -1 / d = inf when nothing valid was found within ``max_k``.
     """
     nq = qi.size
@@ -45,7 +50,7 @@ def _query_valid(tree, offset, P, qi, theiler, p, workers, exclude_zero, k0, max
     k_done = int(min(max(k_from, 0), max_k))  # the first k_from neighbours are known to be invalid
     k = int(min(max(k0, k_done + 1, 1), max_k))
     while pending.size and k_done < max_k:
-        ks = np.arange(k_done + 1, k + 1)
+        ks = np.arange(1, k + 1)
         # threads cost more than they save on small query sets
         d, j = tree.query(P[qi[pending]], k=ks, p=p, workers=workers if pending.size >= 20000 else 1)
         d = d.reshape(pending.size, -1)
