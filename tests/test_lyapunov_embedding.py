@@ -97,3 +97,24 @@ def test_alternating_map_gets_lag_1():
     assert E.acf(x, 1)[1] < -0.3
     assert E.auto_lag(x) == (1, "acf-map")
     assert E.auto_dimension(x, 1, max_dim=6)[0] == 2
+
+
+def test_estimate_lle_chooses_the_dimension_from_its_recorded_cao_reference_count():
+    # the per-series estimator uses more Cao references than the pooled one (E1 is thresholded;
+    # see CAO_REFERENCE_POINTS in estimate.py); the count is recorded and reproduces the choice
+    from logcheck.lyapunov import estimate_lle
+    from logcheck.lyapunov.catalogue import DOZEN, add_noise, sample
+    from logcheck.lyapunov.embedding import auto_dimension
+
+    st, dt = sample(DOZEN["Lorenz"], 5000)
+    x = add_noise(st[:, 0], 0.05, seed=1)
+    e = estimate_lle(x, dt, n_surrogates=0, n_boot=0, sensitivity=False, workers=1)
+    n_ref = e.parameters["cao_reference_points"]
+    assert n_ref == 2000
+    from logcheck.lyapunov.estimate import _smooth
+
+    probe = _smooth(x - x.mean(), e.parameters["noise_smoothing_sigma_samples"])
+    m, info = auto_dimension(probe, e.lag, max_dim=6, theiler=e.theiler_window, workers=1, n_ref=n_ref)
+    assert m == e.embedding_dimension and info["E1"] == e.parameters["cao_E1"]
+    m1000, info1000 = auto_dimension(probe, e.lag, max_dim=6, theiler=e.theiler_window, workers=1, n_ref=1000)
+    assert info1000["E1"] != e.parameters["cao_E1"]  # the count matters

@@ -102,6 +102,13 @@ def _shifted_windows(a: int, b: int, kmax: int) -> dict[str, tuple[int, int]]:
     return out
 
 
+#: Reference vectors of Cao's E1 when :func:`estimate_lle` chooses the dimension of one series.
+#: More than the pooled estimator's 1,000 (:data:`~logcheck.lyapunov.embedding.CAO_REFERENCE_POINTS`,
+#: a choice shared by many segments): E1 is compared with a threshold, and at 1,000 references its
+#: scatter moved the choice on 6 of the catalogue's 96 cases (Lorenz at N = 5,000 with 5 % noise:
+#: m 5 -> 6, error -14 % -> -27 %; the catalogue's median at 5 % noise went from 14.2 % to 20.4 %).
+#: Cao runs once per series, never per surrogate, so the extra references cost little.
+CAO_REFERENCE_POINTS = 2_000
 #: Relative noise level (noise SD / series SD) above which the series is smoothed.
 NOISE_MIN = 0.02
 #: Above this relative noise level the series counts as noise-dominated: no smoothing.
@@ -573,7 +580,9 @@ def _choose_embedding(est: LyapunovEstimate, params: dict, a, scalar, states: bo
             if a.size - 2 * w - max_dim * lag_v < 50:
                 m_v, info = 2, {"method": "default (too short for Cao)"}
             else:
-                m_v, info = _emb.auto_dimension(probe, lag_v, max_dim=max_dim, theiler=w, workers=workers)
+                m_v, info = _emb.auto_dimension(probe, lag_v, max_dim=max_dim, theiler=w, workers=workers,
+                                                n_ref=CAO_REFERENCE_POINTS)
+                params["cao_reference_points"] = CAO_REFERENCE_POINTS
             params["m_method"] = info.get("method")
             params["cao_E1"] = info.get("E1")
             params["cao_E2"] = info.get("E2")
