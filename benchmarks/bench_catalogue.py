@@ -17,14 +17,20 @@ dozen flows written out in :mod:`logcheck.lyapunov.catalogue`.  Each flow is int
 period; the first coordinate is observed.  Noise: Gaussian, white, of standard deviation 0, 5 or
 10 % of the series' standard deviation (seeded).
 
-Truths: the largest exponent by logcheck's Benettin/QR integration
-(:func:`logcheck.lyapunov.catalogue.benettin_truth`: 1,000 periods, one re-orthonormalisation per
-period) with a batch-means standard error; cached in ``benchmarks/data/catalogue_truths.json``
-and computed on demand for systems missing from it (``--regenerate`` recomputes all asked for).
-Systems whose truth is not positive, or whose relative standard error exceeds ``--max-truth-se``
-(default 5 %), are listed but left out of the summary.  (The 1,000-period runs reach a standard
-error below 1 % for Lorenz, SprottB and Rucklidge only, 1-4 % for most flows; the ones stopped by
-the 60 s compute cap say so in the cache.)
+Truths: the largest exponent by logcheck's own Benettin integration, cached in
+``benchmarks/data/catalogue_truths.json`` and computed on demand for systems missing from it
+(``--regenerate`` recomputes all asked for).  Default (``--truth-method ensemble``):
+:func:`logcheck.lyapunov.catalogue.benettin_truth_ensemble`, 256 trajectories of 200 periods
+integrated together (RK4 with a checked step, one tangent vector each, renormalised every
+period), standard error from the trajectories' spread or from batch means, whichever is larger:
+below 1 % for 23 of the default subset's 30 flows (2026-12-17; Shimizu-Morioka 3.1 %, Coullet
+3.2 %, Moore-Spiegel 1.8 %, Hindmarsh-Rose 1.1 %, Sakarya 1.0 %, Pehlivan-Wei 5.8 %, Dequan Li no
+usable value; 20-240 s each).  Where a
+right-hand side takes no batch of states it falls back to ``--truth-method single``
+(:func:`logcheck.lyapunov.catalogue.benettin_truth`: one DOP853 trajectory of
+``--truth-periods`` periods, batch-means error; 1-4 % for most flows).  Systems whose truth is
+not positive, or whose relative standard error exceeds ``--max-truth-se`` (default 5 %), are
+listed but left out of the summary.
 
 Printed per case: the estimate, the truth, the relative error, the interval and whether it
 covers the truth; then per (N, noise) cell: median |error|, share within 10 % and 20 %,
@@ -104,9 +110,13 @@ def _check_dozen(fl) -> None:
                 break
 
 
-def _truth(flow, periods, wall_limit):
-    from logcheck.lyapunov.catalogue import benettin_truth
+def _truth(flow, periods, wall_limit, method="ensemble"):
+    from logcheck.lyapunov.catalogue import benettin_truth, benettin_truth_ensemble
 
+    if method == "ensemble":
+        tr = benettin_truth_ensemble(flow, max_seconds=wall_limit)
+        if tr is not None:
+            return tr
     return benettin_truth(flow, periods=periods, max_seconds=wall_limit)
 
 
@@ -182,6 +192,9 @@ def main(argv=None) -> int:
     ap.add_argument("--boot", type=int, default=100, help="bootstrap replicates")
     ap.add_argument("--truth-periods", type=float, default=1000.0)
     ap.add_argument("--truth-seconds", type=float, default=60.0, help="compute-time cap per truth")
+    ap.add_argument("--truth-method", choices=("ensemble", "single"), default="ensemble",
+                    help="ensemble: 256 trajectories, 200 periods each, RK4 (falls back to single where the "
+                         "right-hand side takes no batch); single: one DOP853 trajectory of --truth-periods")
     ap.add_argument("--max-truth-se", type=float, default=0.05, help="relative truth SE above which a system is not scored")
     ap.add_argument("--regenerate", action="store_true", help="recompute the truths of the systems asked for")
     ap.add_argument("--truths-only", action="store_true")
@@ -209,7 +222,7 @@ def main(argv=None) -> int:
         if have is None or args.regenerate:
             t0 = time.perf_counter()
             try:
-                truths["systems"][name] = _truth(f, args.truth_periods, args.truth_seconds)
+                truths["systems"][name] = _truth(f, args.truth_periods, args.truth_seconds, args.truth_method)
             except Exception as exc:  # an integrator failure on one system must not stop the catalogue
                 truths["systems"][name] = {"lambda": None, "error": f"{type(exc).__name__}: {exc}"}
             tr = truths["systems"][name]
@@ -218,7 +231,8 @@ def main(argv=None) -> int:
             changed = True
             _save_truths(truths)
     if changed:
-        truths["settings"] = {"periods": args.truth_periods, "reorth": "1 period", "source": source}
+        truths["settings"] = {"periods": args.truth_periods, "reorth": "1 period", "source": source,
+                              "method": args.truth_method}
         _save_truths(truths)
     if args.truths_only:
         return 0

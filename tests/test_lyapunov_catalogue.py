@@ -116,3 +116,46 @@ def test_piecewise_linear_map_recognised_at_automatic_settings():
     assert e.lag == 1 and e.embedding_dimension == 2
     assert e.lambda_max == pytest.approx(truth, rel=0.05)
     assert e.ci_low <= truth <= e.ci_high
+
+
+def _spiral(t, s):
+    # x' = A x with A = [[0.1, -1], [1, 0.1]]: every tangent grows at exactly 0.1 per time unit
+    x, y = s
+    return [0.1 * x - y, x + 0.1 * y]
+
+
+def test_ensemble_truth_of_a_linear_spiral_is_its_real_part():
+    flow = C.Flow("spiral", _spiral, (1.0, 0.0), 2 * math.pi)
+    tr = C.benettin_truth_ensemble(flow, n_traj=8, periods=20, transient_periods=2, steps_per_period=100)
+    assert tr is not None and tr["lambda"] == pytest.approx(0.1, rel=1e-6)
+    assert tr["stderr"] < 1e-6
+
+
+def test_ensemble_truth_refuses_a_field_that_takes_no_batch():
+    def scalar_only(t, s):
+        return [float(s[1]), -float(s[0])]  # float() of an array of states fails
+
+    assert C.benettin_truth_ensemble(C.Flow("osc", scalar_only, (1.0, 0.0), 6.3), n_traj=4, periods=5) is None
+
+
+def test_ensemble_truth_of_lorenz_matches_the_published_value():
+    # Sprott (2003): 0.9056; 256 trajectories of 200 periods give a standard error near 0.25 %
+    tr = C.benettin_truth_ensemble(C.DOZEN["Lorenz"])
+    assert tr["rel_stderr"] < 0.01
+    assert abs(tr["lambda"] - REFERENCE["lorenz"]) < 3 * tr["stderr"] + 0.002  # beta is 2.667 here, not 8/3
+
+
+def test_ensemble_truth_follows_the_forcing_of_a_forced_flow():
+    # x' = -x + cos(t) y, y' = -y: the tangent decays at exactly -1 whatever the forcing; a field
+    # evaluated at a frozen time would still give -1, so check the states against the exact
+    # solution y = y0 exp(-t) and x driven through cos(t)
+    def forced(t, s):
+        x, y = s
+        return [np.cos(t) - x, -2.0 * y]
+
+    flow = C.Flow("forced", forced, (0.0, 1.0), 2 * math.pi)
+    tr = C.benettin_truth_ensemble(flow, n_traj=4, periods=10, transient_periods=1, steps_per_period=200)
+    assert tr["lambda"] == pytest.approx(-1.0, rel=1e-5)
+    F = C._batch_field(flow, 2)
+    X = np.array([[0.5, 1.0]])
+    assert F(math.pi, X)[0] == pytest.approx([math.cos(math.pi) - 0.5, -2.0])

@@ -34,7 +34,8 @@ from typing import Callable
 
 import numpy as np
 
-__all__ = ["Flow", "DOZEN", "DOZEN_TRUTH", "sample", "add_noise", "benettin_truth", "dysts_flows", "lozi"]
+__all__ = ["Flow", "DOZEN", "DOZEN_TRUTH", "sample", "add_noise", "benettin_truth", "benettin_truth_ensemble",
+           "dysts_flows", "lozi"]
 
 
 @dataclass
@@ -131,22 +132,23 @@ DOZEN: dict[str, Flow] = {
 }
 
 #: True largest exponents (per time unit) of :data:`DOZEN` and their standard errors, from
-#: :func:`benettin_truth` over 1,000 periods (Thomas: 440 periods, the 60 s cap), as cached in
-#: ``benchmarks/data/catalogue_truths.json``.  Cross-checks: Lorenz 0.9056 and Rossler 0.0714
-#: (Sprott 2003), Chen 2.027 (Li et al. 2005) agree within the standard errors.
+#: :func:`benettin_truth_ensemble` (256 trajectories of 200 periods; Thomas: stopped by the 240 s
+#: cap), as cached in ``benchmarks/data/catalogue_truths.json``; relative standard errors 0.1-0.7 %
+#: except Shimizu-Morioka (3.1 %).  Cross-checks: Lorenz 0.9056 and Rossler 0.0714 (Sprott 2003),
+#: Chen 2.027 (Li et al. 2005) agree within two standard errors.
 DOZEN_TRUTH: dict[str, tuple[float, float]] = {
-    "Lorenz": (0.90498, 0.004),
-    "Rossler": (0.071824, 0.0028),
-    "Chen": (2.0032, 0.037),
-    "Halvorsen": (0.66639, 0.013),
-    "Rucklidge": (0.19079, 0.0016),
-    "SprottB": (0.20949, 0.0015),
-    "SprottS": (0.18095, 0.0035),
-    "GenesioTesi": (0.10397, 0.0032),
-    "Arneodo": (0.19551, 0.007),
-    "ShimizuMorioka": (0.035702, 0.00054),
-    "Thomas": (0.46999, 0.01),
-    "Duffing": (0.13304, 0.0058),
+    "Lorenz": (0.90572, 0.0014),
+    "Rossler": (0.071558, 0.00054),
+    "Chen": (2.0248, 0.0038),
+    "Halvorsen": (0.6795, 0.0023),
+    "Rucklidge": (0.19193, 0.00038),
+    "SprottB": (0.20971, 0.00023),
+    "SprottS": (0.18848, 0.00064),
+    "GenesioTesi": (0.10201, 0.00045),
+    "Arneodo": (0.20259, 0.0011),
+    "ShimizuMorioka": (0.035296, 0.0011),
+    "Thomas": (0.49329, 0.0014),
+    "Duffing": (0.128, 0.00092),
 }
 
 
@@ -229,6 +231,165 @@ def benettin_truth(flow: Flow, periods: float = 1000.0, transient_periods: float
             "rtol": rtol, "atol": atol}
 
 
+def _batch_field(flow: Flow, n: int):
+    """``F(t, X) -> (K, n)``: the vector field at time ``t`` at the ``K`` states in the rows of ``X``, or None.
+
+    The flows' right-hand sides are written for one state; most also accept a batch, but in one
+    of two layouts (rows or columns).  Each layout is tried on five random states against the
+    one-state evaluation, and the first that agrees to 1e-12 (relative) is used.
+    """
+    rng = np.random.default_rng(0)
+    X = np.asarray(flow.ic, float)[None, :] * (1.0 + 0.1 * rng.standard_normal((5, n))) + 0.01 * rng.standard_normal((5, n))
+    try:
+        ref = np.array([np.asarray(flow.rhs(0.3, x), dtype=float) for x in X])
+    except Exception:
+        return None
+    for layout in ("rows", "columns"):
+        def field_(t, Y, _layout=layout):
+            comps = _raw_rhs(flow, t, Y if _layout == "rows" else Y.T)
+            return np.stack(np.broadcast_arrays(*comps, np.empty(Y.shape[0])), axis=1)[:, :n]
+        try:
+            with np.errstate(all="ignore"):
+                out = field_(0.3, X)
+        except Exception:
+            continue
+        if out.shape == (5, n) and np.allclose(out, ref, rtol=1e-12, atol=1e-12 * (1.0 + np.abs(ref).max())):
+            return field_
+    return None
+
+
+def _raw_rhs(flow: Flow, t, Y) -> list:
+    """The components of ``flow``'s right-hand side at a batch of states, as returned (a component
+    that does not depend on the state, e.g. a constant phase velocity, may come back as a scalar)."""
+    rhs = getattr(flow.rhs, "_batch_rhs", None)
+    out = rhs(t, Y) if rhs is not None else flow.rhs(t, Y)
+    return [np.asarray(c, dtype=float) for c in out]
+
+
+def benettin_truth_ensemble(flow: Flow, *, n_traj: int = 256, periods: float = 200.0, transient_periods: float = 30.0,
+                            steps_per_period: int = 200, seed: int = 0, max_seconds: float | None = None) -> dict | None:
+    """Largest exponent of ``flow`` from ``n_traj`` independent Benettin runs integrated together.
+
+    Each trajectory carries one tangent vector; states and tangents are advanced together by a
+    classical fourth-order Runge-Kutta step of ``period / steps_per_period``, the tangent by the
+    variational equation with the Jacobian-vector product taken by central differences
+    (``(F(x + e v) - F(x - e v)) / 2e``, ``e`` relative to the state's size), and the tangent is
+    renormalised once per period.  The trajectories start at the flow's initial condition
+    perturbed by 1e-3 of its size and are decorrelated by ``transient_periods`` periods on the
+    attractor before the averaging starts.  The exponent is the mean over trajectories of each
+    one's average log growth rate; its standard error is the trajectories' standard deviation
+    over ``sqrt(n_traj)``, and, as a check that the trajectories are independent, also the
+    batch-means error of the pooled run (20 batches in time); the larger is reported.
+
+    The fixed step is checked: over three periods from the same states (short enough that the
+    two integrations follow the same paths), the mean growth rate with half the step must be
+    within a third of the reported standard error of the full step's (``step_check``);
+    otherwise the step is halved and the run repeated (at most twice), as it is when the
+    transient leaves the finite numbers.  Returns None when the right-hand side cannot take a
+    batch of states (see :func:`_batch_field`) or the integration still leaves the finite numbers.
+
+    Checked against :func:`benettin_truth` (one DOP853 trajectory, 1,000 periods) on the
+    catalogue: see ``benchmarks/bench_catalogue.py --truths-only --truth-method ensemble``.
+    """
+    import time
+
+    n = len(flow.ic)
+    F = _batch_field(flow, n)
+    if F is None:
+        return None
+    wall = time.perf_counter()
+    P = float(flow.period)
+    rng = np.random.default_rng(seed)
+    ic = np.asarray(flow.ic, float)
+    scale0 = float(np.abs(ic).max()) or 1.0
+
+    def run(X, V, n_periods, spp, record):
+        # whole periods from t = 0, so a periodically forced flow sees its forcing in phase
+        h = P / spp
+        logs = np.zeros((X.shape[0], int(n_periods)))
+        for k in range(int(n_periods)):
+            for i in range(spp):
+                X, V = _rk4_tangent(F, k * P + i * h, X, V, h)
+            nv = np.sqrt(np.einsum("ij,ij->i", V, V))
+            if not (np.all(np.isfinite(X)) and np.all(np.isfinite(nv)) and np.all(nv > 0)):
+                return None
+            logs[:, k] = np.log(nv)
+            V = V / nv[:, None]
+            if max_seconds is not None and time.perf_counter() - wall > max_seconds:
+                return X, V, logs[:, : k + 1] if record else None, "stopped"
+        return X, V, logs if record else None, None
+
+    X = ic[None, :] + 1e-3 * scale0 * rng.standard_normal((int(n_traj), n))
+    V = rng.standard_normal((int(n_traj), n))
+    V /= np.sqrt(np.einsum("ij,ij->i", V, V))[:, None]
+    spp = int(steps_per_period)
+    for attempt in range(3):
+        with np.errstate(all="ignore"):
+            out = run(X, V, transient_periods, spp, record=False)
+        if out is None:  # the step is too long for this flow: a trajectory left the finite numbers
+            if attempt == 2:
+                return None
+            spp *= 2
+            continue
+        Xt, Vt = out[0], out[1]
+        # over a few periods the two steps still follow the same trajectories, so the difference
+        # of their growth rates is the step's bias, not the chaos of diverging paths
+        short = 3
+        a = run(Xt, Vt, short, spp, record=True)
+        b = run(Xt, Vt, short, 2 * spp, record=True)
+        if a is None or b is None:
+            return None
+        la = a[2].sum(axis=1) / (short * P)
+        lb = b[2].sum(axis=1) / (short * P)
+        diff = float(np.mean(la - lb))
+        diff_se = float(np.std(la - lb, ddof=1) / math.sqrt(la.size))
+        main = run(Xt, Vt, periods, spp, record=True)
+        if main is None:
+            return None
+        logs, stopped = main[2], main[3]
+        T = logs.shape[1] * P
+        per_traj = logs.sum(axis=1) / T
+        lam = float(per_traj.mean())
+        se_traj = float(per_traj.std(ddof=1) / math.sqrt(per_traj.size))
+        pooled = logs.mean(axis=0)
+        nb = 20
+        se_batch = math.nan
+        if pooled.size >= 2 * nb:
+            idx = np.linspace(0, pooled.size, nb + 1).round().astype(int)
+            bm = np.array([pooled[i:j].sum() / ((j - i) * P) for i, j in zip(idx[:-1], idx[1:])])
+            se_batch = float(bm.std(ddof=1) / math.sqrt(nb))
+        se = float(np.nanmax([se_traj, se_batch]))
+        if abs(diff) <= se / 3 or attempt == 2:
+            break
+        spp *= 2
+    return {"lambda": lam, "stderr": se, "rel_stderr": abs(se / lam) if lam else math.nan, "periods": periods,
+            "n_traj": int(n_traj), "t_total": float(T * n_traj), "stopped": stopped,
+            "elapsed_s": time.perf_counter() - wall, "jacobian": "finite-difference JVP",
+            "method": f"benettin ensemble RK4 ({spp} steps per period)", "se_trajectories": se_traj,
+            "se_batches": se_batch, "step_check": {"half_step_minus_step": -diff, "its_se": diff_se}}
+
+
+def _rk4_tangent(F, t, X, V, h):
+    """One RK4 step of ``x' = F(t, x)`` and its tangent ``v' = DF(t, x) v`` (central-difference JVP)."""
+    def jvp(tt, Y, W):
+        e = 1e-6 * (1.0 + np.abs(Y).max(axis=1, keepdims=True))
+        return (F(tt, Y + e * W) - F(tt, Y - e * W)) / (2.0 * e)
+
+    th = t + 0.5 * h
+    k1 = F(t, X)
+    q1 = jvp(t, X, V)
+    X2, V2 = X + 0.5 * h * k1, V + 0.5 * h * q1
+    k2 = F(th, X2)
+    q2 = jvp(th, X2, V2)
+    X3, V3 = X + 0.5 * h * k2, V + 0.5 * h * q2
+    k3 = F(th, X3)
+    q3 = jvp(th, X3, V3)
+    X4, V4 = X + h * k3, V + h * q3
+    k4 = F(t + h, X4)
+    q4 = jvp(t + h, X4, V4)
+    return X + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4), V + h / 6.0 * (q1 + 2 * q2 + 2 * q3 + q4)
+
+
 def dysts_flows(names=None) -> dict[str, Flow]:
     """Flows of an installed ``dysts`` (autonomous or forced, no delay systems), as :class:`Flow`.
 
@@ -271,6 +432,8 @@ def dysts_flows(names=None) -> dict[str, Flow]:
 
         def rhs(t, x, _s=s):
             return np.asarray(_s.rhs(np.asarray(x), t), dtype=float)
+
+        rhs._batch_rhs = (lambda t, X, _s=s: _s.rhs(np.asarray(X), t))  # components as dysts returns them
 
         jac = None
         try:
