@@ -182,6 +182,35 @@ def decode_rows(rows: np.ndarray, md: MsgDef, fields: list[str] | None = None) -
     return out
 
 
+def field_bytes(u8: np.ndarray, start: np.ndarray, plen: np.ndarray, off: int, width: int) -> np.ndarray:
+    """``(m, width)`` uint8: the bytes ``off .. off + width`` of each payload, zero past its ``plen`` bytes.
+
+    The bytes of one field of every payload, with pymavlink's zero padding of
+    a short payload; :func:`field_column` turns them into the column.
+    """
+    from .mavlink_frame import rows_at
+
+    rows = rows_at(u8, np.asarray(start, dtype=np.int64) + off, width)
+    if width and len(rows):
+        keep = np.asarray(plen, dtype=np.int64) - off  # bytes of the field that were sent
+        cut = np.flatnonzero(keep < width)
+        if len(cut):
+            rows[cut] *= np.arange(width) < keep[cut, None]
+    return rows
+
+
+def field_column(raw: np.ndarray, md: MsgDef, name: str) -> np.ndarray:
+    """The column of field ``name`` from its ``(m, width)`` bytes (:func:`field_bytes`), as :func:`decode_rows`
+    gives it: the wire type (an ``(m, n)`` array for an array field), or str objects for ``char[n]``."""
+    dt = md.dtype.fields[name][0]
+    m = len(raw)
+    out = np.empty((m,) + dt.shape, dtype=dt.base)
+    if m and dt.itemsize:
+        out.reshape(m, -1).view(np.uint8)[:] = raw
+    kind = next(k for f, k, _n in md.fields if f == name)
+    return _decode_strings(out) if kind == "str" else out
+
+
 def decode(u8: np.ndarray, start: np.ndarray, plen: np.ndarray, md: MsgDef,
            fields: list[str] | None = None, chunk: int = 1 << 13) -> dict[str, np.ndarray]:
     """Decode the payloads at ``start`` (lengths ``plen``) of message ``md`` into columns.

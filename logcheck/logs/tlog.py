@@ -137,18 +137,17 @@ def read_tlog_file(path: Path) -> RawLog:
     except (OSError, ValueError) as exc:
         raise input_error(path, f"cannot read ({getattr(exc, 'strerror', None) or exc})", LogFormatError) from None
     try:
-        u8 = np.frombuffer(mm, dtype=np.uint8)
-        raw = _read(path, u8, mm)
-        del u8
-    finally:
+        return _read(path, np.frombuffer(mm, dtype=np.uint8), mm)
+    except BaseException:
         try:
             mm.close()
         except BufferError:  # pragma: no cover - a view still alive: closed when collected
             pass
-    return raw
+        raise
 
 
 _TRIM_BYTES = 8 * 1024**2  # files smaller than this are read without trimming the heap
+_JOIN_TRIM_BYTES = 4 * 1024**2  # a join of window pieces trims the heap after copying this many bytes of them
 
 
 def _libc():
@@ -264,11 +263,14 @@ def _drop_wall_outliers(wall: np.ndarray, block: int = 1 << 15, margin: int = 64
     return total
 
 
-def _join(parts: list, dtype=None) -> np.ndarray:
+def _join(parts: list, dtype=None, trim_every: int | None = None) -> np.ndarray:
     """The pieces in ``parts`` joined into one array; ``parts`` is emptied as they are copied.
 
     Unlike ``np.concatenate`` the pieces are released one by one, so the
-    pieces and the joined array are never all held at once.
+    pieces and the joined array are never all held at once.  With
+    ``trim_every`` the freed heap is handed back to the system (see
+    :func:`_trim_heap`) each time that many bytes of pieces have been copied:
+    freed pieces would otherwise stay resident until the join ends.
     """
     if dtype is None:
         dtype = parts[0].dtype
@@ -278,18 +280,23 @@ def _join(parts: list, dtype=None) -> np.ndarray:
     total = sum(len(p) for p in parts)
     out = np.empty((total,) + shape, dtype=dtype)
     parts.reverse()
-    a = 0
+    a = done = 0
     while parts:
         piece = parts.pop()
         out[a : a + len(piece)] = piece
         a += len(piece)
+        done += piece.nbytes
         del piece
+        if trim_every is not None and done >= trim_every:
+            _trim_heap(_TRIM_BYTES)
+            done = 0
     return out
 
 
 def _read(path: Path, u8: np.ndarray, mm) -> RawLog:
-    """The reader proper: stream the windows of :func:`iter_frames`, then build the tables and the time base."""
+    """The reader proper: stream the windows of :func:`iter_frames`, then the vehicle's types and the time base."""
     from .mavlink_frame import FrameStats
+    from .tlog_tables import TlogTables
 
     raw = RawLog(path=path, format="tlog")
     n = len(u8)
@@ -297,21 +304,22 @@ def _read(path: Path, u8: np.ndarray, mm) -> RawLog:
     scan = _scan(u8, mm, stats)
     _frame_warnings(raw, stats, scan, n)
     _count_messages(raw, scan)
-    wall = _clean_wall_clock(raw, scan.wall)
+    wall, refilled = _clean_wall_clock(raw, scan.wall)
     scan.wall = None
     mine_all = _vehicle_records(raw, scan, wall)
     scan.sid = scan.state = None
-    rows_of = _vehicle_tables(raw, scan.chunks, mine_all, wall, n)
-    del wall
+    types = _vehicle_types(raw, scan.chunks, mine_all, wall, refilled)
+    del wall, refilled
     _trim_heap(n)
     n_mine = int(mine_all.sum())
     rank = np.cumsum(mine_all, dtype=np.int32 if len(mine_all) < 2**31 else np.int64)
     rank -= 1
     del mine_all
-    for name in rows_of:  # record index -> place among the vehicle's messages, one table at a time
-        rows_of[name] = rank[rows_of[name]]
+    for ty in types.values():  # record index -> place among the vehicle's messages, one type at a time
+        ty.rows = rank[ty.rows]
     del rank
-    _time_base(raw, rows_of, n_mine)
+    raw.tables = TlogTables(u8, mm)
+    _time_base(raw, types, n_mine)
     _trim_heap(n)
     return raw
 
@@ -332,19 +340,20 @@ class _Scan:
     unknown_ids : set[int]
         Message ids the dialect does not define.
     chunks : dict[int, list]
-        Per message id, ``(record indices, columns)`` of each window's decoded messages.
+        Per message id, ``(record indices, record offsets, columns)`` of each window's valid packets; the
+        only columns decoded are ``time_boot_ms`` and, of HEARTBEAT, ``type`` and ``autopilot``.
     bad_src : dict[int, int]
         Frames that failed their CRC, per ``sid``.
     """
 
-    def __init__(self):
+    def __init__(self, n_bytes: int):
         self.parts: dict[str, list] = {"sid": [], "state": [], "wall": []}
         self.id_counts: dict[int, int] = {}
         self.unknown_ids: set[int] = set()
         self.chunks: dict[int, list] = {}
         self.bad_src: dict[int, int] = {}
         self.n_records = 0
-        self.texts: dict[str, str] = {}
+        self.off_dtype = np.uint32 if n_bytes < 2**32 else np.int64
         self.sid = self.state = self.wall = None
 
     def add_window(self, u8: np.ndarray, got: dict) -> None:
@@ -366,17 +375,15 @@ class _Scan:
             ks, cs = np.unique(sid[state == 0], return_counts=True)
             for k_, c_ in zip(ks.tolist(), cs.tolist()):
                 self.bad_src[k_] = self.bad_src.get(k_, 0) + c_
-        fr = _WindowFrames(got)
-        for mid, idx, cols in _decode_groups(u8, fr, np.flatnonzero(ok)):
-            for v in cols.values():
-                if v.dtype == object:  # text fields: one str object per distinct text, across windows
-                    v[:] = [self.texts.setdefault(x, x) for x in v.tolist()]
-            self.chunks.setdefault(mid, []).append(((idx + self.n_records).astype(np.int32), cols))
+        for mid, idx, cols in _time_columns(u8, got, np.flatnonzero(ok)):
+            self.chunks.setdefault(mid, []).append(((idx + self.n_records).astype(np.int32),
+                                                    got["r"][idx].astype(self.off_dtype), cols))
         self.n_records += len(got["r"])
 
-    def concatenated(self, key: str, dtype) -> np.ndarray:
-        """One per-record array from its window pieces (released as they are copied)."""
-        return _join(self.parts[key], dtype)
+    def concatenated(self, key: str, dtype, n_bytes: int) -> np.ndarray:
+        """One per-record array from its window pieces (released as they are copied; of a file of
+        ``n_bytes``, the heap trimmed every few MB)."""
+        return _join(self.parts[key], dtype, _JOIN_TRIM_BYTES if n_bytes >= _TRIM_BYTES else None)
 
 
 def _scan(u8: np.ndarray, mm, stats) -> _Scan:
@@ -386,7 +393,7 @@ def _scan(u8: np.ndarray, mm, stats) -> _Scan:
     from .mavlink_decode import crc_extra_of
     from .mavlink_frame import iter_frames
 
-    scan = _Scan()
+    scan = _Scan(len(u8))
     released = 0
     page = _mmap.PAGESIZE
     for got in iter_frames(u8, crc_extra_of, stats):
@@ -397,9 +404,9 @@ def _scan(u8: np.ndarray, mm, stats) -> _Scan:
             if upto > released:
                 mm.madvise(_mmap.MADV_DONTNEED, released, upto - released)
                 released = upto
-    scan.sid = scan.concatenated("sid", np.uint16)
-    scan.state = scan.concatenated("state", np.uint8)
-    scan.wall = scan.concatenated("wall", np.float64)
+    scan.sid = scan.concatenated("sid", np.uint16, len(u8))
+    scan.state = scan.concatenated("state", np.uint8, len(u8))
+    scan.wall = scan.concatenated("wall", np.float64, len(u8))
     _trim_heap(len(u8))
     return scan
 
@@ -435,16 +442,21 @@ def _count_messages(raw: RawLog, scan: _Scan) -> None:
     raw.counts = counts
 
 
-def _clean_wall_clock(raw: RawLog, wall: np.ndarray) -> np.ndarray:
-    """The receive time of every record with damaged timestamps dropped and filled from the previous record."""
+def _clean_wall_clock(raw: RawLog, wall: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+    """The receive time of every record with damaged timestamps dropped and filled from the previous record.
+
+    Returns the cleaned times and which records' times were filled in (None when none was).
+    """
     n_ts_bad = int(np.isnan(wall).sum())
     n_out = _drop_wall_outliers(wall)
+    refilled = None
     if n_ts_bad + n_out:
         raw.warnings.append(f"{n_ts_bad + n_out} tlog timestamp(s) damaged ({n_ts_bad} implausible, {n_out} isolated "
                             "jumps) and ignored; those records take the previous record's receive time")
         raw.meta["bad_timestamps"] = n_ts_bad + n_out
+        refilled = np.isnan(wall)
         wall = _fill_forward(wall)
-    return wall
+    return wall, refilled
 
 
 def _vehicle_key(raw: RawLog, chunks: dict, sid: np.ndarray, decodable: np.ndarray):
@@ -458,8 +470,8 @@ def _vehicle_key(raw: RawLog, chunks: dict, sid: np.ndarray, decodable: np.ndarr
     vehicle_key = None
     if 0 in chunks:
         hidx = np.concatenate([c[0] for c in chunks[0]])
-        htype = np.concatenate([c[1]["type"] for c in chunks[0]])
-        hap = np.concatenate([c[1]["autopilot"] for c in chunks[0]])
+        htype = np.concatenate([c[2]["type"] for c in chunks[0]])
+        hap = np.concatenate([c[2]["autopilot"] for c in chunks[0]])
         hs = sid[hidx]
         best = -1
         keys, first_rev, hcnt = np.unique(hs[::-1], return_index=True, return_counts=True)
@@ -500,48 +512,67 @@ def _vehicle_records(raw: RawLog, scan: _Scan, wall: np.ndarray) -> np.ndarray:
     return mine_all
 
 
-def _vehicle_tables(raw: RawLog, chunks: dict, mine_all: np.ndarray, wall: np.ndarray, n: int) -> dict:
-    """Build the vehicle's tables one message id at a time (``chunks`` is emptied); their record indices by name."""
+class _VehicleType:
+    """One message type's vehicle messages while the time base is built (see :func:`_vehicle_types`)."""
+
+    __slots__ = ("md", "rows", "offsets", "ms", "wall_rows", "wall_values")
+
+    def __init__(self, md, rows, offsets, ms, wall_rows, wall_values):
+        self.md, self.rows, self.offsets, self.ms = md, rows, offsets, ms
+        self.wall_rows, self.wall_values = wall_rows, wall_values
+
+
+def _vehicle_types(raw: RawLog, chunks: dict, mine_all: np.ndarray, wall: np.ndarray,
+                   refilled: np.ndarray | None) -> dict:
+    """The vehicle's messages of each type, by name in message id order (``chunks`` is emptied).
+
+    Per type: the record indices (``rows``), the records' offsets, ``time_boot_ms``
+    when the type has it, and the records whose receive time was filled in
+    with the time given them.  The units go to ``raw.units``.
+    """
     from .mavlink_decode import msgdef
 
-    rows_of: dict[str, np.ndarray] = {}
+    types: dict[str, _VehicleType] = {}
     for mid in sorted(chunks):
         pieces = chunks.pop(mid)
         idx = _join([p_[0] for p_ in pieces])
-        pieces = [p_[1] for p_ in pieces]  # the window's columns (its record indices are released)
-        tab: dict[str, np.ndarray] = {}
-        for f in list(pieces[0]):
-            tab[f] = _join([p_.pop(f) for p_ in pieces])
+        off = _join([p_[1] for p_ in pieces])
+        ms = _join([p_[2]["time_boot_ms"] for p_ in pieces]) if "time_boot_ms" in pieces[0][2] else None
         del pieces
-        _trim_heap(n)  # the pieces were many small arrays: their pages go back before the next type grows
         sel = mine_all[idx]
         if not sel.any():
             continue
         if not sel.all():
-            tab = {f: v[sel] for f, v in tab.items()}
-            idx = idx[sel]
+            idx, off = idx[sel], off[sel]
+            ms = None if ms is None else ms[sel]
+        wall_rows = wall_values = None
+        if refilled is not None:
+            wall_rows = np.flatnonzero(refilled[idx])
+            wall_values = wall[idx[wall_rows]] if len(wall_rows) else None
+            if not len(wall_rows):
+                wall_rows = None
         md = msgdef(mid)
-        tab["wall_unix_s"] = wall[idx]
-        raw.tables[md.name] = tab
-        rows_of[md.name] = idx
+        types[md.name] = _VehicleType(md, idx, off, ms, wall_rows, wall_values)
         raw.units[md.name] = {"time_s": "s", "wall_unix_s": "s", **md.units}
-    return rows_of
+    return types
 
 
-def _time_base(raw: RawLog, rows_of: dict, n_mine: int) -> None:
-    """``time_s`` of every table from ``time_boot_ms``, over the vehicle's ``n_mine`` messages in file order.
+def _time_base(raw: RawLog, types: dict, n_mine: int) -> None:
+    """``time_s`` of every type from ``time_boot_ms``, over the vehicle's ``n_mine`` messages in file order.
 
-    ``rows_of`` gives each table's places among the vehicle's messages.
+    Each type's ``rows`` are its places among the vehicle's messages.
     Messages without a time take the previous one's; reboots are shifted
-    forward to keep the time monotonic.
+    forward to keep the time monotonic.  The types go to ``raw.tables``
+    (emptying ``types``): a type with ``time_boot_ms`` recomputes its
+    ``time_s`` from it when asked, the others keep theirs.
     """
     filled = np.full(n_mine, np.nan)
-    for name, idx in rows_of.items():
-        tab = raw.tables[name]
-        if "time_boot_ms" in tab and len(idx):
-            ms = tab["time_boot_ms"].astype(np.float64)
-            filled[idx] = np.divide(ms, 1000.0, out=ms)
+    for ty in types.values():
+        if ty.ms is not None and len(ty.rows):
+            ms = ty.ms.astype(np.float64)
+            filled[ty.rows] = np.divide(ms, 1000.0, out=ms)
             del ms
+        ty.ms = None  # decoded again, with its table, when asked for
     has_clock = bool(np.isfinite(filled).any())
     filled = _fill_forward(filled)
     filled, jumps = make_monotonic(filled, copy=False)
@@ -549,14 +580,20 @@ def _time_base(raw: RawLog, rows_of: dict, n_mine: int) -> None:
         raw.warnings.append(f"the autopilot rebooted {len(jumps)} time(s) in this log (time_boot_ms went back); "
                             "later boot segments shifted forward to keep time monotonic")
         raw.meta["time_jumps"] = [{"message_index": i, "shift_s": s_} for i, s_ in jumps]
-    for name in list(rows_of):
-        tt = filled[rows_of.pop(name)]  # each table's places are released once used
-        if len(tt) and np.isfinite(tt).all():
-            np.maximum.accumulate(tt, out=tt)
-        tab = raw.tables[name]
-        tab["time_s"] = tt
-        # table order: the fields, then time_s, then wall_unix_s (as before)
-        tab["wall_unix_s"] = tab.pop("wall_unix_s")
+    for name in list(types):
+        ty = types.pop(name)  # each type's places are released once used
+        shifts = ()
+        if "time_boot_ms" in ty.md.dtype.names:
+            tt = None
+            if jumps:
+                at = np.searchsorted(ty.rows, [i for i, _s in jumps]).tolist()
+                shifts = [(r_, s_) for r_, (_i, s_) in zip(at, jumps)]
+        else:
+            tt = filled[ty.rows]
+            if len(tt) and np.isfinite(tt).all():
+                np.maximum.accumulate(tt, out=tt)
+        raw.tables.add(name, ty.md, ty.offsets, tt, shifts, ty.wall_rows, ty.wall_values)
+        del ty
     raw.meta["clock"] = "time_boot_ms" if has_clock else "none"
     if not has_clock and len(filled):
         raw.warnings.append("no vehicle message carries time_boot_ms: time_s is undefined (NaN); see wall_unix_s")
@@ -570,6 +607,34 @@ class _WindowFrames:
         self.msgid = got["msgid"]
         self.plen = got["plen"]
         self.payload_start = got["r"] + np.where(got["v2"], 18, 14)
+
+
+def _time_columns(u8: np.ndarray, got: dict, sel: np.ndarray):
+    """Yield ``(msgid, record indices in the window, columns)`` of the valid records ``sel``, one id at a time.
+
+    The columns are the few the reader needs before any table is asked for:
+    ``time_boot_ms`` where the message has it, HEARTBEAT's ``type`` and ``autopilot``.
+    """
+    from .mavlink_decode import field_bytes, field_column, msgdef
+
+    if not len(sel):
+        return
+    mid = got["msgid"][sel]
+    order = np.argsort(mid, kind="stable")
+    ids, first = np.unique(mid[order], return_index=True)
+    bounds = first.tolist() + [len(sel)]
+    for k, i in enumerate(ids.tolist()):
+        idx = sel[order[bounds[k] : bounds[k + 1]]]
+        md = msgdef(i)
+        want = [f for f in (("type", "autopilot") if i == 0 else ("time_boot_ms",)) if f in md.dtype.names]
+        cols = {}
+        if want:
+            start = got["r"][idx] + np.where(got["v2"][idx], 18, 14)
+            plen = got["plen"][idx]
+            for f in want:
+                dt, off = md.dtype.fields[f][:2]
+                cols[f] = field_column(field_bytes(u8, start, plen, off, dt.itemsize), md, f)
+        yield i, idx, cols
 
 
 def _decode_groups(u8: np.ndarray, fr, sel: np.ndarray):

@@ -1,0 +1,221 @@
+"""The tables of a tlog's vehicle messages, each column decoded from the log when it is first asked for.
+
+:func:`logcheck.logs.tlog.read_tlog_file` frames every record and builds the
+time base, but keeps of each vehicle message only where its record starts in
+the file.  A field's column is decoded the first time it is read, from the
+log (memory-mapped, or the bytes handed to :func:`~logcheck.logs.tlog.read_tlog`):
+the field's bytes of every message are gathered, zero past the payload's
+length as sent (MAVLink 2 truncation, pymavlink's rule), and viewed as the
+field's wire type, exactly as :func:`logcheck.logs.mavlink_decode.decode_rows`
+does from a whole payload.  Decoded columns are kept, so a column is decoded
+once.  A ``Flight`` reads a few dozen of the hundreds of columns a tlog has.
+
+``time_s`` of a message type that carries ``time_boot_ms`` is recomputed from
+that column with the reader's arithmetic (``time_boot_ms / 1000``, plus each
+reboot segment's shift, then made non-decreasing), so its values are the same
+bits; the other types keep their ``time_s`` as an array.  ``wall_unix_s`` is
+recomputed from the records' 8-byte timestamps (``us / 1e6``), with the few
+records whose timestamp was dropped (implausible or an isolated jump) given
+the time the reader filled in.
+
+A gather of the offsets of one type goes :data:`SPAN` bytes of the file at a
+time and hands the pages it touched back to the system after each step
+(``madvise(MADV_DONTNEED)``): the kernel maps 64 KiB around every page touched,
+so one pass over a type spread over the whole file would otherwise leave the
+whole file resident.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+
+#: Bytes of the file a gather covers before the pages it touched are handed back.
+SPAN = 1 << 23
+
+
+def spans(offsets: np.ndarray, span: int = SPAN):
+    """``(a, b)`` slices of the sorted ``offsets`` that each cover less than ``span`` bytes of the file."""
+    m = len(offsets)
+    if m == 0:
+        return
+    lo, hi = int(offsets[0]), int(offsets[-1])
+    if hi - lo < span:
+        yield 0, m
+        return
+    a = 0
+    for b in np.searchsorted(offsets, np.arange(lo + span, hi + 1, span)).tolist() + [m]:
+        if b > a:
+            yield a, b
+        a = b
+
+
+class Release:
+    """Hand the pages of a memory-mapped log back to the system (nothing for a log held as bytes).
+
+    The file stays mapped; a page read again is mapped in again from the page cache.
+    """
+
+    def __init__(self, mm):
+        import mmap
+
+        self._mm = mm if isinstance(mm, mmap.mmap) and hasattr(mm, "madvise") else None
+        self._page = mmap.PAGESIZE
+        self._advice = getattr(mmap, "MADV_DONTNEED", None)
+
+    def __call__(self, start: int, end: int) -> None:
+        if self._mm is None or self._advice is None:
+            return
+        start = (max(0, start) // self._page) * self._page
+        end = min(end, len(self._mm))
+        if end > start:
+            try:
+                self._mm.madvise(self._advice, start, end - start)
+            except (OSError, ValueError):  # pragma: no cover - a closed map: nothing resident
+                pass
+
+
+def gather_field(u8: np.ndarray, offsets: np.ndarray, md, name: str, release=None) -> np.ndarray:
+    """The column ``name`` of the messages ``md`` whose records start at ``offsets`` (sorted, file order).
+
+    Each record's packet header gives its payload's start (MAVLink 1 or 2)
+    and length; the field's bytes past that length read as zero.
+    """
+    from .mavlink_decode import field_bytes, field_column
+
+    m = len(offsets)
+    dt, off = md.dtype.fields[name][:2]
+    w = dt.itemsize
+    raw = np.empty((m, w), dtype=np.uint8)
+    for a, b in spans(offsets):
+        r = offsets[a:b].astype(np.int64)
+        hdr = _rows(u8, r + 8, 2)
+        start = r + np.where(hdr[:, 0] == 0xFD, 18, 14)
+        raw[a:b] = field_bytes(u8, start, hdr[:, 1], off, w)
+        if release is not None:
+            release(int(r[0]), int(r[-1]) + 8 + 18 + 255)
+    return field_column(raw, md, name)
+
+
+def gather_timestamps(u8: np.ndarray, offsets: np.ndarray, release=None) -> np.ndarray:
+    """The 8-byte big-endian timestamps (us) of the records at ``offsets``, as uint64."""
+    m = len(offsets)
+    out = np.empty(m, dtype=np.uint64)
+    for a, b in spans(offsets):
+        r = offsets[a:b].astype(np.int64)
+        out[a:b] = _rows(u8, r, 8).view(">u8").reshape(-1)
+        if release is not None:
+            release(int(r[0]), int(r[-1]) + 8)
+    return out
+
+
+def _rows(u8, start, width):
+    from .mavlink_frame import rows_at
+
+    return rows_at(u8, start, width)
+
+
+class _Type:
+    """What :class:`TlogTables` keeps of one message type until its columns are asked for."""
+
+    __slots__ = ("md", "offsets", "time", "shifts", "wall_rows", "wall_values")
+
+    def __init__(self, md, offsets, time, shifts, wall_rows, wall_values):
+        self.md = md
+        self.offsets = offsets  # record starts in the file, file order
+        self.time = time  # time_s as an array, or None: recomputed from time_boot_ms and `shifts`
+        self.shifts = shifts  # (first row, shift in s) of each reboot segment the type's rows fall in
+        self.wall_rows = wall_rows  # rows whose tlog timestamp was dropped, and the receive time given them
+        self.wall_values = wall_values
+
+
+class TlogTable(Mapping):
+    """One message type's table: the fields in pymavlink's order, then ``time_s`` and ``wall_unix_s``."""
+
+    def __init__(self, owner: TlogTables, name: str):
+        self._owner, self._name = owner, name
+        md = owner.type_of(name).md
+        self._cols = [f for f, _k, _n in md.fields] + ["time_s", "wall_unix_s"]
+        self._known = set(self._cols)
+        self._got: dict[str, np.ndarray] = {}
+
+    def __getitem__(self, col: str) -> np.ndarray:
+        got = self._got.get(col)
+        if got is None:
+            if col not in self._known:
+                raise KeyError(col)
+            got = self._got[col] = self._owner.column(self._name, col, self)
+        return got
+
+    def __iter__(self):
+        return iter(self._cols)
+
+    def __len__(self) -> int:
+        return len(self._cols)
+
+    def __contains__(self, col) -> bool:
+        return col in self._known
+
+
+class TlogTables(Mapping):
+    """``RawLog.tables`` of a tlog: the vehicle's message types in id order, columns decoded on first use.
+
+    Parameters
+    ----------
+    u8 : numpy.ndarray of uint8
+        The whole log (a view of its memory map, or of its bytes); kept.
+    mm : mmap.mmap or None
+        The map behind ``u8``, whose pages are handed back after each gather.
+    """
+
+    def __init__(self, u8: np.ndarray, mm=None):
+        self._u8 = u8
+        self._release = Release(mm)
+        self._types: dict[str, _Type] = {}
+        self._tables: dict[str, TlogTable] = {}
+
+    def add(self, name: str, md, offsets: np.ndarray, time, shifts=(), wall_rows=None, wall_values=None) -> None:
+        """Register a type: its records' ``offsets``; ``time`` its ``time_s`` or None (see :class:`_Type`)."""
+        self._types[name] = _Type(md, offsets, time, list(shifts), wall_rows, wall_values)
+
+    def type_of(self, name: str) -> _Type:
+        return self._types[name]
+
+    def column(self, name: str, col: str, table: TlogTable) -> np.ndarray:
+        """Column ``col`` of type ``name``, decoded now (``table``: the type's table, for ``time_boot_ms``)."""
+        ty = self._types[name]
+        if col == "time_s":
+            if ty.time is not None:
+                return ty.time
+            tt = table["time_boot_ms"].astype(np.float64)
+            np.divide(tt, 1000.0, out=tt)
+            ends = [r for r, _s in ty.shifts[1:]] + [len(tt)]
+            for (row, shift), end in zip(ty.shifts, ends):
+                tt[row:end] += shift
+            if len(tt) and np.isfinite(tt).all():
+                np.maximum.accumulate(tt, out=tt)
+            return tt
+        if col == "wall_unix_s":
+            wall = gather_timestamps(self._u8, ty.offsets, self._release).astype(np.float64) / 1e6
+            if ty.wall_rows is not None:
+                wall[ty.wall_rows] = ty.wall_values
+            return wall
+        return gather_field(self._u8, ty.offsets, ty.md, col, self._release)
+
+    def __getitem__(self, name: str) -> TlogTable:
+        got = self._tables.get(name)
+        if got is None:
+            if name not in self._types:
+                raise KeyError(name)
+            got = self._tables[name] = TlogTable(self, name)
+        return got
+
+    def __iter__(self):
+        return iter(self._types)
+
+    def __len__(self) -> int:
+        return len(self._types)
+
+    def __contains__(self, name) -> bool:
+        return name in self._types
