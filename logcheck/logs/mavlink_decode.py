@@ -208,7 +208,12 @@ def field_column(raw: np.ndarray, md: MsgDef, name: str) -> np.ndarray:
     if m and dt.itemsize:
         out.reshape(m, -1).view(np.uint8)[:] = raw
     kind = next(k for f, k, _n in md.fields if f == name)
-    return _decode_strings(out) if kind == "str" else out
+    if kind != "str":
+        return out
+    # text: decoded once per distinct value, and the rows of one text share its str object (a tlog repeats
+    # the same few parameter names and messages many times)
+    uniq, inv = np.unique(out, return_inverse=True)
+    return _decode_strings(uniq)[inv.reshape(-1)]
 
 
 def decode(u8: np.ndarray, start: np.ndarray, plen: np.ndarray, md: MsgDef,

@@ -308,7 +308,7 @@ def _read(path: Path, u8: np.ndarray, mm) -> RawLog:
     scan.wall = None
     mine_all = _vehicle_records(raw, scan, wall)
     scan.sid = scan.state = None
-    types = _vehicle_types(raw, scan.chunks, mine_all, wall, refilled)
+    types = _vehicle_types(raw, scan.chunks, mine_all, wall, refilled, n)
     del wall, refilled
     _trim_heap(n)
     n_mine = int(mine_all.sum())
@@ -523,7 +523,7 @@ class _VehicleType:
 
 
 def _vehicle_types(raw: RawLog, chunks: dict, mine_all: np.ndarray, wall: np.ndarray,
-                   refilled: np.ndarray | None) -> dict:
+                   refilled: np.ndarray | None, n_bytes: int) -> dict:
     """The vehicle's messages of each type, by name in message id order (``chunks`` is emptied).
 
     Per type: the record indices (``rows``), the records' offsets, ``time_boot_ms``
@@ -535,10 +535,13 @@ def _vehicle_types(raw: RawLog, chunks: dict, mine_all: np.ndarray, wall: np.nda
     types: dict[str, _VehicleType] = {}
     for mid in sorted(chunks):
         pieces = chunks.pop(mid)
-        idx = _join([p_[0] for p_ in pieces])
-        off = _join([p_[1] for p_ in pieces])
-        ms = _join([p_[2]["time_boot_ms"] for p_ in pieces]) if "time_boot_ms" in pieces[0][2] else None
+        has_ms = "time_boot_ms" in pieces[0][2]
+        parts = [p_[0] for p_ in pieces], [p_[1] for p_ in pieces], [p_[2].get("time_boot_ms") for p_ in pieces]
         del pieces
+        idx, off = _join(parts[0]), _join(parts[1])
+        ms = _join(parts[2]) if has_ms else None
+        del parts
+        _trim_heap(n_bytes)  # the pieces were many small arrays: their pages go back before the next type grows
         sel = mine_all[idx]
         if not sel.any():
             continue
@@ -563,8 +566,12 @@ def _time_base(raw: RawLog, types: dict, n_mine: int) -> None:
     Each type's ``rows`` are its places among the vehicle's messages.
     Messages without a time take the previous one's; reboots are shifted
     forward to keep the time monotonic.  The types go to ``raw.tables``
-    (emptying ``types``): a type with ``time_boot_ms`` recomputes its
-    ``time_s`` from it when asked, the others keep theirs.
+    (emptying ``types``) without their ``time_s``, which each recomputes when
+    asked: a type with ``time_boot_ms`` from that column, a type without it
+    from the ``time_boot_ms`` of the messages whose times its messages took
+    (kept as uint32, half the float64 times; ``x / 1000`` of an integer below
+    2**32, times 1000 and rounded, is that integer again), each with the
+    shifts of the reboot segments its rows fall in.
     """
     filled = np.full(n_mine, np.nan)
     for ty in types.values():
@@ -574,7 +581,10 @@ def _time_base(raw: RawLog, types: dict, n_mine: int) -> None:
             del ms
         ty.ms = None  # decoded again, with its table, when asked for
     has_clock = bool(np.isfinite(filled).any())
-    filled = _fill_forward(filled)
+    filled = _fill_forward(filled)  # every entry finite once one is
+    for ty in types.values():
+        if has_clock and "time_boot_ms" not in ty.md.dtype.names:
+            ty.ms = np.rint(filled[ty.rows] * 1000.0).astype(np.uint32)
     filled, jumps = make_monotonic(filled, copy=False)
     if jumps:
         raw.warnings.append(f"the autopilot rebooted {len(jumps)} time(s) in this log (time_boot_ms went back); "
@@ -582,17 +592,14 @@ def _time_base(raw: RawLog, types: dict, n_mine: int) -> None:
         raw.meta["time_jumps"] = [{"message_index": i, "shift_s": s_} for i, s_ in jumps]
     for name in list(types):
         ty = types.pop(name)  # each type's places are released once used
-        shifts = ()
-        if "time_boot_ms" in ty.md.dtype.names:
-            tt = None
+        tt, shifts = None, ()
+        if has_clock:
             if jumps:
                 at = np.searchsorted(ty.rows, [i for i, _s in jumps]).tolist()
                 shifts = [(r_, s_) for r_, (_i, s_) in zip(at, jumps)]
-        else:
+        else:  # no clock: NaN times, kept as they are
             tt = filled[ty.rows]
-            if len(tt) and np.isfinite(tt).all():
-                np.maximum.accumulate(tt, out=tt)
-        raw.tables.add(name, ty.md, ty.offsets, tt, shifts, ty.wall_rows, ty.wall_values)
+        raw.tables.add(name, ty.md, ty.offsets, tt, ty.ms, shifts, ty.wall_rows, ty.wall_values)
         del ty
     raw.meta["clock"] = "time_boot_ms" if has_clock else "none"
     if not has_clock and len(filled):

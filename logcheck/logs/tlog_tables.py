@@ -10,10 +10,11 @@ field's wire type, exactly as :func:`logcheck.logs.mavlink_decode.decode_rows`
 does from a whole payload.  Decoded columns are kept, so a column is decoded
 once.  A ``Flight`` reads a few dozen of the hundreds of columns a tlog has.
 
-``time_s`` of a message type that carries ``time_boot_ms`` is recomputed from
-that column with the reader's arithmetic (``time_boot_ms / 1000``, plus each
-reboot segment's shift, then made non-decreasing), so its values are the same
-bits; the other types keep their ``time_s`` as an array.  ``wall_unix_s`` is
+``time_s`` is recomputed with the reader's arithmetic (``time_boot_ms / 1000``,
+plus each reboot segment's shift, then made non-decreasing), so its values are
+the same bits: from the type's own ``time_boot_ms`` column where it has one,
+else from the ``time_boot_ms`` of the messages whose times its messages took
+(kept as uint32 by the reader).  ``wall_unix_s`` is
 recomputed from the records' 8-byte timestamps (``us / 1e6``), with the few
 records whose timestamp was dropped (implausible or an isolated jump) given
 the time the reader filled in.
@@ -119,12 +120,13 @@ def _rows(u8, start, width):
 class _Type:
     """What :class:`TlogTables` keeps of one message type until its columns are asked for."""
 
-    __slots__ = ("md", "offsets", "time", "shifts", "wall_rows", "wall_values")
+    __slots__ = ("md", "offsets", "time", "ms", "shifts", "wall_rows", "wall_values")
 
-    def __init__(self, md, offsets, time, shifts, wall_rows, wall_values):
+    def __init__(self, md, offsets, time, ms, shifts, wall_rows, wall_values):
         self.md = md
         self.offsets = offsets  # record starts in the file, file order
-        self.time = time  # time_s as an array, or None: recomputed from time_boot_ms and `shifts`
+        self.time = time  # time_s as an array, or None: recomputed from `ms` and `shifts`
+        self.ms = ms  # the time_boot_ms each row's time comes from; None: the type's own time_boot_ms
         self.shifts = shifts  # (first row, shift in s) of each reboot segment the type's rows fall in
         self.wall_rows = wall_rows  # rows whose tlog timestamp was dropped, and the receive time given them
         self.wall_values = wall_values
@@ -146,6 +148,7 @@ class TlogTable(Mapping):
             if col not in self._known:
                 raise KeyError(col)
             got = self._got[col] = self._owner.column(self._name, col, self)
+            self._owner.trim()
         return got
 
     def __iter__(self):
@@ -175,9 +178,16 @@ class TlogTables(Mapping):
         self._types: dict[str, _Type] = {}
         self._tables: dict[str, TlogTable] = {}
 
-    def add(self, name: str, md, offsets: np.ndarray, time, shifts=(), wall_rows=None, wall_values=None) -> None:
-        """Register a type: its records' ``offsets``; ``time`` its ``time_s`` or None (see :class:`_Type`)."""
-        self._types[name] = _Type(md, offsets, time, list(shifts), wall_rows, wall_values)
+    def add(self, name: str, md, offsets: np.ndarray, time=None, ms=None, shifts=(), wall_rows=None,
+            wall_values=None) -> None:
+        """Register a type: its records' ``offsets`` and how its ``time_s`` is made (see :class:`_Type`)."""
+        self._types[name] = _Type(md, offsets, time, ms, list(shifts), wall_rows, wall_values)
+
+    def trim(self) -> None:
+        """Hand the heap freed by a gather back to the system, for a large log (see :func:`logcheck.logs.tlog._trim_heap`)."""
+        from .tlog import _trim_heap
+
+        _trim_heap(len(self._u8))
 
     def type_of(self, name: str) -> _Type:
         return self._types[name]
@@ -188,7 +198,7 @@ class TlogTables(Mapping):
         if col == "time_s":
             if ty.time is not None:
                 return ty.time
-            tt = table["time_boot_ms"].astype(np.float64)
+            tt = (table["time_boot_ms"] if ty.ms is None else ty.ms).astype(np.float64)
             np.divide(tt, 1000.0, out=tt)
             ends = [r for r, _s in ty.shifts[1:]] + [len(tt)]
             for (row, shift), end in zip(ty.shifts, ends):
