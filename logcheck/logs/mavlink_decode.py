@@ -182,11 +182,12 @@ def decode_rows(rows: np.ndarray, md: MsgDef, fields: list[str] | None = None) -
     return out
 
 
-def field_bytes(u8: np.ndarray, start: np.ndarray, plen: np.ndarray, off: int, width: int) -> np.ndarray:
+def field_bytes(u8: np.ndarray, start: np.ndarray, plen: np.ndarray, off, width: int) -> np.ndarray:
     """``(m, width)`` uint8: the bytes ``off .. off + width`` of each payload, zero past its ``plen`` bytes.
 
     The bytes of one field of every payload, with pymavlink's zero padding of
-    a short payload; :func:`field_column` turns them into the column.
+    a short payload; :func:`field_column` turns them into the column.  ``off``
+    is the field's offset in the payload: one for all, or one per payload.
     """
     from .mavlink_frame import rows_at
 

@@ -63,6 +63,7 @@ import numpy as np
 from . import RawLog
 from .formats import MAV_TYPE_VEHICLE
 from .timebase import drop_time_outliers, make_monotonic
+from .tlog_tables import JOIN_TRIM_BYTES, TRIM_BYTES, join, trim_heap
 
 _MIN_TS = 631152000 * 10**6  # 1990-01-01 in us
 _MAX_TS = 4102444800 * 10**6  # 2100-01-01 in us
@@ -144,38 +145,6 @@ def read_tlog_file(path: Path) -> RawLog:
         except BufferError:  # pragma: no cover - a view still alive: closed when collected
             pass
         raise
-
-
-_TRIM_BYTES = 8 * 1024**2  # files smaller than this are read without trimming the heap
-_JOIN_TRIM_BYTES = 4 * 1024**2  # a join of window pieces trims the heap after copying this many bytes of them
-
-
-def _libc():
-    global _LIBC
-    if _LIBC is None:
-        try:
-            import ctypes
-
-            _LIBC = ctypes.CDLL("libc.so.6").malloc_trim
-        except (OSError, AttributeError):  # pragma: no cover - not glibc
-            _LIBC = False
-    return _LIBC
-
-
-_LIBC = None
-
-
-def _trim_heap(n: int) -> None:
-    """Give freed heap memory back to the system (glibc ``malloc_trim``; nothing elsewhere) for large files.
-
-    The streamed read leaves many small per-window arrays; once they are
-    concatenated and freed, their pages would stay resident (the later large
-    arrays are separate mappings), inflating the peak resident size.
-    """
-    if n >= _TRIM_BYTES:
-        trim = _libc()
-        if trim:
-            trim(0)
 
 
 def _fill_forward(t: np.ndarray, block: int = 1 << 18) -> np.ndarray:
@@ -263,36 +232,6 @@ def _drop_wall_outliers(wall: np.ndarray, block: int = 1 << 15, margin: int = 64
     return total
 
 
-def _join(parts: list, dtype=None, trim_every: int | None = None) -> np.ndarray:
-    """The pieces in ``parts`` joined into one array; ``parts`` is emptied as they are copied.
-
-    Unlike ``np.concatenate`` the pieces are released one by one, so the
-    pieces and the joined array are never all held at once.  With
-    ``trim_every`` the freed heap is handed back to the system (see
-    :func:`_trim_heap`) each time that many bytes of pieces have been copied:
-    freed pieces would otherwise stay resident until the join ends.
-    """
-    if dtype is None:
-        dtype = parts[0].dtype
-    if len(parts) == 1 and parts[0].dtype == dtype and parts[0].base is None:
-        return parts.pop()  # one piece that owns its memory: nothing to copy
-    shape = parts[0].shape[1:] if parts else ()
-    total = sum(len(p) for p in parts)
-    out = np.empty((total,) + shape, dtype=dtype)
-    parts.reverse()
-    a = done = 0
-    while parts:
-        piece = parts.pop()
-        out[a : a + len(piece)] = piece
-        a += len(piece)
-        done += piece.nbytes
-        del piece
-        if trim_every is not None and done >= trim_every:
-            _trim_heap(_TRIM_BYTES)
-            done = 0
-    return out
-
-
 def _read(path: Path, u8: np.ndarray, mm) -> RawLog:
     """The reader proper: stream the windows of :func:`iter_frames`, then the vehicle's types and the time base."""
     from .mavlink_frame import FrameStats
@@ -310,7 +249,7 @@ def _read(path: Path, u8: np.ndarray, mm) -> RawLog:
     scan.sid = scan.state = None
     types = _vehicle_types(raw, scan.chunks, mine_all, wall, refilled, n)
     del wall, refilled
-    _trim_heap(n)
+    trim_heap(n)
     n_mine = int(mine_all.sum())
     rank = np.cumsum(mine_all, dtype=np.int32 if len(mine_all) < 2**31 else np.int64)
     rank -= 1
@@ -320,7 +259,7 @@ def _read(path: Path, u8: np.ndarray, mm) -> RawLog:
     del rank
     raw.tables = TlogTables(u8, mm)
     _time_base(raw, types, n_mine)
-    _trim_heap(n)
+    trim_heap(n)
     return raw
 
 
@@ -383,7 +322,7 @@ class _Scan:
     def concatenated(self, key: str, dtype, n_bytes: int) -> np.ndarray:
         """One per-record array from its window pieces (released as they are copied; of a file of
         ``n_bytes``, the heap trimmed every few MB)."""
-        return _join(self.parts[key], dtype, _JOIN_TRIM_BYTES if n_bytes >= _TRIM_BYTES else None)
+        return join(self.parts[key], dtype, JOIN_TRIM_BYTES if n_bytes >= TRIM_BYTES else None)
 
 
 def _scan(u8: np.ndarray, mm, stats) -> _Scan:
@@ -407,7 +346,7 @@ def _scan(u8: np.ndarray, mm, stats) -> _Scan:
     scan.sid = scan.concatenated("sid", np.uint16, len(u8))
     scan.state = scan.concatenated("state", np.uint8, len(u8))
     scan.wall = scan.concatenated("wall", np.float64, len(u8))
-    _trim_heap(len(u8))
+    trim_heap(len(u8))
     return scan
 
 
@@ -538,10 +477,10 @@ def _vehicle_types(raw: RawLog, chunks: dict, mine_all: np.ndarray, wall: np.nda
         has_ms = "time_boot_ms" in pieces[0][2]
         parts = [p_[0] for p_ in pieces], [p_[1] for p_ in pieces], [p_[2].get("time_boot_ms") for p_ in pieces]
         del pieces
-        idx, off = _join(parts[0]), _join(parts[1])
-        ms = _join(parts[2]) if has_ms else None
+        idx, off = join(parts[0]), join(parts[1])
+        ms = join(parts[2]) if has_ms else None
         del parts
-        _trim_heap(n_bytes)  # the pieces were many small arrays: their pages go back before the next type grows
+        trim_heap(n_bytes)  # the pieces were many small arrays: their pages go back before the next type grows
         sel = mine_all[idx]
         if not sel.any():
             continue
@@ -607,20 +546,12 @@ def _time_base(raw: RawLog, types: dict, n_mine: int) -> None:
     raw.meta["start_s"], raw.meta["end_s"] = _finite_range(filled)
 
 
-class _WindowFrames:
-    """The arrays of one window of :func:`iter_frames` under the names :func:`_decode_groups` uses."""
-
-    def __init__(self, got: dict):
-        self.msgid = got["msgid"]
-        self.plen = got["plen"]
-        self.payload_start = got["r"] + np.where(got["v2"], 18, 14)
-
-
 def _time_columns(u8: np.ndarray, got: dict, sel: np.ndarray):
     """Yield ``(msgid, record indices in the window, columns)`` of the valid records ``sel``, one id at a time.
 
     The columns are the few the reader needs before any table is asked for:
-    ``time_boot_ms`` where the message has it, HEARTBEAT's ``type`` and ``autopilot``.
+    ``time_boot_ms`` where the message has it (gathered for all ids at once),
+    HEARTBEAT's ``type`` and ``autopilot``.
     """
     from .mavlink_decode import field_bytes, field_column, msgdef
 
@@ -628,20 +559,28 @@ def _time_columns(u8: np.ndarray, got: dict, sel: np.ndarray):
         return
     mid = got["msgid"][sel]
     order = np.argsort(mid, kind="stable")
-    ids, first = np.unique(mid[order], return_index=True)
+    sel = sel[order]  # grouped by id, file order within an id
+    ids, first, inv = np.unique(mid[order], return_index=True, return_inverse=True)
+    mds = [msgdef(i) for i in ids.tolist()]
+    start = got["r"][sel] + np.where(got["v2"][sel], 18, 14)
+    plen = got["plen"][sel]
+    at = np.array([md.dtype.fields["time_boot_ms"][1] if "time_boot_ms" in md.dtype.names else -1 for md in mds])
+    off = at[inv.reshape(-1)]
+    has = np.flatnonzero(off >= 0)
+    ms = np.zeros(len(sel), dtype=np.uint32)
+    if len(has):  # time_boot_ms is uint32 wherever the dialect has it
+        ms[has] = field_bytes(u8, start[has], plen[has], off[has], 4).view("<u4").reshape(-1)
     bounds = first.tolist() + [len(sel)]
-    for k, i in enumerate(ids.tolist()):
-        idx = sel[order[bounds[k] : bounds[k + 1]]]
-        md = msgdef(i)
-        want = [f for f in (("type", "autopilot") if i == 0 else ("time_boot_ms",)) if f in md.dtype.names]
+    for k, md in enumerate(mds):
+        a, b = bounds[k], bounds[k + 1]
         cols = {}
-        if want:
-            start = got["r"][idx] + np.where(got["v2"][idx], 18, 14)
-            plen = got["plen"][idx]
-            for f in want:
-                dt, off = md.dtype.fields[f][:2]
-                cols[f] = field_column(field_bytes(u8, start, plen, off, dt.itemsize), md, f)
-        yield i, idx, cols
+        if at[k] >= 0:
+            cols["time_boot_ms"] = ms[a:b]
+        elif md.msgid == 0:
+            for f in ("type", "autopilot"):
+                dt, o = md.dtype.fields[f][:2]
+                cols[f] = field_column(field_bytes(u8, start[a:b], plen[a:b], o, dt.itemsize), md, f)
+        yield md.msgid, sel[a:b], cols
 
 
 def _decode_groups(u8: np.ndarray, fr, sel: np.ndarray):

@@ -34,6 +34,70 @@ import numpy as np
 
 #: Bytes of the file a gather covers before the pages it touched are handed back.
 SPAN = 1 << 23
+#: Files smaller than this are read without trimming the heap.
+TRIM_BYTES = 8 * 1024**2
+#: A join of window pieces trims the heap each time it has copied this many bytes of them.
+JOIN_TRIM_BYTES = 4 * 1024**2
+
+
+def _libc():
+    """glibc's ``malloc_trim``, or False where there is none."""
+    global _LIBC
+    if _LIBC is None:
+        try:
+            import ctypes
+
+            _LIBC = ctypes.CDLL("libc.so.6").malloc_trim
+        except (OSError, AttributeError):  # pragma: no cover - not glibc
+            _LIBC = False
+    return _LIBC
+
+
+_LIBC = None
+
+
+def trim_heap(n: int) -> None:
+    """Give freed heap memory back to the system (glibc ``malloc_trim``; nothing elsewhere) for large files.
+
+    ``n`` is the file's size.  The streamed read leaves many small per-window
+    arrays, and a gather its temporaries; once freed, their pages would stay
+    resident (glibc keeps freed memory below its trim threshold, which rises
+    with the largest block freed), inflating the peak resident size.
+    """
+    if n >= TRIM_BYTES:
+        trim = _libc()
+        if trim:
+            trim(0)
+
+
+def join(parts: list, dtype=None, trim_every: int | None = None) -> np.ndarray:
+    """The pieces in ``parts`` joined into one array; ``parts`` is emptied as they are copied.
+
+    Unlike ``np.concatenate`` the pieces are released one by one, so the
+    pieces and the joined array are never all held at once.  With
+    ``trim_every`` the freed heap is handed back to the system (see
+    :func:`trim_heap`) each time that many bytes of pieces have been copied:
+    freed pieces would otherwise stay resident until the join ends.
+    """
+    if dtype is None:
+        dtype = parts[0].dtype
+    if len(parts) == 1 and parts[0].dtype == dtype and parts[0].base is None:
+        return parts.pop()  # one piece that owns its memory: nothing to copy
+    shape = parts[0].shape[1:] if parts else ()
+    total = sum(len(p) for p in parts)
+    out = np.empty((total,) + shape, dtype=dtype)
+    parts.reverse()
+    a = done = 0
+    while parts:
+        piece = parts.pop()
+        out[a : a + len(piece)] = piece
+        a += len(piece)
+        done += piece.nbytes
+        del piece
+        if trim_every is not None and done >= trim_every:
+            trim_heap(TRIM_BYTES)
+            done = 0
+    return out
 
 
 def spans(offsets: np.ndarray, span: int = SPAN):
@@ -184,10 +248,8 @@ class TlogTables(Mapping):
         self._types[name] = _Type(md, offsets, time, ms, list(shifts), wall_rows, wall_values)
 
     def trim(self) -> None:
-        """Hand the heap freed by a gather back to the system, for a large log (see :func:`logcheck.logs.tlog._trim_heap`)."""
-        from .tlog import _trim_heap
-
-        _trim_heap(len(self._u8))
+        """Hand the heap freed by a gather back to the system, for a large log (see :func:`trim_heap`)."""
+        trim_heap(len(self._u8))
 
     def type_of(self, name: str) -> _Type:
         return self._types[name]
