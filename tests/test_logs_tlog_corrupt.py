@@ -190,9 +190,9 @@ SIZE = 4_000_000
     (lambda: _dense(SIZE), 2.5),
     (lambda: _max_len_bad_stream(SIZE), 2.5),
     (lambda: _max_len_valid_stream(SIZE), 3.5),
-    # valid packets MAVLink 2 cut to 1 byte on the wire: the decoded rows are 13x the file, held twice
-    # while one message type's window pieces are joined
-    (lambda: _truncated_stream(SIZE), 30.0),
+    # valid packets MAVLink 2 cut to 1 byte on the wire: their decoded rows would be 13x the file, but the
+    # read decodes no column (2.9x: the per-record arrays of the many short records)
+    (lambda: _truncated_stream(SIZE), 4.0),
 ], ids=["zeros", "garbage", "dense-candidates", "max-length-bad-crc", "max-length-valid", "zero-truncated"])
 def test_memory_of_a_hostile_tlog_is_bounded(body, bound):
     data = _head() + body()
@@ -208,6 +208,26 @@ def test_memory_of_a_hostile_tlog_is_bounded(body, bound):
     assert peak < bound * len(data) + 8e6, (peak / len(data))
     if raw is not None:
         assert raw.counts.get("HEARTBEAT", 0) == 3
+
+
+@pytest.mark.parametrize("body,bound", [
+    (lambda: _max_len_valid_stream(SIZE), 3.0),
+    # the 253-byte data column alone is 12x the file; the gather adds one step of rows, not a second copy
+    (lambda: _truncated_stream(SIZE), 22.0),
+    (lambda: _short_stream(SIZE), 3.5),
+], ids=["max-length-valid", "zero-truncated", "short-packets"])
+def test_memory_of_every_column_of_a_hostile_tlog_is_bounded(body, bound):
+    """The tables are decoded when used: reading every column of every table stays a small multiple of the
+    decoded values (19x the file for the zero-truncated packets, 2x for the others)."""
+    data = _head() + body()
+    tracemalloc.start()
+    try:
+        raw = read_raw("hostile.tlog", data)
+        n = sum(len(tab[c]) for tab in raw.tables.values() for c in tab)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert n > 0 and peak < bound * len(data) + 8e6, (peak / len(data))
 
 
 @pytest.mark.parametrize("body,bound", [

@@ -195,26 +195,42 @@ def field_bytes(u8: np.ndarray, start: np.ndarray, plen: np.ndarray, off, width:
     if width and len(rows):
         keep = np.asarray(plen, dtype=np.int64) - off  # bytes of the field that were sent
         cut = np.flatnonzero(keep < width)
-        if len(cut):
-            rows[cut] *= np.arange(width) < keep[cut, None]
+        if len(cut):  # one pass per distinct length (at most 256), no temporary of the rows' size
+            kc = np.maximum(keep[cut], 0)
+            for k in np.unique(kc).tolist():
+                rows[cut[kc == k], k:] = 0
     return rows
+
+
+def empty_field(md: MsgDef, name: str, m: int) -> tuple[np.ndarray, np.ndarray]:
+    """An unfilled column of ``m`` values of field ``name`` in its wire type, and its ``(m, width)`` bytes.
+
+    Fill the bytes (e.g. with :func:`field_bytes`), then :func:`field_values`
+    gives the column.  An array field is an ``(m, n)`` array, ``char[n]`` ``S<n>``.
+    """
+    dt = md.dtype.fields[name][0]
+    col = np.empty((m,) + dt.shape, dtype=dt.base)
+    raw = col.reshape(m, -1).view(np.uint8) if m and dt.itemsize else np.zeros((m, dt.itemsize), np.uint8)
+    return col, raw
+
+
+def field_values(col: np.ndarray, md: MsgDef, name: str) -> np.ndarray:
+    """The filled column of :func:`empty_field` as :func:`decode_rows` gives it (``char[n]``: str objects)."""
+    kind = next(k for f, k, _n in md.fields if f == name)
+    if kind != "str":
+        return col
+    # text: decoded once per distinct value, and the rows of one text share its str object (a tlog repeats
+    # the same few parameter names and messages many times)
+    uniq, inv = np.unique(col, return_inverse=True)
+    return _decode_strings(uniq)[inv.reshape(-1)]
 
 
 def field_column(raw: np.ndarray, md: MsgDef, name: str) -> np.ndarray:
     """The column of field ``name`` from its ``(m, width)`` bytes (:func:`field_bytes`), as :func:`decode_rows`
     gives it: the wire type (an ``(m, n)`` array for an array field), or str objects for ``char[n]``."""
-    dt = md.dtype.fields[name][0]
-    m = len(raw)
-    out = np.empty((m,) + dt.shape, dtype=dt.base)
-    if m and dt.itemsize:
-        out.reshape(m, -1).view(np.uint8)[:] = raw
-    kind = next(k for f, k, _n in md.fields if f == name)
-    if kind != "str":
-        return out
-    # text: decoded once per distinct value, and the rows of one text share its str object (a tlog repeats
-    # the same few parameter names and messages many times)
-    uniq, inv = np.unique(out, return_inverse=True)
-    return _decode_strings(uniq)[inv.reshape(-1)]
+    col, view = empty_field(md, name, len(raw))
+    view[:] = raw
+    return field_values(col, md, name)
 
 
 def decode(u8: np.ndarray, start: np.ndarray, plen: np.ndarray, md: MsgDef,

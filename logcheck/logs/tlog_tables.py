@@ -34,6 +34,8 @@ import numpy as np
 
 #: Bytes of the file a gather covers before the pages it touched are handed back.
 SPAN = 1 << 23
+#: Most records a gather takes in one step (bounds its temporaries whatever the records' size on the wire).
+ROWS = 1 << 15
 #: Files smaller than this are read without trimming the heap.
 TRIM_BYTES = 8 * 1024**2
 #: A join of window pieces trims the heap each time it has copied this many bytes of them.
@@ -100,20 +102,21 @@ def join(parts: list, dtype=None, trim_every: int | None = None) -> np.ndarray:
     return out
 
 
-def spans(offsets: np.ndarray, span: int = SPAN):
-    """``(a, b)`` slices of the sorted ``offsets`` that each cover less than ``span`` bytes of the file."""
+def spans(offsets: np.ndarray, span: int | None = None, rows: int | None = None):
+    """``(a, b)`` slices of the sorted ``offsets``, in order, each of at most ``rows`` entries covering less
+    than ``span`` bytes of the file (default :data:`SPAN`, :data:`ROWS`)."""
+    span = SPAN if span is None else span
+    rows = ROWS if rows is None else rows
     m = len(offsets)
     if m == 0:
         return
     lo, hi = int(offsets[0]), int(offsets[-1])
-    if hi - lo < span:
-        yield 0, m
-        return
+    cuts = [] if hi - lo < span else np.searchsorted(offsets, np.arange(lo + span, hi + 1, span)).tolist()
     a = 0
-    for b in np.searchsorted(offsets, np.arange(lo + span, hi + 1, span)).tolist() + [m]:
-        if b > a:
-            yield a, b
-        a = b
+    for b in cuts + [m]:
+        for c in range(a, b, rows):
+            yield c, min(b, c + rows)
+        a = max(a, b)
 
 
 class Release:
@@ -147,20 +150,18 @@ def gather_field(u8: np.ndarray, offsets: np.ndarray, md, name: str, release=Non
     Each record's packet header gives its payload's start (MAVLink 1 or 2)
     and length; the field's bytes past that length read as zero.
     """
-    from .mavlink_decode import field_bytes, field_column
+    from .mavlink_decode import empty_field, field_bytes, field_values
 
-    m = len(offsets)
-    dt, off = md.dtype.fields[name][:2]
-    w = dt.itemsize
-    raw = np.empty((m, w), dtype=np.uint8)
+    col, raw = empty_field(md, name, len(offsets))
+    off = md.dtype.fields[name][1]
     for a, b in spans(offsets):
         r = offsets[a:b].astype(np.int64)
         hdr = _rows(u8, r + 8, 2)
         start = r + np.where(hdr[:, 0] == 0xFD, 18, 14)
-        raw[a:b] = field_bytes(u8, start, hdr[:, 1], off, w)
+        raw[a:b] = field_bytes(u8, start, hdr[:, 1], off, raw.shape[1])
         if release is not None:
             release(int(r[0]), int(r[-1]) + 8 + 18 + 255)
-    return field_column(raw, md, name)
+    return field_values(col, md, name)
 
 
 def gather_timestamps(u8: np.ndarray, offsets: np.ndarray, release=None) -> np.ndarray:
