@@ -12,7 +12,12 @@ that wall time keeps increasing, in a temporary directory), it measures
   file's bytes - framing, CRC with CRC_EXTRA and every field of every valid
   packet of every system decoded into columns: the same work as the loop;
 * logcheck ``read_raw``: the whole reader (vehicle filter, time base, tables);
-* logcheck ``Flight``: ``read_raw`` + the tidy ``Flight``;
+  the tables' columns are decoded from the file when first used, so this is
+  less work than the loop;
+* logcheck ``columns``: ``read_raw`` and then every column of every table
+  (all the fields of every vehicle message decoded, as pymavlink does);
+* logcheck ``Flight``: ``read_raw`` + the tidy ``Flight`` (which decodes the
+  columns it uses);
 
 and prints seconds, the ratios against pymavlink, and whether the message
 counts per type agree with pymavlink's.  Imports are done before timing, for
@@ -20,6 +25,16 @@ both.  Then the peak resident memory of reading each file into a ``Flight``
 is measured in a fresh child process (``VmHWM``), next to the child's
 resident size after its imports, and both are given as multiples of the file
 size.
+
+Measured 2026-12-17 (2 shared cores; the ratios are what is comparable between
+runs): on the 102.5 MB built tlog pymavlink takes 95-160 s; logcheck is 74x
+faster to decode everything, 68x to ``read_raw``, 53x to a ``Flight``, and
+10x to ``read_raw`` plus every column (each column is a pass over the mapped
+file; at read time every column was decoded in one pass: 29x, 29x, 39x in
+an earlier run of the same day).  The peak of reading it into a ``Flight``
+is 194-200 MB over runs, 1.89-1.95x the file, of which 111 MB are the
+child's imports (0.81-0.87x above them; 269 MB, 2.63x, when every column
+was decoded at read time).
 
 Usage::
 
@@ -126,8 +141,14 @@ def time_logcheck(path: Path, repeat: int):
         counts["BAD_DATA"] = n_bad
     fr = msgs = None
     t_raw, raw = _best(lambda: read_raw(path), repeat)
+    t_all, _n = _best(lambda: _every_column(read_raw(path)), max(1, repeat - 1))
     t_fl, _f = _best(lambda: flight_from_raw(read_raw(path)), max(1, repeat - 1))
-    return t_dec, t_raw, t_fl, counts, raw.n_messages
+    return t_dec, t_raw, t_all, t_fl, counts, raw.n_messages
+
+
+def _every_column(raw) -> int:
+    """Decode every column of every table of ``raw``; the number of values."""
+    return sum(len(tab[c]) for tab in raw.tables.values() for c in tab)
 
 
 # VmHWM (the high-water mark of this process's own memory, reset by exec) rather than ru_maxrss, which
@@ -189,11 +210,12 @@ def main(argv=None) -> int:
         size = build_big(files, big, args.size_mb)
         print(f"built {big.name}: {size / 1e6:.1f} MB from {', '.join(f.name for f in files)}")
         print(f"{'file':40s} {'MB':>6s} {'msgs':>8s} {'pymavlink s':>11s} {'decode s':>9s} {'ratio':>6s} "
-              f"{'read_raw s':>10s} {'ratio':>6s} {'Flight s':>9s} {'ratio':>6s} counts")
+              f"{'read_raw s':>10s} {'ratio':>6s} {'columns s':>9s} {'ratio':>6s} {'Flight s':>9s} {'ratio':>6s} "
+              "counts")
         for path in ([] if args.rss_only else files + [big]):
             mb = path.stat().st_size / 1e6
             reps = args.repeat * (10 if mb < 0.5 else 1)  # small files: more runs, the minimum is steadier
-            t_dec, t_raw, t_fl, counts, n_raw = time_logcheck(path, reps)
+            t_dec, t_raw, t_all, t_fl, counts, n_raw = time_logcheck(path, reps)
             limit = args.pymavlink_seconds if path == big else None
             t_pm, pm_counts, consumed = time_pymavlink(path, limit)
             frac = consumed / path.stat().st_size  # 1.0 unless capped
@@ -202,10 +224,11 @@ def main(argv=None) -> int:
             if limit is None and pm_counts != counts:
                 ok_counts = False
             r = (path.name, mb, sum(counts.values()), t_pm_full, t_dec, t_pm_full / t_dec, t_raw, t_pm_full / t_raw,
-                 t_fl, t_pm_full / t_fl, same, " (pymavlink capped: time scaled from the bytes it read)" if limit else "")
+                 t_fl, t_pm_full / t_fl, same, " (pymavlink capped: time scaled from the bytes it read)" if limit else "",
+                 t_all, t_pm_full / t_all)
             rows.append(r)
             print(f"{r[0][:40]:40s} {mb:6.1f} {r[2]:8d} {r[3]:11.2f} {t_dec:9.3f} {r[5]:5.1f}x {t_raw:10.3f} "
-                  f"{r[7]:5.1f}x {t_fl:9.3f} {r[9]:5.1f}x {same}{r[11]}", flush=True)
+                  f"{r[7]:5.1f}x {t_all:9.3f} {r[13]:5.1f}x {t_fl:9.3f} {r[9]:5.1f}x {same}{r[11]}", flush=True)
             gc.collect()
         if not args.no_rss:
             print("\npeak RSS of reading into a Flight (child process VmHWM; 'after imports' = its peak before reading)")
@@ -219,7 +242,10 @@ def main(argv=None) -> int:
         return 0
     worst = min(r[5] for r in rows)
     worst_raw = min(r[7] for r in rows)
-    print(f"\nminimum ratio: decode {worst:.1f}x, read_raw {worst_raw:.1f}x (target >= 30x); "
+    worst_all = min(r[13] for r in rows)
+    worst_fl = min(r[9] for r in rows)
+    print(f"\nminimum ratio: decode {worst:.1f}x, read_raw {worst_raw:.1f}x, columns {worst_all:.1f}x, "
+          f"Flight {worst_fl:.1f}x (target >= 30x); "
           f"message counts {'agree with pymavlink' if ok_counts else 'DIFFER from pymavlink'}")
     return 0 if ok_counts else 2
 

@@ -17,17 +17,23 @@ a packet of an id the dialect does not define is counted as ``UNKNOWN_<id>``
 (pymavlink's name) and not decoded.
 
 The file is read window by window (:func:`read_tlog_file` memory-maps it and
-hands each window's pages back once decoded), so a read holds the decoded
-tables, not the file, and no array of one entry per record is held twice:
-window pieces are copied into one array and released one by one, the wall
-clock and the time base are cleaned, filled and made monotonic in place.
-On the 102.5 MB tlog of benchmarks/bench_tlog.py, reading into a ``Flight``
-peaks at about 2.65 times the file (272 MB resident), of which 113 MB is the
-interpreter with numpy, pandas and pymavlink imported; the vehicle's tables
-alone are 0.97 times the file (the float64 ``time_s`` and ``wall_unix_s`` of
-every message are 0.4 of it) and the tidy step adds about 0.4.  The worst
+hands each window's pages back once framed), and the read decodes only what
+it needs: ``time_boot_ms`` and the HEARTBEATs' ``type`` and ``autopilot``.  Of
+every vehicle message it keeps where its record starts;
+``raw.tables`` is a :class:`~logcheck.logs.tlog_tables.TlogTables`, whose
+columns are decoded from the file when first read (the same values, see that
+module), so a read holds the time base and what is used, not the file nor
+every column.  No array of one entry per record is held twice: window pieces
+are copied into one array and released one by one (the heap trimmed as they
+go), the wall clock and the time base are cleaned, filled and made monotonic
+in place.  On the 102.5 MB tlog of benchmarks/bench_tlog.py, reading into a
+``Flight`` peaks at 194-200 MB resident, 1.89-1.95 times the file, of which 111 MB is
+the interpreter with numpy, pandas and pymavlink imported (2.63 times when
+every column was decoded by the read; the vehicle's columns with their
+float64 ``time_s`` and ``wall_unix_s`` are 0.97 times the file).  The worst
 case is a crafted stream of valid MAVLink 2 packets whose payloads are all
-zeros (one byte on the wire, 255 decoded): about 25 times the file.
+zeros (one byte on the wire, 255 decoded): the read needs 3 times the file,
+decoding every column 19 times.
 
 Timestamps: a record whose packet is valid but whose 8-byte timestamp is
 implausible (outside 1990-2100), or far from the running median of its
@@ -49,9 +55,10 @@ at the largest time seen before it, so time stays monotonic; a warning gives
 the number of reboots and ``meta['time_jumps']`` the shifts.  Every table also
 has ``wall_unix_s``, the tlog receive time.
 
-Size: about 470 lines of code (150 of docstrings): one reader, whose window-by-window scan, vehicle
-choice and time base share the per-record arrays and the memory rules above; the framing and the
-decoding are modules of their own (:mod:`~logcheck.logs.mavlink_frame`, :mod:`~logcheck.logs.mavlink_decode`).
+Size: about 610 lines (170 of docstrings): one reader, whose window-by-window scan, vehicle
+choice and time base share the per-record arrays and the memory rules above; the framing, the
+decoding and the tables decoded on use are modules of their own (:mod:`~logcheck.logs.mavlink_frame`,
+:mod:`~logcheck.logs.mavlink_decode`, :mod:`~logcheck.logs.tlog_tables`).
 """
 
 from __future__ import annotations
@@ -115,17 +122,20 @@ def looks_like_tlog(data: bytes) -> bool:
 
 
 def read_tlog(path: Path, data) -> RawLog:
-    """Decode a tlog held in ``data`` (bytes-like; see the module docstring)."""
+    """Read a tlog held in ``data`` (bytes-like, kept: the tables decode their columns from it; see the
+    module docstring)."""
     return _read(Path(path), np.frombuffer(data, dtype=np.uint8), None)
 
 
 def read_tlog_file(path: Path) -> RawLog:
-    """Decode the tlog at ``path`` without holding the whole file in memory.
+    """Read the tlog at ``path`` without holding the whole file in memory.
 
     The file is memory-mapped and read window by window; the pages of each
-    window are handed back to the system once its packets are decoded, so the
-    resident memory of a read is the decoded tables plus one window, not the
-    file plus the tables.
+    window are handed back to the system once its packets are framed.  The
+    map stays open: the tables decode their columns from it when first read
+    (and hand those pages back too), so the resident memory of a read is the
+    time base, what has been used and one window, not the file nor every
+    column.
     """
     import mmap
 

@@ -40,6 +40,8 @@ ROWS = 1 << 15
 TRIM_BYTES = 8 * 1024**2
 #: A join of window pieces trims the heap each time it has copied this many bytes of them.
 JOIN_TRIM_BYTES = 4 * 1024**2
+#: Column gathers trim the heap once their temporaries add up to this many bytes.
+GATHER_TRIM_BYTES = 1024**2
 
 
 def _libc():
@@ -213,7 +215,7 @@ class TlogTable(Mapping):
             if col not in self._known:
                 raise KeyError(col)
             got = self._got[col] = self._owner.column(self._name, col, self)
-            self._owner.trim()
+            self._owner.trim(len(got))
         return got
 
     def __iter__(self):
@@ -242,15 +244,20 @@ class TlogTables(Mapping):
         self._release = Release(mm)
         self._types: dict[str, _Type] = {}
         self._tables: dict[str, TlogTable] = {}
+        self._since_trim = 0
 
     def add(self, name: str, md, offsets: np.ndarray, time=None, ms=None, shifts=(), wall_rows=None,
             wall_values=None) -> None:
         """Register a type: its records' ``offsets`` and how its ``time_s`` is made (see :class:`_Type`)."""
         self._types[name] = _Type(md, offsets, time, ms, list(shifts), wall_rows, wall_values)
 
-    def trim(self) -> None:
-        """Hand the heap freed by a gather back to the system, for a large log (see :func:`trim_heap`)."""
-        trim_heap(len(self._u8))
+    def trim(self, rows: int) -> None:
+        """Count a gather of ``rows`` records; once their temporaries (about 50 bytes a record) add up to
+        :data:`GATHER_TRIM_BYTES`, hand the freed heap back to the system, for a large log (:func:`trim_heap`)."""
+        self._since_trim += 50 * rows
+        if self._since_trim >= GATHER_TRIM_BYTES:
+            trim_heap(len(self._u8))
+            self._since_trim = 0
 
     def type_of(self, name: str) -> _Type:
         return self._types[name]
