@@ -30,8 +30,8 @@ Measured 2026-12-17 (2 shared cores; the ratios are what is comparable between
 runs): on the 102.5 MB built tlog pymavlink takes 95-160 s; logcheck is 74x
 faster to decode everything, 68x to ``read_raw``, 53x to a ``Flight``, and
 10x to ``read_raw`` plus every column (each column is a pass over the mapped
-file; at read time every column was decoded in one pass: 29x, 29x, 39x in
-an earlier run of the same day).  The peak of reading it into a ``Flight``
+file; when the read decoded every column in one pass: 81x, 66x, 57x in a
+run of the same day; pymavlink's time varies with the machine's load).  The peak of reading it into a ``Flight``
 is 194-200 MB over runs, 1.89-1.95x the file, of which 111 MB are the
 child's imports (0.81-0.87x above them; 269 MB, 2.63x, when every column
 was decoded at read time).
