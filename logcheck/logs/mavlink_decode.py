@@ -182,6 +182,57 @@ def decode_rows(rows: np.ndarray, md: MsgDef, fields: list[str] | None = None) -
     return out
 
 
+def field_bytes(u8: np.ndarray, start: np.ndarray, plen: np.ndarray, off, width: int) -> np.ndarray:
+    """``(m, width)`` uint8: the bytes ``off .. off + width`` of each payload, zero past its ``plen`` bytes.
+
+    The bytes of one field of every payload, with pymavlink's zero padding of
+    a short payload; :func:`field_column` turns them into the column.  ``off``
+    is the field's offset in the payload: one for all, or one per payload.
+    """
+    from .mavlink_frame import rows_at
+
+    rows = rows_at(u8, np.asarray(start, dtype=np.int64) + off, width)
+    if width and len(rows):
+        keep = np.asarray(plen, dtype=np.int64) - off  # bytes of the field that were sent
+        cut = np.flatnonzero(keep < width)
+        if len(cut):  # one pass per distinct length (at most 256), no temporary of the rows' size
+            kc = np.maximum(keep[cut], 0)
+            for k in np.unique(kc).tolist():
+                rows[cut[kc == k], k:] = 0
+    return rows
+
+
+def empty_field(md: MsgDef, name: str, m: int) -> tuple[np.ndarray, np.ndarray]:
+    """An unfilled column of ``m`` values of field ``name`` in its wire type, and its ``(m, width)`` bytes.
+
+    Fill the bytes (e.g. with :func:`field_bytes`), then :func:`field_values`
+    gives the column.  An array field is an ``(m, n)`` array, ``char[n]`` ``S<n>``.
+    """
+    dt = md.dtype.fields[name][0]
+    col = np.empty((m,) + dt.shape, dtype=dt.base)
+    raw = col.reshape(m, -1).view(np.uint8) if m and dt.itemsize else np.zeros((m, dt.itemsize), np.uint8)
+    return col, raw
+
+
+def field_values(col: np.ndarray, md: MsgDef, name: str) -> np.ndarray:
+    """The filled column of :func:`empty_field` as :func:`decode_rows` gives it (``char[n]``: str objects)."""
+    kind = next(k for f, k, _n in md.fields if f == name)
+    if kind != "str":
+        return col
+    # text: decoded once per distinct value, and the rows of one text share its str object (a tlog repeats
+    # the same few parameter names and messages many times)
+    uniq, inv = np.unique(col, return_inverse=True)
+    return _decode_strings(uniq)[inv.reshape(-1)]
+
+
+def field_column(raw: np.ndarray, md: MsgDef, name: str) -> np.ndarray:
+    """The column of field ``name`` from its ``(m, width)`` bytes (:func:`field_bytes`), as :func:`decode_rows`
+    gives it: the wire type (an ``(m, n)`` array for an array field), or str objects for ``char[n]``."""
+    col, view = empty_field(md, name, len(raw))
+    view[:] = raw
+    return field_values(col, md, name)
+
+
 def decode(u8: np.ndarray, start: np.ndarray, plen: np.ndarray, md: MsgDef,
            fields: list[str] | None = None, chunk: int = 1 << 13) -> dict[str, np.ndarray]:
     """Decode the payloads at ``start`` (lengths ``plen``) of message ``md`` into columns.
