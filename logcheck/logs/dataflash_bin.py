@@ -59,6 +59,7 @@ import numpy as np
 
 from . import RawLog
 from .formats import FORMAT_CHARS, payload_size, old_unit
+from .lazy import LazyTables
 from .timebase import drop_time_outliers, drop_type_spikes, fill_forward, make_monotonic, time_field
 
 HEAD = 0x95A3  # bytes A3 95 read as little-endian uint16
@@ -1212,7 +1213,7 @@ class _LazyTable(Mapping):
         return col in self._known
 
 
-class _LazyTables(Mapping):
+class _LazyTables(LazyTables):
     """``RawLog.tables`` of a DataFlash log: tables (and their columns) are decoded when first used.
 
     The time base of every message is built at read time, but only a type
@@ -1228,10 +1229,11 @@ class _LazyTables(Mapping):
     def __init__(self, buf: np.ndarray, release: _Release):
         self._buf = buf
         self._release = release
+        super().__init__()
         self._parts: dict[str, list[tuple[_Fmt, list[str], np.ndarray]]] = {}
+        self._kinds = self._parts
         self._time: dict[str, np.ndarray | tuple[str, float]] = {}
         self._order: dict[str, np.ndarray] = {}
-        self._tables: dict[str, _LazyTable] = {}
 
     def add(self, name: str, f: _Fmt, cols: list[str], pos: np.ndarray) -> None:
         self._parts.setdefault(name, []).append((f, cols, pos))
@@ -1281,22 +1283,8 @@ class _LazyTables(Mapping):
             order = self._order[name] = np.argsort(np.concatenate([p for _f, _c, p in parts]), kind="stable")
         return np.concatenate(vals)[order]
 
-    def __getitem__(self, name: str) -> _LazyTable:
-        got = self._tables.get(name)
-        if got is None:
-            if name not in self._parts:
-                raise KeyError(name)
-            got = self._tables[name] = _LazyTable(self, name)
-        return got
-
-    def __iter__(self):
-        return iter(self._parts)
-
-    def __len__(self) -> int:
-        return len(self._parts)
-
-    def __contains__(self, name) -> bool:
-        return name in self._parts
+    def _make_table(self, name: str) -> _LazyTable:
+        return _LazyTable(self, name)
 
 
 def read_dataflash_bin(path: Path, data: bytes) -> RawLog:

@@ -32,6 +32,8 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from .lazy import LazyTables
+
 #: Bytes of the file a gather covers before the pages it touched are handed back.
 SPAN = 1 << 23
 #: Most records a gather takes in one step (bounds its temporaries whatever the records' size on the wire).
@@ -228,7 +230,7 @@ class TlogTable(Mapping):
         return col in self._known
 
 
-class TlogTables(Mapping):
+class TlogTables(LazyTables):
     """``RawLog.tables`` of a tlog: the vehicle's message types in id order, columns decoded on first use.
 
     Parameters
@@ -240,10 +242,11 @@ class TlogTables(Mapping):
     """
 
     def __init__(self, u8: np.ndarray, mm=None):
+        super().__init__()
         self._u8 = u8
         self._release = Release(mm)
         self._types: dict[str, _Type] = {}
-        self._tables: dict[str, TlogTable] = {}
+        self._kinds = self._types
         self._since_trim = 0
 
     def add(self, name: str, md, offsets: np.ndarray, time=None, ms=None, shifts=(), wall_rows=None,
@@ -283,19 +286,5 @@ class TlogTables(Mapping):
             return wall
         return gather_field(self._u8, ty.offsets, ty.md, col, self._release)
 
-    def __getitem__(self, name: str) -> TlogTable:
-        got = self._tables.get(name)
-        if got is None:
-            if name not in self._types:
-                raise KeyError(name)
-            got = self._tables[name] = TlogTable(self, name)
-        return got
-
-    def __iter__(self):
-        return iter(self._types)
-
-    def __len__(self) -> int:
-        return len(self._types)
-
-    def __contains__(self, name) -> bool:
-        return name in self._types
+    def _make_table(self, name: str) -> TlogTable:
+        return TlogTable(self, name)
