@@ -52,14 +52,13 @@ natural first piece to move out if it grows.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
 
 from . import RawLog
 from .formats import FORMAT_CHARS, payload_size, old_unit
-from .lazy import LazyTables
+from .lazy import LazyMapping
 from .timebase import drop_time_outliers, drop_type_spikes, fill_forward, make_monotonic, time_field
 
 HEAD = 0x95A3  # bytes A3 95 read as little-endian uint16
@@ -1179,7 +1178,7 @@ def _decode_column(buf: np.ndarray, pos: np.ndarray, f: _Fmt, cols: list[str], c
     raise KeyError(col)
 
 
-class _LazyTable(Mapping):
+class _LazyTable(LazyMapping):
     """One message type's table: each column is gathered and decoded from the log when first asked for.
 
     ``tidy`` uses three to six of a type's ten to twenty columns (the gyros of
@@ -1190,30 +1189,14 @@ class _LazyTable(Mapping):
 
     def __init__(self, owner: _LazyTables, name: str):
         self._owner, self._name = owner, name
-        self._cols = owner.columns(name) + ["time_s"]
-        self._known = set(self._cols)
-        self._got: dict[str, np.ndarray] = {}
+        cols = owner.columns(name) + ["time_s"]
+        super().__init__(cols, set(cols))
 
-    def __getitem__(self, col: str) -> np.ndarray:
-        got = self._got.get(col)
-        if got is None:
-            if col not in self._known:
-                raise KeyError(col)
-            got = self._owner.column(self._name, col, self._got)
-            self._got[col] = got
-        return got
-
-    def __iter__(self):
-        return iter(self._cols)
-
-    def __len__(self) -> int:
-        return len(self._cols)
-
-    def __contains__(self, col) -> bool:
-        return col in self._known
+    def _load(self, col: str) -> np.ndarray:
+        return self._owner.column(self._name, col, self._got)
 
 
-class _LazyTables(LazyTables):
+class _LazyTables(LazyMapping):
     """``RawLog.tables`` of a DataFlash log: tables (and their columns) are decoded when first used.
 
     The time base of every message is built at read time, but only a type
@@ -1229,9 +1212,8 @@ class _LazyTables(LazyTables):
     def __init__(self, buf: np.ndarray, release: _Release):
         self._buf = buf
         self._release = release
-        super().__init__()
         self._parts: dict[str, list[tuple[_Fmt, list[str], np.ndarray]]] = {}
-        self._kinds = self._parts
+        super().__init__(self._parts)
         self._time: dict[str, np.ndarray | tuple[str, float]] = {}
         self._order: dict[str, np.ndarray] = {}
 
@@ -1283,7 +1265,7 @@ class _LazyTables(LazyTables):
             order = self._order[name] = np.argsort(np.concatenate([p for _f, _c, p in parts]), kind="stable")
         return np.concatenate(vals)[order]
 
-    def _make_table(self, name: str) -> _LazyTable:
+    def _load(self, name: str) -> _LazyTable:
         return _LazyTable(self, name)
 
 

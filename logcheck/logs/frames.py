@@ -11,11 +11,11 @@ first time it is asked for.  pandas is imported on first use only.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any
 
 import numpy as np
 
 from . import RawLog
+from .lazy import LazyMapping
 
 
 def _pd():
@@ -63,26 +63,15 @@ def _message_frame(table: dict[str, np.ndarray]):
     return pd.DataFrame(cols, index=pd.Index(np.asarray(table["time_s"], np.float64), name="time_s"))
 
 
-class _MessageFrames(Mapping):
+class _MessageFrames(LazyMapping):
     """``Flight.messages``: the raw table of each message type as a DataFrame, built on first access."""
 
     def __init__(self, tables):
         self._tables = tables
-        self._cache: dict[str, Any] = {}
+        super().__init__(tables)
 
-    def __getitem__(self, name: str):
-        if name not in self._cache:
-            self._cache[name] = _message_frame(self._tables[name])
-        return self._cache[name]
-
-    def __iter__(self):
-        return iter(self._tables)
-
-    def __len__(self) -> int:
-        return len(self._tables)
-
-    def __contains__(self, name) -> bool:
-        return name in self._tables
+    def _load(self, name: str):
+        return _message_frame(self._tables[name])
 
 
 def _messages_frames(raw: RawLog) -> Mapping:

@@ -28,11 +28,10 @@ whole file resident.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 
 import numpy as np
 
-from .lazy import LazyTables
+from .lazy import LazyMapping
 
 #: Bytes of the file a gather covers before the pages it touched are handed back.
 SPAN = 1 << 23
@@ -201,36 +200,22 @@ class _Type:
         self.wall_values = wall_values
 
 
-class TlogTable(Mapping):
+class TlogTable(LazyMapping):
     """One message type's table: the fields in pymavlink's order, then ``time_s`` and ``wall_unix_s``."""
 
     def __init__(self, owner: TlogTables, name: str):
         self._owner, self._name = owner, name
         md = owner.type_of(name).md
-        self._cols = [f for f, _k, _n in md.fields] + ["time_s", "wall_unix_s"]
-        self._known = set(self._cols)
-        self._got: dict[str, np.ndarray] = {}
+        cols = [f for f, _k, _n in md.fields] + ["time_s", "wall_unix_s"]
+        super().__init__(cols, set(cols))
 
-    def __getitem__(self, col: str) -> np.ndarray:
-        got = self._got.get(col)
-        if got is None:
-            if col not in self._known:
-                raise KeyError(col)
-            got = self._got[col] = self._owner.column(self._name, col, self)
-            self._owner.trim(len(got))
+    def _load(self, col: str) -> np.ndarray:
+        got = self._owner.column(self._name, col, self)
+        self._owner.trim(len(got))
         return got
 
-    def __iter__(self):
-        return iter(self._cols)
 
-    def __len__(self) -> int:
-        return len(self._cols)
-
-    def __contains__(self, col) -> bool:
-        return col in self._known
-
-
-class TlogTables(LazyTables):
+class TlogTables(LazyMapping):
     """``RawLog.tables`` of a tlog: the vehicle's message types in id order, columns decoded on first use.
 
     Parameters
@@ -242,11 +227,10 @@ class TlogTables(LazyTables):
     """
 
     def __init__(self, u8: np.ndarray, mm=None):
-        super().__init__()
         self._u8 = u8
         self._release = Release(mm)
         self._types: dict[str, _Type] = {}
-        self._kinds = self._types
+        super().__init__(self._types)
         self._since_trim = 0
 
     def add(self, name: str, md, offsets: np.ndarray, time=None, ms=None, shifts=(), wall_rows=None,
@@ -286,5 +270,5 @@ class TlogTables(LazyTables):
             return wall
         return gather_field(self._u8, ty.offsets, ty.md, col, self._release)
 
-    def _make_table(self, name: str) -> TlogTable:
+    def _load(self, name: str) -> TlogTable:
         return TlogTable(self, name)
