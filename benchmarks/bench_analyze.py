@@ -33,6 +33,10 @@ numbers kept in PDF table cells and no ``scipy.ndimage`` in the workers, ``--rep
 fastest-run ratio 1.46.  Single runs scatter by 10-15 % here (1.48-1.88 for the same code).
 With 2x figures and the pooled nulls drawn in turns, ``--repeat 5``: 27.6-31.0 s against
 19.0-19.9 s, median pair ratio 1.47, fastest-run ratio 1.45 (the issue's target is 1.5).
+
+2026-12-18, after the blocked neighbour search and the faster PDF (quiet machine, load 1.7):
+16.3 s with ``--jobs 2`` (estimate 13.0 s, report 2.9 s) against 22.5 s serially, ratio 0.72.
+The issue-14 target is 10 s; the hover's 50 Hz attitude estimates (3-4 s each) are what is left.
 """
 
 from __future__ import annotations

@@ -17,7 +17,14 @@ surrogates and without per-estimate bootstrap (faster, for a quick look).
 Usage::
 
     .venv/bin/python benchmarks/bench_compare.py [--logs 'sample_logs/*.bin'] [--n-logs 6] [--light] [--model]
-                                                 [--repeat 2]
+                                                 [--repeat 2] [--dask]
+
+Measured 2026-12-18 (default options, the four .bin samples of 0.92 and 1.84 g/cm3, load 1.7):
+cold ``--jobs 1`` 67.4 s, ``--jobs 2`` 43.5 s (1.55x), all cached 0.24 s; Dask LocalCluster
+1 worker 89.5 s, 2 workers 60.6 s (1.48x); all comparisons identical.
+
+``--dask`` adds two cold runs on a ``distributed.LocalCluster`` (1 and 2 single-threaded worker
+processes) and prints the speed-up of 2 workers over 1, the issue's Dask figure.
 """
 
 from __future__ import annotations
@@ -40,6 +47,8 @@ def main(argv=None) -> int:
     ap.add_argument("--n-logs", type=int, default=6, help="logs to use (spread over the densities found)")
     ap.add_argument("--light", action="store_true", help="no surrogates / per-estimate bootstrap in the analysis")
     ap.add_argument("--model", action="store_true", help="include the model prediction")
+    ap.add_argument("--dask", action="store_true",
+                    help="also cold runs on a Dask LocalCluster of 1 and of 2 worker processes (needs .[dask])")
     ap.add_argument("--repeat", type=int, default=1,
                     help="alternate the cold --jobs 1 / --jobs 2 runs this many times and keep the best of each "
                          "(on a shared machine other load distorts single runs)")
@@ -88,11 +97,19 @@ def main(argv=None) -> int:
     print(f"logs: {n_total} ({', '.join(f'{k}: {len(v)}' for k, v in chosen.items())}); cores: {os.cpu_count()}; "
           f"analysis options: {'light' if args.light else 'default'}; model: {args.model}")
 
-    def run(jobs, cache, grp=None):
+    def run(jobs, cache, grp=None, scheduler=None):
         t0 = time.perf_counter()
         res = compare_groups(grp or groups(), labels[0], opts, jobs=jobs, cache=cache, model=args.model,
-                             n_boot=500, n_perm=500)
+                             n_boot=500, n_perm=500, scheduler=scheduler)
         return time.perf_counter() - t0, res.to_dict()
+
+    def dask_run(n_workers):
+        """A cold run on a fresh LocalCluster of ``n_workers`` single-threaded worker processes."""
+        from distributed import Client, LocalCluster
+
+        with LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True, dashboard_address=None) as lc, \
+                Client(lc) as client:
+            return run(1, None, scheduler=client)
 
     with tempfile.TemporaryDirectory(prefix="bench-compare-") as tmp:
         t1 = t2 = float("inf")
@@ -114,16 +131,29 @@ def main(argv=None) -> int:
         t4, d4 = run(2, ResultCache(Path(tmp) / "c2"))
         print(f"4. one log added to a warm cache : {t4:8.2f} s  ({d4['run']['analysed']} analysed, "
               f"{d4['run']['cached']} cached)")
+    dask_same = True
+    if args.dask:
+        t5, d5 = dask_run(1)
+        t6, d6 = dask_run(2)
+        print(f"5. cold, Dask LocalCluster, 1 worker  : {t5:8.2f} s")
+        print(f"6. cold, Dask LocalCluster, 2 workers : {t6:8.2f} s")
+        for d in (d5, d6):
+            d.pop("run")
     for d in (d1, d2, d3):
         d.pop("run")
     same = d1 == d2 == d3
+    if args.dask:
+        dask_same = d5 == d1 and d6 == d1
     print(f"\nspeed-up of --jobs 2 over --jobs 1 : {t1 / t2:5.2f}x   (baseline: run 1)")
     print(f"speed-up of the cache on a re-run  : {t2 / t3:5.1f}x   (baseline: run 2, cold with --jobs 2)")
     print(f"adding one log costs               : {t4 / t2:5.2f} of a cold run")
     print(f"comparisons of runs 1-3 identical  : {same}")
+    if args.dask:
+        print(f"Dask: 2 workers over 1 worker       : {t5 / t6:5.2f}x   (baseline: run 5); over --jobs 1: {t1 / t6:5.2f}x")
+        print(f"Dask comparisons identical to run 1 : {dask_same}")
     print(f"load average at the end            : {', '.join(f'{x:.1f}' for x in os.getloadavg())} "
           f"(the --jobs ratio needs idle cores)")
-    return 0 if same else 1
+    return 0 if same and dask_same else 1
 
 
 if __name__ == "__main__":
