@@ -14,6 +14,17 @@ from logcheck.report import FigureBlock, PageBreak, Report  # noqa: E402
 from logcheck.report import pdf_text  # noqa: E402
 from logcheck.report.pdf import render_pdf  # noqa: E402
 
+def _fast_path_internals() -> bool:
+    """Whether this matplotlib has the internals the fast text path writes through (3.10+)."""
+    from matplotlib import font_manager, ft2font
+
+    return hasattr(font_manager, "FontPath") and hasattr(ft2font, "LoadFlags") and hasattr(ft2font.FT2Font, "_layout")
+
+
+needs_fast_path = pytest.mark.skipif(
+    not _fast_path_internals(),
+    reason="this matplotlib lacks the internals of the fast text path: every string is drawn by matplotlib")
+
 SAMPLES = [
     "λ_max ± 0.05 ≤ 0.2 → stable — ok",
     "AVAT Wave: office affluent fluffy ffi ffl fifty",
@@ -50,6 +61,7 @@ def _count_draw_text(monkeypatch):
     return calls
 
 
+@needs_fast_path
 def test_simple_strings_are_set_without_matplotlib_layout_and_extract_unchanged(tmp_path, monkeypatch):
     calls = _count_draw_text(monkeypatch)
     fast = tmp_path / "fast.pdf"
@@ -67,6 +79,7 @@ def test_simple_strings_are_set_without_matplotlib_layout_and_extract_unchanged(
     assert _text(slow) == text
 
 
+@needs_fast_path
 def test_a_string_that_needs_shaping_goes_to_matplotlib(tmp_path, monkeypatch):
     calls = _count_draw_text(monkeypatch)
     mixed = ["plain first line", "e\u0301t\u0301e\u0301 combining accents", "plain last line"]
@@ -78,6 +91,7 @@ def test_a_string_that_needs_shaping_goes_to_matplotlib(tmp_path, monkeypatch):
     assert "plain first line" in text and "plain last line" in text
 
 
+@needs_fast_path
 def test_glyphs_and_kerning_agree_with_harfbuzz():
     from matplotlib.ft2font import LoadFlags
 
@@ -189,6 +203,7 @@ def _glyph_xs(path, needle_codes: int) -> list[list[float]]:
     return [ln for ln in lines if len(ln) >= needle_codes]
 
 
+@needs_fast_path
 def test_glyphs_land_where_harfbuzz_puts_them(tmp_path):
     from matplotlib.ft2font import LoadFlags
 
