@@ -59,6 +59,7 @@ import numpy as np
 from . import RawLog
 from .formats import FORMAT_CHARS, payload_size, old_unit
 from .lazy import LazyMapping
+from .mapped import PageRelease, spans
 from .timebase import drop_time_outliers, drop_type_spikes, fill_forward, make_monotonic, time_field
 
 HEAD = 0x95A3  # bytes A3 95 read as little-endian uint16
@@ -338,35 +339,12 @@ def _find_headers(buf: np.ndarray, release=None) -> np.ndarray:
     return np.concatenate(parts) if parts else np.zeros(0, dt)
 
 
-def _spans(idx: np.ndarray, span: int = _CHUNK):
-    """``(a, b)`` slices of the sorted offsets ``idx`` that each cover at most ``span`` bytes of the file.
-
-    The kernel maps a page cache page in with its neighbours (64 KiB at a time), so even a few thousand
-    offsets spread over a whole mapped file make all of it resident; a gather split this way and
-    released slice by slice keeps at most ``span`` bytes of the file resident.
-    """
-    if len(idx) == 0:
-        return
-    lo, hi = int(idx[0]), int(idx[-1])
-    if hi - lo < span:
-        yield 0, len(idx)
-        return
-    # nearly sorted offsets (ends of messages) are fine too: the cuts are kept non-decreasing, so every
-    # offset still falls in exactly one slice
-    cuts = np.maximum.accumulate(np.searchsorted(idx, np.arange(lo + span, hi + 1, span))).tolist()
-    a = 0
-    for b in cuts + [len(idx)]:
-        if b > a:
-            yield a, b
-        a = b
-
-
 def _take(buf: np.ndarray, idx: np.ndarray, release=None) -> np.ndarray:
-    """``buf[idx]`` for sorted offsets ``idx``, dropping the file pages passed over (see :func:`_spans`)."""
+    """``buf[idx]`` for sorted offsets ``idx``, dropping the file pages passed over (see :func:`~logcheck.logs.mapped.spans`)."""
     if release is None:
         return buf[idx]
     out = np.empty(len(idx), buf.dtype)
-    for a, b in _spans(idx):
+    for a, b in spans(idx):
         out[a:b] = buf[idx[a:b]]
         release(int(idx[a]), int(idx[b - 1]) + 1)
     return out
@@ -553,7 +531,7 @@ def _fmt_candidates(buf: np.ndarray, hdr: np.ndarray, htype: np.ndarray, release
     p80 = _find_byte_positions(buf, FMT_TYPE, 2, release)
     p80 = p80[(p80 + FMT_LEN <= n)]
     one = np.zeros(len(p80), bool)
-    for a, b in _spans(p80):  # slice by slice, dropping the pages passed over
+    for a, b in spans(p80):  # slice by slice, dropping the pages passed over
         q = p80[a:b]
         one[a:b] = (buf[q] == 0xA3) ^ (buf[q + 1] == 0x95)
         if release is not None:
@@ -813,7 +791,7 @@ def _walk(buf: np.ndarray, hdr: np.ndarray, htype: np.ndarray, lens: np.ndarray,
     header (the one that most often follows the previous type); (3) the
     message itself re-typed the same way.  Otherwise the walk resumes at the
     next header whose own successor is valid, which is the next intact message.
-    ``release`` (see :class:`_Release`) drops the file pages the successor
+    ``release`` (see :class:`~logcheck.logs.mapped.PageRelease`) drops the file pages the successor
     checks touched.
     """
     # positions and indices are int32 when the file allows (memory: a few bytes per message)
@@ -1118,34 +1096,6 @@ class _Chain:
         return apos, atyp, len(extra_p)
 
 
-class _Release:
-    """Drop the pages of a memory-mapped log from this process's resident set (no-op for bytes).
-
-    The file stays mapped; pages touched again are faulted back in from the page cache.  Calling it
-    after each pass over the file keeps the peak memory of a read near the size of what is decoded,
-    not the size of the file.
-    """
-
-    def __init__(self, data):
-        import mmap
-
-        self._mm = data if isinstance(data, mmap.mmap) else None
-        self._page = mmap.PAGESIZE
-        self._advice = getattr(mmap, "MADV_DONTNEED", None)
-
-    def __call__(self, start: int = 0, end: int | None = None) -> None:
-        if self._mm is None or self._advice is None:
-            return
-        size = len(self._mm)
-        end = size if end is None else min(end, size)
-        start = (start // self._page) * self._page
-        if end > start:
-            try:
-                self._mm.madvise(self._advice, start, end - start)
-            except (OSError, ValueError):
-                pass
-
-
 def _gather_rows(buf: np.ndarray, pos: np.ndarray, offset: int, width: int, release=None) -> np.ndarray:
     """``(len(pos), width)`` uint8 rows ``buf[p + offset : p + offset + width]`` (a copy).
 
@@ -1158,7 +1108,7 @@ def _gather_rows(buf: np.ndarray, pos: np.ndarray, offset: int, width: int, rele
     if release is None:
         return win[pos]
     out = np.empty((len(pos), width), np.uint8)
-    for a, b in _spans(pos):
+    for a, b in spans(pos):
         out[a:b] = win[pos[a:b]]
         release(int(pos[a]) + offset, int(pos[b - 1]) + offset + width)
     return out
@@ -1209,7 +1159,7 @@ class _LazyTables(LazyMapping):
     memory of a read close to what is used rather than to the size of the file.
     """
 
-    def __init__(self, buf: np.ndarray, release: _Release):
+    def __init__(self, buf: np.ndarray, release: PageRelease):
         self._buf = buf
         self._release = release
         self._parts: dict[str, list[tuple[_Fmt, list[str], np.ndarray]]] = {}
@@ -1272,7 +1222,7 @@ class _LazyTables(LazyMapping):
 def read_dataflash_bin(path: Path, data: bytes) -> RawLog:
     """Decode a DataFlash binary log held in ``data`` (see the module docstring)."""
     raw = RawLog(path=Path(path), format="dataflash-bin")
-    release = _Release(data)
+    release = PageRelease(data)
     buf = np.frombuffer(data, dtype=np.uint8)
     hdr, htype = _headers(buf, release)
     fmts, lens, apos, atyp, n_bad_fmt = _messages(raw, buf, data, hdr, htype, release)

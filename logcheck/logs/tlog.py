@@ -339,20 +339,21 @@ def _scan(u8: np.ndarray, mm, stats) -> _Scan:
     """Stream the windows of :func:`iter_frames` over ``u8``, handing each window's pages back once read."""
     import mmap as _mmap
 
+    from .mapped import PageRelease
     from .mavlink_decode import crc_extra_of
     from .mavlink_frame import iter_frames
 
     scan = _Scan(len(u8))
+    release = PageRelease(mm)  # hands each window's pages back to the system once it is read
     released = 0
     page = _mmap.PAGESIZE
     for got in iter_frames(u8, crc_extra_of, stats):
         scan.add_window(u8, got)
         del got
-        if mm is not None and hasattr(mm, "madvise"):  # hand the window's pages back to the system
-            upto = (max(0, stats.safe_below - 2 * page) // page) * page
-            if upto > released:
-                mm.madvise(_mmap.MADV_DONTNEED, released, upto - released)
-                released = upto
+        upto = (max(0, stats.safe_below - 2 * page) // page) * page
+        if upto > released:
+            release(released, upto)
+            released = upto
     scan.sid = scan.concatenated("sid", np.uint16, len(u8))
     scan.state = scan.concatenated("state", np.uint8, len(u8))
     scan.wall = scan.concatenated("wall", np.float64, len(u8))

@@ -32,6 +32,8 @@ from __future__ import annotations
 import numpy as np
 
 from .lazy import LazyMapping
+from .mapped import PageRelease as Release
+from .mapped import spans
 
 #: Bytes of the file a gather covers before the pages it touched are handed back.
 SPAN = 1 << 23
@@ -105,48 +107,6 @@ def join(parts: list, dtype=None, trim_every: int | None = None) -> np.ndarray:
     return out
 
 
-def spans(offsets: np.ndarray, span: int | None = None, rows: int | None = None):
-    """``(a, b)`` slices of the sorted ``offsets``, in order, each of at most ``rows`` entries covering less
-    than ``span`` bytes of the file (default :data:`SPAN`, :data:`ROWS`)."""
-    span = SPAN if span is None else span
-    rows = ROWS if rows is None else rows
-    m = len(offsets)
-    if m == 0:
-        return
-    lo, hi = int(offsets[0]), int(offsets[-1])
-    cuts = [] if hi - lo < span else np.searchsorted(offsets, np.arange(lo + span, hi + 1, span)).tolist()
-    a = 0
-    for b in cuts + [m]:
-        for c in range(a, b, rows):
-            yield c, min(b, c + rows)
-        a = max(a, b)
-
-
-class Release:
-    """Hand the pages of a memory-mapped log back to the system (nothing for a log held as bytes).
-
-    The file stays mapped; a page read again is mapped in again from the page cache.
-    """
-
-    def __init__(self, mm):
-        import mmap
-
-        self._mm = mm if isinstance(mm, mmap.mmap) and hasattr(mm, "madvise") else None
-        self._page = mmap.PAGESIZE
-        self._advice = getattr(mmap, "MADV_DONTNEED", None)
-
-    def __call__(self, start: int, end: int) -> None:
-        if self._mm is None or self._advice is None:
-            return
-        start = (max(0, start) // self._page) * self._page
-        end = min(end, len(self._mm))
-        if end > start:
-            try:
-                self._mm.madvise(self._advice, start, end - start)
-            except (OSError, ValueError):  # pragma: no cover - a closed map: nothing resident
-                pass
-
-
 def gather_field(u8: np.ndarray, offsets: np.ndarray, md, name: str, release=None) -> np.ndarray:
     """The column ``name`` of the messages ``md`` whose records start at ``offsets`` (sorted, file order).
 
@@ -157,7 +117,7 @@ def gather_field(u8: np.ndarray, offsets: np.ndarray, md, name: str, release=Non
 
     col, raw = empty_field(md, name, len(offsets))
     off = md.dtype.fields[name][1]
-    for a, b in spans(offsets):
+    for a, b in spans(offsets, SPAN, ROWS):
         r = offsets[a:b].astype(np.int64)
         hdr = _rows(u8, r + 8, 2)
         start = r + np.where(hdr[:, 0] == 0xFD, 18, 14)
@@ -171,7 +131,7 @@ def gather_timestamps(u8: np.ndarray, offsets: np.ndarray, release=None) -> np.n
     """The 8-byte big-endian timestamps (us) of the records at ``offsets``, as uint64."""
     m = len(offsets)
     out = np.empty(m, dtype=np.uint64)
-    for a, b in spans(offsets):
+    for a, b in spans(offsets, SPAN, ROWS):
         r = offsets[a:b].astype(np.int64)
         out[a:b] = _rows(u8, r, 8).view(">u8").reshape(-1)
         if release is not None:

@@ -307,15 +307,11 @@ def _blocked_search(P, ref, ncand, theiler, workers, exclude_zero, max_k):
     is the tree's, except where the tree search would have found it by direct
     distances (``_nn_time_tree``'s final span, ``numpy.einsum``, which adds in
     another order): the rank of the neighbour and the k schedule tell which,
-    and the einsum value is recomputed for that pair.  References whose answer
-    the tree search may break differently are searched by it: an exact tie
-    (the tree's order decides), a near-tie (within ``NEAR_TIE``) unless the
-    tree's queries certainly find it, and a band point at exactly the
-    neighbour's distance.  (With such a point the tree search can return a
-    farther neighbour: its second round looks only at ranks ``k1 + 1 .. k2``,
-    and the tree may order the two equal distances differently in the two
-    rounds, so that the neighbour falls below ``k1`` in the second.  Kept as
-    it was, so that results do not change.)
+    and the einsum value is recomputed for that pair (a band point at exactly
+    the neighbour's distance makes its rank a range, ``r_lo .. r_hi``).
+    References whose answer the tree search may break differently are searched
+    by it: an exact tie (the tree's order decides) and a near-tie (within
+    ``NEAR_TIE``) unless the tree's queries certainly find it.
     """
     from .nnblock import blocked_nn
 
@@ -348,7 +344,7 @@ def _blocked_search(P, ref, ncand, theiler, workers, exclude_zero, max_k):
     sure_halving = ~tree_lo & ~tree_hi
     llo, lhi = _own_leaf(ref, ncand, _leaf_size(theiler))
     in_leaf = found & ~outside & (j >= llo) & (j < lhi)
-    redo = (tie == 2) | ((tie == 1) & ~sure_tree) | (n_tie > 0) | (in_leaf & ~sure_tree & ~sure_halving)
+    redo = (tie == 2) | ((tie == 1) & ~sure_tree) | (in_leaf & ~sure_tree & ~sure_halving)
     dist = np.sqrt(e)
     direct = np.nonzero(in_leaf & sure_halving & ~redo)[0]
     if direct.size:

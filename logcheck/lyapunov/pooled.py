@@ -364,8 +364,8 @@ def _neighbours(Y, seg, loc, eligible, theiler, workers, refs=None):
     (:func:`logcheck.lyapunov.neighbors.blocked_pays`) the search is the blocked
     exact one of :func:`logcheck.lyapunov.nnblock.blocked_nn` (the Theiler band
     of a reference is a contiguous run of the eligible points, which are
-    consecutive within a segment); references with an exact or near tie (also
-    with a point of their band) go to the k-d tree search on a padded copy
+    consecutive within a segment); references with an exact or near tie go to
+    the k-d tree search on a padded copy
     (:func:`logcheck.lyapunov.neighbors.padded_search`, the search used before),
     so that every answer is the one that search gives.  Measured against it in
     ``benchmarks/bench_neighbors.py``; identical answers on every call of the
@@ -385,9 +385,9 @@ def _neighbours(Y, seg, loc, eligible, theiler, workers, refs=None):
     pe = pos[eligible]
     lo = np.searchsorted(pe, pos[refs] - theiler, side="left")
     hi = np.searchsorted(pe, pos[refs] + theiler, side="right")
-    j, _, tie, _, n_tie = blocked_nn(Y[eligible], Y[refs], lo, hi, exclude_zero=True, need_rank=True)
+    j, _, tie, _, _ = blocked_nn(Y[eligible], Y[refs], lo, hi, exclude_zero=True)
     out = np.where(j >= 0, eligible[np.maximum(j, 0)], -1)
-    redo = np.nonzero((tie > 0) | (n_tie > 0))[0]
+    redo = np.nonzero(tie > 0)[0]
     if redo.size:
         out[redo] = padded_search(Y, pos, eligible, theiler, workers, refs, redo)
     return out
