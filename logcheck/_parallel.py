@@ -135,11 +135,19 @@ def _pool_class():
                              initargs=(os.getpid(), pdeathsig, initializer, tuple(initargs)))
 
         def terminate(self) -> None:
-            """Cancel pending tasks and end the workers now (SIGTERM, then SIGKILL after 2 s)."""
+            """Cancel pending tasks and end the workers now (SIGTERM, then SIGKILL after 2 s).
+
+            On return every task's future is settled: cancelled, or failed with the pool's
+            ``BrokenProcessPool`` (the executor's manager thread marks the running ones once it
+            sees their workers gone; it is given 2 s for that, where the tasks could take hours).
+            """
             procs = list((getattr(self, "_processes", None) or {}).values())
             with contextlib.suppress(Exception):
                 self.shutdown(wait=False, cancel_futures=True)
             _end(procs)
+            manager = getattr(self, "_executor_manager_thread", None)
+            if manager is not None and manager is not threading.current_thread():
+                manager.join(2.0)
 
         def __exit__(self, exc_type, exc, tb):
             if exc_type is not None:
