@@ -76,8 +76,12 @@ SURROGATE_CHUNK = 4
 SPECTRUM_BOOT = 200
 
 
-#: Surrogate chunks of one estimate queued at a time (more are queued as the test goes on).
-CHUNKS_IN_FLIGHT = 2
+#: Surrogate chunks of one estimate queued at a time while other work waits (more are queued as
+#: the test goes on; a worker that would otherwise idle gets a further chunk ahead of need).
+#: Two in flight computed 16 surrogates where the sequential test of the 10-minute benchmark
+#: log's hover roll needed 10: the chunks queued ahead of the stop are wasted work when other
+#: tasks wait for the workers.
+CHUNKS_IN_FLIGHT = 1
 
 
 def run_model_task(key: str, preset, path, phase: str, density: float, method: str) -> tuple[str, dict, float]:
@@ -248,6 +252,7 @@ def _run_in_pool(lle_tasks, model_tasks, local_tasks, count: _Count, n_workers: 
         for lt in sorted(local_tasks, key=lambda t: -sum(len(a) for a in t[1])):
             futs[pool.submit(run_local_task, *lt)] = "local"
         while futs:
+            _fill_idle(pool, futs, chunks, n_workers)
             finished, _ = wait(list(futs), return_when=FIRST_COMPLETED)
             for fut in finished:
                 kind = futs.pop(fut)
@@ -270,6 +275,22 @@ def _run_in_pool(lle_tasks, model_tasks, local_tasks, count: _Count, n_workers: 
     return results, times
 
 
+def _fill_idle(pool, futs: dict, chunks: dict, n_workers: int) -> None:
+    """Give workers that would otherwise idle a surrogate chunk ahead of need.
+
+    Only when fewer tasks are outstanding than there are workers (nothing else
+    waits, so a chunk the sequential test turns out not to need costs no wall
+    time); the estimate with the fewest chunks in flight goes first.
+    """
+    while len(futs) < n_workers:
+        open_ = [(sum(not f.done() for f in st["futs"]), key) for key, st in chunks.items()
+                 if st["next"] < st["n_chunks"]]
+        if not open_:
+            return
+        _, key = min(open_)
+        _submit_chunk(pool, futs, key, chunks[key])
+
+
 def _start_chunks(pool, futs: dict, chunks: dict, key: str, est, plan, sec: float) -> None:
     """An estimate came back with its surrogate test deferred: split the test in chunks, start the first ones."""
     n = int(plan.n)
@@ -277,8 +298,8 @@ def _start_chunks(pool, futs: dict, chunks: dict, key: str, est, plan, sec: floa
     st = {"est": est, "plan": plan, "lams": {}, "n_chunks": len(bounds) - 1, "sec": sec,
           "futs": [], "bounds": bounds, "next": 0}
     chunks[key] = st
-    # Two chunks in flight per estimate: the sequential test usually ends after
-    # one or two (a non-significant exponent), and a chunk not submitted costs nothing.
+    # CHUNKS_IN_FLIGHT per estimate: the sequential test of a non-significant exponent usually
+    # ends after two or three, and a chunk not submitted costs nothing (idle workers get more).
     for _ in range(min(CHUNKS_IN_FLIGHT, st["n_chunks"])):
         _submit_chunk(pool, futs, key, st)
 
@@ -302,7 +323,7 @@ def _chunk_done(pool, futs: dict, chunks: dict, res):
         prefix.extend(st["lams"][i])
     complete = len(st["lams"]) == st["n_chunks"]
     if not complete and st["plan"].stop_index(prefix) is None:
-        if st["next"] < st["n_chunks"]:
+        if st["next"] < st["n_chunks"] and sum(not f.done() for f in st["futs"]) < CHUNKS_IN_FLIGHT:
             _submit_chunk(pool, futs, key, st)
         return None
     for f in st["futs"]:  # the sequential test is decided: drop the chunks not started

@@ -80,7 +80,25 @@ _GEMM_MAX = (1 << 19) - 1
 BLOCK_ROWS = 128
 
 
-def blocked_nn(C, Q, lo, hi, *, exclude_zero: bool = True, need_rank: bool = False, block_rows: int = BLOCK_ROWS):
+#: Centred coordinates (in absolute value) within which the pre-selection may run in float32:
+#: far from float32's overflow and underflow, so that its rounding error stays relative.
+_F32_RANGE = (1e-12, 1e12)
+
+
+def _work_dtype(Cc, Qc, precision: str):
+    """float32 or float64 for the pre-selection's matrix products ("auto": float32 where it is safe)."""
+    if precision not in ("auto", "float32", "float64"):
+        raise ValueError(f"precision must be 'auto', 'float32' or 'float64', got {precision!r}")
+    if precision == "float64":
+        return np.float64
+    top = max(float(np.abs(Cc).max(initial=0.0)), float(np.abs(Qc).max(initial=0.0)))
+    if precision == "auto" and not (_F32_RANGE[0] <= top <= _F32_RANGE[1]):
+        return np.float64
+    return np.float32
+
+
+def blocked_nn(C, Q, lo, hi, *, exclude_zero: bool = True, need_rank: bool = False, block_rows: int = BLOCK_ROWS,
+               precision: str = "auto"):
     """Nearest row of ``C`` to each row of ``Q`` outside the excluded columns ``lo[i] <= j < hi[i]``.
 
     Parameters
@@ -97,6 +115,14 @@ def blocked_nn(C, Q, lo, hi, *, exclude_zero: bool = True, need_rank: bool = Fal
         Also count, for each reference, the candidates nearer than its neighbour
         (those inside its band and those at distance 0), and the band candidates
         exactly as near (the neighbour's rank in a k-d tree's sorted answer).
+    block_rows : int
+        Reference points per block.
+    precision : {"auto", "float32", "float64"}
+        Arithmetic of the pre-selection only (the answer is exact either way): "auto"
+        uses float32, with its rounding bound, unless the centred coordinates are
+        outside :data:`_F32_RANGE`.  float32 halves the time of the matrix products
+        and of the passes over their result; the wider bound sends a few more
+        candidates to the exact recomputation.
 
     Returns
     -------
@@ -129,26 +155,26 @@ def blocked_nn(C, Q, lo, hi, *, exclude_zero: bool = True, need_rank: bool = Fal
     Qc = Q - mu
     cn = np.einsum("ij,ij->i", Cc, Cc)
     qn = np.einsum("ij,ij->i", Qc, Qc)
-    eps = np.finfo(np.float64).eps
+    work = _work_dtype(Cc, Qc, precision)
+    eps = float(np.finfo(work).eps)
+    # float32: the coordinates are rounded to it as well (about 3 eps of the squared norms), inside the factor
     delta = _DELTA_FACTOR * (d + 4) * eps * (qn + cn.max()) + 1e-300
-    Qaug = np.empty((nq, d + 1))
+    Qaug = np.empty((nq, d + 1), dtype=work)
     Qaug[:, :d] = -2.0 * Qc
     Qaug[:, d] = 1.0
     B = int(max(1, min(block_rows, nq)))
     step = int(max(1, _GEMM_MAX // (B * (d + 1))))
     chunks = []  # contiguous column chunks of [Cc | cn]^T, one BLAS product each
     for c in range(0, nc, step):
-        ch = np.empty((d + 1, min(step, nc - c)))
+        ch = np.empty((d + 1, min(step, nc - c)), dtype=work)
         ch[:d] = Cc[c : c + step].T
         ch[d] = cn[c : c + step]
         chunks.append((c, ch))
     order = np.argsort(lo, kind="stable")
     width = hi - lo
     wmax = int(width.max())
-    # the band of B consecutive references with full windows: the same staircase in every block
-    stair = np.arange(B + wmax)[None, :] - np.arange(B)[:, None]
-    stair = (stair >= 0) & (stair < wmax)
-    buf = np.empty((B, nc))
+    span = np.arange(wmax)[None, :]
+    buf = np.empty((B, nc), dtype=work)
     for a in range(0, nq, B):
         rows = order[a : a + B]
         nb = rows.size
@@ -157,22 +183,23 @@ def blocked_nn(C, Q, lo, hi, *, exclude_zero: bool = True, need_rank: bool = Fal
         for c, ch in chunks:  # |c|^2 - 2 q.c, within delta of |q - c|^2 - |q|^2
             np.matmul(Qb, ch, out=G[:, c : c + ch.shape[1]])
         lb, hb = lo[rows], hi[rows]
-        c0, c1 = int(lb[0]), int(hb.max())
         band = None
-        if c1 > c0:
-            if wmax > 0 and (width[rows] == wmax).all() and (np.diff(lb) == 1).all():
-                mask = stair[:nb, : c1 - c0]
-            else:
-                cols = np.arange(c0, c1)
-                mask = (cols >= lb[:, None]) & (cols < hb[:, None])
-            sub = G[:, c0:c1]
+        if wmax > 0:
+            # each reference's excluded band, gathered as (row, lb + 0..wmax-1): no pass over the block's span
+            bcol = np.minimum(lb[:, None] + span, nc - 1)
+            inband = (lb[:, None] + span) < hb[:, None]
+            flat = (bcol + (np.arange(nb) * nc)[:, None]).ravel()
+            Gf = G.reshape(-1)  # a view: G is the leading rows of buf
+            whole = bool(inband.all())
             if need_rank:
-                band = np.where(mask, sub, np.inf)
-            np.copyto(sub, np.inf, where=mask)
+                band = Gf.take(flat).reshape(bcol.shape)
+                if not whole:
+                    band[~inband] = np.inf
+            Gf.put(flat if whole else flat[inband.ravel()], np.inf)
         qb, db = qn[rows], delta[rows]
         ar = np.arange(nb)
         j1 = G.argmin(axis=1)
-        m = G[ar, j1]
+        m = G[ar, j1].astype(np.float64)
         extra_r = extra_c = None
         multi = np.zeros(nb, dtype=bool)
         if exclude_zero:
@@ -187,7 +214,7 @@ def blocked_nn(C, Q, lo, hi, *, exclude_zero: bool = True, need_rank: bool = Fal
                 Gz[zi, zc] = np.inf
                 G[zr] = Gz
                 j1[zr] = Gz.argmin(axis=1)
-                m[zr] = G[zr, j1[zr]]
+                m[zr] = G[zr, j1[zr]].astype(np.float64)
                 multi[zr] = True
         thr = m + 2.0 * db + NEAR_TIE * np.maximum(m + qb + db, 0.0)
         thr[~np.isfinite(m)] = -np.inf
@@ -234,7 +261,7 @@ def blocked_nn(C, Q, lo, hi, *, exclude_zero: bool = True, need_rank: bool = Fal
                 bu = band[unsure]
                 ui, uc = np.nonzero((bu >= t_lo[unsure]) & (bu <= t_hi[unsure]))
                 ui = unsure[ui]
-                eu = _exact_pairs(Q, C, rows[ui], uc + c0)
+                eu = _exact_pairs(Q, C, rows[ui], bcol[ui, uc])
                 n_less[rows] += np.bincount(ui[eu < best[ui]], minlength=nb)
                 n_tie[rows] += np.bincount(ui[eu == best[ui]], minlength=nb)
     return j_out, e_out, tie, n_less, n_tie
