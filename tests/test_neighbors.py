@@ -38,6 +38,9 @@ def _data(kind: str, n: int, seed: int = 0):
     if kind == "quantised":  # centidegree-like steps: ties and duplicates
         x = np.cumsum(rng.normal(size=n + 20)) * 0.3
         return _embed(np.round(x) * 0.01, 6, 4)
+    if kind == "offset":  # a large offset, tiny spread and clusters closer than float32 resolves
+        base = rng.normal(size=(n // 4, 4)) * 1e-3
+        return 1e4 + np.repeat(base, 4, axis=0) + rng.normal(size=(n // 4 * 4, 4)) * 1e-12
     raise ValueError(kind)
 
 
@@ -72,13 +75,16 @@ def test_squared_distance_sums_as_ckdtree(d):
 
 
 @pytest.mark.parametrize("kind,n,w", [("random", 300, 3), ("sine", 700, 40), ("lorenz", 900, 25),
-                                      ("quantised", 800, 12), ("quantised", 600, 0)])
+                                      ("quantised", 800, 12), ("quantised", 600, 0), ("offset", 400, 2)])
 @pytest.mark.parametrize("block_rows", [7, 128])
-def test_blocked_search_is_the_exact_minimum(kind, n, w, block_rows):
+@pytest.mark.parametrize("precision", ["float32", "float64"])
+def test_blocked_search_is_the_exact_minimum(kind, n, w, block_rows, precision):
+    # the pre-selection's arithmetic (float32 by default) never changes the answer, only its cost
     P = _data(kind, n)
     n = P.shape[0]
     ref = np.arange(n)
-    j, e, tie, _, _ = blocked_nn(P, P, np.clip(ref - w, 0, n), np.clip(ref + w + 1, 0, n), block_rows=block_rows)
+    j, e, tie, _, _ = blocked_nn(P, P, np.clip(ref - w, 0, n), np.clip(ref + w + 1, 0, n), block_rows=block_rows,
+                                 precision=precision)
     bj, be, ties = _reference(P, ref, n, w)
     assert np.array_equal(e, be)  # the minimum, bit for bit
     assert np.array_equal(j >= 0, bj >= 0)
@@ -89,11 +95,13 @@ def test_blocked_search_is_the_exact_minimum(kind, n, w, block_rows):
             assert j[a] == bj[a]
 
 
-def test_blocked_search_ranks_and_band_ties():
+@pytest.mark.parametrize("precision", ["float32", "float64"])
+def test_blocked_search_ranks_and_band_ties(precision):
     P = _data("quantised", 700, seed=3)
     n, w = P.shape[0], 9
     ref = np.arange(0, n, 3)
-    j, e, tie, n_less, n_tie = blocked_nn(P, P[ref], np.clip(ref - w, 0, n), np.clip(ref + w + 1, 0, n), need_rank=True)
+    j, e, tie, n_less, n_tie = blocked_nn(P, P[ref], np.clip(ref - w, 0, n), np.clip(ref + w + 1, 0, n), need_rank=True,
+                                          precision=precision)
     for a, q in enumerate(ref):
         if j[a] < 0:
             continue
@@ -101,6 +109,25 @@ def test_blocked_search_ranks_and_band_ties():
         band = np.abs(np.arange(n) - q) <= w
         assert n_less[a] == np.sum(band & (full < e[a])) + np.sum(~band & (full == 0))
         assert n_tie[a] == np.sum(band & (full == e[a]))
+
+
+def test_float32_pre_selection_only_where_its_bound_holds():
+    from logcheck.lyapunov.nnblock import _work_dtype
+
+    P = _data("random", 50)
+    assert _work_dtype(P, P, "auto") is np.float32
+    assert _work_dtype(P * 1e14, P * 1e14, "auto") is np.float64  # float32's squares would overflow
+    assert _work_dtype(P * 1e-14, P * 1e-14, "auto") is np.float64  # ... or lose their relative precision
+    assert _work_dtype(P, P, "float64") is np.float64
+    with pytest.raises(ValueError, match="precision"):
+        _work_dtype(P, P, "half")
+    # and the fallback gives the same neighbours as the float32 path does on representable data
+    n, w = P.shape[0], 2
+    ref = np.arange(n)
+    lo, hi = np.clip(ref - w, 0, n), np.clip(ref + w + 1, 0, n)
+    big = blocked_nn(P * 1e14, P * 1e14, lo, hi)
+    small = blocked_nn(P, P, lo, hi)
+    assert np.array_equal(big[0], small[0])
 
 
 @pytest.mark.parametrize("kind,n,w", [("random", 800, 5), ("sine", 1200, 60), ("lorenz", 1500, 40),
