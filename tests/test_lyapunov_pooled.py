@@ -179,14 +179,36 @@ def test_ar_recursion_agrees_with_lfilter(order):
     np.testing.assert_allclose(ar_recursion(coef, start, e[:2]), want[:2], rtol=0, atol=1e-12)
 
 
-def test_nulls_drawn_in_turns_stop_together_once_one_rules_significance_out():
+def test_nulls_drawn_where_they_can_settle_the_cell_stop_together_once_one_rules_significance_out():
     from logcheck.lyapunov.pooled import _sequential_tests
 
     seq = {"a": iter([0.1, 0.9, 0.8, 0.95, 0.2]), "b": iter([0.3, 0.2, 0.1, 0.4, 0.3])}
-    out = _sequential_tests({k: (lambda k=k: next(seq[k])) for k in seq}, observed=0.5, n_max=5, stop_after=3)
+    order = []
+
+    def draw(k):
+        order.append(k)
+        return next(seq[k])
+
+    out = _sequential_tests({k: (lambda k=k: draw(k)) for k in seq}, observed=0.5, n_max=5, stop_after=3)
     (va, pa), (vb, pb) = out["a"], out["b"]
     assert va.tolist() == [0.1, 0.9, 0.8, 0.95] and pa == 3 / 4  # the third draw at or above 0.5 stops it
-    assert vb.tolist() == [0.3, 0.2, 0.1] and pb == 1 / 4  # drawn in turns: one draw fewer, rank p (1 + 0) / 4
+    assert vb.tolist() == [0.3] and pb == 1 / 2  # rank p (1 + 0) / (1 + 1) over its one draw
+    # in turns while neither has a hit, then the null with hits takes the draws
+    assert order == ["a", "b", "a", "a", "a"]
+
+
+def test_a_null_that_gives_only_non_finite_draws_is_attempted_at_most_n_times():
+    from logcheck.lyapunov.pooled import _sequential_tests
+
+    calls = {"a": 0, "b": 0}
+
+    def draw(k):
+        calls[k] += 1
+        return math.nan if k == "a" else 0.0
+
+    out = _sequential_tests({k: (lambda k=k: draw(k)) for k in calls}, observed=0.5, n_max=7, stop_after=3)
+    assert calls == {"a": 7, "b": 7}
+    assert out["a"][0].size == 0 and out["b"][1] == 1 / 8
 
 
 def test_the_joint_sequential_stop_never_changes_a_decision_at_005():

@@ -692,35 +692,46 @@ def _surrogate_lambda_s(segs, choice, kind, rng, workers, min_pairs, fits):
 
 
 def _sequential_tests(draws: dict, observed: float, n_max: int, stop_after: int | None) -> dict:
-    """Rank p-values of ``observed`` against several nulls drawn in turns, stopping early.
+    """Rank p-values of ``observed`` against several nulls, drawn where they can settle the cell, stopping early.
 
-    One surrogate of each null is drawn per round, up to ``n_max`` rounds.  A cell is
-    significant only if it beats every null, so once one null has ``stop_after`` draws at
-    or above ``observed`` the cell's verdict is settled and every null stops (Besag &
-    Clifford 1991): that null's p is ``stop_after / draws`` (the sequential Monte Carlo
-    p-value, exact under the null), each other null's ``(1 + c) / (n + 1)`` over the
-    ``n`` draws it had (its number of draws did not depend on its own values, so that is
-    a rank p-value too).  Without a stop, every p is ``(1 + c) / (n + 1)`` after all
-    draws.  With one null this is the single sequential test.  Non-finite draws are
-    skipped.  Returns ``{kind: (finite draws, p)}``.
+    A cell is significant only if it beats every null, so once one null has ``stop_after``
+    draws at or above ``observed`` the verdict is settled and every null stops (Besag &
+    Clifford 1991): that null's p is ``stop_after / draws``, the sequential Monte Carlo
+    p-value, exact under the null (its own draws are stopped at its own ``stop_after``-th
+    hit, whatever the other nulls drew meanwhile).  Each draw goes to the null most likely
+    to settle the cell: the highest ``(hits + 1) / (draws + 2)``, ties to the null with fewer
+    attempts, then to the first.  At the start that alternates between the nulls; once one
+    of them has hits it takes the draws, and a null the observation clearly beats is drawn
+    little (drawing in strict turns spent as many draws on it as on the null that
+    settled the cell).  Each null is attempted at most ``n_max`` times; non-finite draws
+    are attempts but not draws.  A null that did not stop has ``(1 + c) / (n + 1)`` over
+    its ``n`` draws.  Without a stop every null has all ``n_max`` attempts and the full
+    test's p, so a significant cell (which needs every null at full length) and every
+    decision at 0.05 (``stop_after`` is at least the count that rules it out,
+    :func:`~logcheck.lyapunov.surrogate_test.sequential_stop`) do not depend on the order
+    of the draws.  With one null this is the single sequential test.  Returns
+    ``{kind: (finite draws, p)}``.
     """
-    vals: dict = {k: [] for k in draws}
-    hits = {k: 0 for k in draws}
+    kinds = list(draws)
+    vals: dict = {k: [] for k in kinds}
+    hits = {k: 0 for k in kinds}
+    tries = {k: 0 for k in kinds}
     stopped = None
-    for _ in range(int(n_max)):
-        for k, draw in draws.items():
-            v = draw()
-            if not math.isfinite(v):
-                continue
-            vals[k].append(v)
-            hits[k] += v >= observed
-            if stop_after is not None and hits[k] >= stop_after:
-                stopped = k
-                break
-        if stopped is not None:
+    while stopped is None:
+        open_ = [k for k in kinds if tries[k] < int(n_max)]
+        if not open_:
             break
+        k = max(open_, key=lambda q: ((hits[q] + 1) / (len(vals[q]) + 2), -tries[q], -kinds.index(q)))
+        tries[k] += 1
+        v = draws[k]()
+        if not math.isfinite(v):
+            continue
+        vals[k].append(v)
+        hits[k] += v >= observed
+        if stop_after is not None and hits[k] >= stop_after:
+            stopped = k
     out = {}
-    for k in draws:
+    for k in kinds:
         a = np.asarray(vals[k], dtype=np.float64)
         out[k] = (a, hits[k] / a.size if k == stopped else (1 + hits[k]) / (a.size + 1))
     return out
@@ -746,12 +757,12 @@ def estimate_local_stability(segments: Sequence, choice: EstimatorChoice, *, n_b
         each is ``(1 + #{lambda_S(surrogate) >= lambda_S}) / (n + 1)``; ``surrogate_p``
         is the larger of the two (the estimate must beat both nulls).
     stop_after : int, optional
-        Sequential test: the nulls are drawn in turns and all stop once one of them has this
-        many surrogates at or above ``lambda_S``, or as many as rule out its rejection at 0.05
-        if that takes more (:func:`~logcheck.lyapunov.surrogate_test.sequential_stop`;
-        :func:`_sequential_tests`), so clearly non-significant cells cost a few surrogates
-        instead of ``n_surrogates`` per null and no decision at 0.05 changes; None draws
-        them all.
+        Sequential test: the nulls are drawn where they can settle the cell and all stop once
+        one of them has this many surrogates at or above ``lambda_S``, or as many as rule out
+        its rejection at 0.05 if that takes more
+        (:func:`~logcheck.lyapunov.surrogate_test.sequential_stop`; :func:`_sequential_tests`),
+        so clearly non-significant cells cost a few surrogates instead of ``n_surrogates`` per
+        null and no decision at 0.05 changes; None draws them all.
     """
     from .rosenstein import fit_linear_region
     from .surrogate_test import sequential_stop
