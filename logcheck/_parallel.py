@@ -173,6 +173,40 @@ def process_pool(max_workers: int | None = None, *, initializer: Callable | None
                          initargs=initargs)
 
 
+class LazyPool:
+    """A :func:`process_pool` made on the first ``submit`` or ``map`` (none when nothing is submitted).
+
+    A context manager like the pool itself: leaving the block waits for the
+    tasks, or terminates the workers on an exception.
+    """
+
+    def __init__(self, max_workers: int, **kw):
+        self._args = (max_workers, kw)
+        self._pool = None
+
+    def _get(self):
+        if self._pool is None:
+            n, kw = self._args
+            self._pool = process_pool(n, **kw)
+        return self._pool
+
+    def submit(self, fn, *args, **kwargs):
+        """As ``Executor.submit``."""
+        return self._get().submit(fn, *args, **kwargs)
+
+    def map(self, fn, *iterables):
+        """As ``Executor.map``."""
+        return self._get().map(fn, *iterables)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, exc_type, exc, tb):
+        if self._pool is not None:
+            return self._pool.__exit__(exc_type, exc, tb)
+        return False
+
+
 def _end(procs) -> None:
     for p in procs:
         with contextlib.suppress(Exception):

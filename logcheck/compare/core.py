@@ -9,6 +9,7 @@ elsewhere.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 import os
@@ -127,15 +128,35 @@ def compare_groups(
     if share_parameters and analyzer == DEFAULT_ANALYZER and _opt(options, "estimator_config") is None:
         options, kept, keys, pooled_cached = _shared_parameters_cached(groups, options, cache, seed)
     tasks = [Task(e.path, g.label, _with_density(options, g.density_g_cm3)) for g in groups for e in g.entries]
-    outcomes = run_tasks(tasks, analyzer=analyzer, cache=cache, jobs=jobs, scheduler=scheduler, progress=progress)
-    run = _run_info(outcomes, analyzer, cache, jobs, scheduler, time.perf_counter() - t0)
-    res = _summary(
-        groups, outcomes, baseline=baseline, options=options, seed=seed, n_boot=n_boot, n_perm=n_perm,
-        alpha=alpha, ci_level=ci_level, model=model, model_method=model_method, cache=cache, quantity=quantity,
-        jobs=1 if scheduler is not None else (jobs or os.cpu_count()),
-    )
-    res.group_pooled = pooled_cached if pooled_cached is not None else _pooled_and_cached(
-        groups, kept, options, seed, jobs if scheduler is None else 1, cache, keys)
+    gtasks = _group_tasks(groups, kept, options, seed) if pooled_cached is None else []
+    n_jobs = max(1, int(jobs or os.cpu_count() or 1))
+    # One pool for the analyses, the groups' pooled cells and the model's predictions (when processes
+    # are used): the short group and model tasks queue behind the analyses and fill the workers the
+    # last analyses leave idle, instead of waiting for them and running in pools of their own.
+    shared = scheduler is None and n_jobs > 1 and (len(tasks) + len(gtasks)) > 1
+    from ..stability import run_local_task
+
+    with (_pool(n_jobs) if shared else contextlib.nullcontext()) as pool:
+        gfuts: dict = {}  # task index -> future (results are taken back in task order)
+
+        def queue_group_tasks(p) -> None:
+            for i in sorted(range(len(gtasks)), key=lambda i: -_task_size(gtasks[i])):  # longest first
+                gfuts[i] = p.submit(run_local_task, *gtasks[i])
+
+        outcomes = run_tasks(tasks, analyzer=analyzer, cache=cache, jobs=jobs, scheduler=scheduler, progress=progress,
+                             pool=pool, after_submit=queue_group_tasks if pool is not None else None)
+        run = _run_info(outcomes, analyzer, cache, jobs, scheduler, time.perf_counter() - t0)
+        res = _summary(
+            groups, outcomes, baseline=baseline, options=options, seed=seed, n_boot=n_boot, n_perm=n_perm,
+            alpha=alpha, ci_level=ci_level, model=model, model_method=model_method, cache=cache, quantity=quantity,
+            jobs=1 if scheduler is not None else n_jobs, pool=pool,
+        )
+        if pooled_cached is not None:
+            res.group_pooled = pooled_cached
+        else:
+            results = dict(gfuts[i].result()[:2] if pool is not None else run_local_task(*t)[:2]
+                           for i, t in enumerate(gtasks))
+            res.group_pooled = _pooled_and_cached(groups, results, cache, keys)
     res.spectrum = to_jsonable(group_spectra(groups, outcomes)) if _opt(options, "spectrum") else {
         "requested": False, "reason": "not requested (compare --spectrum)", "groups": {}}
     res.run = run
@@ -158,10 +179,20 @@ def _defaults(options: Any, analyzer, cache) -> tuple[Any, ResultCache | None]:
     return options, cache
 
 
-def _pooled_and_cached(groups: Sequence[Group], kept: dict, options: Any, seed: int, jobs: int | None,
-                       cache: ResultCache | None, keys) -> dict:
-    """``group_pooled`` (strict JSON), each group's cells also put into the group cache."""
-    pooled = to_jsonable(_group_pooled(groups, kept, options, seed, jobs))
+def _pool(n: int):
+    from .._parallel import LazyPool
+
+    return LazyPool(n)  # no workers are started when every result is cached
+
+
+def _task_size(task) -> int:
+    """Samples of a pooled local-stability task (its cost grows with them)."""
+    return int(sum(len(a) for a in task[1]))
+
+
+def _pooled_and_cached(groups: Sequence[Group], results: dict, cache: ResultCache | None, keys) -> dict:
+    """``group_pooled`` (strict JSON) from the group tasks' results, each group's cells also put into the group cache."""
+    pooled = to_jsonable(_group_pooled(results))
     for g in groups if keys is not None else ():
         put_group(cache, keys, g.label, pooled.get(g.label, {}))
     return pooled
@@ -212,33 +243,27 @@ def _with_shared_parameters(groups: Sequence[Group], options: Any) -> Any:
     return _with_option(options, estimator_config=cfg), kept
 
 
-def _group_pooled(groups: Sequence[Group], kept: dict, options: Any, seed: int, jobs: int | None) -> dict:
-    """``{label: {phase: {channel: cell}}}``: every segment of every flight of a group pooled (shared parameters).
+def _group_tasks(groups: Sequence[Group], kept: dict, options: Any, seed: int) -> list:
+    """The local-stability tasks that pool every segment of every flight of a group (shared parameters).
 
     A group with one flight still gets an interval (segments and blocks are resampled).
     Empty when the parameters were not shared (nothing was pooled across logs).
     """
     from ..analysis import task_seed
-    from ..stability import apply_fdr, group_tasks, run_local_task
+    from ..stability import group_tasks
 
     cfg = _opt(options, "estimator_config")
     if not kept or not isinstance(cfg, dict):
-        return {}
-    prep = _preprocessing(options)
-    tasks = group_tasks({g.label: [e.path for e in g.entries] for g in groups}, kept, cfg, prep,
-                        seed_for=lambda k: task_seed(seed, k), n_boot=int(_opt(options, "n_boot", 200) or 200),
-                        n_surrogates=_opt(options, "local_surrogates"))
-    results: dict[str, dict] = {}
-    if (jobs or 1) > 1 and len(tasks) > 1:
-        from .._parallel import process_pool
+        return []
+    return group_tasks({g.label: [e.path for e in g.entries] for g in groups}, kept, cfg, _preprocessing(options),
+                       seed_for=lambda k: task_seed(seed, k), n_boot=int(_opt(options, "n_boot", 200) or 200),
+                       n_surrogates=_opt(options, "local_surrogates"))
 
-        with process_pool(min(int(jobs), len(tasks))) as pool:
-            for key, out, _ in pool.map(run_local_task, *zip(*tasks)):
-                results[key] = out
-    else:
-        for t in tasks:
-            key, out, _ = run_local_task(*t)
-            results[key] = out
+
+def _group_pooled(results: dict) -> dict:
+    """``{label: {phase: {channel: cell}}}`` from the group tasks' ``{key: cell}``, FDR-controlled per group."""
+    from ..stability import apply_fdr
+
     out: dict[str, dict] = {}
     for key, cell in results.items():
         _, label, phase, ch = key.split("/", 3)
@@ -343,7 +368,7 @@ def summarize(
 def _summary(groups: Sequence[Group], outcomes: Sequence[TaskOutcome], baseline: str | None, options: Any, *,
              seed: int, n_boot: int, n_perm: int, alpha: float, ci_level: float, model: bool,
              model_method: str | None, cache: ResultCache | None, jobs: int | None,
-             quantity: str) -> ComparisonResult:
+             quantity: str, pool: Any = None) -> ComparisonResult:
     """:func:`summarize` as a typed result (``group_pooled``, ``spectrum`` and ``run`` left None)."""
     from .._versions import versions
 
@@ -368,7 +393,7 @@ def _summary(groups: Sequence[Group], outcomes: Sequence[TaskOutcome], baseline:
     common_overall(groups, baseline, stats_out)
     displacement = displacement_stats(groups, baseline, flights_out, seed, n_boot, ci_level, alpha)
     if model:
-        model_out = model_predictions(groups, baseline, options, method=model_method, cache=cache, jobs=jobs)
+        model_out = model_predictions(groups, baseline, options, method=model_method, cache=cache, jobs=jobs, pool=pool)
     else:
         model_out = {"available": False, "reason": "disabled (--no-model)"}
     return ComparisonResult(

@@ -140,7 +140,7 @@ def _history(spec) -> dict:
 
 def model_predictions(groups: Sequence[Group], baseline: str, options: Any = None, *,
                       method: str | None = None, cache: ResultCache | None = None,
-                      phases: Sequence[str] = S.PHASES, jobs: int | None = 1) -> dict:
+                      phases: Sequence[str] = S.PHASES, jobs: int | None = 1, pool: Any = None) -> dict:
     """The tethered model's per-phase, per-channel exponents for each group's cable.
 
     For each group with a known density and each phase this is exactly
@@ -150,7 +150,7 @@ def model_predictions(groups: Sequence[Group], baseline: str, options: Any = Non
     ``cable.cross_section_m2`` when the manifest gives them.  Added: the
     percentage change against the baseline cable and the overall (sum of |%|)
     change.  Predictions are cached like analyses; misses run in ``jobs``
-    processes.
+    processes, or in ``pool`` when one is given (the caller's).
     """
     preset, ppath = _opt(options, "params_preset"), _opt(options, "params_path")
     try:
@@ -185,7 +185,9 @@ def model_predictions(groups: Sequence[Group], baseline: str, options: Any = Non
             else:
                 wanted.append((g.label, p, ov, g.density_g_cm3, key))
     args = [(preset, ppath, ov, p, d, method) for _, p, ov, d, _ in wanted]
-    if len(args) > 1 and jobs and jobs > 1:
+    if args and pool is not None:
+        outs = list(pool.map(model_task, *zip(*args)))
+    elif len(args) > 1 and jobs and jobs > 1:
         from .._parallel import process_pool
 
         with process_pool(min(jobs, len(args))) as pool:

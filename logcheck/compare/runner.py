@@ -126,6 +126,8 @@ def run_tasks(
     scheduler: Any = None,
     progress: Callable[[int, int, str], None] | None = None,
     version: str | None = None,
+    pool: Any = None,
+    after_submit: Callable[[Any], None] | None = None,
 ) -> list[TaskOutcome]:
     """Analyse every task, using the cache, in parallel; outcomes in task order.
 
@@ -147,6 +149,13 @@ def run_tasks(
     version : str, optional
         Version for the cache key (default: this package's version plus
         :func:`logcheck.cache.code_fingerprint`).
+    pool : process pool, optional
+        A pool (:func:`logcheck._parallel.process_pool`) to run the analyses in instead of
+        a pool of their own (``jobs`` and ``scheduler`` are then not used); the caller
+        owns it.
+    after_submit : callable, optional
+        With ``pool``: ``after_submit(pool)`` is called once the analyses are submitted
+        (before waiting for them), so that the caller can queue other work behind them.
     """
     if version is None:
         from .. import __version__
@@ -203,7 +212,9 @@ def run_tasks(
             o.status, o.error = "failed", payload
         tick(i)
 
-    if pending:
+    if pool is not None:
+        _run_processes(0, analyzer, tasks, pending, finish, pool=pool, after_submit=after_submit)
+    elif pending:
         if scheduler is not None:
             _run_dask(scheduler, analyzer, tasks, pending, finish)
         elif jobs == 1 or len(pending) == 1:
@@ -214,14 +225,18 @@ def run_tasks(
     return outcomes  # type: ignore[return-value]
 
 
-def _run_processes(workers: int, analyzer, tasks, pending, finish) -> None:
+def _run_processes(workers: int, analyzer, tasks, pending, finish, pool=None, after_submit=None) -> None:
+    """The analyses ``pending`` in a pool of ``workers`` processes, or in ``pool`` (then ``after_submit(pool)``)."""
+    import contextlib
     from concurrent.futures import as_completed
     from concurrent.futures.process import BrokenProcessPool
 
     from .._parallel import process_pool
 
-    with process_pool(workers) as pool:
+    with (contextlib.nullcontext(pool) if pool is not None else process_pool(workers)) as pool:
         futs = {pool.submit(execute_task, analyzer, str(tasks[i].path), tasks[i].options): i for i in pending}
+        if after_submit is not None:
+            after_submit(pool)
         for fut in as_completed(futs):
             i = futs[fut]
             try:
