@@ -24,10 +24,15 @@ __all__ = ["SURROGATE_MAX_REF", "SURROGATE_STOP_AFTER", "sequential_stop", "Surr
            "surrogate_exponents", "finish_surrogate_test"]
 
 #: Default cap on reference points for each surrogate (and the data's test
-#: statistic).  The surrogate exponents are far below a deterministic
-#: signal's, so a few thousand reference points decide the test; this keeps
-#: 19 surrogates at about the cost of four full estimates.
-SURROGATE_MAX_REF = 4_000
+#: statistic, recomputed on the same references so that data and surrogates stay
+#: exchangeable).  A surrogate needs only its mean slope, and neighbouring reference
+#: points of a densely sampled series follow nearly the same pair.  On the 24 series of
+#: the sample log and the 10-minute benchmark log (720-27,000 samples) 2,000 instead of
+#: 4,000 moved the data's statistic by under 1.2 % (median 0.1 %), kept every decision at
+#: 0.05 and moved the stopped p-values within their Monte Carlo error, at 13 % less time
+#: per estimate (1,500: 22 % less, but the stopped p of the 27,000-sample roll went from
+#: 0.3 to 1.0).
+SURROGATE_MAX_REF = 2_000
 #: Sequential surrogate test (Besag & Clifford 1991): a test stops once this many surrogates
 #: reach the data, or once the test can no longer be significant at level 0.05 if that
 #: takes more (:func:`sequential_stop`).  A non-significant exponent (the usual case on
