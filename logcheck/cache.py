@@ -160,7 +160,25 @@ def _check_model(r: dict) -> str | None:
     return None
 
 
-_CHECKS = {"analysis": _check_analysis, "model": _check_model}
+def _check_figure(r: dict) -> str | None:
+    import base64
+    import binascii
+
+    if not isinstance(r.get("png_b64"), str):
+        return "'png_b64' is not a string"
+    size = (r.get("width_in"), r.get("height_in"))
+    if not all(isinstance(v, (int, float)) and not isinstance(v, bool) and 0 < v < 1e3 for v in size):
+        return "the figure size is not two positive numbers"
+    try:
+        head = base64.b64decode(r["png_b64"][:24], validate=True)
+    except (binascii.Error, ValueError):
+        return "'png_b64' is not base64"
+    if not head.startswith(b"\x89PNG\r\n\x1a\n"):
+        return "'png_b64' is not a PNG image"
+    return None
+
+
+_CHECKS = {"analysis": _check_analysis, "model": _check_model, "figure": _check_figure}
 
 
 def check_entry(kind: str | None, result: Any) -> str | None:
@@ -170,7 +188,8 @@ def check_entry(kind: str | None, result: Any) -> str | None:
     :mod:`logcheck.analysis`: schema name, ``input``/``summary``/``options``
     objects, ``flights`` -> ``phases`` -> ``channels`` with numeric
     ``lambda_max``), ``"model"`` (a model prediction: non-empty numeric
-    ``per_channel``) or None (any dict).
+    ``per_channel``), ``"figure"`` (a rendered report figure: base64 PNG and
+    its size in inches) or None (any dict).
     """
     if not isinstance(result, dict):
         return "the result is not an object"

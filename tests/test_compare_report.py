@@ -116,3 +116,57 @@ def test_takeoff_displacement_overlay_has_one_line_per_flight(comparison):
     # the plotted x trace is the flight's takeoff_displacement
     f0 = comparison["flights"][0]["takeoff_displacement"]
     np.testing.assert_allclose(ax_x.get_lines()[0].get_ydata(), f0["x_m"])
+
+
+def test_a_report_written_again_takes_its_figures_from_the_cache(comparison, tmp_path, monkeypatch):
+    # the cached re-run of a comparison: same results, so every figure comes from the cache, bytes unchanged
+    from logcheck.cache import ResultCache
+    import logcheck.report.deferred as D
+
+    cache = ResultCache(tmp_path / "cache")
+    first = tmp_path / "first"
+    drawn = []
+    real = D.render_spec
+    monkeypatch.setattr(D, "render_spec", lambda *a: drawn.append(a) or real(*a))
+    write_comparison_report(first, comparison, ("html", "pdf"), jobs=1, cache=cache)
+    assert len(drawn) >= 3 and len(list((tmp_path / "cache").rglob("*.json"))) == len(drawn)  # one entry per figure
+    drawn.clear()
+    again = tmp_path / "again"
+    write_comparison_report(again, comparison, ("html", "pdf"), jobs=1, cache=cache)
+    assert drawn == []
+    for name in ("index.html", "report.pdf"):
+        assert (again / name).read_bytes() == (first / name).read_bytes()
+    # and a report without the cache is the same too
+    plain = tmp_path / "plain"
+    write_comparison_report(plain, comparison, ("html",), jobs=1)
+    assert (plain / "index.html").read_bytes() == (first / "index.html").read_bytes()
+    # other results, other figures: nothing stale is reused
+    changed = json.loads(json.dumps(comparison))
+    changed["flights"] = changed["flights"][:-1]
+    write_comparison_report(tmp_path / "changed", changed, ("html",), jobs=1, cache=cache)
+    assert drawn, "a figure of different data was taken from the cache"
+
+
+def test_a_damaged_figure_entry_is_drawn_again(comparison, tmp_path):
+    from logcheck.cache import ResultCache, check_entry
+
+    assert check_entry("figure", {"png_b64": "aGVsbG8=", "width_in": 6.0, "height_in": 3.0}) == "'png_b64' is not a PNG image"
+    assert check_entry("figure", {"png_b64": "%%%", "width_in": 6.0, "height_in": 3.0}) == "'png_b64' is not base64"
+    assert "size" in check_entry("figure", {"png_b64": "iVBORw0KGgo=", "width_in": None, "height_in": 3.0})
+    cache = ResultCache(tmp_path / "cache")
+    first = tmp_path / "first"
+    write_comparison_report(first, comparison, ("html",), jobs=1, cache=cache)
+    entries = sorted((tmp_path / "cache").rglob("*.json"))
+    assert entries
+    for p in entries:  # every entry damaged: the report is drawn from scratch, identical
+        p.write_text(p.read_text().replace('"png_b64": "iVBOR', '"png_b64": "AAAAA'))
+    again = tmp_path / "again"
+    write_comparison_report(again, comparison, ("html",), jobs=1, cache=cache)
+    assert (again / "index.html").read_bytes() == (first / "index.html").read_bytes()
+
+
+def test_no_cache_stores_no_figures(comparison, tmp_path):
+    from logcheck.cache import ResultCache
+
+    write_comparison_report(tmp_path / "r", comparison, ("html",), jobs=1, cache=ResultCache(tmp_path / "c", enabled=False))
+    assert not list((tmp_path / "c").rglob("*.json"))

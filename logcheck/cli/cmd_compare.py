@@ -88,7 +88,7 @@ def compare_cmd(
                              alpha=alpha, model=not no_model)
     data = res.to_dict()
     _report_problems(data, groups, quiet)
-    written = write_comparison_report(outdir, data, fmts, force=force, jobs=resolve_jobs(jobs))
+    written = write_comparison_report(outdir, data, fmts, force=force, jobs=resolve_jobs(jobs), cache=cache)
     if json_out:
         print_json(with_schema("compare", data))  # already "logcheck.compare/<n>"
     elif not quiet:

@@ -289,7 +289,7 @@ def _spec(func, *args):
     return FigSpec(func.__name__, args, {}, func)
 
 
-def build_report(data: dict, jobs: int | None = 1, pool=None) -> Report:
+def build_report(data: dict, jobs: int | None = 1, pool=None, figure_cache=None) -> Report:
     """Lay out the comparison report (blocks for the HTML and PDF renderers).
 
     The figures are drawn after the layout: in ``jobs`` processes (default 1), or left drawing in
@@ -322,7 +322,7 @@ def build_report(data: dict, jobs: int | None = 1, pool=None) -> Report:
 
     _logs_section(r, data, groups, base, settings)
     _method_section(r, data, groups, base, settings)
-    return render_pending(r, jobs, pool)
+    return render_pending(r, jobs, pool, cache=figure_cache)
 
 
 def _summary_section(r, data: dict, groups: list, base: str, settings: dict, run: dict) -> None:
@@ -583,12 +583,14 @@ def flights_csv(data: dict) -> str:
 
 
 def write_comparison_report(outdir: str | os.PathLike, data, formats: Sequence[str] = ("html", "pdf", "json"),
-                            force: bool = False, jobs: int | None = None) -> list[Path]:
+                            force: bool = False, jobs: int | None = None, cache=None) -> list[Path]:
     """Write the report files into ``outdir`` atomically; returns the written paths.
 
     ``data`` is a :class:`~logcheck.compare.result.ComparisonResult` or its ``to_dict()`` (a loaded
     ``comparison.json``).  ``formats`` chooses among ``html``, ``pdf`` and ``json``; the CSV tables are
     always written.  ``jobs`` processes draw the figures (default: all cores); the files do not depend on it.
+    ``cache`` (a :class:`~logcheck.cache.ResultCache`) keeps the drawn figures, so that a report of the
+    same results is written again without drawing them (:mod:`logcheck.report.figcache`).
     """
     import contextlib
 
@@ -607,6 +609,9 @@ def write_comparison_report(outdir: str | os.PathLike, data, formats: Sequence[s
     with contextlib.ExitStack() as stack:
         report = None
         if "html" in formats or "pdf" in formats:
+            from .figcache import FigureCache
+
             jobs, pool = figure_pool(stack, jobs)
-            report = build_report(data, jobs=jobs, pool=pool)
+            report = build_report(data, jobs=jobs, pool=pool,
+                                  figure_cache=FigureCache(cache) if cache is not None else None)
         return write_report_dir(outdir, report, formats, extra_files=extra, force=force)

@@ -62,15 +62,24 @@ def render_spec(spec: FigSpec, dpi: int):
 
 class FigureFuture(FigureBlock):
     """A figure still being drawn in a worker: a :class:`~logcheck.report.FigureBlock` whose
-    ``png``, ``width_in`` and ``height_in`` wait for the worker when first read."""
+    ``png``, ``width_in`` and ``height_in`` wait for the worker when first read (and then
+    store it in ``store``, a :class:`~logcheck.report.figcache.FigureCache`, under ``key``)."""
 
-    def __init__(self, future, caption: str, alt: str, dpi: int):
+    def __init__(self, future, caption: str, alt: str, dpi: int, store=None, key=None):
         self._future = future
+        self._store, self._key = store, key
         self.caption, self.alt, self.dpi = caption, alt, dpi
 
-    png = property(lambda self: self._future.result()[0])
-    width_in = property(lambda self: self._future.result()[1])
-    height_in = property(lambda self: self._future.result()[2])
+    def _result(self):
+        out = self._future.result()
+        if self._store is not None:
+            store, self._store = self._store, None
+            store.put(self._key, *out)
+        return out
+
+    png = property(lambda self: self._result()[0])
+    width_in = property(lambda self: self._result()[1])
+    height_in = property(lambda self: self._result()[2])
 
 
 def pending_figures(r) -> list:
@@ -94,7 +103,7 @@ def swap_blocks(r, done: dict) -> None:
             b.blocks = [done.get(id(x), x) for x in b.blocks]
 
 
-def render_pending(r, jobs: int | None, pool=None):
+def render_pending(r, jobs: int | None, pool=None, cache=None):
     """Replace the report's pending figures by rendered :class:`~logcheck.report.FigureBlock`s.
 
     With ``jobs > 1`` (default: all cores) the figures are drawn in worker
@@ -102,14 +111,33 @@ def render_pending(r, jobs: int | None, pool=None):
     as in one process.  With ``pool`` (an open process pool) the figures are
     submitted to it in document order and the blocks become figures that wait
     for their worker when first read, so that the caller can lay out the PDF
-    while the figures are drawn (:func:`write_report`).
+    while the figures are drawn (:func:`write_report`).  With ``cache`` (a
+    :class:`~logcheck.report.figcache.FigureCache`) figures drawn before with the
+    same spec, code and versions are taken from it, and new ones are stored.
     """
     pending = pending_figures(r)
+    keys: dict[int, str | None] = {}  # id(pending figure) -> its cache key
+    if cache is not None and cache.enabled and pending:
+        done = {}
+        for p in pending:
+            key = cache.key(p.spec, p.dpi)
+            hit = cache.get(key)
+            if hit is None:
+                keys[id(p)] = key
+                continue
+            png, wi, hi = hit
+            done[id(p)] = FigureBlock(png=png, caption=p.caption, alt=p.alt or p.caption, width_in=wi, height_in=hi,
+                                      dpi=p.dpi)
+        swap_blocks(r, done)
+        pending = [p for p in pending if id(p) not in done]
+    else:
+        cache = None
     if not pending:
         return r
     work = [(p.spec, p.dpi) for p in pending]
     if pool is not None:
-        swap_blocks(r, {id(p): FigureFuture(pool.submit(render_spec, *w), p.caption, p.alt or p.caption, p.dpi)
+        swap_blocks(r, {id(p): FigureFuture(pool.submit(render_spec, *w), p.caption, p.alt or p.caption, p.dpi,
+                                            store=cache, key=keys.get(id(p)))
                          for p, w in zip(pending, work)})
         return r
     jobs = resolve_jobs(jobs)
@@ -124,6 +152,9 @@ def render_pending(r, jobs: int | None, pool=None):
             out = [futs[i].result() for i in range(len(work))]
     else:
         out = [render_spec(*w) for w in work]
+    if cache is not None:
+        for p, o in zip(pending, out):
+            cache.put(keys.get(id(p)), *o)
     swap_blocks(r, {id(p): FigureBlock(png=png, caption=p.caption, alt=p.alt or p.caption, width_in=wi,
                                         height_in=hi, dpi=p.dpi)
                      for p, (png, wi, hi) in zip(pending, out)})
@@ -147,7 +178,7 @@ def figure_pool(stack, jobs: int | None):
     jobs = resolve_jobs(jobs)
     if jobs <= 1:
         return jobs, None
-    from .._parallel import process_pool
+    from .._parallel import LazyPool
 
     preload_matplotlib()
-    return jobs, stack.enter_context(process_pool(jobs))
+    return jobs, stack.enter_context(LazyPool(jobs))  # started by the first figure not taken from a cache
