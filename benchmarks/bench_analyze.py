@@ -37,6 +37,12 @@ With 2x figures and the pooled nulls drawn in turns, ``--repeat 5``: 27.6-31.0 s
 2026-12-18, after the blocked neighbour search and the faster PDF (quiet machine, load 1.7):
 16.3 s with ``--jobs 2`` (estimate 13.0 s, report 2.9 s) against 22.5 s serially, ratio 0.72.
 The issue-14 target is 10 s; the hover's 50 Hz attitude estimates (3-4 s each) are what is left.
+Later that day (float32 neighbour pre-selection, pooled nulls drawn where they settle a cell, 2,000
+surrogate references, one surrogate chunk in flight): 16.3 s with ``--jobs 2`` (estimate 12.9 s, report
+2.9 s, 30.8 s CPU) against 19.6 s serially (24.2 s CPU), ratio 0.83.  The parallel run spends 6.6 s
+more CPU than the serial one (two workers and the main process on two cores slow each other by
+~20 %, each worker imports the model's scipy modules, surrogate chunks run ahead of need); the
+hover's three 50 Hz estimates alone are 6.4 s of serial CPU.
 """
 
 from __future__ import annotations

@@ -22,6 +22,11 @@ Usage::
 Measured 2026-12-18 (default options, the four .bin samples of 0.92 and 1.84 g/cm3, load 1.7):
 cold ``--jobs 1`` 67.4 s, ``--jobs 2`` 43.5 s (1.55x), all cached 0.24 s; Dask LocalCluster
 1 worker 89.5 s, 2 workers 60.6 s (1.48x); all comparisons identical.
+Later that day, after the float32 neighbour pre-selection, the pooled nulls drawn where they can
+settle a cell, 2,000 surrogate references and one pool for the analyses and the cross-log work:
+cold ``--jobs 1`` 55.9 s, ``--jobs 2`` 39.5 s (1.42x), all cached 0.26 s; Dask 1 worker 80.5 s,
+2 workers 50.7 s (1.59x); all comparisons identical.  (The README's six-log command, report
+included: 58.4-59.1 s cold, 3.0-3.1 s cached with the figure cache.)
 
 ``--dask`` adds two cold runs on a ``distributed.LocalCluster`` (1 and 2 single-threaded worker
 processes) and prints the speed-up of 2 workers over 1, the issue's Dask figure.
