@@ -18,7 +18,8 @@ PKG = Path(__file__).resolve().parents[1] / "logcheck"
 #: Stage of each top-level module or package: a module may import its own stage or a lower one.
 #: ``flight`` is the data model (it imports nothing of ours but leaves); ``logs`` reads files into it.
 STAGES = {
-    0: ("errors", "_hashing", "_ranktest", "_jsonutil", "_atomic", "_textsafe", "_toml", "_versions", "_parallel", "vocabulary", "truth",
+    0: ("errors", "_hashing", "_ranktest", "_jsonutil", "_atomic", "_textsafe", "_toml", "_versions", "_parallel", "_malloc",
+        "vocabulary", "truth",
         "flight"),
     1: ("logs",),
     2: ("phases",),

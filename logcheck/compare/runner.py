@@ -99,10 +99,13 @@ def execute_task(analyzer: str | Callable, path: str, options: Any) -> tuple[str
 
     Top-level and exception-safe so it can run in a worker process or on a Dask worker.
     """
+    from .._malloc import roomy_heap
+
     t0 = time.perf_counter()
     try:
         fn = _resolve(analyzer)
-        res = fn(path, options)
+        with roomy_heap():  # a Dask worker's allocator settings make numpy's temporaries 40 % slower
+            res = fn(path, options)
         if hasattr(res, "to_dict"):
             res = res.to_dict()
         if not isinstance(res, dict):
