@@ -230,3 +230,33 @@ def test_model_convergence_per_cable_is_kept_and_drawn_like_figs_8_to_10(tmp_pat
     data["model"] = m
     figs = [b for b in build_report(data).blocks if isinstance(b, FigureBlock) and "Figs. 8-10" in b.caption]
     assert len(figs) == 1 and "Hover" in figs[0].caption
+
+
+@pytest.mark.slow
+def test_cross_log_work_runs_on_the_dask_cluster_with_the_same_comparison(tmp_path, monkeypatch):
+    # the groups' pooled cells and the model's predictions go to the cluster too, and the comparison is the one
+    # of a run in this process
+    distributed = pytest.importorskip("distributed")
+    import logcheck.compare.runner as R
+    from logcheck.analysis import AnalysisOptions
+
+    groups = _sample_groups(per_group=1)
+    opts = AnalysisOptions(model=False, n_surrogates=0, n_boot=20, local_surrogates=9)
+    here = compare_groups(groups, groups[0].label, opts, jobs=1, cache=None, n_boot=100, n_perm=100).to_dict()
+    sent = []
+    real = R.DaskSubmitter.submit
+
+    def spy(self, fn, *args):
+        sent.append(fn.__name__)
+        return real(self, fn, *args)
+
+    monkeypatch.setattr(R.DaskSubmitter, "submit", spy)
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False, dashboard_address=None) as cl, \
+            distributed.Client(cl) as client:
+        there = compare_groups(groups, groups[0].label, opts, scheduler=client, cache=None, n_boot=100,
+                               n_perm=100).to_dict()
+    assert sent and set(sent) == {"run_local_task"}  # every group cell went to the cluster
+    assert len(sent) == sum(len(p) for g in there["group_pooled"].values() for p in g.values())
+    for d in (here, there):
+        d.pop("run")
+    assert json.dumps(here, sort_keys=True) == json.dumps(there, sort_keys=True)

@@ -130,26 +130,36 @@ def compare_groups(
     tasks = [Task(e.path, g.label, _with_density(options, g.density_g_cm3)) for g in groups for e in g.entries]
     gtasks = _group_tasks(groups, kept, options, seed) if pooled_cached is None else []
     n_jobs = max(1, int(jobs or os.cpu_count() or 1))
-    # One pool for the analyses, the groups' pooled cells and the model's predictions (when processes
-    # are used): the short group and model tasks queue behind the analyses and fill the workers the
-    # last analyses leave idle, instead of waiting for them and running in pools of their own.
-    shared = scheduler is None and n_jobs > 1 and (len(tasks) + len(gtasks)) > 1
+    # One pool for the analyses, the groups' pooled cells and the model's predictions (processes or a
+    # Dask cluster): the short group and model tasks queue behind the analyses and fill the workers
+    # the last analyses leave idle, instead of waiting for them and running on their own.
     from ..stability import run_local_task
+    from .runner import DaskSubmitter, dask_client
 
-    with (_pool(n_jobs) if shared else contextlib.nullcontext()) as pool:
+    if scheduler is not None:
+        ctx = dask_client(scheduler)
+    elif n_jobs > 1 and (len(tasks) + len(gtasks)) > 1:
+        ctx = _pool(n_jobs)
+    else:
+        ctx = contextlib.nullcontext()
+    with ctx as pool:
+        client = None
+        if scheduler is not None:
+            client, pool = pool, DaskSubmitter(pool)
         gfuts: dict = {}  # task index -> future (results are taken back in task order)
 
         def queue_group_tasks(p) -> None:
             for i in sorted(range(len(gtasks)), key=lambda i: -_task_size(gtasks[i])):  # longest first
                 gfuts[i] = p.submit(run_local_task, *gtasks[i])
 
-        outcomes = run_tasks(tasks, analyzer=analyzer, cache=cache, jobs=jobs, scheduler=scheduler, progress=progress,
-                             pool=pool, after_submit=queue_group_tasks if pool is not None else None)
+        outcomes = run_tasks(tasks, analyzer=analyzer, cache=cache, jobs=jobs,
+                             scheduler=client, progress=progress, pool=pool if client is None else None,
+                             after_submit=queue_group_tasks if pool is not None else None)
         run = _run_info(outcomes, analyzer, cache, jobs, scheduler, time.perf_counter() - t0)
         res = _summary(
             groups, outcomes, baseline=baseline, options=options, seed=seed, n_boot=n_boot, n_perm=n_perm,
             alpha=alpha, ci_level=ci_level, model=model, model_method=model_method, cache=cache, quantity=quantity,
-            jobs=1 if scheduler is not None else n_jobs, pool=pool,
+            jobs=n_jobs, pool=pool,
         )
         if pooled_cached is not None:
             res.group_pooled = pooled_cached

@@ -18,6 +18,7 @@ stop the others.
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import os
 import time
@@ -157,8 +158,10 @@ def run_tasks(
         a pool of their own (``jobs`` and ``scheduler`` are then not used); the caller
         owns it.
     after_submit : callable, optional
-        With ``pool``: ``after_submit(pool)`` is called once the analyses are submitted
-        (before waiting for them), so that the caller can queue other work behind them.
+        With ``pool`` or ``scheduler``: ``after_submit(p)`` is called once the analyses are
+        submitted (before waiting for them), with the pool or a :class:`DaskSubmitter` on the
+        scheduler's client, so that the caller can queue other work behind them (give a
+        Client as ``scheduler`` to collect that work after this returns).
     """
     if version is None:
         from .. import __version__
@@ -217,10 +220,11 @@ def run_tasks(
 
     if pool is not None:
         _run_processes(0, analyzer, tasks, pending, finish, pool=pool, after_submit=after_submit)
+    elif scheduler is not None:
+        if pending or after_submit is not None:
+            _run_dask(scheduler, analyzer, tasks, pending, finish, after_submit=after_submit)
     elif pending:
-        if scheduler is not None:
-            _run_dask(scheduler, analyzer, tasks, pending, finish)
-        elif jobs == 1 or len(pending) == 1:
+        if jobs == 1 or len(pending) == 1:
             for i in pending:
                 finish(i, *execute_task(analyzer, str(tasks[i].path), tasks[i].options))
         else:
@@ -230,7 +234,6 @@ def run_tasks(
 
 def _run_processes(workers: int, analyzer, tasks, pending, finish, pool=None, after_submit=None) -> None:
     """The analyses ``pending`` in a pool of ``workers`` processes, or in ``pool`` (then ``after_submit(pool)``)."""
-    import contextlib
     from concurrent.futures import as_completed
     from concurrent.futures.process import BrokenProcessPool
 
@@ -249,9 +252,12 @@ def _run_processes(workers: int, analyzer, tasks, pending, finish, pool=None, af
             finish(i, status, payload, secs)
 
 
-def _run_dask(scheduler, analyzer, tasks, pending, finish) -> None:
+@contextlib.contextmanager
+def dask_client(scheduler):
+    """A ``distributed.Client`` for ``scheduler``: an address is connected to here (and closed after the
+    ``with`` block), a Client is used as it is."""
     try:
-        from distributed import Client, as_completed
+        from distributed import Client
     except ImportError as exc:
         from ..errors import LogcheckError
 
@@ -267,9 +273,36 @@ def _run_dask(scheduler, analyzer, tasks, pending, finish) -> None:
     else:
         client = scheduler
     try:
+        yield client
+    finally:
+        if own:
+            client.close()
+
+
+class DaskSubmitter:
+    """``submit`` and ``map`` of a process pool, on a Dask client (for the work queued behind the analyses)."""
+
+    def __init__(self, client):
+        self.client = client
+
+    def submit(self, fn, *args):
+        """``client.submit`` (not pure: every call runs); the future has ``result()``."""
+        return self.client.submit(fn, *args, pure=False)
+
+    def map(self, fn, *iterables):
+        """The results of ``fn`` over ``iterables``, in order."""
+        return [f.result() for f in self.client.map(fn, *iterables, pure=False)]
+
+
+def _run_dask(scheduler, analyzer, tasks, pending, finish, after_submit=None) -> None:
+    with dask_client(scheduler) as client:
+        from distributed import as_completed
+
         paths = [str(tasks[i].path) for i in pending]
         opts = [tasks[i].options for i in pending]
-        futs = client.map(execute_task, [analyzer] * len(pending), paths, opts, pure=False)
+        futs = client.map(execute_task, [analyzer] * len(pending), paths, opts, pure=False) if pending else []
+        if after_submit is not None:
+            after_submit(DaskSubmitter(client))
         index = {f.key: i for f, i in zip(futs, pending)}
         for fut in as_completed(futs):
             i = index[fut.key]
@@ -278,6 +311,3 @@ def _run_dask(scheduler, analyzer, tasks, pending, finish) -> None:
             except Exception as exc:  # noqa: BLE001 - worker lost, etc.
                 status, payload, secs = "error", " ".join(f"dask task failed: {type(exc).__name__}: {exc}".split())[:500], 0.0
             finish(i, status, payload, secs)
-    finally:
-        if own:
-            client.close()
