@@ -229,3 +229,39 @@ def test_the_joint_sequential_stop_never_changes_a_decision_at_005():
             assert (p_seq <= 0.05) == (p_full <= 0.05), (n, obs)
             if p_full <= 0.05:
                 assert p_seq == p_full  # a significant cell drew everything: the full test's p
+
+
+_BOOT_CHILD = r"""
+from types import SimpleNamespace
+
+import numpy as np
+from logcheck.lyapunov.pooled import _bootstrap, choose_parameters
+from logcheck.lyapunov.systems import lorenz
+
+x = np.asarray(lorenz(3000, dt=0.01))[:, 0]
+choice = choose_parameters([x], 0.01)
+rng = np.random.default_rng(5)
+# 300 resampling units x 800 steps (both horizons): a matrix product BLAS threads differently
+k = np.arange(800)
+unit_sum = (np.log1p(0.05 * k)[None, :] + rng.normal(0, 0.02, (300, 800))) * 40.0
+curve = SimpleNamespace(unit_sum=unit_sum, unit_count=np.full((300, 800), 40.0))
+print(repr(_bootstrap(curve, choice, 200, np.random.default_rng(1), 5)))
+"""
+
+
+def test_bootstrap_intervals_do_not_depend_on_the_number_of_blas_threads():
+    # a Dask worker runs one BLAS thread, this process several: a threaded matrix product rounded the
+    # group cells' intervals differently in their last digits
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    outs = []
+    for threads in ("1", "2"):
+        env = dict(os.environ, PYTHONPATH=str(root), OPENBLAS_NUM_THREADS=threads, OMP_NUM_THREADS=threads,
+                   MKL_NUM_THREADS=threads)
+        outs.append(subprocess.run([sys.executable, "-c", _BOOT_CHILD], env=env, capture_output=True, text=True,
+                                   check=True).stdout)
+    assert outs[0] == outs[1] and "None" not in outs[0][:8]

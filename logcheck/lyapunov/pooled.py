@@ -582,8 +582,10 @@ def _bootstrap(curve: PooledCurve, choice: EstimatorChoice, n_boot: int, rng, mi
     if n_boot <= 0 or n_units < 2:
         return None, None
     w = rng.multinomial(n_units, np.full(n_units, 1.0 / n_units), size=n_boot).astype(np.float64)
-    S = w @ curve.unit_sum
-    C = w @ curve.unit_count
+    # einsum, not BLAS: a threaded matrix product rounds differently with the number of threads, and the
+    # group cells of a comparison came out in their last digits different on a Dask worker (one BLAS thread)
+    S = np.einsum("bu,uk->bk", w, curve.unit_sum, optimize=False)
+    C = np.einsum("bu,uk->bk", w, curve.unit_count, optimize=False)
     with np.errstate(invalid="ignore", divide="ignore"):
         M = np.where(C > 0, S / np.where(C > 0, C, 1.0), np.nan)
     out = []
