@@ -275,6 +275,11 @@ def _run_in_pool(lle_tasks, model_tasks, local_tasks, count: _Count, n_workers: 
     return results, times
 
 
+def _in_flight(st: dict) -> int:
+    """Surrogate chunks of the deferred estimate ``st`` submitted and not finished."""
+    return sum(not f.done() for f in st["futs"])
+
+
 def _fill_idle(pool, futs: dict, chunks: dict, n_workers: int) -> None:
     """Give workers that would otherwise idle a surrogate chunk ahead of need.
 
@@ -283,7 +288,7 @@ def _fill_idle(pool, futs: dict, chunks: dict, n_workers: int) -> None:
     time); the estimate with the fewest chunks in flight goes first.
     """
     while len(futs) < n_workers:
-        open_ = [(sum(not f.done() for f in st["futs"]), key) for key, st in chunks.items()
+        open_ = [(_in_flight(st), key) for key, st in chunks.items()
                  if st["next"] < st["n_chunks"]]
         if not open_:
             return
@@ -323,7 +328,7 @@ def _chunk_done(pool, futs: dict, chunks: dict, res):
         prefix.extend(st["lams"][i])
     complete = len(st["lams"]) == st["n_chunks"]
     if not complete and st["plan"].stop_index(prefix) is None:
-        if st["next"] < st["n_chunks"] and sum(not f.done() for f in st["futs"]) < CHUNKS_IN_FLIGHT:
+        if st["next"] < st["n_chunks"] and _in_flight(st) < CHUNKS_IN_FLIGHT:
             _submit_chunk(pool, futs, key, st)
         return None
     for f in st["futs"]:  # the sequential test is decided: drop the chunks not started

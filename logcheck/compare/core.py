@@ -133,19 +133,20 @@ def compare_groups(
     # One pool for the analyses, the groups' pooled cells and the model's predictions (processes or a
     # Dask cluster): the short group and model tasks queue behind the analyses and fill the workers
     # the last analyses leave idle, instead of waiting for them and running on their own.
+    from .._parallel import LazyPool
     from ..stability import run_local_task
     from .runner import DaskSubmitter, dask_client
 
     if scheduler is not None:
         ctx = dask_client(scheduler)
     elif n_jobs > 1 and (len(tasks) + len(gtasks)) > 1:
-        ctx = _pool(n_jobs)
+        ctx = LazyPool(n_jobs)  # no workers are started when every result is cached
     else:
         ctx = contextlib.nullcontext()
-    with ctx as pool:
-        client = None
-        if scheduler is not None:
-            client, pool = pool, DaskSubmitter(pool)
+    with ctx as opened:
+        # the Dask client runs the analyses; the processes' pool or the client's submitter the rest
+        client = opened if scheduler is not None else None
+        pool = DaskSubmitter(client) if client is not None else opened
         gfuts: dict = {}  # task index -> future (results are taken back in task order)
 
         def queue_group_tasks(p) -> None:
@@ -187,12 +188,6 @@ def _defaults(options: Any, analyzer, cache) -> tuple[Any, ResultCache | None]:
     elif cache is False:
         cache = None
     return options, cache
-
-
-def _pool(n: int):
-    from .._parallel import LazyPool
-
-    return LazyPool(n)  # no workers are started when every result is cached
 
 
 def _task_size(task) -> int:

@@ -103,6 +103,12 @@ def swap_blocks(r, done: dict) -> None:
             b.blocks = [done.get(id(x), x) for x in b.blocks]
 
 
+def _drawn(p: PendingFigure, png: bytes, width_in: float, height_in: float) -> FigureBlock:
+    """The figure block of the pending figure ``p`` once drawn."""
+    return FigureBlock(png=png, caption=p.caption, alt=p.alt or p.caption, width_in=width_in, height_in=height_in,
+                       dpi=p.dpi)
+
+
 def render_pending(r, jobs: int | None, pool=None, cache=None):
     """Replace the report's pending figures by rendered :class:`~logcheck.report.FigureBlock`s.
 
@@ -125,9 +131,7 @@ def render_pending(r, jobs: int | None, pool=None, cache=None):
             if hit is None:
                 keys[id(p)] = key
                 continue
-            png, wi, hi = hit
-            done[id(p)] = FigureBlock(png=png, caption=p.caption, alt=p.alt or p.caption, width_in=wi, height_in=hi,
-                                      dpi=p.dpi)
+            done[id(p)] = _drawn(p, *hit)
         swap_blocks(r, done)
         pending = [p for p in pending if id(p) not in done]
     else:
@@ -155,9 +159,7 @@ def render_pending(r, jobs: int | None, pool=None, cache=None):
     if cache is not None:
         for p, o in zip(pending, out):
             cache.put(keys.get(id(p)), *o)
-    swap_blocks(r, {id(p): FigureBlock(png=png, caption=p.caption, alt=p.alt or p.caption, width_in=wi,
-                                        height_in=hi, dpi=p.dpi)
-                     for p, (png, wi, hi) in zip(pending, out)})
+    swap_blocks(r, {id(p): _drawn(p, *o) for p, o in zip(pending, out)})
     return r
 
 

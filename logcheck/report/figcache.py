@@ -19,8 +19,6 @@ from typing import Any
 
 __all__ = ["FigureCache"]
 
-PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
-
 
 class FigureCache:
     """Rendered figures (``png``, ``width_in``, ``height_in``) in a :class:`~logcheck.cache.ResultCache`."""
