@@ -14,14 +14,16 @@ with a guarded worker start-up).  Each worker, before it runs anything:
 * ignores ``SIGINT``: a Ctrl-C in the terminal reaches the whole foreground
   process group, and only the parent handles it; leaving the ``with`` block
   through an exception (``KeyboardInterrupt`` included) terminates the workers
-  at once instead of waiting for their running tasks.
+  at once instead of waiting for their running tasks;
+* runs its BLAS and OpenMP libraries with one thread (:func:`one_native_thread`):
+  the pool is the parallelism.
 
 Usage (the drop-in for ``ProcessPoolExecutor``; ``initializer``,
 ``initargs`` and ``mp_context`` are passed on)::
 
     from logcheck._parallel import process_pool
 
-    with process_pool(jobs, initializer=_worker_init) as pool:
+    with process_pool(jobs) as pool:
         futs = [pool.submit(task, x) for x in items]
         ...
 
@@ -40,7 +42,7 @@ import threading
 import time
 from typing import Any, Callable
 
-__all__ = ["ParentBoundPool", "guard_worker", "cli_guards", "process_pool", "stop_children"]
+__all__ = ["ParentBoundPool", "guard_worker", "cli_guards", "one_native_thread", "process_pool", "stop_children"]
 
 #: How often (s) a worker checks that its parent is still there.
 PARENT_POLL_S = 0.25
@@ -103,8 +105,37 @@ def guard_worker(parent_pid: int | None = None, pdeathsig: bool = True) -> None:
     threading.Thread(target=_watch, args=(ppid, parent_pid), name="logcheck-parent-watch", daemon=True).start()
 
 
+#: Thread-count variables of the BLAS / OpenMP runtimes numpy and scipy may load.
+_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "BLIS_NUM_THREADS",
+                "VECLIB_MAXIMUM_THREADS", "NUMEXPR_NUM_THREADS")
+
+
+def one_native_thread() -> None:
+    """Run this process's BLAS and OpenMP libraries with one thread each.
+
+    For pool workers: two workers on two cores whose BLAS calls (the neighbour
+    search's matrix products, the model's QR steps) each started a second
+    thread used 4 s more CPU, and 1.5-2 s more wall time, in the analysis of
+    the 10-minute benchmark log (``benchmarks/bench_analyze.py``; 25 against
+    29 s of CPU).  A forked worker inherits runtimes already loaded, whose
+    thread count the environment no longer sets, so the loaded ones are
+    limited through ``threadpoolctl``; the variables cover those loaded later.
+    Results do not depend on it: the products whose rounding depends on the
+    thread count only pre-select (:mod:`logcheck.lyapunov.nnblock`), and the
+    sums that are reported use ``numpy.einsum``.
+    """
+    for var in _THREAD_VARS:
+        os.environ[var] = "1"
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # pragma: no cover - a dependency; only the variables then
+        return
+    threadpool_limits(limits=1)
+
+
 def _worker_start(parent_pid: int, pdeathsig: bool, initializer: Callable | None, initargs: tuple) -> None:
     guard_worker(parent_pid, pdeathsig)
+    one_native_thread()
     if initializer is not None:
         initializer(*initargs)
 

@@ -8,7 +8,6 @@ surrogate tests of long series spread over the pool in chunks.
 from __future__ import annotations
 
 import hashlib
-import os
 import time
 
 from ..errors import LogcheckError
@@ -132,22 +131,6 @@ def _tick(progress, stage, done, total) -> None:
         progress(stage, done, total)
 
 
-#: Thread-count variables of the BLAS / OpenMP runtimes numpy and scipy may load.
-_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "BLIS_NUM_THREADS",
-                "VECLIB_MAXIMUM_THREADS", "NUMEXPR_NUM_THREADS")
-
-
-def _worker_init() -> None:
-    """Worker start-up: one BLAS/OpenMP thread per worker process (the pool provides the parallelism).
-
-    Effective where the worker imports numpy itself (``spawn``/``forkserver``
-    start methods); a forked worker keeps the parent's runtime, whose hot paths
-    here use no BLAS (einsum without ``optimize``, cKDTree with one thread).
-    """
-    for var in _THREAD_VARS:
-        os.environ[var] = "1"
-
-
 def _submit_chunk(pool, futs: dict, key: str, st: dict) -> None:
     """Submit the next surrogate chunk of the deferred estimate ``st``."""
     c = st["next"]
@@ -237,7 +220,7 @@ def _run_in_pool(lle_tasks, model_tasks, local_tasks, count: _Count, n_workers: 
     results: dict[str, dict] = {}
     times: dict[str, float] = {}
     chunks: dict[str, dict] = {}  # deferred estimates waiting for their surrogate chunks
-    with process_pool(n_workers, initializer=_worker_init) as pool:
+    with process_pool(n_workers) as pool:
         # Longest tasks first (model spectra, then the longest series), so the pool's tail is short.
         # The surrogates of long series run as separate chunks (submitted when the estimate
         # itself is done), so a few long series do not leave workers idle at the end.
