@@ -228,3 +228,60 @@ def test_blocked_pays_follows_the_measured_costs():
     assert N.blocked_pays(5600, 6, 145)
     assert not N.blocked_pays(2500, 6, 10)
     assert not N.blocked_pays(27000, 6, 150)
+
+
+@pytest.mark.parametrize("p", [2.0, np.inf])
+@pytest.mark.parametrize("kind,n,w", [("sine", 3000, 60), ("lorenz", 3200, 40), ("quantised", 3000, 20),
+                                      ("random", 2600, 5)])
+def test_direct_search_answers_as_the_time_halving_search(kind, n, w, p):
+    """The direct search of a few unresolved references gives the halving search's bits, or defers to it."""
+    P = _data(kind, n, seed=2)
+    n = P.shape[0]
+    leaf = 256  # several levels of halving at these sizes
+    for ncand in (n, n - 100):
+        qi = np.unique(np.linspace(0, ncand - 1, 60).round().astype(np.int64))
+        jh, dh = N._nn_time_tree(P, qi, ncand, w, p, 1, True, leaf)
+        jd, dd, ok = N._direct_search(P, qi, ncand, w, p, True, leaf)
+        assert ok.any() and (kind == "quantised" or ok.mean() > 0.5)
+        assert np.array_equal(jd[ok], jh[ok])
+        assert np.array_equal(dd[ok], dh[ok])  # distances bit for bit, wherever the halving search found them
+        if kind == "quantised":
+            assert not ok.all()  # exact ties are left to the halving search's own order
+        # what is deferred is a tie: another valid candidate as near (within NEAR_TIE for the Euclidean norm)
+        C = P[:ncand]
+        for a in np.flatnonzero(~ok):
+            diff = np.abs(C - P[qi[a]])
+            e = diff.max(axis=1) if np.isinf(p) else np.sqrt(sq_dist_ckdtree(C - P[qi[a]]))
+            e[(np.abs(np.arange(ncand) - qi[a]) <= w) | (e == 0)] = np.inf
+            assert (e <= e.min() * (1 + NEAR_TIE)).sum() >= 2
+
+
+def test_nearest_neighbors_with_few_unresolved_references_is_unchanged(monkeypatch):
+    """The tree search with the direct search for its last references answers as without it."""
+    x = lorenz(6200, dt=0.005, transient=20.0)[:, 0]
+    P = _embed(np.round(x * 50) / 50, 4, 20)  # oversampled, quantised: deep ranks and ties
+    ref = np.arange(0, P.shape[0], 7)
+    used = []
+    direct = N._direct_search
+
+    def spy(*a, **k):
+        used.append(a[1].size)
+        return direct(*a, **k)
+
+    monkeypatch.setattr(N, "_direct_search", spy)
+    for p in (2.0, np.inf):
+        used.clear()
+        monkeypatch.setattr(N, "_direct_pays", lambda *a: True)
+        j1, d1 = N._tree_search(P, ref, P.shape[0], 60, p, 1, True, None, None)
+        assert used and used[0] > 0
+        monkeypatch.setattr(N, "_direct_pays", lambda *a: False)
+        j0, d0 = N._tree_search(P, ref, P.shape[0], 60, p, 1, True, None, None)
+        assert np.array_equal(j1, j0) and np.array_equal(d1, d0)
+
+
+def test_direct_pays_follows_the_measured_costs():
+    assert N._direct_pays(30, 27000, 6, 2.0, 1024)  # a surrogate's last references (31-43 ms halving)
+    assert N._direct_pays(100, 27000, 6, np.inf, 1024)
+    assert not N._direct_pays(400, 27000, 6, np.inf, 1024)
+    assert not N._direct_pays(2000, 27000, 1, np.inf, 1024)  # Cao's first dimension: the halving search
+    assert not N._direct_pays(10, 800, 6, 2.0, 1024)  # one leaf: no halving to save

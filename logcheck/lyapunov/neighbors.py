@@ -254,6 +254,11 @@ def _tree_search(P, ref, ncand, theiler, p, workers, exclude_zero, k0, max_k, su
     if todo.size:
         leaf = _leaf_size(theiler)
         inside = todo[ref[todo] < ncand]
+        if inside.size and _direct_pays(inside.size, ncand, P.shape[1], p, leaf):
+            j, d, ok = _direct_search(P, ref[inside], ncand, theiler, p, exclude_zero, leaf)
+            nn[inside[ok]] = j[ok]
+            dist[inside[ok]] = d[ok]
+            inside = inside[~ok]
         if inside.size:
             j, d = _nn_time_tree(P, ref[inside], ncand, theiler, p, workers, exclude_zero, leaf)
             nn[inside] = j
@@ -265,6 +270,87 @@ def _tree_search(P, ref, ncand, theiler, p, workers, exclude_zero, k0, max_k, su
             nn[outside] = j
             dist[outside] = d
     return nn[sub], dist[sub]
+
+
+#: Modelled cost (microseconds) of the time-halving search, ``_HALVING_BUILD`` per candidate
+#: and level of halving (its k-d trees are built whatever the number of queries) plus
+#: ``_HALVING_QUERY`` per query, and of the direct search, a fixed part plus a cost per
+#: (query, candidate) pair.  Measured on the 10-minute benchmark log's 50 Hz hover roll
+#: (27,000 vectors, w = 150, d = 1..7, 10-400 queries; 2-core machine): the halving search
+#: took 31-43 ms for 10-30 queries and 64-90 ms for 400; the direct one 2 ms plus 2-3 ns a
+#: pair (Euclidean, d >= 3; 8-20 ns for d = 1, 2, where the float32 pre-selection resolves
+#: little) and 4 + 1.7 d ns a pair (maximum norm).
+_HALVING_BUILD, _HALVING_QUERY = 0.26, 85.0
+
+
+def _direct_pays(n_query: int, ncand: int, d: int, p: float, leaf: int) -> bool:
+    """Whether :func:`_direct_search` is expected to beat the time-halving search for ``n_query`` references."""
+    if p not in (2, np.inf) or ncand <= leaf:
+        return False
+    levels = max(1, int(np.ceil(np.log2(ncand / leaf))))
+    halving = _HALVING_BUILD * ncand * levels + _HALVING_QUERY * n_query
+    if p == 2:
+        fixed, pair_ns = 2000.0, (2.5 if d >= 3 else 20.0)
+    else:
+        fixed, pair_ns = 500.0, 4.0 + 1.7 * d
+    return fixed + 1e-3 * pair_ns * n_query * ncand < halving
+
+
+def _leaf_dist(A, B):
+    """Euclidean distances of the row pairs ``(A[i], B[i])``, bit for bit as :func:`_pair_dist`'s einsum."""
+    diff = A - B
+    return np.sqrt(np.einsum("ij,ij->i", diff, diff))
+
+
+def _direct_search(P, qi, ncand, theiler, p, exclude_zero, leaf):
+    """The time-halving search's answer for a few queries, by a direct search of all candidates.
+
+    Returns ``(j, d, ok)``: where ``ok`` the answer (neighbour, and its
+    distance with the same bits) is the one :func:`_nn_time_tree` gives; the
+    rest must be searched by it.  That search keeps the first of equally near
+    candidates in its own order, so exact ties are left to it (and, for the
+    Euclidean norm, near-ties within :data:`~logcheck.lyapunov.nnblock.NEAR_TIE`:
+    it compares tree distances with direct ones, which may differ by an ulp).
+    Its distance is the k-d tree's where it found the neighbour in the other
+    half of a split and the einsum of :func:`_pair_dist` where it found it in
+    the query's own final span; both are reproduced (the maximum norm has no
+    rounding, so its distances agree in either case).
+    """
+    lo = np.clip(qi - theiler, 0, ncand)
+    hi = np.clip(qi + theiler + 1, 0, ncand)
+    C = P[:ncand]
+    if p == 2:
+        from .nnblock import blocked_nn
+
+        j, e, tie, _, _ = blocked_nn(C, P[qi], lo, hi, exclude_zero=exclude_zero)
+        d = np.sqrt(e)
+        ok = tie == 0
+        llo, lhi = _own_leaf(qi, ncand, leaf)
+        in_leaf = np.nonzero(ok & (j >= 0) & (j >= llo) & (j < lhi))[0]
+        if in_leaf.size:
+            d[in_leaf] = _leaf_dist(P[qi[in_leaf]], P[j[in_leaf]])
+        return j, d, ok
+    j = np.full(qi.size, -1, dtype=np.int64)
+    d = np.full(qi.size, np.inf)
+    ok = np.ones(qi.size, dtype=bool)
+    cols = np.arange(ncand)
+    step = max(1, (4 * 2**20) // (8 * ncand))
+    for s0 in range(0, qi.size, step):
+        rows = slice(s0, s0 + step)
+        Q = P[qi[rows]]
+        D = np.abs(Q[:, None, 0] - C[None, :, 0])
+        for k in range(1, C.shape[1]):
+            np.maximum(D, np.abs(Q[:, None, k] - C[None, :, k]), out=D)
+        D[(cols[None, :] >= lo[rows, None]) & (cols[None, :] < hi[rows, None])] = np.inf
+        if exclude_zero:
+            D[D <= 0] = np.inf
+        arg = D.argmin(axis=1)
+        dmin = D[np.arange(arg.size), arg]
+        found = np.isfinite(dmin)
+        j[rows] = np.where(found, arg, -1)
+        d[rows] = dmin
+        ok[rows] = (D == dmin[:, None]).sum(axis=1) <= 1
+    return j, d, ok
 
 
 def _leaf_size(theiler: int) -> int:
@@ -348,8 +434,7 @@ def _blocked_search(P, ref, ncand, theiler, workers, exclude_zero, max_k):
     dist = np.sqrt(e)
     direct = np.nonzero(in_leaf & sure_halving & ~redo)[0]
     if direct.size:
-        diff = P[ref[direct]] - P[j[direct]]
-        dist[direct] = np.sqrt(np.einsum("ij,ij->i", diff, diff))  # as _pair_dist (same einsum kernel per row)
+        dist[direct] = _leaf_dist(P[ref[direct]], P[j[direct]])
     redo = np.nonzero(redo)[0]
     if redo.size:
         j[redo], dist[redo] = _tree_search(P, ref, ncand, theiler, 2.0, workers, exclude_zero, None, max_k,
