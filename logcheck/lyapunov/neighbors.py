@@ -200,7 +200,7 @@ def _probe(tree, P, qi, ncand, theiler, p, exclude_zero, kcap):
             np.where(found, first + 1, np.inf))
 
 
-def _tree_search(P, ref, ncand, theiler, p, workers, exclude_zero, k0, max_k, subset=None, plan=None):
+def _tree_search(P, ref, ncand, theiler, p, workers, exclude_zero, k0, max_k, subset=None, plan=None, direct=True):
     """The k-d tree search (probe, k schedule, time-halving search) for the references ``ref[subset]``.
 
     The probe and the k schedule are those of the whole ``ref`` (as when all
@@ -210,6 +210,8 @@ def _tree_search(P, ref, ncand, theiler, p, workers, exclude_zero, k0, max_k, su
     schedule the probe of all of ``ref`` leads to (only the probe points in
     ``subset`` are then queried with the probe's ``k``).  ``P`` is C-contiguous
     float64 and ``theiler >= 0``; ``ncand >= 1`` and ``ref`` non-empty.
+    ``direct=False`` leaves every unresolved reference to the time-halving
+    search (:func:`_direct_search` is not tried).
     """
     from scipy.spatial import cKDTree
 
@@ -254,7 +256,7 @@ def _tree_search(P, ref, ncand, theiler, p, workers, exclude_zero, k0, max_k, su
     if todo.size:
         leaf = _leaf_size(theiler)
         inside = todo[ref[todo] < ncand]
-        if inside.size and _direct_pays(inside.size, ncand, P.shape[1], p, leaf):
+        if direct and inside.size and _direct_pays(inside.size, ncand, P.shape[1], p, leaf):
             j, d, ok = _direct_search(P, ref[inside], ncand, theiler, p, exclude_zero, leaf)
             nn[inside[ok]] = j[ok]
             dist[inside[ok]] = d[ok]
@@ -466,7 +468,10 @@ def padded_search(Y, pos, eligible, theiler, workers, refs, subset=None):
     P[pos[eligible]] = Y[eligible]
     back = np.full(P.shape[0], -1, dtype=np.int64)
     back[pos] = np.arange(pos.size)
-    nn, dist = _tree_search(P, pos[refs], P.shape[0], int(max(theiler, 0)), 2.0, workers, True, None, None, subset=subset)
+    # no direct search of the last references: the far rows would set the blocked products' rounding
+    # bound (it scales with the largest candidate), so that every candidate was recomputed exactly
+    nn, dist = _tree_search(P, pos[refs], P.shape[0], int(max(theiler, 0)), 2.0, workers, True, None, None,
+                            subset=subset, direct=False)
     ok = (nn >= 0) & (dist < 0.5 * far)
     out = np.full(nn.size, -1, dtype=np.int64)
     out[ok] = back[nn[ok]]
