@@ -43,6 +43,10 @@ surrogate references, one surrogate chunk in flight): 16.3 s with ``--jobs 2`` (
 more CPU than the serial one (two workers and the main process on two cores slow each other by
 ~20 %, each worker imports the model's scipy modules, surrogate chunks run ahead of need); the
 hover's three 50 Hz estimates alone are 6.4 s of serial CPU.
+2026-12-18, later (pooled autocorrelation by FFT, one BLAS thread per worker, the direct search of a
+k schedule's last references), ``--compare-with <worktree of 5f3e727> --repeat 3``: 13.4-14.7 s against
+16.9-20.3 s, median pair ratio 0.77; serial 20.8 s in the same run (a slower hour: the baseline measured
+16.3 s at its start).  Results identical.
 """
 
 from __future__ import annotations

@@ -8,7 +8,9 @@ then ``k2`` candidates (the second round only for the references still
 without a valid one).  The schedule is chosen per call from a probe of
 ``_PROBE_N`` references and a measured cost model (``_plan_k``); references
 left unresolved go to an exact search over recursive halves of the time
-axis (``_nn_time_tree``).  On the simulated 10-minute log's 50 Hz hover
+axis (``_nn_time_tree``), or, when they are few, to a direct search over all
+candidates that answers as it does (``_direct_search``; 3 ms instead of 31-43
+ms for the 11-30 references a surrogate's schedule leaves).  On the simulated 10-minute log's 50 Hz hover
 attitude (N = 27,000, m = 6, w ~ 150) this took 0.53 s instead of 0.66 s for
 all reference points, and 95 ms instead of 130 ms for a surrogate's 3,800.
 Exact duplicates (distance 0, e.g. sample-and-hold logging) can be skipped.
