@@ -7,7 +7,8 @@ directory:
 1. cold, ``jobs=1``, no cache            (baseline)
 2. cold, ``jobs=2``, writing the cache   -> speed-up of --jobs 2 = t1 / t2
 3. warm, ``jobs=2``, every log cached    -> speed-up of the cache on a re-run = t2 / t3
-4. one log added to a warm cache         -> t4 and the count analysed (every log: the shared choice moves)
+4. one log added to a warm cache         -> t4 and the count analysed (every log: the shared choice moves;
+                                             the per-phase estimates of the others come from the cache)
 
 The comparisons of runs 1-3 must be identical (checked).  The model
 prediction is off by default (it is per cable, not per log, and cached too);
@@ -31,8 +32,10 @@ included: 58.4-59.1 s cold, 3.0-3.1 s cached with the figure cache.)
 Later still (pooled autocorrelation by FFT, one BLAS thread per pool worker, the direct search of a
 k schedule's last references), the README's six-log command cold, report included, alternating with a
 worktree of 5f3e727 in the same session: 47.0-59.6 s against 53.3-70.3 s in four pairs (ratios
-0.79-0.96, median 0.87), identical comparisons.  Note that run 4 analyses every log again (the
-shared estimator choice is an analysis option, chosen from all logs), not only the added one.
+0.79-0.96, median 0.87), identical comparisons.  Run 4 analyses every log again (the shared
+estimator choice is an analysis option, chosen from all logs), but since the per-phase estimates are
+kept one series at a time (logcheck/analysis/estimate_cache.py) only the added log's are computed:
+the README's comparison with its sixth log added took 29.6 s against 41.6 s for the code before (paired, 0.71).
 
 ``--dask`` adds two cold runs on a ``distributed.LocalCluster`` (1 and 2 single-threaded worker
 processes) and prints the speed-up of 2 workers over 1, the issue's Dask figure.

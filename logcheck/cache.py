@@ -178,7 +178,23 @@ def _check_figure(r: dict) -> str | None:
     return None
 
 
-_CHECKS = {"analysis": _check_analysis, "model": _check_model, "figure": _check_figure}
+def _check_estimate(r: dict) -> str | None:
+    if not _is_num(r.get("seconds")) or r.get("seconds") is None:
+        return "'seconds' is not a number"
+    if ("reason" in r) == ("estimate" in r):
+        return "neither (or both of) 'estimate' and 'reason'"
+    if "reason" in r:
+        return None if isinstance(r["reason"], str) else "'reason' is not a string"
+    est = r["estimate"]
+    if not isinstance(est, dict) or not _is_num(est.get("lambda_max")) or "lambda_max" not in est:
+        return "'estimate' is not an object with a numeric 'lambda_max'"
+    for k in ("times", "divergence", "pairs", "surrogate_lambdas"):
+        if not isinstance(est.get(k), list) or not all(_is_num(v) for v in est[k]):
+            return f"the estimate's {k!r} is not a list of numbers"
+    return None
+
+
+_CHECKS = {"analysis": _check_analysis, "model": _check_model, "figure": _check_figure, "estimate": _check_estimate}
 
 
 def check_entry(kind: str | None, result: Any) -> str | None:
@@ -189,7 +205,9 @@ def check_entry(kind: str | None, result: Any) -> str | None:
     objects, ``flights`` -> ``phases`` -> ``channels`` with numeric
     ``lambda_max``), ``"model"`` (a model prediction: non-empty numeric
     ``per_channel``), ``"figure"`` (a rendered report figure: base64 PNG and
-    its size in inches) or None (any dict).
+    its size in inches), ``"estimate"`` (one per-phase exponent of an analysis,
+    :mod:`logcheck.analysis.estimate_cache`: the estimate with its curves, or
+    the refusal, and the seconds it took) or None (any dict).
     """
     if not isinstance(result, dict):
         return "the result is not an object"

@@ -95,8 +95,14 @@ def test_compare_on_sample_logs(tmp_path):
     # real results carry the hash of the bytes analysed, equal to ours, so they were cached
     assert all(o.result["input"]["sha256"] == o.sha256 for o in res.outcomes)
     assert d["warnings"] == [] or not any("file changed" in w for w in d["warnings"])
-    # per log one analysis, per cable three model phases and its pooled cells, one shared estimator choice
-    assert len(list((tmp_path / "cache").glob("results/*/*.json"))) == d["run"]["analysed"] + 4 * len(groups) + 1
+    # per log one analysis and its per-phase estimates, per cable three model phases and its pooled cells,
+    # one shared estimator choice
+    n_est = sum(_n_estimates(o.result) for o in res.outcomes)
+    assert n_est >= 6 * len(res.outcomes)
+    kinds = [json.loads(p.read_text(encoding="utf-8"))["kind"] for p in (tmp_path / "cache").glob("results/*/*.json")]
+    assert kinds.count("analysis") == d["run"]["analysed"] and kinds.count("estimate") == n_est
+    assert len(list((tmp_path / "cache").glob("results/*/*.json"))) == (d["run"]["analysed"] + n_est
+                                                                        + 4 * len(groups) + 1)
     assert [g["density_source"] for g in d["groups"]] == ["truth", "truth"]
     # the analysis was told each group's density and used it
     for o in res.outcomes:
@@ -141,6 +147,38 @@ def test_compare_on_sample_logs(tmp_path):
     assert json.loads((tmp_path / "rep" / "comparison.json").read_text(encoding="utf-8"))["stats"] == d["stats"]
     assert len(written) == 3
     _rerun_reads_no_log(groups, opts, d, tmp_path)
+
+
+def _n_estimates(result: dict) -> int:
+    """Per-phase estimates an analysis ran (channels with a seed)."""
+    return sum(c.get("seed") is not None for f in result["flights"] for p in f["phases"]
+               for c in (p.get("channels") or {}).values())
+
+
+@pytest.mark.slow
+def test_a_log_added_to_a_comparison_reuses_the_other_logs_estimates(tmp_path, monkeypatch):
+    """The shared choice moves, so every log is analysed again, but not its per-phase estimates: those of
+    the logs analysed before come from the cache, and the comparison is the one a cold run gives."""
+    import logcheck.lyapunov as lyapunov
+    from logcheck.analysis import AnalysisOptions
+
+    opts = AnalysisOptions(model=False, n_surrogates=0, n_boot=50, local_surrogates=9)
+    small, full = _sample_groups(per_group=1), _sample_groups(per_group=2)
+    first = compare_groups(small, small[0].label, opts, jobs=2, cache=ResultCache(), n_boot=200, n_perm=200)
+    calls = []
+    run = lyapunov.estimate_lle
+    monkeypatch.setattr(lyapunov, "estimate_lle", lambda *a, **k: calls.append(1) or run(*a, **k))
+    res = compare_groups(full, full[0].label, opts, jobs=1, cache=ResultCache(), n_boot=200, n_perm=200)
+    assert res.to_dict()["run"]["analysed"] == len(res.outcomes) == 4  # the shared choice moved
+    new = [o for o in res.outcomes if str(o.task.path) not in {str(e.path) for g in small for e in g.entries}]
+    assert len(new) == 2 and len(calls) == sum(_n_estimates(o.result) for o in new) > 0
+    assert sum(_n_estimates(o.result) for o in first.outcomes) > 0
+    monkeypatch.setattr(lyapunov, "estimate_lle", run)
+    cold = compare_groups(full, full[0].label, opts, jobs=2, cache=ResultCache(tmp_path / "other"), n_boot=200,
+                          n_perm=200).to_dict()
+    a, b = res.to_dict(), cold
+    a.pop("run"), b.pop("run")
+    assert json.dumps(a, sort_keys=True) == json.dumps(b, sort_keys=True)
 
 
 def _rerun_reads_no_log(groups, opts, first: dict, tmp_path) -> None:

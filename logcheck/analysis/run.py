@@ -115,8 +115,14 @@ def _spectrum_out(opts: AnalysisOptions, tasks, results: dict, density) -> dict:
     return out
 
 
-def analyze_log(path, options: AnalysisOptions | dict | None = None, progress: ProgressFn | None = None) -> AnalysisResult:
-    """Analyse the log at ``path`` (see the module docstring); bad input raises :class:`LogcheckError`."""
+def analyze_log(path, options: AnalysisOptions | dict | None = None, progress: ProgressFn | None = None,
+                cache=None) -> AnalysisResult:
+    """Analyse the log at ``path`` (see the module docstring); bad input raises :class:`LogcheckError`.
+
+    ``cache`` (a :class:`~logcheck.cache.ResultCache`) keeps the per-phase estimates
+    one series at a time (:mod:`~logcheck.analysis.estimate_cache`); the results do not
+    depend on it.
+    """
     from .. import read_log
 
     opts = _coerce_options(options)
@@ -129,11 +135,12 @@ def analyze_log(path, options: AnalysisOptions | dict | None = None, progress: P
     _tick(progress, "read", 1, 1)
     info = {"path": str(path), "name": path.name, "sha256": file_sha256(path), "size_bytes": path.stat().st_size,
             "format": getattr(flight, "format", None)}
-    return analyze_flight(flight, opts, progress=progress, input_info=info, _t_read=time.perf_counter() - t0)
+    return analyze_flight(flight, opts, progress=progress, input_info=info, _t_read=time.perf_counter() - t0,
+                          cache=cache)
 
 
 def analyze_flight(flight, options: AnalysisOptions | dict | None = None, progress: ProgressFn | None = None,
-                   input_info: dict | None = None, _t_read: float | None = None) -> AnalysisResult:
+                   input_info: dict | None = None, _t_read: float | None = None, cache=None) -> AnalysisResult:
     """Analyse an already-read :class:`~logcheck.flight.Flight` (see :func:`analyze_log`).
 
     The steps, each a function of this module: segment the log; find the model
@@ -141,6 +148,8 @@ def analyze_flight(flight, options: AnalysisOptions | dict | None = None, progre
     and the model and spectrum tasks; run them with the pooled local-stability
     tasks (:func:`~logcheck.analysis.tasks._run_all`); merge the results into
     the flight entries (:func:`_merge_estimates`); assemble ``results.json``.
+    With ``cache``, per-phase estimates found there are not run again, and the
+    others are stored (:class:`~logcheck.analysis.estimate_cache.EstimateCache`).
     """
     from ..stability import config_dict
 
@@ -174,9 +183,21 @@ def analyze_flight(flight, options: AnalysisOptions | dict | None = None, progre
         return stage["tasks"]
 
     t0 = time.perf_counter()
+    known: dict[str, tuple[Any, float]] = {}
+    estimates = None
+    if cache is not None:
+        from .estimate_cache import EstimateCache
+
+        estimates = EstimateCache(cache)
+        lle_tasks, known = estimates.split(lle_tasks)
     total = len(lle_tasks) + len(model_tasks) + len(spectrum_tasks)
     results, task_times = _run_all(lle_tasks, model_tasks, opts.jobs, progress, total, local_stage,
                                    other_tasks=spectrum_tasks)
+    if estimates is not None:
+        estimates.store(lle_tasks, results, task_times)
+        for key, (out, _) in known.items():
+            results[key], task_times[key] = out, 0.0
+        timings["estimates_cached"] = estimates.hits
     plan, choices = stage["plan"], stage["choices"]
     timings["estimate"] = time.perf_counter() - t0
     timings["tasks_cpu_s"] = {k: v for k, v in sorted(task_times.items())}

@@ -95,18 +95,24 @@ def _resolve(analyzer: str | Callable) -> Callable:
     return getattr(importlib.import_module(mod), name)
 
 
-def execute_task(analyzer: str | Callable, path: str, options: Any) -> tuple[str, Any, float]:
+def execute_task(analyzer: str | Callable, path: str, options: Any, cache_dir: str | None = None) -> tuple[str, Any, float]:
     """Run one analysis; returns ``("ok", results_dict, seconds)`` or ``("error", message, seconds)``.
 
     Top-level and exception-safe so it can run in a worker process or on a Dask worker.
+    ``cache_dir``: the result cache's folder, where logcheck's own analysis keeps its
+    per-phase estimates (:mod:`logcheck.analysis.estimate_cache`; another analyzer is
+    called with ``(path, options)`` only).
     """
     from .._malloc import roomy_heap
 
     t0 = time.perf_counter()
     try:
         fn = _resolve(analyzer)
+        kw = {}
+        if cache_dir is not None and not callable(analyzer) and analyzer == DEFAULT_ANALYZER:
+            kw["cache"] = ResultCache(cache_dir)
         with roomy_heap():  # a Dask worker's allocator settings make numpy's temporaries 40 % slower
-            res = fn(path, options)
+            res = fn(path, options, **kw)
         if hasattr(res, "to_dict"):
             res = res.to_dict()
         if not isinstance(res, dict):
@@ -184,6 +190,9 @@ def run_tasks(
         if progress is not None:
             progress(done, total, tasks[i].path.name)
 
+    # logcheck's own analysis keeps its per-phase estimates in the same cache (adding a log
+    # changes every log's options through the shared choice, not those estimates)
+    cache_dir = str(cache.root) if cache is not None and cache.enabled else None
     pending: list[int] = []
     for i, t in enumerate(tasks):
         try:
@@ -219,20 +228,22 @@ def run_tasks(
         tick(i)
 
     if pool is not None:
-        _run_processes(0, analyzer, tasks, pending, finish, pool=pool, after_submit=after_submit)
+        _run_processes(0, analyzer, tasks, pending, finish, pool=pool, after_submit=after_submit,
+                       cache_dir=cache_dir)
     elif scheduler is not None:
         if pending or after_submit is not None:
-            _run_dask(scheduler, analyzer, tasks, pending, finish, after_submit=after_submit)
+            _run_dask(scheduler, analyzer, tasks, pending, finish, after_submit=after_submit, cache_dir=cache_dir)
     elif pending:
         if jobs == 1 or len(pending) == 1:
             for i in pending:
-                finish(i, *execute_task(analyzer, str(tasks[i].path), tasks[i].options))
+                finish(i, *execute_task(analyzer, str(tasks[i].path), tasks[i].options, cache_dir))
         else:
-            _run_processes(min(jobs, len(pending)), analyzer, tasks, pending, finish)
+            _run_processes(min(jobs, len(pending)), analyzer, tasks, pending, finish, cache_dir=cache_dir)
     return outcomes  # type: ignore[return-value]
 
 
-def _run_processes(workers: int, analyzer, tasks, pending, finish, pool=None, after_submit=None) -> None:
+def _run_processes(workers: int, analyzer, tasks, pending, finish, pool=None, after_submit=None,
+                   cache_dir: str | None = None) -> None:
     """The analyses ``pending`` in a pool of ``workers`` processes, or in ``pool`` (then ``after_submit(pool)``)."""
     from concurrent.futures import as_completed
     from concurrent.futures.process import BrokenProcessPool
@@ -240,7 +251,8 @@ def _run_processes(workers: int, analyzer, tasks, pending, finish, pool=None, af
     from .._parallel import process_pool
 
     with (contextlib.nullcontext(pool) if pool is not None else process_pool(workers)) as pool:
-        futs = {pool.submit(execute_task, analyzer, str(tasks[i].path), tasks[i].options): i for i in pending}
+        futs = {pool.submit(execute_task, analyzer, str(tasks[i].path), tasks[i].options, cache_dir): i
+                for i in pending}
         if after_submit is not None:
             after_submit(pool)
         for fut in as_completed(futs):
@@ -294,13 +306,14 @@ class DaskSubmitter:
         return [f.result() for f in self.client.map(fn, *iterables, pure=False)]
 
 
-def _run_dask(scheduler, analyzer, tasks, pending, finish, after_submit=None) -> None:
+def _run_dask(scheduler, analyzer, tasks, pending, finish, after_submit=None, cache_dir: str | None = None) -> None:
     with dask_client(scheduler) as client:
         from distributed import as_completed
 
         paths = [str(tasks[i].path) for i in pending]
         opts = [tasks[i].options for i in pending]
-        futs = client.map(execute_task, [analyzer] * len(pending), paths, opts, pure=False) if pending else []
+        futs = (client.map(execute_task, [analyzer] * len(pending), paths, opts, [cache_dir] * len(pending), pure=False)
+                if pending else [])
         if after_submit is not None:
             after_submit(DaskSubmitter(client))
         index = {f.key: i for f, i in zip(futs, pending)}
