@@ -15,7 +15,8 @@ Usage::
    (HTML + PDF + JSON + CSV), and names the slowest stage and tasks.
 3. Baseline, measured in the same run: the same analysis with one worker
    (``--baseline serial``); the script prints the ratio parallel / serial.
-   The issue's target is a total under 20 s on a 2-core machine.
+   Issue 14's target is a total under 10 s with ``--jobs 2`` on a 2-core machine (an earlier
+   issue's was 20 s).
 
 Measured (2-core shared VM, 2026-12-13, the default simulated log: takeoff, one
 540 s hover, landing): 12.7-12.8 s with ``--jobs 2`` (estimate 8.8 s, report 3.5 s)
@@ -206,7 +207,8 @@ def main() -> None:
         log = args.log or simulated_log(tmp)
         r = run(log, args.jobs, tmp / "report")
         report(f"logcheck analyze --jobs {args.jobs}", r)
-        print(f"  target: < 20 s on 2 cores -> ratio to target {r['total'] / 20.0:.2f}")
+        # issue 14: under 10 s with --jobs 2, report included (an earlier issue asked for 20 s)
+        print(f"  target: < 10 s with --jobs 2 on 2 cores -> ratio to target {r['total'] / 10.0:.2f}")
         if args.compare_with is not None:
             other = _run_other(args.compare_with, log, args.jobs)
             print(f"\nbaseline: {args.compare_with} (same log, --jobs {args.jobs}): total {other:.1f} s wall")
