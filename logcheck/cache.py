@@ -46,7 +46,7 @@ from .errors import LogcheckError
 from ._hashing import file_sha256
 from ._jsonutil import dumps, to_jsonable
 
-__all__ = ["CACHE_SCHEMA", "ResultCache", "cache_key", "check_entry", "code_fingerprint", "content_sha256",
+__all__ = ["CACHE_SCHEMA", "ResultCache", "cache_key", "check_entry", "code_fingerprint", "code_versions", "content_sha256",
            "default_cache_dir", "file_sha256"]
 
 CACHE_SCHEMA = "logcheck.cache/2"
@@ -95,6 +95,14 @@ def code_fingerprint(root: str | os.PathLike | None = None) -> str:
         h.update(p.read_bytes())
         h.update(b"\0")
     return h.hexdigest()
+
+
+def code_versions() -> dict[str, str | None]:
+    """The recorded library versions (:func:`logcheck._versions.versions`) plus ``"code"``, the
+    :func:`code_fingerprint`: what the keys of derived entries (estimates, figures) depend on."""
+    from ._versions import versions
+
+    return {**versions(), "code": code_fingerprint()}
 
 
 def cache_key(sha256: str, options: dict[str, Any], version: str, analyzer: str = "logcheck.analysis.analyze_log") -> str:
@@ -179,14 +187,14 @@ def _check_figure(r: dict) -> str | None:
 
 
 def _check_estimate(r: dict) -> str | None:
-    if not _is_num(r.get("seconds")) or r.get("seconds") is None:
+    if r.get("seconds") is None or not _is_num(r["seconds"]):
         return "'seconds' is not a number"
     if ("reason" in r) == ("estimate" in r):
         return "neither (or both of) 'estimate' and 'reason'"
     if "reason" in r:
         return None if isinstance(r["reason"], str) else "'reason' is not a string"
     est = r["estimate"]
-    if not isinstance(est, dict) or not _is_num(est.get("lambda_max")) or "lambda_max" not in est:
+    if not isinstance(est, dict) or "lambda_max" not in est or not _is_num(est["lambda_max"]):
         return "'estimate' is not an object with a numeric 'lambda_max'"
     for k in ("times", "divergence", "pairs", "surrogate_lambdas"):
         if not isinstance(est.get(k), list) or not all(_is_num(v) for v in est[k]):

@@ -97,8 +97,9 @@ def test_refusals_are_kept_as_refusals(tmp_path):
     from logcheck.analysis.estimate_cache import EstimateCache
 
     tasks = [("f0/p1/hover/roll", np.arange(600.0), 0.1, {"seed": 1}), ("f0/p1/hover/yaw", np.ones(600), 0.1, {"seed": 2})]
-    EstimateCache(ResultCache(tmp_path)).store(tasks, {"f0/p1/hover/roll": "no estimate: not finite"},
-                                                {"f0/p1/hover/roll": 0.5})
+    writer = EstimateCache(ResultCache(tmp_path))
+    writer.split(tasks)  # both missing: left to run
+    writer.store({"f0/p1/hover/roll": "no estimate: not finite"}, {"f0/p1/hover/roll": 0.5})
     reader = EstimateCache(ResultCache(tmp_path))
     todo, found = reader.split(tasks)
     assert found == {"f0/p1/hover/roll": ("no estimate: not finite", 0.5)} and reader.hits == 1

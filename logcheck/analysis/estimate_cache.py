@@ -8,7 +8,7 @@ the per-phase linear-region estimates (:func:`~logcheck.lyapunov.estimate_lle`
 on each phase's series) take only the series, its time step and their own
 keyword arguments (lag, dimension, Theiler window, surrogates, bootstrap,
 seed).  This module keys each such estimate by exactly those, plus the code
-fingerprint and the numpy and scipy versions, and stores it as an entry of kind
+fingerprint and the recorded library versions, and stores it as an entry of kind
 ``"estimate"``; an analysis given the cache takes the estimates it finds and
 runs the rest, and its results are the same as without it (the estimate's
 ``to_dict``/``from_dict`` round trip is exact, ``tests/test_analysis_result.py``).
@@ -31,15 +31,6 @@ __all__ = ["KIND", "EstimateCache", "estimate_key"]
 KIND = "estimate"
 
 
-def _versions() -> dict[str, str]:
-    import scipy
-
-    from .. import __version__
-    from ..cache import code_fingerprint
-
-    return {"logcheck": f"{__version__}+{code_fingerprint()}", "numpy": np.__version__, "scipy": scipy.__version__}
-
-
 def estimate_key(x, dt: float, kwargs: dict[str, Any], versions: dict[str, str] | None = None) -> str:
     """Cache key of one per-phase estimate: SHA-256 over the series' float64 bytes, the step and the arguments.
 
@@ -48,6 +39,7 @@ def estimate_key(x, dt: float, kwargs: dict[str, Any], versions: dict[str, str] 
     answer) is left out.
     """
     from .._jsonutil import to_jsonable
+    from ..cache import code_versions
 
     a = np.ascontiguousarray(np.asarray(x, dtype=np.float64))
     payload = {
@@ -56,7 +48,7 @@ def estimate_key(x, dt: float, kwargs: dict[str, Any], versions: dict[str, str] 
         "n": int(a.size),
         "dt": float(dt).hex(),
         "kwargs": to_jsonable({k: v for k, v in sorted(kwargs.items()) if k != "workers"}),
-        "versions": versions if versions is not None else _versions(),
+        "versions": versions if versions is not None else code_versions(),
     }
     text = json.dumps(payload, sort_keys=True, separators=(",", ":"), allow_nan=False, ensure_ascii=True)
     return hashlib.sha256(text.encode("ascii")).hexdigest()
@@ -72,24 +64,23 @@ class EstimateCache:
         self.cache = cache
         self.hits = 0
         self.stored = 0
-        self._versions: dict[str, str] | None = None
-
-    def _key(self, x, dt, kwargs) -> str:
-        if self._versions is None:
-            self._versions = _versions()
-        return estimate_key(x, dt, kwargs, self._versions)
+        self._entry: dict[str, str] = {}  # task key -> entry key, of the tasks split() left to run
 
     def split(self, lle_tasks: list) -> tuple[list, dict[str, tuple[Any, float]]]:
         """``(tasks to run, {task key: (estimate or refusal string, seconds when computed)})``."""
+        from ..cache import code_versions
         from ..lyapunov import LyapunovEstimate
 
+        versions = code_versions()
         todo: list = []
         found: dict[str, tuple[Any, float]] = {}
         for task in lle_tasks:
             key, x, dt, kw = task
-            hit = self.cache.get(self._key(x, dt, kw), kind=KIND)
+            entry_key = estimate_key(x, dt, kw, versions)
+            hit = self.cache.get(entry_key, kind=KIND)
             if hit is None:
                 todo.append(task)
+                self._entry[key] = entry_key
                 continue
             if "reason" in hit:
                 out: Any = hit["reason"]
@@ -101,9 +92,9 @@ class EstimateCache:
             self.hits += 1
         return todo, found
 
-    def store(self, lle_tasks: list, results: dict, times: dict) -> None:
-        """Write the results of ``lle_tasks`` (run by this analysis) into the cache."""
-        for key, x, dt, kw in lle_tasks:
+    def store(self, results: dict, times: dict) -> None:
+        """Write the results of the tasks :meth:`split` left to run into the cache (those in ``results``)."""
+        for key, entry_key in self._entry.items():
             out = results.get(key)
             if out is None:
                 continue
@@ -112,5 +103,5 @@ class EstimateCache:
             else:
                 entry = {"estimate": out.to_dict(curves=True, versions=False)}
             entry["seconds"] = float(times.get(key, 0.0))
-            if self.cache.put(self._key(x, dt, kw), entry, meta={"task": key}, kind=KIND) is not None:
+            if self.cache.put(entry_key, entry, meta={"task": key}, kind=KIND) is not None:
                 self.stored += 1

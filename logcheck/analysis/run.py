@@ -183,7 +183,6 @@ def analyze_flight(flight, options: AnalysisOptions | dict | None = None, progre
         return stage["tasks"]
 
     t0 = time.perf_counter()
-    known: dict[str, tuple[Any, float]] = {}
     estimates = None
     if cache is not None:
         from .estimate_cache import EstimateCache
@@ -194,7 +193,7 @@ def analyze_flight(flight, options: AnalysisOptions | dict | None = None, progre
     results, task_times = _run_all(lle_tasks, model_tasks, opts.jobs, progress, total, local_stage,
                                    other_tasks=spectrum_tasks)
     if estimates is not None:
-        estimates.store(lle_tasks, results, task_times)
+        estimates.store(results, task_times)
         for key, (out, _) in known.items():
             results[key], task_times[key] = out, 0.0
         timings["estimates_cached"] = estimates.hits

@@ -109,7 +109,7 @@ def execute_task(analyzer: str | Callable, path: str, options: Any, cache_dir: s
     try:
         fn = _resolve(analyzer)
         kw = {}
-        if cache_dir is not None and not callable(analyzer) and analyzer == DEFAULT_ANALYZER:
+        if cache_dir is not None and analyzer == DEFAULT_ANALYZER:
             kw["cache"] = ResultCache(cache_dir)
         with roomy_heap():  # a Dask worker's allocator settings make numpy's temporaries 40 % slower
             res = fn(path, options, **kw)

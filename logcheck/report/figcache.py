@@ -35,12 +35,10 @@ class FigureCache:
         if self._salt is None:
             import matplotlib
 
-            from .. import __version__
-            from .._versions import versions
-            from ..cache import code_fingerprint
+            from ..cache import code_versions
 
             rc = hashlib.sha256(repr(sorted((k, repr(v)) for k, v in matplotlib.rcParams.items())).encode()).hexdigest()
-            self._salt = repr((__version__, code_fingerprint(), sorted(versions().items()), rc))
+            self._salt = repr((sorted(code_versions().items()), rc))
         return self._salt
 
     def key(self, spec, dpi: int) -> str | None:
