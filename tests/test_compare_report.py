@@ -6,6 +6,7 @@ import csv
 import io
 import json
 import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -170,3 +171,24 @@ def test_no_cache_stores_no_figures(comparison, tmp_path):
 
     write_comparison_report(tmp_path / "r", comparison, ("html",), jobs=1, cache=ResultCache(tmp_path / "c", enabled=False))
     assert not list((tmp_path / "c").rglob("*.json"))
+
+
+def test_a_figure_key_follows_the_report_code(tmp_path, monkeypatch):
+    # the analysis fingerprint leaves report/ out: an edited figure function must still miss the cache
+    import shutil
+
+    import logcheck.report as report_pkg
+    import logcheck.report.figcache as F
+    from logcheck.cache import ResultCache, code_fingerprint
+    from logcheck.report.deferred import FigSpec
+
+    copy = tmp_path / "report"
+    shutil.copytree(Path(report_pkg.__file__).parent, copy, ignore=shutil.ignore_patterns("__pycache__"))
+    assert code_fingerprint(copy) == F.report_fingerprint()
+    (copy / "figures.py").write_text((copy / "figures.py").read_text() + "\n# edited\n")
+    edited = code_fingerprint(copy)
+    assert edited != F.report_fingerprint()
+    spec = FigSpec("exponent_errorbars", ([1.0, 2.0],), {})
+    before = F.FigureCache(ResultCache(tmp_path / "c")).key(spec, 100)
+    monkeypatch.setattr(F, "report_fingerprint", lambda: edited)
+    assert F.FigureCache(ResultCache(tmp_path / "c")).key(spec, 100) != before

@@ -4,9 +4,11 @@ A figure of a report is a deterministic function of its :class:`~logcheck.report
 (function and data), its resolution, logcheck's code, the library versions and matplotlib's
 settings, so a report built again from the same results (``logcheck compare`` on logs whose
 analyses are all cached) can take its PNGs from the cache instead of drawing them.  The key
-is the SHA-256 of the pickled spec and dpi with :func:`logcheck.cache.code_fingerprint`, the
-versions and a digest of ``matplotlib.rcParams``; a spec that cannot be pickled is drawn and
-not cached.  Entries live in the result cache (kind ``"figure"``: checksummed, checked on
+is the SHA-256 of the pickled spec and dpi with :func:`logcheck.cache.code_versions` (the
+analysis code's fingerprint and the versions), a fingerprint of this package's own sources
+(:func:`report_fingerprint`: the analysis fingerprint leaves ``report/`` out, so an edited
+figure function would otherwise be served stale under an unchanged version) and a digest of
+``matplotlib.rcParams``; a spec that cannot be pickled is drawn and not cached.  Entries live in the result cache (kind ``"figure"``: checksummed, checked on
 load, written atomically); ``--no-cache`` turns this off with the rest of the cache.
 """
 
@@ -17,7 +19,16 @@ import hashlib
 import pickle
 from typing import Any
 
-__all__ = ["FigureCache"]
+__all__ = ["FigureCache", "report_fingerprint"]
+
+
+def report_fingerprint() -> str:
+    """SHA-256 over the sources of :mod:`logcheck.report`, which draw the figures."""
+    from pathlib import Path
+
+    from ..cache import code_fingerprint
+
+    return code_fingerprint(Path(__file__).resolve().parent)
 
 
 class FigureCache:
@@ -38,7 +49,7 @@ class FigureCache:
             from ..cache import code_versions
 
             rc = hashlib.sha256(repr(sorted((k, repr(v)) for k, v in matplotlib.rcParams.items())).encode()).hexdigest()
-            self._salt = repr((sorted(code_versions().items()), rc))
+            self._salt = repr((sorted(code_versions().items()), report_fingerprint(), rc))
         return self._salt
 
     def key(self, spec, dpi: int) -> str | None:
