@@ -173,10 +173,11 @@ def _pool_class():
             sees their workers gone; it is given 2 s for that, where the tasks could take hours).
             """
             procs = list((getattr(self, "_processes", None) or {}).values())
+            # taken before shutdown(), which drops the executor's reference to its manager thread
+            manager = getattr(self, "_executor_manager_thread", None)
             with contextlib.suppress(Exception):
                 self.shutdown(wait=False, cancel_futures=True)
             _end(procs)
-            manager = getattr(self, "_executor_manager_thread", None)
             if manager is not None and manager is not threading.current_thread():
                 manager.join(2.0)
 
