@@ -35,7 +35,10 @@ listed but left out of the summary.
 Printed per case: the estimate, the truth, the relative error, the interval and whether it
 covers the truth; then per (N, noise) cell: median |error|, share within 10 % and 20 %,
 interval coverage (of the cases estimated) and share refused.  ``--out rows.json`` saves
-every row.
+every row, with the interval's parts.  ``--calibrate [LEVEL]`` (after a run, or with
+``--rescore``) prints the interval scale that the split-conformal LEVEL quantile of the clean
+cases gives (:func:`logcheck.lyapunov.calibration.calibrate_interval`) and the coverage per cell
+at that scale, in-sample and leaving one flow out.
 """
 
 from __future__ import annotations
@@ -183,6 +186,25 @@ def _rescore(paths, max_se, label) -> int:
     return 0
 
 
+def _calibrate(rows, level) -> None:
+    """Print the interval scale calibrated on the scored rows, and the coverage it gives."""
+    from logcheck.lyapunov.calibration import calibrate_interval
+    from logcheck.lyapunov.estimate import INTERVAL_SCALE
+
+    use = [r for r in rows if r["scored"] and r["lambda"] is not None]
+    missing = [r for r in use if not r.get("interval") or "variant_range" not in r["interval"]]
+    if missing:
+        print(f"# --calibrate: {len(missing)} rows carry no interval parts (rows saved before 2026-12-18); "
+              "run the benchmark again")
+        return
+    cal = calibrate_interval(use, level)
+    print(f"\n## interval calibration: {100 * level:.0f} % split-conformal quantile over {cal.n_calibration} "
+          f"clean cases -> scale {cal.scale:.3f} (estimate.INTERVAL_SCALE is {INTERVAL_SCALE})")
+    print(f"{'N':>6} {'noise':>5} {'in-sample':>9} {'one flow left out':>17}")
+    for (n, nz), v in cal.coverage.items():
+        print(f"{n:>6} {nz:>5.2f} {100 * v:>8.0f}% {100 * cal.coverage_loso[(n, nz)]:>16.0f}%")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--systems", help="comma-separated flow names (default: the built-in subset)")
@@ -202,12 +224,28 @@ def main(argv=None) -> int:
     ap.add_argument("--label", default="", help="label printed with the summary")
     ap.add_argument("--rescore", nargs="+", metavar="ROWS.json",
                     help="no estimation: summarise saved rows (merged) against the cached truths")
+    ap.add_argument("--calibrate", type=float, nargs="?", const=0.8, default=None, metavar="LEVEL",
+                    help="with --rescore (or after a run): calibrate the interval's bias-allowance scale as the "
+                         "split-conformal LEVEL quantile (default 0.8) over the scored clean cases, and print "
+                         "the coverage it gives, in-sample and leaving one flow out")
     args = ap.parse_args(argv)
 
     import numpy as np
 
     if args.rescore:
-        return _rescore(args.rescore, args.max_truth_se, args.label)
+        rc = _rescore(args.rescore, args.max_truth_se, args.label)
+        if args.calibrate is not None:
+            rows = []
+            for p in args.rescore:
+                rows.extend(json.loads(Path(p).read_text())["rows"])
+            truths = _load_truths()["systems"]
+            for r in rows:
+                tr = truths.get(r["system"], {})
+                r["truth"] = tr.get("lambda")
+                r["scored"] = bool(r["truth"] is not None and r["truth"] > 0
+                                   and (tr.get("rel_stderr") or math.inf) <= args.max_truth_se)
+            _calibrate(rows, args.calibrate)
+        return rc
 
     from logcheck.lyapunov import catalogue
 
@@ -269,7 +307,8 @@ def main(argv=None) -> int:
                 row = {"system": name, "n": n, "noise": nz, "dt": dt, "lambda": lam, "truth": truth,
                        "rel_error": err, "ci": [est.ci_low, est.ci_high], "covers": covers, "reason": est.reason,
                        "warnings": list(est.warnings), "seconds": el, "scored": scored,
-                       "lag": est.lag, "m": est.embedding_dimension}
+                       "lag": est.lag, "m": est.embedding_dimension,
+                       "interval": est.parameters.get("interval") if lam is not None else None}
                 rows.append(row)
                 note = est.reason or ""
                 if not scored:
@@ -287,6 +326,8 @@ def main(argv=None) -> int:
     if unscored:
         print(f"# not scored (truth <= 0 or its SE > {100 * args.max_truth_se:g} %): {', '.join(unscored)}")
     summ = _summary(rows, args.label)
+    if args.calibrate is not None:
+        _calibrate(rows, args.calibrate)
     if args.out:
         from logcheck._atomic import atomic_write_text
 

@@ -116,10 +116,18 @@ NOISE_MAX = 0.3
 #: Bias allowance (below, above) added to the interval as fractions of the estimate, plus
 #: ``METHOD_NOISE_UNCERTAINTY`` times the relative noise level (see ``docs/lyapunov.md``,
 #: "Intervals").  The spread of the method's variants and the bootstrap do not measure the
-#: bias common to all variants; the catalogue benchmark does: Rosenstein's slope falls
-#: short of the Benettin truth by a median 10-12 % on clean flows at N = 5,000 (up to
-#: -30 %) and by 20 % with 5 % noise, and rarely exceeds it by more than 15 %.
-METHOD_REL_UNCERTAINTY = (0.10, 0.25)
+#: bias common to all variants; the catalogue benchmark does.  The allowance is
+#: ``INTERVAL_SCALE * (INTERVAL_LOWER_RATIO, 1)``, asymmetric because Rosenstein's slope falls
+#: short of the Benettin truth more often, and by more, than it exceeds it.
+#: ``INTERVAL_SCALE`` is calibrated on the catalogue
+#: (:func:`~logcheck.lyapunov.catalogue.calibrate_interval`, ``bench_catalogue.py --calibrate``):
+#: the 80 % split-conformal quantile of the allowance each clean case needs to be covered,
+#: 0.352 over the 52 clean estimates of 26 scored flows at N = 5,000 and 20,000 (2026-12-18),
+#: rounded up.  Left-one-flow-out, every (N, noise) cell at 0 % and 5 % noise is then covered
+#: in 81-100 % of cases (0.25 before: 77 % at N = 20,000, clean).
+INTERVAL_SCALE = 0.36
+INTERVAL_LOWER_RATIO = 0.4
+METHOD_REL_UNCERTAINTY = (INTERVAL_LOWER_RATIO * INTERVAL_SCALE, INTERVAL_SCALE)
 METHOD_NOISE_UNCERTAINTY = (1.0, 2.0)
 #: Share of the divergence curve's rise eligible for the fit when the series was smoothed
 #: for noise (0.7 otherwise): the noise-dominated start leaves fewer e-folds, and the slope
@@ -829,4 +837,6 @@ def _method_interval(est: LyapunovEstimate, params: dict) -> None:
     est.ci_high = float(lam + math.hypot(max(bh, 0.0), hi_v - lam) + rel_hi)
     params["interval"] = {"method": "bootstrap + method variants + bias allowance", "variants": keys,
                           "bias_allowance": [rel_lo / abs(lam) if lam else 0.0, rel_hi / abs(lam) if lam else 0.0],
-                          "boot": [est.ci_boot_low, est.ci_boot_high]}
+                          "boot": [est.ci_boot_low, est.ci_boot_high], "variant_range": [float(lo_v), float(hi_v)],
+                          "noise_level_rel": eta, "scale": INTERVAL_SCALE,
+                          "lower_ratio": INTERVAL_LOWER_RATIO, "noise_coefficients": list(METHOD_NOISE_UNCERTAINTY)}

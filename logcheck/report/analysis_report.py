@@ -234,7 +234,7 @@ def _exponent_table(report, flight: dict, phase: dict) -> None:
                  mark="na" if c.get("reason") else None),
         ])
     report.table(
-        ["channel", "preprocessing", "n", "dt (s)", "\u03bb (1/s)", "95% CI", "surrogate p", "\u03bb_S (1/s)", "R\u00b2",
+        ["channel", "preprocessing", "n", "dt (s)", "\u03bb (1/s)", "interval", "surrogate p", "\u03bb_S (1/s)", "R\u00b2",
          "m / lag",
          "fit (s)", "sens.", "reason / note"],
         rows,
@@ -472,14 +472,15 @@ def _flight_section(r, d: dict, f: dict, F) -> None:
         comp = p.get("comparison")
         cats = [_CHANNEL_LABELS[c] for c in CHANNELS]
         chans = p.get("channels", {})
-        series = [{"label": "flight (95% CI)", "values": [chans[c].get("lambda_max") for c in CHANNELS],
+        series = [{"label": "flight (interval)", "values": [chans[c].get("lambda_max") for c in CHANNELS],
                    "lo": [chans[c].get("ci_low") for c in CHANNELS], "hi": [chans[c].get("ci_high") for c in CHANNELS],
                    "hollow": [surrogate_fails(chans[c]) for c in CHANNELS]}]
         if comp:
             series.append({"label": "model", "values": [comp[c].get("model") for c in CHANNELS], "marker": "s"})
         if any(v is not None for v in series[0]["values"]) or comp:
             fig = F.exponent_errorbars(cats, series, title=f"Flight {f['index']} {p['phase']}: \u03bb_max per channel")
-            r.figure(fig, "Largest exponent per channel with its 95% bootstrap interval (hollow: not significant "
+            r.figure(fig, "Largest exponent per channel with its interval (the 95% bootstrap interval widened by the "
+                          "method's own uncertainty; hollow: not significant "
                           "in the surrogate test)" + (", and the model's value for the same phase and cable." if comp else "."),
                      dpi=100)
         _divergence_figure(r, f, p)
@@ -529,11 +530,12 @@ def _flight_vs_model_section(r, d: dict) -> None:
     mrows = _model_table_rows(d)
     has_model = any(p.get("comparison") for f in flights for p in f.get("phases", []))
     if mrows:
-        r.table(["flight", "phase", "channel", "flight \u03bb (1/s)", "95% CI", "model \u03bb (1/s)",
+        r.table(["flight", "phase", "channel", "flight \u03bb (1/s)", "interval", "model \u03bb (1/s)",
                  "flight \u2212 model", "ratio", "model in CI", "same sign"], mrows,
                 caption="Measured against predicted exponents (channels with a flight estimate)",
                 note="\u2020 / red: not significant in the surrogate test. 'model in CI': the model's value lies "
-                     "inside the flight's 95% bootstrap interval. Ratio and sign are not given where the model's "
+                     "inside the flight's interval (the 95% bootstrap interval widened by the method's own "
+                     "uncertainty: fit window, dimension, noise treatment, bias). Ratio and sign are not given where the model's "
                      "exponent is numerically zero (|\u03bb| < 1e-6 1/s). Channels without a flight estimate are "
                      "left out (the exponent tables give the reasons; all rows are in flight_vs_model.csv).",
                 align=["c", "l", "l", "r", "r", "r", "r", "r", "c", "c"])
