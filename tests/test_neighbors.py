@@ -285,3 +285,39 @@ def test_direct_pays_follows_the_measured_costs():
     assert not N._direct_pays(400, 27000, 6, np.inf, 1024)
     assert not N._direct_pays(2000, 27000, 1, np.inf, 1024)  # Cao's first dimension: the halving search
     assert not N._direct_pays(10, 800, 6, 2.0, 1024)  # one leaf: no halving to save
+
+
+@pytest.mark.parametrize("kind", ["sine", "quantised"])
+def test_padded_search_with_the_direct_search_of_eligible_rows_answers_as_before(kind, monkeypatch):
+    """The pooled (padded) search's last references, searched directly over the eligible rows only, get the
+    halving search's answers; the far padding rows neither answer nor spoil the blocked products' bound."""
+    rng = np.random.default_rng(3)
+    if kind == "sine":
+        # densely sampled (1,000 samples a period), the amplitude drifting: the band holds the nearest
+        # points, and the k schedule leaves references to the last stage
+        segs = [(1 + np.arange(s) / s) * np.sin(np.arange(s) * 0.0063 + rng.uniform(0, 6)) + 1e-4 * rng.normal(size=s) for s in (2600, 1900, 3100)]
+    else:
+        segs = [np.round(np.cumsum(rng.normal(size=s)) * 5) * 0.01 for s in (2600, 1900, 3100)]
+    m, lag, w, ks = 4, 8, 150, 30
+    Y, seg, loc, rem = PL._embed_all(segs, m, lag)
+    eligible = np.flatnonzero(rem >= ks)
+    refs = eligible[::3]
+    pos = N.padded_positions(seg, w)
+    calls = []
+    direct = N._direct_search
+
+    def spy(*a, **k):
+        calls.append(a[1].size)
+        return direct(*a, **k)
+
+    monkeypatch.setattr(N, "_direct_search", spy)
+    monkeypatch.setattr(N, "_direct_pays", lambda *a: True)
+    got = N.padded_search(Y, pos, eligible, w, 1, refs)
+    assert calls and calls[0] > 0  # the direct search ran on the last references
+    monkeypatch.setattr(N, "_direct_pays", lambda *a: False)
+    calls.clear()
+    old = N.padded_search(Y, pos, eligible, w, 1, refs)
+    assert not calls
+    assert np.array_equal(got, old)
+    ref_j, _ = _pooled_reference(Y, seg, loc, eligible, w, refs)
+    assert np.array_equal(got >= 0, ref_j >= 0)

@@ -202,7 +202,8 @@ def _probe(tree, P, qi, ncand, theiler, p, exclude_zero, kcap):
             np.where(found, first + 1, np.inf))
 
 
-def _tree_search(P, ref, ncand, theiler, p, workers, exclude_zero, k0, max_k, subset=None, plan=None, direct=True):
+def _tree_search(P, ref, ncand, theiler, p, workers, exclude_zero, k0, max_k, subset=None, plan=None, direct=True,
+                 answer_rows=None):
     """The k-d tree search (probe, k schedule, time-halving search) for the references ``ref[subset]``.
 
     The probe and the k schedule are those of the whole ``ref`` (as when all
@@ -213,7 +214,11 @@ def _tree_search(P, ref, ncand, theiler, p, workers, exclude_zero, k0, max_k, su
     ``subset`` are then queried with the probe's ``k``).  ``P`` is C-contiguous
     float64 and ``theiler >= 0``; ``ncand >= 1`` and ``ref`` non-empty.
     ``direct=False`` leaves every unresolved reference to the time-halving
-    search (:func:`_direct_search` is not tried).
+    search (:func:`_direct_search` is not tried).  ``answer_rows`` (sorted
+    indices below ``ncand``), when given, are the only rows that can be an
+    answer the caller keeps: the direct search then looks at these alone (the
+    others, e.g. the far-away padding of :func:`padded_search`, would only be
+    nearest where none of these is valid, and then the caller discards them).
     """
     from scipy.spatial import cKDTree
 
@@ -258,8 +263,9 @@ def _tree_search(P, ref, ncand, theiler, p, workers, exclude_zero, k0, max_k, su
     if todo.size:
         leaf = _leaf_size(theiler)
         inside = todo[ref[todo] < ncand]
-        if direct and inside.size and _direct_pays(inside.size, ncand, P.shape[1], p, leaf):
-            j, d, ok = _direct_search(P, ref[inside], ncand, theiler, p, exclude_zero, leaf)
+        n_direct = ncand if answer_rows is None else int(answer_rows.size)
+        if direct and inside.size and _direct_pays(inside.size, n_direct, P.shape[1], p, leaf, ncand):
+            j, d, ok = _direct_search(P, ref[inside], ncand, theiler, p, exclude_zero, leaf, answer_rows)
             nn[inside[ok]] = j[ok]
             dist[inside[ok]] = d[ok]
             inside = inside[~ok]
@@ -287,12 +293,17 @@ def _tree_search(P, ref, ncand, theiler, p, workers, exclude_zero, k0, max_k, su
 _HALVING_BUILD, _HALVING_QUERY = 0.26, 85.0
 
 
-def _direct_pays(n_query: int, ncand: int, d: int, p: float, leaf: int) -> bool:
-    """Whether :func:`_direct_search` is expected to beat the time-halving search for ``n_query`` references."""
-    if p not in (2, np.inf) or ncand <= leaf:
+def _direct_pays(n_query: int, ncand: int, d: int, p: float, leaf: int, n_halving: int | None = None) -> bool:
+    """Whether :func:`_direct_search` over ``ncand`` candidates is expected to beat the time-halving search.
+
+    ``n_halving`` is the number of rows the halving search would build its trees
+    over (default ``ncand``).
+    """
+    nh = ncand if n_halving is None else int(n_halving)
+    if p not in (2, np.inf) or nh <= leaf:
         return False
-    levels = max(1, int(np.ceil(np.log2(ncand / leaf))))
-    halving = _HALVING_BUILD * ncand * levels + _HALVING_QUERY * n_query
+    levels = max(1, int(np.ceil(np.log2(nh / leaf))))
+    halving = _HALVING_BUILD * nh * levels + _HALVING_QUERY * n_query
     if p == 2:
         fixed, pair_ns = 2000.0, (2.5 if d >= 3 else 20.0)
     else:
@@ -306,7 +317,7 @@ def _leaf_dist(A, B):
     return np.sqrt(np.einsum("ij,ij->i", diff, diff))
 
 
-def _direct_search(P, qi, ncand, theiler, p, exclude_zero, leaf):
+def _direct_search(P, qi, ncand, theiler, p, exclude_zero, leaf, rows=None):
     """The time-halving search's answer for a few queries, by a direct search of all candidates.
 
     Returns ``(j, d, ok)``: where ``ok`` the answer (neighbour, and its
@@ -323,10 +334,17 @@ def _direct_search(P, qi, ncand, theiler, p, exclude_zero, leaf):
     lo = np.clip(qi - theiler, 0, ncand)
     hi = np.clip(qi + theiler + 1, 0, ncand)
     C = P[:ncand]
+    if rows is not None:
+        # only these rows may answer: search them alone (the window stays one range of them)
+        C = P[rows]
+        lo = np.searchsorted(rows, lo)
+        hi = np.searchsorted(rows, hi)
     if p == 2:
         from .nnblock import blocked_nn
 
         j, e, tie, _, _ = blocked_nn(C, P[qi], lo, hi, exclude_zero=exclude_zero)
+        if rows is not None:
+            j = np.where(j >= 0, rows[np.maximum(j, 0)], -1)
         d = np.sqrt(e)
         ok = tie == 0
         llo, lhi = _own_leaf(qi, ncand, leaf)
@@ -337,23 +355,23 @@ def _direct_search(P, qi, ncand, theiler, p, exclude_zero, leaf):
     j = np.full(qi.size, -1, dtype=np.int64)
     d = np.full(qi.size, np.inf)
     ok = np.ones(qi.size, dtype=bool)
-    cols = np.arange(ncand)
-    step = max(1, (4 * 2**20) // (8 * ncand))
+    cols = np.arange(C.shape[0])
+    step = max(1, (4 * 2**20) // (8 * max(C.shape[0], 1)))
     for s0 in range(0, qi.size, step):
-        rows = slice(s0, s0 + step)
-        Q = P[qi[rows]]
+        block = slice(s0, s0 + step)
+        Q = P[qi[block]]
         D = np.abs(Q[:, None, 0] - C[None, :, 0])
         for k in range(1, C.shape[1]):
             np.maximum(D, np.abs(Q[:, None, k] - C[None, :, k]), out=D)
-        D[(cols[None, :] >= lo[rows, None]) & (cols[None, :] < hi[rows, None])] = np.inf
+        D[(cols[None, :] >= lo[block, None]) & (cols[None, :] < hi[block, None])] = np.inf
         if exclude_zero:
             D[D <= 0] = np.inf
         arg = D.argmin(axis=1)
         dmin = D[np.arange(arg.size), arg]
         found = np.isfinite(dmin)
-        j[rows] = np.where(found, arg, -1)
-        d[rows] = dmin
-        ok[rows] = (D == dmin[:, None]).sum(axis=1) <= 1
+        j[block] = np.where(found, arg if rows is None else rows[arg], -1)
+        d[block] = dmin
+        ok[block] = (D == dmin[:, None]).sum(axis=1) <= 1
     return j, d, ok
 
 
@@ -470,10 +488,11 @@ def padded_search(Y, pos, eligible, theiler, workers, refs, subset=None):
     P[pos[eligible]] = Y[eligible]
     back = np.full(P.shape[0], -1, dtype=np.int64)
     back[pos] = np.arange(pos.size)
-    # no direct search of the last references: the far rows would set the blocked products' rounding
-    # bound (it scales with the largest candidate), so that every candidate was recomputed exactly
+    # the direct search of the last references looks at the eligible rows alone: the far rows would set
+    # the blocked products' rounding bound (it scales with the largest candidate), so that every
+    # candidate was recomputed exactly, and they are never an answer kept below
     nn, dist = _tree_search(P, pos[refs], P.shape[0], int(max(theiler, 0)), 2.0, workers, True, None, None,
-                            subset=subset, direct=False)
+                            subset=subset, answer_rows=pos[eligible])
     ok = (nn >= 0) & (dist < 0.5 * far)
     out = np.full(nn.size, -1, dtype=np.int64)
     out[ok] = back[nn[ok]]

@@ -7,7 +7,8 @@ repeated, cells wrapped, marks shaded like the HTML) and figures (the PNG that
 the HTML inlines, scaled into the text column with its caption).  Fonts are
 embedded as TrueType (``pdf.fonttype = 42``) so that the text can be searched
 and extracted (e.g. with pypdf); in a PDF, a page's strings are set in one text object
-from cached glyph metrics (:mod:`logcheck.report.pdf_text`).  All text goes through
+from cached glyph metrics (:mod:`logcheck.report.pdf_text`), and the font subsets leave out
+the layout tables a PDF never reads (:mod:`logcheck.report.pdf_fonts`).  All text goes through
 :func:`logcheck.report.figures.plain`, so ``$`` in log strings cannot switch on
 mathtext.  No dependency beyond matplotlib.
 
@@ -551,7 +552,9 @@ def render_pdf(report: Report, path, fills: list | None = None) -> int:
         "Producer": None,
         "CreationDate": None,
     }
-    with matplotlib.rc_context({"pdf.fonttype": 42, "font.family": "DejaVu Sans"}):
+    from .pdf_fonts import lean_font_subsets
+
+    with matplotlib.rc_context({"pdf.fonttype": 42, "font.family": "DejaVu Sans"}), lean_font_subsets():
         with PdfPages(path, metadata=meta) as pdf:
             pager = _Pager(pdf, report)
             pager.title(report.title, report.subtitle)
