@@ -48,6 +48,11 @@ hover's three 50 Hz estimates alone are 6.4 s of serial CPU.
 k schedule's last references), ``--compare-with <worktree of 5f3e727> --repeat 3``: 13.4-14.7 s against
 16.9-20.3 s, median pair ratio 0.77; serial 20.8 s in the same run (a slower hour: the baseline measured
 16.3 s at its start).  Results identical.
+2026-12-18, next session (font subsets without layout tables, the padded search's last references searched
+directly; the calibrated interval changes no run time), quiet machine (load 1.4), ``--compare-with <worktree
+of 4d59c31> --repeat 3``: 11.8-12.0 s against 12.2-12.4 s, median pair ratio 0.96 (estimate 8.7 s, report
+2.8 s, 22.5 s CPU; the sum of task times 16.5 s).  The session's first run, of 4d2af86, took 14.7 s on a
+busier machine.  Still 1.2x the 10 s target.
 """
 
 from __future__ import annotations
