@@ -93,3 +93,25 @@ def test_no_empty_panel_in_the_committed_comparison(drawn):
     build_report(json.loads(COMPARISON.read_text()))
     assert len(drawn) >= 6
     assert [_empty_panels(fig) for fig in drawn if _empty_panels(fig)] == []
+
+
+def test_the_finite_time_warning_is_never_cut_from_the_exponent_table():
+    """The table shows three warnings of an estimate; the finite-time one (the number may be a local rate, not
+    the exponent) comes first whatever the estimator's order."""
+    from logcheck.report import Report
+    from logcheck.report.analysis_report import CHANNELS, _exponent_table
+
+    ft = ("finite-time rate: the fit window ends at 0.12 time units, under 5% of the series' slowest time scale "
+          "(40 time units, 10% of the power is slower); the slope may be a local divergence rate")
+    others = ["observational noise estimated at 5.0% of the standard deviation: series smoothed",
+              "Cao's E1 did not saturate up to m=6: the series may be noise-dominated",
+              "the fit window starts at k = 0", "poor linear fit (R^2 = 0.941)"]
+    chans = {ch: {"lambda_max": 0.5, "ci_low": 0.4, "ci_high": 0.7, "warnings": others + [ft], "n": 5000,
+                  "dt": 0.02, "surrogate_p": 0.05} for ch in CHANNELS}
+    r = Report("t")
+    _exponent_table(r, {"index": 0}, {"phase": "hover", "start_s": 0.0, "end_s": 100.0, "channels": chans})
+    table = r.blocks[-1]
+    notes = [table.cell(i, len(table.columns) - 1).text for i in range(len(table.rows))]
+    assert all(n.startswith("finite-time rate") for n in notes)
+    assert all(others[0] in n and others[3] not in n for n in notes)  # three shown, the finite-time one first
+    assert "finite-time rate" in table.note

@@ -212,6 +212,14 @@ def _local_section(r, d: dict) -> None:
             align=["l", "l"] + ["r"] * 10 + ["l", "l"])
 
 
+def _warnings_first(warnings) -> list[str]:
+    """An estimate's warnings with the finite-time one first: the table shows three, and that one says
+    the number may not be the exponent at all (on the catalogue's unseen flows such estimates erred by a
+    median 94 %, the others by 22 %)."""
+    ws = [str(w) for w in (warnings or [])]
+    return sorted(ws, key=lambda w: not w.startswith("finite-time rate"))
+
+
 def _exponent_table(report, flight: dict, phase: dict) -> None:
     from . import Cell
 
@@ -230,7 +238,7 @@ def _exponent_table(report, flight: dict, phase: dict) -> None:
             "\u2014" if c.get("embedding_dimension") is None else f"{c.get('embedding_dimension')} / {c.get('lag')}",
             "\u2014" if (fs is None or c.get("lambda_max") is None) else f"{_fmt(fs)}\u2013{_fmt(fe)}",
             _sens(c),
-            Cell(c.get("reason") or "; ".join(str(w) for w in (c.get("warnings") or [])[:3]),
+            Cell(c.get("reason") or "; ".join(str(w) for w in _warnings_first(c.get("warnings"))[:3]),
                  mark="na" if c.get("reason") else None),
         ])
     report.table(
@@ -246,7 +254,9 @@ def _exponent_table(report, flight: dict, phase: dict) -> None:
              "\u2020 and red: the surrogate test did not reject (exact one-sided rank test: significant when "
              "p = (1 + c)/(n + 1) \u2264 0.05, c = surrogates at or above the data): the divergence rate is not distinguishable from "
              "that of linear stochastic surrogates with the same spectrum. Grey: no estimate; the reason is given. "
-             "\u03bb_S: the short-horizon exponent of this phase alone (see 'Local stability').",
+             "\u03bb_S: the short-horizon exponent of this phase alone (see 'Local stability'). A note "
+             "'finite-time rate': the fit window is short beside the series' slowest time scale, so \u03bb "
+             "may be a local divergence rate rather than the exponent (docs/lyapunov.md).",
         align=["l", "l", "r", "r", "r", "r", "r", "r", "r", "c", "r", "r", "l"],
     )
 
