@@ -159,3 +159,28 @@ def test_ensemble_truth_follows_the_forcing_of_a_forced_flow():
     F = C._batch_field(flow, 2)
     X = np.array([[0.5, 1.0]])
     assert F(math.pi, X)[0] == pytest.approx([math.cos(math.pi) - 0.5, -2.0])
+
+
+def _bistable(t, s):
+    # r' = r (r - 1)(2 - r), theta' = 1: a stable focus at r = 0 (both exponents -2), an unstable
+    # cycle at r = 1 and a stable limit cycle at r = 2 (largest exponent 0, along the flow)
+    x, y = s
+    r = np.sqrt(x * x + y * y)
+    g = (r - 1.0) * (2.0 - r)
+    return [g * x - y, g * y + x]
+
+
+def test_ensemble_truth_started_on_the_trajectory_is_that_of_the_attractor_the_series_lies_on():
+    # The initial condition lies just outside the unstable cycle: its own trajectory (and so a sampled
+    # series) goes to the limit cycle, while a cloud of perturbed starts splits between the two attractors.
+    flow = C.Flow("bistable", _bistable, (1.0002, 0.0), 2 * math.pi)
+    kw = dict(n_traj=16, periods=20, transient_periods=3, steps_per_period=100)
+    on = C.benettin_truth_ensemble(flow, start="trajectory", **kw)
+    assert abs(on["lambda"]) < 0.02 and on["start"] == "trajectory"
+    mixed = C.benettin_truth_ensemble(flow, **kw)  # the default: a cloud around the initial condition
+    assert mixed["start"] == "perturbed"
+    assert mixed["lambda"] < -0.3  # part of the cloud went to the focus (exponent -2)
+    st, _ = C.sample(flow, 300)
+    assert np.allclose(np.hypot(st[:, 0], st[:, 1]), 2.0, atol=1e-3)  # the series is on the limit cycle
+    with pytest.raises(ValueError):
+        C.benettin_truth_ensemble(flow, start="nowhere", **kw)

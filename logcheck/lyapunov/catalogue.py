@@ -267,7 +267,8 @@ def _raw_rhs(flow: Flow, t, Y) -> list:
 
 
 def benettin_truth_ensemble(flow: Flow, *, n_traj: int = 256, periods: float = 200.0, transient_periods: float = 30.0,
-                            steps_per_period: int = 200, seed: int = 0, max_seconds: float | None = None) -> dict | None:
+                            steps_per_period: int = 200, seed: int = 0, max_seconds: float | None = None,
+                            start: str = "perturbed", start_transient_periods: float = 50.0) -> dict | None:
     """Largest exponent of ``flow`` from ``n_traj`` independent Benettin runs integrated together.
 
     Each trajectory carries one tangent vector; states and tangents are advanced together by a
@@ -275,9 +276,23 @@ def benettin_truth_ensemble(flow: Flow, *, n_traj: int = 256, periods: float = 2
     variational equation with the Jacobian-vector product taken by central differences
     (``(F(x + e v) - F(x - e v)) / 2e``, ``e`` relative to the state's size), and the tangent is
     renormalised once per period.  The trajectories start at the flow's initial condition
-    perturbed by 1e-3 of its size and are decorrelated by ``transient_periods`` periods on the
-    attractor before the averaging starts.  The exponent is the mean over trajectories of each
-    one's average log growth rate; its standard error is the trajectories' standard deviation
+    perturbed by 1e-3 of its size (``start="perturbed"``, the default).  Where another attractor
+    coexists near the initial condition, part of that cloud settles there: Liu-Chen and
+    Pan-Xu-Zhou have a regular attractor beside the chaotic one, 10-30 % of the trajectories had
+    exponents near 0 (measured 2026-12-18), and their truths (0.097 and 0.47) fall between the
+    attractors'.  ``start="trajectory"`` starts them instead at ``n_traj`` successive period ends
+    of one trajectory from the initial condition after ``start_transient_periods`` periods (as
+    :func:`sample` starts the series the estimator sees), each perturbed by 1e-6 of the
+    attractor's size (unperturbed they would be one trajectory shifted in time): every one then
+    lies where that series lies.  Liu-Chen gives 0.159 that way, as one DOP853 trajectory does.
+    It is not the default because it fails the other way on transient chaos: from Coullet's
+    initial condition the motion is chaotic for about 150 periods (finite-time exponents 0.14-0.17
+    per 50 periods) and then settles (0.006-0.018), so 256 start states spread over 256 periods
+    gave 0.046 where 64 (over 64 periods) gave 0.12.  For such a flow no single number is the
+    truth of a long series: its catalogue truth (0.104) mixes the two regimes.
+    Either way the trajectories are decorrelated by ``transient_periods`` periods before the
+    averaging starts.  The exponent is the mean over trajectories of each one's average log
+    growth rate; its standard error is the trajectories' standard deviation
     over ``sqrt(n_traj)``, and, as a check that the trajectories are independent, also the
     batch-means error of the pooled run (20 batches in time); the larger is reported.
 
@@ -319,11 +334,41 @@ def benettin_truth_ensemble(flow: Flow, *, n_traj: int = 256, periods: float = 2
                 return X, V, logs[:, : k + 1] if record else None, "stopped"
         return X, V, logs if record else None, None
 
-    X = ic[None, :] + 1e-3 * scale0 * rng.standard_normal((int(n_traj), n))
+    if start not in ("trajectory", "perturbed"):
+        raise ValueError(f"start must be 'trajectory' or 'perturbed', got {start!r}")
+    X_pert = ic[None, :] + 1e-3 * scale0 * rng.standard_normal((int(n_traj), n))
     V = rng.standard_normal((int(n_traj), n))
     V /= np.sqrt(np.einsum("ij,ij->i", V, V))[:, None]
     spp = int(steps_per_period)
+
+    def on_trajectory(spp):
+        """States at ``n_traj`` successive period ends of the trajectory from the initial condition (or None)."""
+        x, v = ic[None, :].copy(), np.ones((1, n)) / math.sqrt(n)
+        with np.errstate(all="ignore"):
+            got = run(x, v, start_transient_periods, spp, record=False)
+            if got is None:
+                return None
+            x, v = got[0], got[1]
+            states = np.empty((int(n_traj), n))
+            for i in range(int(n_traj)):
+                got = run(x, v, 1, spp, record=False)
+                if got is None:
+                    return None
+                x, v = got[0], got[1]
+                states[i] = x[0]
+        # successive period ends of one trajectory are that trajectory shifted in time, and the same
+        # steps would keep them so: a perturbation of 1e-6 of the attractor's size lets the chaos
+        # decorrelate them during the transient, and keeps them in the attractor's basin
+        size = float(np.abs(states).max()) or 1.0
+        return states + 1e-6 * size * rng.standard_normal(states.shape)
+
     for attempt in range(3):
+        X = X_pert if start == "perturbed" else on_trajectory(spp)
+        if X is None:
+            if attempt == 2:
+                return None
+            spp *= 2
+            continue
         with np.errstate(all="ignore"):
             out = run(X, V, transient_periods, spp, record=False)
         if out is None:  # the step is too long for this flow: a trajectory left the finite numbers
@@ -365,7 +410,9 @@ def benettin_truth_ensemble(flow: Flow, *, n_traj: int = 256, periods: float = 2
     return {"lambda": lam, "stderr": se, "rel_stderr": abs(se / lam) if lam else math.nan, "periods": periods,
             "n_traj": int(n_traj), "t_total": float(T * n_traj), "stopped": stopped,
             "elapsed_s": time.perf_counter() - wall, "jacobian": "finite-difference JVP",
-            "method": f"benettin ensemble RK4 ({spp} steps per period)", "se_trajectories": se_traj,
+            "method": f"benettin ensemble RK4 ({spp} steps per period)"
+                      + (", started on the trajectory" if start == "trajectory" else ""),
+            "start": start, "se_trajectories": se_traj,
             "se_batches": se_batch, "step_check": {"half_step_minus_step": -diff, "its_se": diff_se}}
 
 
