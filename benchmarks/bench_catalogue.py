@@ -113,11 +113,11 @@ def _check_dozen(fl) -> None:
                 break
 
 
-def _truth(flow, periods, wall_limit, method="ensemble"):
+def _truth(flow, periods, wall_limit, method="ensemble", start="perturbed"):
     from logcheck.lyapunov.catalogue import benettin_truth, benettin_truth_ensemble
 
     if method == "ensemble":
-        tr = benettin_truth_ensemble(flow, max_seconds=wall_limit)
+        tr = benettin_truth_ensemble(flow, max_seconds=wall_limit, start=start)
         if tr is not None:
             return tr
     return benettin_truth(flow, periods=periods, max_seconds=wall_limit)
@@ -217,6 +217,10 @@ def main(argv=None) -> int:
     ap.add_argument("--truth-method", choices=("ensemble", "single"), default="ensemble",
                     help="ensemble: 256 trajectories, 200 periods each, RK4 (falls back to single where the "
                          "right-hand side takes no batch); single: one DOP853 trajectory of --truth-periods")
+    ap.add_argument("--truth-start", choices=("perturbed", "trajectory"), default="perturbed",
+                    help="ensemble starts: a cloud around the initial condition, or states along the trajectory "
+                         "the sampled series follows (for a flow with a second attractor near the initial "
+                         "condition; see benettin_truth_ensemble)")
     ap.add_argument("--max-truth-se", type=float, default=0.05, help="relative truth SE above which a system is not scored")
     ap.add_argument("--regenerate", action="store_true", help="recompute the truths of the systems asked for")
     ap.add_argument("--truths-only", action="store_true")
@@ -260,7 +264,8 @@ def main(argv=None) -> int:
         if have is None or args.regenerate:
             t0 = time.perf_counter()
             try:
-                truths["systems"][name] = _truth(f, args.truth_periods, args.truth_seconds, args.truth_method)
+                truths["systems"][name] = _truth(f, args.truth_periods, args.truth_seconds, args.truth_method,
+                                                 args.truth_start)
             except Exception as exc:  # an integrator failure on one system must not stop the catalogue
                 truths["systems"][name] = {"lambda": None, "error": f"{type(exc).__name__}: {exc}"}
             tr = truths["systems"][name]
