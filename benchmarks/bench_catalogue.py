@@ -30,7 +30,11 @@ right-hand side takes no batch of states it falls back to ``--truth-method singl
 (:func:`logcheck.lyapunov.catalogue.benettin_truth`: one DOP853 trajectory of
 ``--truth-periods`` periods, batch-means error; 1-4 % for most flows).  Systems whose truth is
 not positive, or whose relative standard error exceeds ``--max-truth-se`` (default 5 %), are
-listed but left out of the summary.
+listed but left out of the summary.  ``--max-truth-spread S`` also leaves out systems whose
+ensemble trajectories disagree (the SD of their exponents above ``S`` of the truth): a second
+attractor near the initial condition or transient chaos, where the cached truth need not be the
+sampled series' (0.3 leaves out Coullet, Liu-Chen, Lorenz-84 and Pan-Xu-Zhou; see
+:func:`logcheck.lyapunov.catalogue.benettin_truth_ensemble`).
 
 Printed per case: the estimate, the truth, the relative error, the interval and whether it
 covers the truth; then per (N, noise) cell: median |error|, share within 10 % and 20 %,
@@ -157,7 +161,25 @@ def _summary(rows, label):
     return out
 
 
-def _rescore(paths, max_se, label) -> int:
+def _truth_spread(tr: dict) -> float | None:
+    """Spread of an ensemble truth's trajectories relative to it (SD of their exponents / |lambda|), or None."""
+    se, n, lam = tr.get("se_trajectories"), tr.get("n_traj"), tr.get("lambda")
+    if not (se and n and lam):
+        return None
+    return float(se) * math.sqrt(float(n)) / abs(float(lam))
+
+
+def _scored(tr: dict, max_se: float, max_spread: float | None = None) -> bool:
+    """Whether a system's cached truth is good enough to score against."""
+    truth = tr.get("lambda")
+    rse = tr.get("rel_stderr")
+    if truth is None or not truth > 0 or rse is None or not math.isfinite(rse) or rse > max_se:
+        return False
+    spread = _truth_spread(tr)
+    return not (max_spread is not None and spread is not None and spread > max_spread)
+
+
+def _rescore(paths, max_se, label, max_spread=None) -> int:
     truths = _load_truths()["systems"]
     rows = []
     for p in paths:
@@ -166,7 +188,7 @@ def _rescore(paths, max_se, label) -> int:
         tr = truths.get(r["system"], {})
         truth = tr.get("lambda")
         r["truth"] = truth
-        r["scored"] = bool(truth is not None and truth > 0 and (tr.get("rel_stderr") or math.inf) <= max_se)
+        r["scored"] = _scored(tr, max_se, max_spread)
         lam = r["lambda"]
         r["rel_error"] = (lam / truth - 1.0) if (lam is not None and truth) else None
         lo, hi = r["ci"]
@@ -222,6 +244,10 @@ def main(argv=None) -> int:
                          "the sampled series follows (for a flow with a second attractor near the initial "
                          "condition; see benettin_truth_ensemble)")
     ap.add_argument("--max-truth-se", type=float, default=0.05, help="relative truth SE above which a system is not scored")
+    ap.add_argument("--max-truth-spread", type=float, default=None,
+                    help="also leave out systems whose ensemble trajectories disagree: SD of their exponents "
+                         "above this share of the truth (e.g. 0.3 leaves out Coullet, Liu-Chen, Lorenz-84, "
+                         "Pan-Xu-Zhou: a second attractor or transient chaos); default: none left out")
     ap.add_argument("--regenerate", action="store_true", help="recompute the truths of the systems asked for")
     ap.add_argument("--truths-only", action="store_true")
     ap.add_argument("--out", help="write every row as JSON here")
@@ -237,7 +263,7 @@ def main(argv=None) -> int:
     import numpy as np
 
     if args.rescore:
-        rc = _rescore(args.rescore, args.max_truth_se, args.label)
+        rc = _rescore(args.rescore, args.max_truth_se, args.label, args.max_truth_spread)
         if args.calibrate is not None:
             rows = []
             for p in args.rescore:
@@ -246,8 +272,7 @@ def main(argv=None) -> int:
             for r in rows:
                 tr = truths.get(r["system"], {})
                 r["truth"] = tr.get("lambda")
-                r["scored"] = bool(r["truth"] is not None and r["truth"] > 0
-                                   and (tr.get("rel_stderr") or math.inf) <= args.max_truth_se)
+                r["scored"] = _scored(tr, args.max_truth_se, args.max_truth_spread)
             _calibrate(rows, args.calibrate)
         return rc
 
@@ -289,8 +314,7 @@ def main(argv=None) -> int:
     for name, f in fl.items():
         tr = truths["systems"].get(name, {})
         truth = tr.get("lambda")
-        scored = bool(truth is not None and truth > 0 and math.isfinite(tr.get("rel_stderr") or math.nan)
-                      and tr["rel_stderr"] <= args.max_truth_se)
+        scored = _scored(tr, args.max_truth_se, args.max_truth_spread)
         try:
             states, dt = catalogue.sample(f, max(ns))
         except Exception as exc:
@@ -329,7 +353,10 @@ def main(argv=None) -> int:
     print(f"\n# estimation wall time {time.perf_counter() - t_all:.0f} s for {len(rows)} cases")
     unscored = sorted({r["system"] for r in rows if not r["scored"]})
     if unscored:
-        print(f"# not scored (truth <= 0 or its SE > {100 * args.max_truth_se:g} %): {', '.join(unscored)}")
+        why = f"truth <= 0 or its SE > {100 * args.max_truth_se:g} %"
+        if args.max_truth_spread is not None:
+            why += f", or its trajectories' spread > {100 * args.max_truth_spread:g} % of it"
+        print(f"# not scored ({why}): {', '.join(unscored)}")
     summ = _summary(rows, args.label)
     if args.calibrate is not None:
         _calibrate(rows, args.calibrate)
