@@ -179,7 +179,8 @@ def _scored(tr: dict, max_se: float, max_spread: float | None = None) -> bool:
     return not (max_spread is not None and spread is not None and spread > max_spread)
 
 
-def _rescore(paths, max_se, label, max_spread=None) -> int:
+def _rescore(paths, max_se, label, max_spread=None) -> list:
+    """Summarise saved rows (merged) against the cached truths; return the rows, scored."""
     truths = _load_truths()["systems"]
     rows = []
     for p in paths:
@@ -205,7 +206,7 @@ def _rescore(paths, max_se, label, max_spread=None) -> int:
         print(f"# finite-time warning on {len(warned)} of {len(ft)} estimates: median |error| "
               f"{100 * np.median([abs(r['rel_error']) for r in warned]):.0f}% with it, "
               f"{100 * np.median([abs(r['rel_error']) for r in ft if r not in warned]):.0f}% without")
-    return 0
+    return rows
 
 
 def _calibrate(rows, level) -> None:
@@ -263,18 +264,10 @@ def main(argv=None) -> int:
     import numpy as np
 
     if args.rescore:
-        rc = _rescore(args.rescore, args.max_truth_se, args.label, args.max_truth_spread)
+        rows = _rescore(args.rescore, args.max_truth_se, args.label, args.max_truth_spread)
         if args.calibrate is not None:
-            rows = []
-            for p in args.rescore:
-                rows.extend(json.loads(Path(p).read_text())["rows"])
-            truths = _load_truths()["systems"]
-            for r in rows:
-                tr = truths.get(r["system"], {})
-                r["truth"] = tr.get("lambda")
-                r["scored"] = _scored(tr, args.max_truth_se, args.max_truth_spread)
             _calibrate(rows, args.calibrate)
-        return rc
+        return 0
 
     from logcheck.lyapunov import catalogue
 

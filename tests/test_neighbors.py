@@ -256,19 +256,25 @@ def test_direct_search_answers_as_the_time_halving_search(kind, n, w, p):
             assert (e <= e.min() * (1 + NEAR_TIE)).sum() >= 2
 
 
+def _spy_direct_search(monkeypatch) -> list:
+    """Record the number of queries of every :func:`_direct_search` call (the list returned)."""
+    calls = []
+    direct = N._direct_search
+
+    def spy(*a, **k):
+        calls.append(a[1].size)
+        return direct(*a, **k)
+
+    monkeypatch.setattr(N, "_direct_search", spy)
+    return calls
+
+
 def test_nearest_neighbors_with_few_unresolved_references_is_unchanged(monkeypatch):
     """The tree search with the direct search for its last references answers as without it."""
     x = lorenz(6200, dt=0.005, transient=20.0)[:, 0]
     P = _embed(np.round(x * 50) / 50, 4, 20)  # oversampled, quantised: deep ranks and ties
     ref = np.arange(0, P.shape[0], 7)
-    used = []
-    direct = N._direct_search
-
-    def spy(*a, **k):
-        used.append(a[1].size)
-        return direct(*a, **k)
-
-    monkeypatch.setattr(N, "_direct_search", spy)
+    used = _spy_direct_search(monkeypatch)
     for p in (2.0, np.inf):
         used.clear()
         monkeypatch.setattr(N, "_direct_pays", lambda *a: True)
@@ -303,14 +309,7 @@ def test_padded_search_with_the_direct_search_of_eligible_rows_answers_as_before
     eligible = np.flatnonzero(rem >= ks)
     refs = eligible[::3]
     pos = N.padded_positions(seg, w)
-    calls = []
-    direct = N._direct_search
-
-    def spy(*a, **k):
-        calls.append(a[1].size)
-        return direct(*a, **k)
-
-    monkeypatch.setattr(N, "_direct_search", spy)
+    calls = _spy_direct_search(monkeypatch)
     monkeypatch.setattr(N, "_direct_pays", lambda *a: True)
     got = N.padded_search(Y, pos, eligible, w, 1, refs)
     assert calls and calls[0] > 0  # the direct search ran on the last references

@@ -91,10 +91,10 @@ class IntervalCalibration:
     coverage_loso: dict = field(default_factory=dict)
 
 
-def _covered(rows, scale_of) -> dict:
+def _covered(rows, needed, scale_of) -> dict:
     cells: dict = {}
-    for r in rows:
-        cells.setdefault((int(r["n"]), float(r["noise"])), []).append(needed_scale(r) <= scale_of(r))
+    for r, s in zip(rows, needed):
+        cells.setdefault((int(r["n"]), float(r["noise"])), []).append(s <= scale_of(r))
     return {k: float(np.mean(v)) for k, v in sorted(cells.items())}
 
 
@@ -118,15 +118,15 @@ def calibrate_interval(rows: Iterable[Mapping], level: float = 0.8) -> IntervalC
     IntervalCalibration
     """
     rows = [r for r in rows if r.get("lambda") is not None and r.get("truth") is not None]
-    clean = [r for r in rows if float(r["noise"]) == 0.0]
+    needed = [needed_scale(r) for r in rows]
+    clean = [(r["system"], s) for r, s in zip(rows, needed) if float(r["noise"]) == 0.0]
     if not clean:
         raise ValueError("no clean estimated case to calibrate on")
-    scale = conformal_quantile((needed_scale(r) for r in clean), level)
-    loso = {}
-    for name in sorted({r["system"] for r in rows}):
-        loso[name] = conformal_quantile((needed_scale(r) for r in clean if r["system"] != name), level)
+    scale = conformal_quantile((s for _, s in clean), level)
+    loso = {name: conformal_quantile((s for other, s in clean if other != name), level)
+            for name in {r["system"] for r in rows}}
     return IntervalCalibration(
         level=float(level), scale=scale, n_calibration=len(clean),
-        coverage=_covered(rows, lambda r: scale),
-        coverage_loso=_covered(rows, lambda r: loso[r["system"]]),
+        coverage=_covered(rows, needed, lambda r: scale),
+        coverage_loso=_covered(rows, needed, lambda r: loso[r["system"]]),
     )

@@ -120,9 +120,9 @@ NOISE_MAX = 0.3
 #: ``INTERVAL_SCALE * (INTERVAL_LOWER_RATIO, 1)``, asymmetric because Rosenstein's slope falls
 #: short of the Benettin truth more often, and by more, than it exceeds it.
 #: ``INTERVAL_SCALE`` is calibrated on the catalogue
-#: (:func:`~logcheck.lyapunov.catalogue.calibrate_interval`, ``bench_catalogue.py --calibrate``):
+#: (:func:`~logcheck.lyapunov.calibration.calibrate_interval`, ``bench_catalogue.py --calibrate``):
 #: the 80 % split-conformal quantile of the allowance each clean case needs to be covered,
-#: 0.352 over the 52 clean estimates of 26 scored flows at N = 5,000 and 20,000 (2026-12-18),
+#: 0.352 over the 52 clean estimates of the 28 scored flows at N = 5,000 and 20,000 (2026-12-18),
 #: rounded up.  Left-one-flow-out, every (N, noise) cell at 0 % and 5 % noise is then covered
 #: in 81-100 % of cases (0.25 before: 77 % at N = 20,000, clean).
 INTERVAL_SCALE = 0.36

@@ -31,18 +31,18 @@ _installed = False
 _lock = threading.Lock()
 
 
-def _install() -> bool:
+def _install() -> None:
     global _installed
     with _lock:
         if _installed:
-            return True
+            return
         try:
             from fontTools import subset
         except ImportError:
-            return False
+            return
         original = getattr(subset, "load_font", None)
         if not callable(original):
-            return False
+            return
 
         def load_font(fontfile, options, *args, **kwargs):
             if _active.get():
@@ -54,7 +54,6 @@ def _install() -> bool:
         load_font.__wrapped__ = original
         subset.load_font = load_font
         _installed = True
-        return True
 
 
 @contextlib.contextmanager
