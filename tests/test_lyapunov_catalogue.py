@@ -184,3 +184,22 @@ def test_ensemble_truth_started_on_the_trajectory_is_that_of_the_attractor_the_s
     assert np.allclose(np.hypot(st[:, 0], st[:, 1]), 2.0, atol=1e-3)  # the series is on the limit cycle
     with pytest.raises(ValueError):
         C.benettin_truth_ensemble(flow, start="nowhere", **kw)
+
+
+def test_dysts_loader_can_be_called_again_after_registering_its_gluonts_stand_in(monkeypatch):
+    # The stand-in module the loader registers for a missing gluonts has no __spec__, and
+    # importlib.util.find_spec raises ValueError for such a module: a second call (a benchmark
+    # worker loading its flows one at a time) failed with that error instead of loading or
+    # saying that dysts is missing.
+    import sys
+    import types
+
+    monkeypatch.setitem(sys.modules, "gluonts", types.ModuleType("gluonts"))
+    monkeypatch.setitem(sys.modules, "gluonts.dataset", types.ModuleType("gluonts.dataset"))
+    monkeypatch.setitem(sys.modules, "gluonts.dataset.arrow", types.ModuleType("gluonts.dataset.arrow"))
+    try:
+        flows = C.dysts_flows(["Lorenz"])
+    except ImportError:
+        return  # dysts itself is not installed (it is only in the bench extra): nothing more to load
+    assert set(flows) == {"Lorenz"}
+    assert flows["Lorenz"].rhs(0.0, [1.0, 1.0, 1.0])[0] == pytest.approx(0.0)

@@ -451,7 +451,8 @@ def dysts_flows(names=None) -> dict[str, Flow]:
     import types
     import warnings
 
-    if importlib.util.find_spec("gluonts") is None:
+    # a stand-in registered by an earlier call has no __spec__, which makes find_spec raise
+    if "gluonts" not in sys.modules and importlib.util.find_spec("gluonts") is None:
         for name in ("gluonts", "gluonts.dataset", "gluonts.dataset.arrow"):
             sys.modules.setdefault(name, types.ModuleType(name))
         sys.modules["gluonts.dataset.arrow"].ArrowWriter = None
