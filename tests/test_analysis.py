@@ -287,6 +287,37 @@ def test_report_figures_rendered_in_parallel_are_identical():
     assert [type(b).__name__ for b in one.blocks] == [type(b).__name__ for b in two.blocks]
 
 
+def test_a_phase_without_any_linear_region_exponent_gets_a_note_instead_of_empty_figures(analysed):
+    # Real logs' phases are mostly seconds long: every channel is refused, the divergence grid would be six
+    # empty panels repeating the table's reasons, and the exponent figure would show the model alone.
+    from logcheck.report import FigureBlock, Heading, Paragraph
+    from logcheck.report.analysis_report import build_report
+
+    _, res = analysed
+    d = res.to_dict()
+    rep = build_report(d, jobs=1)
+    sections: dict[str, list] = {}
+    current = None
+    for b in rep.iter_blocks():
+        if isinstance(b, Heading):
+            current = b.text if b.text.startswith("Flight 0: ") else None
+            if current:
+                sections[current] = []
+        elif current:
+            sections[current].append(b)
+    with_lambda = {p["phase"] for p in d["flights"][0]["phases"]
+                   if any(c.get("lambda_max") is not None for c in (p.get("channels") or {}).values())}
+    assert "takeoff" not in with_lambda and "hover" in with_lambda  # the fixture has one of each
+    for phase in ("takeoff", "hover"):
+        blocks = sections[f"Flight 0: {phase}"]
+        captions = [b.caption for b in blocks if isinstance(b, FigureBlock)]
+        notes = [b.text for b in blocks if isinstance(b, Paragraph) and "left out" in b.text]
+        if phase in with_lambda:
+            assert any("Rosenstein divergence curves" in c for c in captions) and not notes
+        else:
+            assert captions == [] and len(notes) == 1 and "\u03bb_max" in notes[0]
+
+
 def test_no_flight_is_reported_not_an_error(tmp_path):
     fl = synthetic_flight()
     fl.position["z_m"] = 0.0 + np.random.default_rng(0).normal(0, 0.01, len(fl.position))

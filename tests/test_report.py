@@ -150,6 +150,10 @@ def test_fmt_num():
     assert fmt_num(0.12345) == "0.123"
     assert fmt_num(1.39e-8) == "1.39e-08"
     assert fmt_num(12.345) == "12.3"
+    # values of 1 and above keep their trailing zeros, so a column shows one precision
+    assert [fmt_num(v) for v in (1.0, 1.3, 3.4, -2.5, 123.4, 9.996)] == ["1.00", "1.30", "3.40", "-2.50", "123", "10.0"]
+    assert fmt_num(27001) == "27001" and fmt_num(np.int64(7)) == "7"  # counts stay integers
+    assert fmt_num(27001, 6) == "27001"
 
 
 def test_parse_formats():
@@ -220,3 +224,11 @@ def test_pdf_keeps_a_text_column_in_the_table_when_the_table_is_split_anyway(tmp
     assert text.count("ch3") == 2  # the key column repeated in both parts
     assert "[2.14, 3.02]" in text and "0.040-0.180" in text
     assert render_html(r).count(long_reason) == 3
+
+
+def test_log_parameters_are_shown_as_the_log_holds_them():
+    from logcheck.report.analysis_report import _param_value
+
+    # ArduPilot's float32 parameters, without the padding a fixed precision gave them (0.1500000)
+    assert [_param_value(v) for v in (0.15, 4.5, 1.0, 3, 1e-05, 0.1234567891, "x")] == \
+        ["0.15", "4.5", "1", "3", "1e-05", "0.1234568", "x"]

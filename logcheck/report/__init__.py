@@ -235,11 +235,19 @@ class Report:
 
 
 def fmt_num(v, digits: int = 3, na: str = "\u2014") -> str:
-    """Format a number for a table: ``None``/NaN -> an em dash, small/large values in scientific notation."""
+    """Format a number for a table: ``None``/NaN -> an em dash, small/large values in scientific notation.
+
+    Between ``10**-digits`` and ``1e5`` values below 1 get ``digits`` decimals and larger ones
+    ``digits`` significant digits with their trailing zeros (``1.00``, ``3.40``, ``12.0``, ``123``),
+    so that a column's numbers show the same precision.  Integers (counts) are written as they are.
+    """
     import math
+    import numbers
 
     if v is None:
         return na
+    if isinstance(v, numbers.Integral) and not isinstance(v, bool):
+        return str(int(v)) if abs(int(v)) < 10**5 else f"{float(v):.{max(digits - 1, 1)}e}"
     try:
         f = float(v)
     except (TypeError, ValueError):
@@ -251,7 +259,13 @@ def fmt_num(v, digits: int = 3, na: str = "\u2014") -> str:
     a = abs(f)
     if a < 10 ** (-digits) or a >= 1e5:
         return f"{f:.{max(digits - 1, 1)}e}"
-    return f"{f:.{digits}g}" if a >= 1 else f"{f:.{digits}f}"
+    if a < 1:
+        return f"{f:.{digits}f}"
+    decimals = max(digits - 1 - int(math.floor(math.log10(a))), 0)
+    out = f"{f:.{decimals}f}"
+    if decimals and abs(float(out)) >= 10 ** (digits - decimals):  # rounded up to the next power of ten (9.996)
+        out = f"{f:.{decimals - 1}f}"
+    return out
 
 
 def parse_formats(text: str | Sequence[str] | None) -> tuple[str, ...]:

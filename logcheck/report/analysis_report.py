@@ -315,7 +315,7 @@ _READING = (
     "How to read this report. \u03bb_max is the slope of the mean log distance between initially nearest neighbours in "
     "a delay embedding of one logged channel (Rosenstein et al. 1993), in 1/s. On a closed-loop aircraft it is a "
     "finite-time local divergence rate of the controlled motion around its reference, not proof of chaos: the "
-    "autopilot keeps every channel bounded. A value is only worth discussing when its confidence interval excludes "
+    "autopilot keeps every channel bounded. A value is only worth discussing when its interval excludes "
     "zero and the surrogate test rejects (p < 0.05), i.e. the divergence differs from that of linear Gaussian "
     "surrogates with the same power spectrum. Compare flights only at the same phase, sampling rate, embedding and "
     "fit window. The model's exponents come from the equations of Tang et al. (2024) integrated with the stated "
@@ -479,9 +479,16 @@ def _flight_section(r, d: dict, f: dict, F) -> None:
             continue
         r.heading(f"Flight {f['index']}: {p['phase']}", level=3)
         _exponent_table(r, f, p)
+        chans = p.get("channels", {})
+        if not any((chans.get(c) or {}).get("lambda_max") is not None for c in CHANNELS):
+            # Both figures would show nothing of this phase: a divergence panel per channel that repeats the
+            # table's reason, and the model's values alone (the same for every phase of this type).
+            r.paragraph("No channel of this phase has a linear-region exponent λ_max (the table gives the "
+                        "reasons), so its exponent and divergence-curve figures are left out; the model's values "
+                        "for the phase are under 'Model prediction'.", style="small")
+            continue
         comp = p.get("comparison")
         cats = [_CHANNEL_LABELS[c] for c in CHANNELS]
-        chans = p.get("channels", {})
         series = [{"label": "flight (interval)", "values": [chans[c].get("lambda_max") for c in CHANNELS],
                    "lo": [chans[c].get("ci_low") for c in CHANNELS], "hi": [chans[c].get("ci_high") for c in CHANNELS],
                    "hollow": [surrogate_fails(chans[c]) for c in CHANNELS]}]
@@ -578,7 +585,7 @@ def _log_contents_section(r, d: dict) -> None:
         from . import Table
 
         det = Details(f"Log parameters ({len(params)}; your browser's find searches them)")
-        det.blocks.append(Table(["parameter", "value"], [[k, _fmt(v, 7)] for k, v in params.items()],
+        det.blocks.append(Table(["parameter", "value"], [[k, _param_value(v)] for k, v in params.items()],
                                 align=["l", "r"]))
         r.add(det)
     else:
@@ -710,6 +717,16 @@ def _surrogate_kind(d: dict) -> str:
                 if k:
                     return names.get(k, str(k))
     return "as configured in the estimator"
+
+
+def _param_value(v) -> str:
+    """A log parameter as the log holds it: ArduPilot stores them as float32, so up to 7 significant digits,
+    without padding (``0.15``, ``4.5``, ``1``)."""
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        return str(v)
+    if isinstance(v, int):
+        return str(v)
+    return f"{v:.7g}" if math.isfinite(v) else str(v)
 
 
 def _short(v, limit: int = 160) -> str:
