@@ -232,3 +232,18 @@ def test_log_parameters_are_shown_as_the_log_holds_them():
     # ArduPilot's float32 parameters, without the padding a fixed precision gave them (0.1500000)
     assert [_param_value(v) for v in (0.15, 4.5, 1.0, 3, 1e-05, 0.1234567891, "x")] == \
         ["0.15", "4.5", "1", "3", "1e-05", "0.1234568", "x"]
+
+
+def test_flight_labels_of_close_flights_do_not_overlap():
+    # five flights of a real tlog: the last two started 43 s apart in a 1,030 s log and their labels overlapped
+    from logcheck.report import figures as F
+
+    t = np.linspace(0.0, 1000.0, 500)
+    starts = [100.0, 500.0, 900.0, 940.0, 960.0]
+    fig = F.phase_timeline(t, np.sin(t), [], flights=[(i, s, s + 20) for i, s in enumerate(starts)])
+    ax = fig.axes[0]
+    labels = sorted((txt.get_position() for txt in ax.texts if "flight" in txt.get_text()), key=lambda xy: xy[0])
+    assert [x for x, _ in labels] == starts
+    rows = [y for _, y in labels]
+    assert rows[0] == rows[1] == rows[2]  # far apart: one row
+    assert len({rows[2], rows[3], rows[4]}) == 3  # 40 and 20 s apart: each on its own row

@@ -171,9 +171,21 @@ def phase_timeline(t_s, alt_m, phases, flights=(), title=None, modes=(), events=
     _shade_phases(ax, list(phases))
     if t.size:
         ax.plot(t, z, color="#1d2430", lw=1.0, label="altitude")
+    flights = list(flights)
+    starts = [float(s) for _, s, _ in flights]
+    span = (max(starts + ([float(t.max())] if t.size else [])) - min(starts + ([float(t.min())] if t.size else []))
+            if starts else 0.0)
+    last_at_level: dict[int, float] = {}
     for idx, s, e in flights:
         ax.axvline(float(s), color="#555", lw=0.8, ls="--")
-        ax.text(float(s), 1.0, plain(f" flight {idx}"), transform=ax.get_xaxis_transform(), va="top", fontsize=8)
+        # a label is about 9 % of the axes wide: one closer than that to the last label of its row goes a row down
+        level = 0
+        while level < 3 and float(s) - last_at_level.get(level, -math.inf) < 0.09 * span:
+            level += 1
+        level = min(level, 2)
+        last_at_level[level] = float(s)
+        ax.text(float(s), 1.0 - 0.08 * level, plain(f" flight {idx}"), transform=ax.get_xaxis_transform(), va="top",
+                fontsize=8)
     ev_styles = {"ARMED": ("#238b45", "-"), "DISARMED": ("#238b45", ":"), "TAKEOFF": ("#2171b5", "-"),
                  "LAND_COMPLETE": ("#cb181d", "-"), "CRASH": ("#000000", "-")}
     seen_ev = set()
