@@ -6,6 +6,8 @@ Run by hand (not a test)::
     .venv/bin/python benchmarks/bench_catalogue.py --all           # every dysts flow (hours on 2 cores)
     .venv/bin/python benchmarks/bench_catalogue.py --systems Lorenz,Rossler --n 5000 --noise 0,0.05
     .venv/bin/python benchmarks/bench_catalogue.py --truths-only   # (re)compute missing truths and stop
+    .venv/bin/python benchmarks/bench_catalogue.py --n 25000 --samples-per-period 150 --jobs 2
+        # the sampling of a flight log's 50 Hz attitude: five times denser, the same periods as N = 5,000
 
 Flows: the equations and parameters of the ``dysts`` package (in the ``bench`` extra).  dysts 0.96
 requires ``gluonts``, whose requirements pull pandas back below 3; only the equations are used
@@ -14,7 +16,8 @@ here, so ``pip install --no-deps dysts==0.96`` is enough (and keeps pandas): the
 is missing.  Nothing is downloaded at run time.  Without dysts the benchmark falls back to the
 dozen flows written out in :mod:`logcheck.lyapunov.catalogue`.  Each flow is integrated
 (LSODA, tolerance 1e-9) after 50 periods of transient and sampled at 30 points per dysts-tabulated
-period; the first coordinate is observed.  Noise: Gaussian, white, of standard deviation 0, 5 or
+period (``--samples-per-period``); the first coordinate is observed.  ``--jobs N`` runs the systems
+over N worker processes (the rows and the printed table are the same, in the same order).  Noise: Gaussian, white, of standard deviation 0, 5 or
 10 % of the series' standard deviation (seeded).
 
 Truths: the largest exponent by logcheck's own Benettin integration, cached in
@@ -220,12 +223,63 @@ def _calibrate(rows, level) -> None:
         print(f"# --calibrate: {len(missing)} rows carry no interval parts (rows saved before 2026-12-18); "
               "run the benchmark again")
         return
-    cal = calibrate_interval(use, level)
-    print(f"\n## interval calibration: {100 * level:.0f} % split-conformal quantile over {cal.n_calibration} "
-          f"clean cases -> scale {cal.scale:.3f} (estimate.INTERVAL_SCALE is {INTERVAL_SCALE})")
-    print(f"{'N':>6} {'noise':>5} {'in-sample':>9} {'one flow left out':>17}")
-    for (n, nz), v in cal.coverage.items():
-        print(f"{n:>6} {nz:>5.2f} {100 * v:>8.0f}% {100 * cal.coverage_loso[(n, nz)]:>16.0f}%")
+    for cellwise in (False, True):
+        cal = calibrate_interval(use, level, cellwise=cellwise)
+        how = "per N of the clean cases, the largest" if cellwise else f"over {cal.n_calibration} clean cases"
+        print(f"\n## interval calibration: {100 * level:.0f} % split-conformal quantile {how} -> scale "
+              f"{cal.scale:.3f} (estimate.INTERVAL_SCALE is {INTERVAL_SCALE})")
+        print(f"{'N':>6} {'noise':>5} {'in-sample':>9} {'one flow left out':>17}")
+        for (n, nz), v in cal.coverage.items():
+            print(f"{n:>6} {nz:>5.2f} {100 * v:>8.0f}% {100 * cal.coverage_loso[(n, nz)]:>16.0f}%")
+
+
+def _system_cases(work, flows=None):
+    """Every (N, noise) case of one system: ``(printed lines, rows)``; top-level for worker processes."""
+    import numpy as np
+
+    from logcheck.lyapunov import catalogue
+
+    name, tr, ns, noises, spp, boot, max_se, max_spread, from_dysts = work
+    if flows is None:
+        flows = catalogue.dysts_flows([name]) if from_dysts else {name: catalogue.DOZEN[name]}
+    f = flows[name]
+    truth = tr.get("lambda")
+    scored = _scored(tr, max_se, max_spread)
+    lines, rows = [], []
+    try:
+        states, dt = catalogue.sample(f, max(ns), samples_per_period=spp)
+    except Exception as exc:
+        return [f"{name:<16} integration failed: {exc}"], []
+    if not np.all(np.isfinite(states)):
+        return [f"{name:<16} integration diverged"], []
+    for n in ns:
+        clean = states[:n, 0]
+        for nz in noises:
+            seed = zlib.crc32(f"{name}/{n}/{nz}".encode())
+            x = catalogue.add_noise(clean, nz, seed=seed) if nz > 0 else clean
+            est, el = _estimate(x, dt, seed=0, n_boot=boot)
+            lam = est.lambda_max if est.ok else None
+            err = (lam / truth - 1.0) if (lam is not None and truth) else None
+            covers = (bool(est.ci_low <= truth <= est.ci_high) if lam is not None and truth is not None
+                      and math.isfinite(est.ci_low) else None)
+            row = {"system": name, "n": n, "noise": nz, "dt": dt, "lambda": lam, "truth": truth,
+                   "rel_error": err, "ci": [est.ci_low, est.ci_high], "covers": covers, "reason": est.reason,
+                   "warnings": list(est.warnings), "seconds": el, "scored": scored,
+                   "lag": est.lag, "m": est.embedding_dimension, "samples_per_period": spp,
+                   "interval": est.parameters.get("interval") if lam is not None else None}
+            rows.append(row)
+            note = est.reason or ""
+            if not scored:
+                note = "(truth not scored) " + note
+            if any("finite-time" in w for w in est.warnings):
+                note += " [finite-time warning]"
+            es = f"{lam:10.4g}" if lam is not None else f"{'-':>10}"
+            ers = f"{100 * err:+6.1f}%" if err is not None else f"{'-':>7}"
+            ci = f"[{est.ci_low:8.4g},{est.ci_high:8.4g}]" if lam is not None else f"{'-':>21}"
+            cv = {True: "yes", False: "no", None: "-"}[covers]
+            lines.append(f"{name:<16} {n:>6} {nz:>5.2f} {es} {truth if truth is not None else math.nan:9.4g} {ers} "
+                         f"{ci:>21} {cv:>6} {el:5.1f}  {note[:60]}")
+    return lines, rows
 
 
 def main(argv=None) -> int:
@@ -235,6 +289,10 @@ def main(argv=None) -> int:
     ap.add_argument("--n", default="5000,20000", help="series lengths (comma-separated)")
     ap.add_argument("--noise", default="0,0.05,0.1", help="noise levels as fractions of the std")
     ap.add_argument("--boot", type=int, default=100, help="bootstrap replicates")
+    ap.add_argument("--samples-per-period", type=float, default=30.0, metavar="SPP",
+                    help="sampling of the series, in points per tabulated period (default 30; flight logs' 50 Hz "
+                         "attitude is about 150: pass --n 25000 for the periods of N = 5,000 at 30)")
+    ap.add_argument("--jobs", type=int, default=1, help="worker processes, one system at a time each")
     ap.add_argument("--truth-periods", type=float, default=1000.0)
     ap.add_argument("--truth-seconds", type=float, default=60.0, help="compute-time cap per truth")
     ap.add_argument("--truth-method", choices=("ensemble", "single"), default="ensemble",
@@ -260,8 +318,6 @@ def main(argv=None) -> int:
                          "split-conformal LEVEL quantile (default 0.8) over the scored clean cases, and print "
                          "the coverage it gives, in-sample and leaving one flow out")
     args = ap.parse_args(argv)
-
-    import numpy as np
 
     if args.rescore:
         rows = _rescore(args.rescore, args.max_truth_se, args.label, args.max_truth_spread)
@@ -304,46 +360,23 @@ def main(argv=None) -> int:
     print(f"\n{'system':<16} {'N':>6} {'noise':>5} {'estimate':>10} {'truth':>9} {'error':>7} "
           f"{'interval':>21} {'covers':>6} {'s':>5}  note")
     t_all = time.perf_counter()
-    for name, f in fl.items():
-        tr = truths["systems"].get(name, {})
-        truth = tr.get("lambda")
-        scored = _scored(tr, args.max_truth_se, args.max_truth_spread)
-        try:
-            states, dt = catalogue.sample(f, max(ns))
-        except Exception as exc:
-            print(f"{name:<16} integration failed: {exc}")
-            continue
-        if not np.all(np.isfinite(states)):
-            print(f"{name:<16} integration diverged")
-            continue
-        for n in ns:
-            clean = states[:n, 0]
-            for nz in noises:
-                seed = zlib.crc32(f"{name}/{n}/{nz}".encode())
-                x = catalogue.add_noise(clean, nz, seed=seed) if nz > 0 else clean
-                est, el = _estimate(x, dt, seed=0, n_boot=args.boot)
-                lam = est.lambda_max if est.ok else None
-                err = (lam / truth - 1.0) if (lam is not None and truth) else None
-                covers = (bool(est.ci_low <= truth <= est.ci_high) if lam is not None and truth is not None
-                          and math.isfinite(est.ci_low) else None)
-                row = {"system": name, "n": n, "noise": nz, "dt": dt, "lambda": lam, "truth": truth,
-                       "rel_error": err, "ci": [est.ci_low, est.ci_high], "covers": covers, "reason": est.reason,
-                       "warnings": list(est.warnings), "seconds": el, "scored": scored,
-                       "lag": est.lag, "m": est.embedding_dimension,
-                       "interval": est.parameters.get("interval") if lam is not None else None}
-                rows.append(row)
-                note = est.reason or ""
-                if not scored:
-                    note = "(truth not scored) " + note
-                if any("finite-time" in w for w in est.warnings):
-                    note += " [finite-time warning]"
-                es = f"{lam:10.4g}" if lam is not None else f"{'-':>10}"
-                ers = f"{100 * err:+6.1f}%" if err is not None else f"{'-':>7}"
-                ci = f"[{est.ci_low:8.4g},{est.ci_high:8.4g}]" if lam is not None else f"{'-':>21}"
-                cv = {True: "yes", False: "no", None: "-"}[covers]
-                print(f"{name:<16} {n:>6} {nz:>5.2f} {es} {truth if truth is not None else math.nan:9.4g} {ers} "
-                      f"{ci:>21} {cv:>6} {el:5.1f}  {note[:60]}", flush=True)
-    print(f"\n# estimation wall time {time.perf_counter() - t_all:.0f} s for {len(rows)} cases")
+    work = [(name, truths["systems"].get(name, {}), ns, noises, args.samples_per_period, args.boot,
+             args.max_truth_se, args.max_truth_spread, source == "dysts") for name in fl]
+    if args.jobs > 1 and len(work) > 1:
+        import multiprocessing
+
+        with multiprocessing.get_context("fork").Pool(args.jobs) as pool:
+            results = pool.imap(_system_cases, work)  # in system order, as each finishes
+            for lines, sys_rows in results:
+                print("\n".join(lines), flush=True)
+                rows.extend(sys_rows)
+    else:
+        for w in work:
+            lines, sys_rows = _system_cases(w, flows=fl)
+            print("\n".join(lines), flush=True)
+            rows.extend(sys_rows)
+    print(f"\n# estimation wall time {time.perf_counter() - t_all:.0f} s for {len(rows)} cases"
+          f" ({args.samples_per_period:g} samples per period, {args.jobs} process(es))")
     unscored = sorted({r["system"] for r in rows if not r["scored"]})
     if unscored:
         why = f"truth <= 0 or its SE > {100 * args.max_truth_se:g} %"

@@ -117,3 +117,24 @@ def test_leaving_one_system_out_judges_it_by_the_others_only():
     assert cal.coverage == {(5000, 0.0): 1.0, (20000, 0.0): 0.8}
     # without s4 the quantile is the 8th of eight others (0.35): s4 is covered in neither case
     assert cal.coverage_loso == {(5000, 0.0): 0.8, (20000, 0.0): 0.8}
+
+
+def test_cellwise_calibration_takes_the_largest_of_the_per_length_quantiles():
+    # ten systems with one clean case at each of two lengths; the 20,000-sample cell needs twice the
+    # allowance of the 5,000-sample one (a denser sampling that the pooled quantile under-covers)
+    rows = []
+    for k in range(10):
+        for n, need in ((5000, 0.02 * (k + 1)), (20000, 0.04 * (k + 1))):
+            rows.append({"system": f"s{k}", "n": n, "noise": 0.0, "lambda": 1.0, "truth": 1.0 + need,
+                         "interval": {"boot": [1.0, 1.0], "variant_range": [1.0, 1.0], "noise_level_rel": 0.0,
+                                      "lower_ratio": 0.4, "noise_coefficients": [1.0, 2.0]}})
+    pooled = calibrate_interval(rows, 0.8)
+    cellwise = calibrate_interval(rows, 0.8, cellwise=True)
+    # pooled: the 17th smallest of 20 (0.28 in the 20,000 cell); per cell: the 9th of 10, 0.18 and 0.36
+    assert pooled.scale == pytest.approx(0.28)
+    assert cellwise.scale == pytest.approx(0.36)
+    assert pooled.coverage[(20000, 0.0)] == pytest.approx(0.7)  # below the level in the denser cell
+    assert min(cellwise.coverage.values()) >= 0.8
+    # leaving a system out, its cell's quantile is the 8th smallest of the 9 others: 0.36 for s0-s7, which it
+    # covers, and 0.32 for s8 and s9 (needing 0.36 and 0.40), which it does not
+    assert cellwise.coverage_loso[(20000, 0.0)] == pytest.approx(0.8)

@@ -98,7 +98,17 @@ def _covered(rows, needed, scale_of) -> dict:
     return {k: float(np.mean(v)) for k, v in sorted(cells.items())}
 
 
-def calibrate_interval(rows: Iterable[Mapping], level: float = 0.8) -> IntervalCalibration:
+def _scale(clean, level: float, cellwise: bool) -> float:
+    """The conformal quantile of the clean scores, over all of them or, ``cellwise``, the largest of each N's."""
+    if not cellwise:
+        return conformal_quantile((s for _, _, s in clean), level)
+    cells: dict = {}
+    for _, n, s in clean:
+        cells.setdefault(n, []).append(s)
+    return max(conformal_quantile(v, level) for v in cells.values())
+
+
+def calibrate_interval(rows: Iterable[Mapping], level: float = 0.8, cellwise: bool = False) -> IntervalCalibration:
     """Calibrate the interval's scale on catalogue rows (estimated cases with a truth).
 
     Parameters
@@ -112,6 +122,12 @@ def calibrate_interval(rows: Iterable[Mapping], level: float = 0.8) -> IntervalC
         (``noise == 0``) cases only: the noise terms of the allowance are
         kept as they are, and with them the noisy cells of the 2026-12-18 run
         were covered at least as often as the clean ones.
+    cellwise : bool
+        Take the quantile within each series length ``n`` of the clean cases
+        and keep the largest, so that every clean cell, not only their pool,
+        gets the coverage (a run at another sampling density is another
+        ``n``: the catalogue at 30, 90 and 150 samples per period used 5,000
+        and 20,000, 15,000 and 25,000).
 
     Returns
     -------
@@ -119,11 +135,11 @@ def calibrate_interval(rows: Iterable[Mapping], level: float = 0.8) -> IntervalC
     """
     rows = [r for r in rows if r.get("lambda") is not None and r.get("truth") is not None]
     needed = [needed_scale(r) for r in rows]
-    clean = [(r["system"], s) for r, s in zip(rows, needed) if float(r["noise"]) == 0.0]
+    clean = [(r["system"], int(r["n"]), s) for r, s in zip(rows, needed) if float(r["noise"]) == 0.0]
     if not clean:
         raise ValueError("no clean estimated case to calibrate on")
-    scale = conformal_quantile((s for _, s in clean), level)
-    loso = {name: conformal_quantile((s for other, s in clean if other != name), level)
+    scale = _scale(clean, level, cellwise)
+    loso = {name: _scale([c for c in clean if c[0] != name], level, cellwise)
             for name in {r["system"] for r in rows}}
     return IntervalCalibration(
         level=float(level), scale=scale, n_calibration=len(clean),

@@ -121,11 +121,14 @@ NOISE_MAX = 0.3
 #: short of the Benettin truth more often, and by more, than it exceeds it.
 #: ``INTERVAL_SCALE`` is calibrated on the catalogue
 #: (:func:`~logcheck.lyapunov.calibration.calibrate_interval`, ``bench_catalogue.py --calibrate``):
-#: the 80 % split-conformal quantile of the allowance each clean case needs to be covered,
-#: 0.352 over the 52 clean estimates of the 28 scored flows at N = 5,000 and 20,000 (2026-12-18),
-#: rounded up.  Left-one-flow-out, every (N, noise) cell at 0 % and 5 % noise is then covered
-#: in 81-100 % of cases (0.25 before: 77 % at N = 20,000, clean).
-INTERVAL_SCALE = 0.36
+#: the 80 % split-conformal quantile of the allowance each clean case needs to be covered, taken
+#: within each clean cell and the largest kept (``cellwise=True``).  The cells are the 28 scored
+#: flows at 30 samples per period (N = 5,000 and 20,000), 90 (N = 15,000) and 150 (N = 25,000,
+#: the density of a flight log's 50 Hz attitude), 108 clean estimates in all (2026-12-18): 0.529,
+#: rounded up.  Left-one-flow-out, every cell at 0, 5 and 10 % noise is then covered in 82-100 %
+#: of cases.  It was 0.36 (the quantile of the 30-sample cells pooled), which left the denser
+#: clean cells at 71 % (90) and 79 % (150); 0.25, set by hand, before that.
+INTERVAL_SCALE = 0.53
 INTERVAL_LOWER_RATIO = 0.4
 METHOD_REL_UNCERTAINTY = (INTERVAL_LOWER_RATIO * INTERVAL_SCALE, INTERVAL_SCALE)
 METHOD_NOISE_UNCERTAINTY = (1.0, 2.0)
