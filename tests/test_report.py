@@ -247,3 +247,20 @@ def test_flight_labels_of_close_flights_do_not_overlap():
     rows = [y for _, y in labels]
     assert rows[0] == rows[1] == rows[2]  # far apart: one row
     assert len({rows[2], rows[3], rows[4]}) == 3  # 40 and 20 s apart: each on its own row
+
+
+def test_events_without_a_style_of_their_own_are_told_apart():
+    # a helicopter log: a mission's NAV_TAKEOFF item and the LAND mode were drawn with the same purple dashes
+    from logcheck.report import figures as F
+
+    t = np.linspace(0.0, 100.0, 200)
+    ev = [(10.0, "ARMED"), (20.0, "NAV_TAKEOFF item"), (60.0, "LAND mode"), (70.0, "NAV_TAKEOFF item")]
+    fig = F.phase_timeline(t, np.sin(t), [], events=ev)
+    ax = fig.axes[0]
+    style = {}
+    for line in ax.get_lines():
+        x = line.get_xdata()
+        if len(x) == 2 and x[0] == x[1] and float(x[0]) in (10.0, 20.0, 60.0, 70.0):
+            style[float(x[0])] = (line.get_color(), line.get_linestyle())
+    assert style[20.0] == style[70.0]  # one event type, one style
+    assert len({style[10.0], style[20.0], style[60.0]}) == 3

@@ -156,6 +156,9 @@ def _shade_phases(ax, phases: Iterable, label: bool = True) -> None:
         ax.axvspan(float(s), float(e), color=color, alpha=0.28, lw=0, label=lab)
 
 
+_EVENT_STYLE_NAMES = ("ARMED", "DISARMED", "TAKEOFF", "LAND_COMPLETE", "CRASH")
+
+
 def phase_timeline(t_s, alt_m, phases, flights=(), title=None, modes=(), events=()):
     """Altitude (m) against time (s) with the phases shaded.
 
@@ -188,12 +191,18 @@ def phase_timeline(t_s, alt_m, phases, flights=(), title=None, modes=(), events=
                 fontsize=8)
     ev_styles = {"ARMED": ("#238b45", "-"), "DISARMED": ("#238b45", ":"), "TAKEOFF": ("#2171b5", "-"),
                  "LAND_COMPLETE": ("#cb181d", "-"), "CRASH": ("#000000", "-")}
+    # events without a style of their own get one each, in order of appearance (two sharing one, e.g. a
+    # mission's NAV_TAKEOFF item and the LAND mode of a helicopter log, could not be told apart)
+    others = [("#6a51a3", "--"), ("#e6550d", "-."), ("#636363", ":"), ("#8c6d31", "--"), ("#d6616b", "-."),
+              ("#3182bd", ":")]
     seen_ev = set()
     for item in events or ():
         tm, name = (item.get("time_s"), item.get("event")) if isinstance(item, dict) else item
         if tm is None:
             continue
-        colour, style = ev_styles.get(str(name), ("#6a51a3", "--"))
+        if str(name) not in ev_styles:
+            ev_styles[str(name)] = others[sum(1 for k in ev_styles if k not in _EVENT_STYLE_NAMES) % len(others)]
+        colour, style = ev_styles[str(name)]
         ax.axvline(float(tm), color=colour, ls=style, lw=0.9, alpha=0.85,
                    label=None if name in seen_ev else plain(name, 40))
         seen_ev.add(name)
