@@ -192,3 +192,22 @@ def test_a_figure_key_follows_the_report_code(tmp_path, monkeypatch):
     before = F.FigureCache(ResultCache(tmp_path / "c")).key(spec, 100)
     monkeypatch.setattr(F, "report_fingerprint", lambda: edited)
     assert F.FigureCache(ResultCache(tmp_path / "c")).key(spec, 100) != before
+
+
+def test_a_missing_overall_change_says_why():
+    # Real logs compared as cables: the summary said "hover: no estimate" for a group with all six channels
+    # estimated, because the sum runs over the channels that every group shares and another group had none.
+    from logcheck.report.compare_report import _no_overall_reason
+
+    def phase(means, pcts, flagged=()):
+        return {"channels": {c: {"mean": m, "vs_baseline": {"pct_change": p}} for c, m, p in zip("xyz", means, pcts)},
+                "overall": {"overall_change_pct": None, "channels_flagged_near_zero_baseline": list(flagged)}}
+
+    data = {"stats": {
+        "B": {"none": phase([None] * 3, [None] * 3), "nobase": phase([0.4, 0.3, 0.2], [None] * 3),
+              "unshared": phase([0.4, 0.3, 0.2], [-10.0, 5.0, None]),
+              "nearzero": phase([0.4, 0.3, 0.2], [-10.0, 5.0, None], flagged=("x", "y"))}}}
+    assert _no_overall_reason(data, "B", "A", "none") == "no estimate"
+    assert "baseline A has no estimate" in _no_overall_reason(data, "B", "A", "nobase")
+    assert _no_overall_reason(data, "B", "A", "unshared").startswith("not summed (2 channels with a change here")
+    assert "indistinguishable from 0" in _no_overall_reason(data, "B", "A", "nearzero")

@@ -38,6 +38,24 @@ from ..vocabulary import CHANNEL_SYMBOLS as _SYMBOL  # noqa: E402
 from ..vocabulary import SERIES_COLORS as _COLORS  # noqa: E402
 
 
+def _no_overall_reason(data: dict, label: str, base: str, ph: str) -> str:
+    """Why a group x phase has no overall change: no estimate there or in the baseline, no % change on the
+    channel set every group shares (the sum runs over one set, so that the groups' sums compare), or only
+    near-zero baselines."""
+    def chans(g):
+        return (data["stats"][g][ph].get("channels") or {}).items()
+
+    ov = data["stats"][label][ph].get("overall") or {}
+    if not any((ch or {}).get("mean") is not None for _, ch in chans(label)):
+        return "no estimate"
+    own = [c for c, ch in chans(label) if ((ch or {}).get("vs_baseline") or {}).get("pct_change") is not None]
+    if not own:
+        return f"no change to sum (the baseline {base} has no estimate in this phase)"
+    if ov.get("channels_flagged_near_zero_baseline") and not set(own) - set(ov["channels_flagged_near_zero_baseline"]):
+        return "not summed (every channel's baseline mean is indistinguishable from 0)"
+    return (f"not summed ({len(own)} channel{'s' if len(own) != 1 else ''} with a change here, none with one in "
+            "every cable: the sum runs over one channel set shared by all)")
+
 def _pct(v, arrow=None) -> str:
     if v is None:
         return "\u2014"
@@ -345,7 +363,7 @@ def _summary_section(r, data: dict, groups: list, base: str, settings: dict, run
         for ph in data["phases"]:
             ov = data["stats"][g["label"]][ph].get("overall") or {}
             if ov.get("overall_change_pct") is None:
-                parts.append(f"{ph}: no estimate")
+                parts.append(f"{ph}: {_no_overall_reason(data, g['label'], base, ph)}")
                 continue
             sig = ("no test (too few flights)" if ov.get("significant") is None else
                    "significant" if ov["significant"] else "not significant")
