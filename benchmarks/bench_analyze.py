@@ -55,7 +55,8 @@ of 4d59c31> --repeat 3``: 11.8-12.0 s against 12.2-12.4 s, median pair ratio 0.9
 busier machine.  Still 1.2x the 10 s target.
 2026-12-18, third session (a phase without any linear-region exponent draws no figures: the takeoff's two here),
 load 1.2-1.5, ``--compare-with <worktree of 1d14a88> --repeat 3``: 12.7-15.5 s against 13.5-15.3 s, median pair
-ratio 0.94 (estimate 9.1 s, report 2.9 s, 23.4 s CPU; the sum of task times 17.3 s).  Results identical.
+ratio 0.94 (estimate 9.1 s, report 2.9 s, 23.4 s CPU; the sum of task times 17.3 s).  The exponents are
+identical; the intervals are wider (``INTERVAL_SCALE`` 0.36 -> 0.53).
 With ``PYTHONDONTWRITEBYTECODE=1`` (set on the session machine) every process compiles logcheck's sources
 again; run the benchmark with it unset, as an installed package runs.
 """
