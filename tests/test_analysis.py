@@ -318,6 +318,20 @@ def test_a_phase_without_any_linear_region_exponent_gets_a_note_instead_of_empty
             assert captions == [] and len(notes) == 1 and "\u03bb_max" in notes[0]
 
 
+def test_the_exponent_tables_notes_are_given_once(analysed):
+    # a real log has an exponent table for every few-second hover piece; the columns' notes came under each
+    from logcheck.report import Table
+    from logcheck.report.analysis_report import build_report
+
+    _, res = analysed
+    tables = [b for b in build_report(res.to_dict(), jobs=1).iter_blocks()
+              if isinstance(b, Table) and (b.caption or "").endswith("largest Lyapunov exponent per channel")]
+    assert len(tables) >= 2
+    assert tables[0].note.startswith("sens.: largest relative change")
+    first = tables[0].caption.split(":")[0]
+    assert all(t.note == f"Columns, marks and notes as under the first of these tables ({first})." for t in tables[1:])
+
+
 def test_no_flight_is_reported_not_an_error(tmp_path):
     fl = synthetic_flight()
     fl.position["z_m"] = 0.0 + np.random.default_rng(0).normal(0, 0.01, len(fl.position))

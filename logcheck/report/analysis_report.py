@@ -220,7 +220,22 @@ def _warnings_first(warnings) -> list[str]:
     return sorted(ws, key=lambda w: not w.startswith("finite-time rate"))
 
 
-def _exponent_table(report, flight: dict, phase: dict) -> None:
+#: The notes under the first exponent table of a report; later tables point back to it (a real log has a
+#: table for every few-second hover piece, and the same paragraph under each).
+_EXPONENT_TABLE_NOTE = (
+    "sens.: largest relative change of \u03bb when the fit window is shifted, narrowed or widened by 25% "
+    "or m changes by \u00b11. "
+    "\u2020 and red: the surrogate test did not reject (exact one-sided rank test: significant when "
+    "p = (1 + c)/(n + 1) \u2264 0.05, c = surrogates at or above the data): the divergence rate is not distinguishable from "
+    "that of linear stochastic surrogates with the same spectrum. Grey: no estimate; the reason is given. "
+    "\u03bb_S: the short-horizon exponent of this phase alone (see 'Local stability'). A note "
+    "'finite-time rate': the fit window is short beside the series' slowest time scale, so \u03bb "
+    "may be a local divergence rate rather than the exponent (docs/lyapunov.md).")
+
+
+def _exponent_table(report, flight: dict, phase: dict, first_caption: str | None = None) -> str:
+    """One phase's exponent table; returns its caption.  With ``first_caption`` (the report's first such
+    table) the columns' notes are not repeated but referred to."""
     from . import Cell
 
     rows = []
@@ -241,24 +256,19 @@ def _exponent_table(report, flight: dict, phase: dict) -> None:
             Cell(c.get("reason") or "; ".join(str(w) for w in _warnings_first(c.get("warnings"))[:3]),
                  mark="na" if c.get("reason") else None),
         ])
+    caption = (f"Flight {flight['index']}, {phase['phase']} "
+               f"({_fmt_s(phase['start_s'])}\u2013{_fmt_s(phase['end_s'])} s): largest Lyapunov exponent per channel")
     report.table(
         ["channel", "preprocessing", "n", "dt (s)", "\u03bb (1/s)", "interval", "surrogate p", "\u03bb_S (1/s)", "R\u00b2",
          "m / lag",
          "fit (s)", "sens.", "reason / note"],
         rows,
-        caption=f"Flight {flight['index']}, {phase['phase']} "
-                f"({_fmt_s(phase['start_s'])}\u2013{_fmt_s(phase['end_s'])} s): "
-                "largest Lyapunov exponent per channel",
-        note="sens.: largest relative change of \u03bb when the fit window is shifted, narrowed or widened by 25% "
-             "or m changes by \u00b11. "
-             "\u2020 and red: the surrogate test did not reject (exact one-sided rank test: significant when "
-             "p = (1 + c)/(n + 1) \u2264 0.05, c = surrogates at or above the data): the divergence rate is not distinguishable from "
-             "that of linear stochastic surrogates with the same spectrum. Grey: no estimate; the reason is given. "
-             "\u03bb_S: the short-horizon exponent of this phase alone (see 'Local stability'). A note "
-             "'finite-time rate': the fit window is short beside the series' slowest time scale, so \u03bb "
-             "may be a local divergence rate rather than the exponent (docs/lyapunov.md).",
+        caption=caption,
+        note=_EXPONENT_TABLE_NOTE if first_caption is None else
+        f"Columns, marks and notes as under the first of these tables ({first_caption.split(':')[0]}).",
         align=["l", "l", "r", "r", "r", "r", "r", "r", "r", "c", "r", "r", "l"],
     )
+    return caption
 
 
 def _divergence_figure(report, flight: dict, phase: dict) -> None:
@@ -360,8 +370,9 @@ def _build_report(d: dict, jobs: int | None = 1, pool=None):
 
     spectrum_section(r, d, F)
 
+    tables: dict = {}
     for f in flights:
-        _flight_section(r, d, f, F)
+        _flight_section(r, d, f, F, tables)
     _model_section(r, d, F)
     _flight_vs_model_section(r, d)
     _log_contents_section(r, d)
@@ -432,8 +443,10 @@ def _timeline_section(r, d: dict, F) -> None:
                     "so there is nothing to estimate. The summary above still describes the file.", style="warning")
 
 
-def _flight_section(r, d: dict, f: dict, F) -> None:
-    """One flight: its displacements, then per analysed phase its exponents."""
+def _flight_section(r, d: dict, f: dict, F, tables: dict | None = None) -> None:
+    """One flight: its displacements, then per analysed phase its exponents.  ``tables`` carries the
+    caption of the report's first exponent table from flight to flight (its notes are not repeated)."""
+    tables = {} if tables is None else tables
     opts = d.get("options", {}) or {}
     r.heading(f"Flight {f['index']}", new_page=True)
     r.paragraph(f"From {_fmt_s(f['start_s'])} s to {_fmt_s(f['end_s'])} s "
@@ -478,7 +491,8 @@ def _flight_section(r, d: dict, f: dict, F) -> None:
         if p in empty:
             continue
         r.heading(f"Flight {f['index']}: {p['phase']}", level=3)
-        _exponent_table(r, f, p)
+        caption = _exponent_table(r, f, p, tables.get("first"))
+        tables.setdefault("first", caption)
         chans = p.get("channels", {})
         if not any((chans.get(c) or {}).get("lambda_max") is not None for c in CHANNELS):
             # Both figures would show nothing of this phase: a divergence panel per channel that repeats the
@@ -557,8 +571,10 @@ def _flight_vs_model_section(r, d: dict) -> None:
                      "left out (the exponent tables give the reasons; all rows are in flight_vs_model.csv).",
                 align=["c", "l", "l", "r", "r", "r", "r", "r", "c", "c"])
     elif has_model:
-        r.paragraph("No channel of any analysed phase has a flight estimate, so there is nothing to compare with the "
-                    "model (the exponent tables give the reasons).", style="warning")
+        r.paragraph("No channel of any analysed phase has a linear-region exponent \u03bb_max, so there is nothing to "
+                    "compare with the model (the exponent tables give the reasons). The pooled \u03bb_S above are not "
+                    "set against the model either: they are divergence rates over a short declared horizon, "
+                    "positive even for noise, while the model's are asymptotic exponents.", style="warning")
     else:
         r.paragraph("No comparison is available (no model prediction or no analysed phase).", style="small")
 
