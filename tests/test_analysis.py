@@ -287,35 +287,44 @@ def test_report_figures_rendered_in_parallel_are_identical():
     assert [type(b).__name__ for b in one.blocks] == [type(b).__name__ for b in two.blocks]
 
 
-def test_a_phase_without_any_linear_region_exponent_gets_a_note_instead_of_empty_figures(analysed):
-    # Real logs' phases are mostly seconds long: every channel is refused, the divergence grid would be six
-    # empty panels repeating the table's reasons, and the exponent figure would show the model alone.
-    from logcheck.report import FigureBlock, Heading, Paragraph
-    from logcheck.report.analysis_report import build_report
+def test_phases_without_a_linear_region_exponent_share_one_table_and_draw_no_figures(analysed):
+    # Real logs' phases are mostly seconds long: every channel's lambda_max is refused, and each phase had a
+    # table of refusals, six empty divergence panels repeating the reasons and a figure of the model alone.
+    from logcheck.report import FigureBlock, Heading, Table
+    from logcheck.report.analysis_report import _fmt, build_report
 
     _, res = analysed
     d = res.to_dict()
-    rep = build_report(d, jobs=1)
     sections: dict[str, list] = {}
     current = None
-    for b in rep.iter_blocks():
+    for b in build_report(d, jobs=1).iter_blocks():
         if isinstance(b, Heading):
             current = b.text if b.text.startswith("Flight 0: ") else None
             if current:
                 sections[current] = []
         elif current:
             sections[current].append(b)
-    with_lambda = {p["phase"] for p in d["flights"][0]["phases"]
-                   if any(c.get("lambda_max") is not None for c in (p.get("channels") or {}).values())}
-    assert "takeoff" not in with_lambda and "hover" in with_lambda  # the fixture has one of each
-    for phase in ("takeoff", "hover"):
-        blocks = sections[f"Flight 0: {phase}"]
-        captions = [b.caption for b in blocks if isinstance(b, FigureBlock)]
-        notes = [b.text for b in blocks if isinstance(b, Paragraph) and "left out" in b.text]
-        if phase in with_lambda:
-            assert any("Rosenstein divergence curves" in c for c in captions) and not notes
-        else:
-            assert captions == [] and len(notes) == 1 and "\u03bb_max" in notes[0]
+    phases = {p["phase"]: p for p in d["flights"][0]["phases"]}
+    has = {name for name, p in phases.items() if any(c.get("lambda_max") is not None for c in p["channels"].values())}
+    assert "takeoff" not in has and {"hover", "landing"} <= has  # the fixture has both kinds
+    assert "Flight 0: takeoff" not in sections
+    short = sections["Flight 0: phases without a linear-region exponent"]
+    assert not any(isinstance(b, FigureBlock) for b in short)
+    (table,) = [b for b in short if isinstance(b, Table)]
+    assert [row[0] for row in table.rows] == ["takeoff"]
+    row = table.rows[0]
+    assert [table.cell(0, j).text for j in range(3, 3 + len(CHANNELS))] == \
+        [_fmt(phases["takeoff"]["channels"][c]["lambda_s"]) for c in CHANNELS]
+    assert "too short" in row[-1]
+    from logcheck.report.analysis_report import _short_phase_cell
+
+    none = _short_phase_cell({"lambda_s": None, "reason_s": "too little data: 0 reference points"})
+    assert (none.text, none.mark, none.title) == ("\u2014", "na", "too little data: 0 reference points")
+    assert _short_phase_cell({"lambda_s": 0.5, "lambda_s_significant": False}).mark == "fail"
+    assert _short_phase_cell({"lambda_s": 0.5, "lambda_s_significant": True}).mark is None
+    for phase in has:  # the phases with an exponent keep their table and figures
+        assert any(isinstance(b, FigureBlock) and "Rosenstein divergence curves" in b.caption
+                   for b in sections[f"Flight 0: {phase}"])
 
 
 def test_the_exponent_tables_notes_are_given_once(analysed):

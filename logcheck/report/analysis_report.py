@@ -271,6 +271,17 @@ def _exponent_table(report, flight: dict, phase: dict, first_caption: str | None
     return caption
 
 
+def _short_phase_cell(c: dict):
+    """A phase-alone lambda_S cell of the table of phases without lambda_max: red when not significant, the
+    reason as its tooltip when there is no value."""
+    from . import Cell
+
+    lam = c.get("lambda_s")
+    if lam is None:
+        return Cell("\u2014", mark="na", title=c.get("reason_s"))
+    return Cell(_fmt(lam), mark=None if c.get("lambda_s_significant") else "fail")
+
+
 def _divergence_figure(report, flight: dict, phase: dict) -> None:
     F = _LAZY_FIGURES
 
@@ -487,20 +498,37 @@ def _flight_section(r, d: dict, f: dict, F, tables: dict | None = None) -> None:
         r.table(["phase", "start (s)", "duration (s)", "why no exponent"], rows,
                 caption="Phases where no channel could be estimated", align=["l", "r", "r", "l"],
                 note="Every channel of these phases is listed with its reason in results.json and exponents.csv.")
+    def has_lambda_max(p):
+        return any((p["channels"].get(c) or {}).get("lambda_max") is not None for c in CHANNELS)
+
+    # Phases with a short-horizon exponent but no linear-region one (on real logs every phase of a few
+    # seconds): one row each, their lambda_S per channel and why lambda_max is missing, instead of a table
+    # of refusals and two empty figures per phase.
+    short = [p for p in analysed if p not in empty and not has_lambda_max(p)]
+    if short:
+        rows = []
+        for p in short:
+            chans = p["channels"]
+            rows.append([p["phase"], _fmt_s(p["start_s"]), _fmt_s(p["duration_s"])]
+                        + [_short_phase_cell(chans.get(c) or {}) for c in CHANNELS]
+                        + ["; ".join(_channel_group_reasons(chans, opts.get("linear_region_min_samples")))])
+        r.heading(f"Flight {f['index']}: phases without a linear-region exponent", level=3)
+        r.table(["phase", "start (s)", "duration (s)"] + [_CHANNEL_LABELS[c] for c in CHANNELS] + ["why no \u03bb_max"],
+                rows, caption=f"Flight {f['index']}: \u03bb_S (1/s) of each phase alone, for the phases where no "
+                              "channel has a linear-region exponent \u03bb_max",
+                align=["l", "r", "r"] + ["r"] * len(CHANNELS) + ["l"],
+                note="\u03bb_S: the short-horizon exponent of the phase alone (see 'Local stability' for the "
+                     "pooled values); red: not significant in its surrogate tests; \u2014: none for the phase alone "
+                     "(too little data: the reason is in results.json, and the cell's tooltip in the HTML report). "
+                     "Every channel's reason and parameters are in results.json and exponents.csv; the model's values "
+                     "for these phases are under 'Model prediction'.")
     for p in analysed:
-        if p in empty:
+        if p in empty or p in short:
             continue
         r.heading(f"Flight {f['index']}: {p['phase']}", level=3)
         caption = _exponent_table(r, f, p, tables.get("first"))
         tables.setdefault("first", caption)
         chans = p.get("channels", {})
-        if not any((chans.get(c) or {}).get("lambda_max") is not None for c in CHANNELS):
-            # Both figures would show nothing of this phase: a divergence panel per channel that repeats the
-            # table's reason, and the model's values alone (the same for every phase of this type).
-            r.paragraph("No channel of this phase has a linear-region exponent λ_max (the table gives the "
-                        "reasons), so its exponent and divergence-curve figures are left out; the model's values "
-                        "for the phase are under 'Model prediction'.", style="small")
-            continue
         comp = p.get("comparison")
         cats = [_CHANNEL_LABELS[c] for c in CHANNELS]
         series = [{"label": "flight (interval)", "values": [chans[c].get("lambda_max") for c in CHANNELS],
