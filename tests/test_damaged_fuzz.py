@@ -62,14 +62,23 @@ def test_damaged_logs_read_with_sane_time_bases(which, seed, rate, cut):
     _check_sane(which, seed, rate, cut)
 
 
-@pytest.mark.xfail(strict=False, reason="known reader bug, open: at 1 % flipped bytes a damaged FMT whose name "
-                   "differs from another type's only in its last character can still be given that type's "
-                   "messages (ac402 seed 1: UBX1); the GPS/GPS2 case is fixed and kept below as a regression test")
+# At 1 % of the bytes changed the property above does not hold yet: this was a property test marked as a
+# non-strict xfail, which could not fail (its derandomized draws passed, or failed, depending on a hash of the
+# test's source).  The known failures are pinned below as strict xfails instead.
+
+
 @pytest.mark.skipif(not _available(), reason="../shared/real_logs is absent: no damaged logs to fuzz")
-@settings(max_examples=20, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
-@given(which=st.integers(0, 3), seed=st.integers(0, 2**31), cut=st.floats(0.05, 1.0))
-def test_damaged_logs_at_one_percent_read_with_sane_time_bases(which, seed, cut):
-    _check_sane(which, seed, 0.01, cut)
+@pytest.mark.xfail(strict=True, raises=AssertionError,
+                   reason="known reader bug, open: with 1 % of the bytes changed, some messages of other types are "
+                          "read as this type (no checksum in DataFlash: a damaged FMT or type byte); strict, so "
+                          "that a fix shows up as an unexpected pass")
+@pytest.mark.parametrize("seed, kind", [(1, "UBX1"), (2, "MSG"), (5, "MSG"), (8, "SRTL")])
+def test_known_misattributed_messages_in_a_heavily_damaged_log(seed, kind):
+    try:
+        _check_sane(2, seed, 0.01, 1.0)  # ac402's head
+    except AssertionError as exc:
+        assert str(exc) == kind  # the failure is the known one, not another
+        raise
 
 
 @pytest.mark.skipif(not _available(), reason="../shared/real_logs is absent: no damaged logs to fuzz")
