@@ -77,7 +77,10 @@ def test_known_misattributed_messages_in_a_heavily_damaged_log(seed, kind):
     try:
         _check_sane(2, seed, 0.01, 1.0)  # ac402's head
     except AssertionError as exc:
-        assert str(exc) == kind  # the failure is the known one, not another
+        # the message's first line is the type (pytest adds its explanation below); another failure than the
+        # known one is not an expected failure (raises= does not match a RuntimeError)
+        if str(exc).splitlines()[:1] != [kind]:
+            raise RuntimeError(f"ac402 seed {seed} failed otherwise than known: {exc}") from exc
         raise
 
 
