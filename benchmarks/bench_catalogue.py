@@ -239,10 +239,8 @@ def _system_cases(work, flows=None):
 
     from logcheck.lyapunov import catalogue
 
-    name, tr, ns, noises, spp, boot, max_se, max_spread, from_dysts = work
-    if flows is None:
-        flows = catalogue.dysts_flows([name]) if from_dysts else {name: catalogue.DOZEN[name]}
-    f = flows[name]
+    name, tr, ns, noises, spp, boot, max_se, max_spread = work
+    f = (flows if flows is not None else _flows([name])[0])[name]
     truth = tr.get("lambda")
     scored = _scored(tr, max_se, max_spread)
     lines, rows = [], []
@@ -361,7 +359,7 @@ def main(argv=None) -> int:
           f"{'interval':>21} {'covers':>6} {'s':>5}  note")
     t_all = time.perf_counter()
     work = [(name, truths["systems"].get(name, {}), ns, noises, args.samples_per_period, args.boot,
-             args.max_truth_se, args.max_truth_spread, source == "dysts") for name in fl]
+             args.max_truth_se, args.max_truth_spread) for name in fl]
     if args.jobs > 1 and len(work) > 1:
         import multiprocessing
 

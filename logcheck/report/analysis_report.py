@@ -454,10 +454,9 @@ def _timeline_section(r, d: dict, F) -> None:
                     "so there is nothing to estimate. The summary above still describes the file.", style="warning")
 
 
-def _flight_section(r, d: dict, f: dict, F, tables: dict | None = None) -> None:
+def _flight_section(r, d: dict, f: dict, F, tables: dict) -> None:
     """One flight: its displacements, then per analysed phase its exponents.  ``tables`` carries the
     caption of the report's first exponent table from flight to flight (its notes are not repeated)."""
-    tables = {} if tables is None else tables
     opts = d.get("options", {}) or {}
     r.heading(f"Flight {f['index']}", new_page=True)
     r.paragraph(f"From {_fmt_s(f['start_s'])} s to {_fmt_s(f['end_s'])} s "
@@ -523,7 +522,7 @@ def _flight_section(r, d: dict, f: dict, F, tables: dict | None = None) -> None:
                      "Every channel's reason and parameters are in results.json and exponents.csv; the model's values "
                      "for these phases are under 'Model prediction'.")
     for p in analysed:
-        if p in empty or p in short:
+        if not has_lambda_max(p):  # in one of the two tables above
             continue
         r.heading(f"Flight {f['index']}: {p['phase']}", level=3)
         caption = _exponent_table(r, f, p, tables.get("first"))
@@ -766,11 +765,9 @@ def _surrogate_kind(d: dict) -> str:
 def _param_value(v) -> str:
     """A log parameter as the log holds it: ArduPilot stores them as float32, so up to 7 significant digits,
     without padding (``0.15``, ``4.5``, ``1``)."""
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        return str(v)
-    if isinstance(v, int):
-        return str(v)
-    return f"{v:.7g}" if math.isfinite(v) else str(v)
+    if isinstance(v, float) and math.isfinite(v):
+        return f"{v:.7g}"
+    return str(v)
 
 
 def _short(v, limit: int = 160) -> str:

@@ -156,7 +156,13 @@ def _shade_phases(ax, phases: Iterable, label: bool = True) -> None:
         ax.axvspan(float(s), float(e), color=color, alpha=0.28, lw=0, label=lab)
 
 
-_EVENT_STYLE_NAMES = ("ARMED", "DISARMED", "TAKEOFF", "LAND_COMPLETE", "CRASH")
+#: Line styles of the events the timeline knows; every other event type gets the next of ``_OTHER_EVENT_STYLES``
+#: in order of appearance (two sharing one, e.g. a mission's NAV_TAKEOFF item and the LAND mode of a helicopter
+#: log, could not be told apart).
+_EVENT_STYLES = {"ARMED": ("#238b45", "-"), "DISARMED": ("#238b45", ":"), "TAKEOFF": ("#2171b5", "-"),
+                 "LAND_COMPLETE": ("#cb181d", "-"), "CRASH": ("#000000", "-")}
+_OTHER_EVENT_STYLES = [("#6a51a3", "--"), ("#e6550d", "-."), ("#636363", ":"), ("#8c6d31", "--"),
+                       ("#d6616b", "-."), ("#3182bd", ":")]
 
 
 def phase_timeline(t_s, alt_m, phases, flights=(), title=None, modes=(), events=()):
@@ -175,33 +181,29 @@ def phase_timeline(t_s, alt_m, phases, flights=(), title=None, modes=(), events=
     if t.size:
         ax.plot(t, z, color="#1d2430", lw=1.0, label="altitude")
     flights = list(flights)
-    starts = [float(s) for _, s, _ in flights]
-    span = (max(starts + ([float(t.max())] if t.size else [])) - min(starts + ([float(t.min())] if t.size else []))
-            if starts else 0.0)
+    xs = [float(s) for _, s, _ in flights] + ([float(t.min()), float(t.max())] if t.size else [])
+    span = max(xs) - min(xs) if flights else 0.0
     last_at_level: dict[int, float] = {}
     for idx, s, e in flights:
         ax.axvline(float(s), color="#555", lw=0.8, ls="--")
-        # a label is about 9 % of the axes wide: one closer than that to the last label of its row goes a row down
+        # a label is about 9 % of the axes wide: one closer than that to the last label of its row goes a row
+        # down (three rows at most)
         level = 0
-        while level < 3 and float(s) - last_at_level.get(level, -math.inf) < 0.09 * span:
+        while level < 2 and float(s) - last_at_level.get(level, -math.inf) < 0.09 * span:
             level += 1
-        level = min(level, 2)
         last_at_level[level] = float(s)
         ax.text(float(s), 1.0 - 0.08 * level, plain(f" flight {idx}"), transform=ax.get_xaxis_transform(), va="top",
                 fontsize=8)
-    ev_styles = {"ARMED": ("#238b45", "-"), "DISARMED": ("#238b45", ":"), "TAKEOFF": ("#2171b5", "-"),
-                 "LAND_COMPLETE": ("#cb181d", "-"), "CRASH": ("#000000", "-")}
-    # events without a style of their own get one each, in order of appearance (two sharing one, e.g. a
-    # mission's NAV_TAKEOFF item and the LAND mode of a helicopter log, could not be told apart)
-    others = [("#6a51a3", "--"), ("#e6550d", "-."), ("#636363", ":"), ("#8c6d31", "--"), ("#d6616b", "-."),
-              ("#3182bd", ":")]
+    ev_styles = dict(_EVENT_STYLES)
+    n_other = 0
     seen_ev = set()
     for item in events or ():
         tm, name = (item.get("time_s"), item.get("event")) if isinstance(item, dict) else item
         if tm is None:
             continue
         if str(name) not in ev_styles:
-            ev_styles[str(name)] = others[sum(1 for k in ev_styles if k not in _EVENT_STYLE_NAMES) % len(others)]
+            ev_styles[str(name)] = _OTHER_EVENT_STYLES[n_other % len(_OTHER_EVENT_STYLES)]
+            n_other += 1
         colour, style = ev_styles[str(name)]
         ax.axvline(float(tm), color=colour, ls=style, lw=0.9, alpha=0.85,
                    label=None if name in seen_ev else plain(name, 40))
