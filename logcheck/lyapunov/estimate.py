@@ -73,6 +73,23 @@ __all__ = ["LyapunovEstimate", "estimate_lle", "index_interval", "resample_unifo
 #: Longer series use every s-th vector as a reference (all vectors remain
 #: neighbour candidates, so neighbour distances are those of the full set).
 MAX_REF = 100_000
+#: A densely sampled series (more than :data:`DENSE_REFS_PER_PERIOD` vectors per Theiler
+#: window, i.e. per mean period) of more than :data:`DENSE_MAX_REF` vectors uses every s-th
+#: vector as a reference, with s at most ``w // DENSE_REFS_PER_PERIOD``: references a fraction of
+#: a period apart follow nearly the same pair of trajectories.  The stride is recorded as
+#: ``parameters["ref_stride"]``.  On the analyze benchmark's 540 s hover at 50 Hz (27,000
+#: vectors, w = 140-181: stride 2-3) this cut the roll estimate from 2.9 to 2.0 s and the yaw one
+#: from 2.2 to 1.7 s; the exponents moved by under 0.5 % (roll 5.444 -> 5.421, yaw 4.3176 ->
+#: 4.3178), with the same fit windows and surrogate p-values.  On the catalogue
+#: (``benchmarks/bench_catalogue.py``, 2026-12-18): 30 points per period at N = 5,000 unchanged
+#: (under 10,000 vectors); at N = 20,000 one case of 84 changed (Arneodo, w >= 100; a plain cap
+#: of 10,000 references, stride 2 whatever the sampling, instead turned five cases between
+#: refused and estimated); at 90 points per period (N = 15,000) two of 87 (Chua and
+#: Shimizu-Morioka at 5 % noise); at 150 points per period (N = 25,000) the per-cell medians
+#: stayed 14.0-14.1 / 24.0 / 19.8 % and the coverage went from 86 / 89 / 96 % to 89 / 89 / 96 %,
+#: while nine of 88 cases moved by over 5 % in either direction (the fit window moved).
+DENSE_MAX_REF = 10_000
+DENSE_REFS_PER_PERIOD = 50
 
 #: Reference points of each sensitivity variant (m +- 1, noise smoothing).  A variant is
 #: reported as the estimate plus the change it makes on this common subset of reference
@@ -359,7 +376,8 @@ def estimate_lle(
         need 2-4; noise-dominated series never saturate Cao's E1 and would
         otherwise pay for 8-10-dimensional neighbour searches).
     max_ref : int or None
-        Cap on reference points (None = all); see :data:`MAX_REF`.
+        Cap on reference points (None = all, densely sampled series included); see
+        :data:`MAX_REF` and :data:`DENSE_MAX_REF`.
     surrogate_max_ref : int or None
         Cap on reference points in the surrogate test (None = as ``max_ref``).
     sensitivity_max_ref : int or None
@@ -622,6 +640,8 @@ def _divergence_curve(est: LyapunovEstimate, params: dict, a, *, states: bool, w
     base = int(max(math.ceil(block_v / run), math.ceil(nv / 4000), 1))
     run = int(math.ceil(block_v / base))
     stride = 1 if not max_ref else int(max(1, math.ceil(nv / int(max_ref))))
+    if max_ref and nv > DENSE_MAX_REF:
+        stride = int(max(stride, min(math.ceil(nv / DENSE_MAX_REF), w // DENSE_REFS_PER_PERIOD)))
     np_dtype = np.float32 if str(dtype) == "float32" else np.float64
     emb_input = a
     fit_idx = None
@@ -664,8 +684,6 @@ def _divergence_curve(est: LyapunovEstimate, params: dict, a, *, states: bool, w
             "states": bool(states),
         }
     )
-    if stride > 1:
-        est.warnings.append(f"reference points subsampled: every {stride}th of {nv} vectors (max_ref={max_ref})")
     if curve.n_unresolved:
         est.warnings.append(f"{curve.n_unresolved} reference points have no neighbour outside the Theiler window (or only duplicates)")
     return curve, emb_input, fit_idx, run, stride, np_dtype, nd2
