@@ -52,7 +52,7 @@ def test_a_wide_table_is_split_by_columns_with_its_key_repeated(tmp_path):
 
 
 @pytest.mark.slow
-def test_no_near_empty_pages_in_the_committed_reports():
+def test_no_near_empty_pages_in_the_committed_reports(tmp_path):
     from logcheck.report.analysis_report import build_report
     from logcheck.report.compare_report import build_report as build_comparison
 
@@ -60,14 +60,9 @@ def test_no_near_empty_pages_in_the_committed_reports():
     cmp_json = root / "compare-0.92-1.38-1.84" / "comparison.json"
     if not COMMITTED.is_file() or not cmp_json.is_file():
         pytest.skip("the committed reports are absent")
-    for report in (build_report(json.loads(COMMITTED.read_text()), jobs=1),
-                   build_comparison(json.loads(cmp_json.read_text()))):
+    for i, report in enumerate((build_report(json.loads(COMMITTED.read_text()), jobs=1),
+                                build_comparison(json.loads(cmp_json.read_text())))):
         fills: list[float] = []
-        n = render_pdf(report, _tmp_pdf(), fills=fills)
+        n = render_pdf(report, tmp_path / f"r{i}.pdf", fills=fills)
         assert len(fills) == n and min(fills[:-1]) >= 0.3, [round(f, 2) for f in fills]
 
-
-def _tmp_pdf() -> Path:
-    import tempfile
-
-    return Path(tempfile.mkdtemp(prefix="logcheck-pdf-")) / "r.pdf"
