@@ -437,6 +437,21 @@ def _rk4_tangent(F, t, X, V, h):
     return X + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4), V + h / 6.0 * (q1 + 2 * q2 + 2 * q3 + q4)
 
 
+def _dysts_jacobian(s, ic):
+    """The analytic Jacobian ``jac(t, x)`` of a dysts system, or None where it has none (or a broken one)."""
+    try:
+        J = np.asarray(s.jac(ic, 0.0), dtype=float)
+    except Exception:  # dysts raises NotImplementedError or fails inside _jac for systems without one
+        return None
+    if J.shape != (ic.size, ic.size) or not np.all(np.isfinite(J)):
+        return None
+
+    def jac(t, x, _s=s):
+        return np.asarray(_s.jac(np.asarray(x), t), dtype=float)
+
+    return jac
+
+
 def dysts_flows(names=None) -> dict[str, Flow]:
     """Flows of an installed ``dysts`` (autonomous or forced, no delay systems), as :class:`Flow`.
 
@@ -483,13 +498,5 @@ def dysts_flows(names=None) -> dict[str, Flow]:
 
         rhs._batch_rhs = (lambda t, X, _s=s: _s.rhs(np.asarray(X), t))  # components as dysts returns them
 
-        jac = None
-        try:
-            J = np.asarray(s.jac(ic, 0.0), dtype=float)
-            if J.shape == (ic.size, ic.size) and np.all(np.isfinite(J)):
-                def jac(t, x, _s=s):  # noqa: E306
-                    return np.asarray(_s.jac(np.asarray(x), t), dtype=float)
-        except Exception:  # dysts raises NotImplementedError or fails inside _jac for systems without one
-            jac = None
-        out[name] = Flow(name, rhs, tuple(ic), float(m["period"]), dict(s.params), jac)
+        out[name] = Flow(name, rhs, tuple(ic), float(m["period"]), dict(s.params), _dysts_jacobian(s, ic))
     return out
