@@ -62,26 +62,27 @@ def test_damaged_logs_read_with_sane_time_bases(which, seed, rate, cut):
     _check_sane(which, seed, rate, cut)
 
 
-# At 1 % of the bytes changed the property above does not hold yet: this was a property test marked as a
-# non-strict xfail, which could not fail (its derandomized draws passed, or failed, depending on a hash of the
-# test's source).  The known failures are pinned below as strict xfails instead.
+# At 1 % of the bytes changed the property above used to fail on ac402's head for these four seeds (pinned as
+# strict xfails until fixed): UBX1, MSG, MSG and SRTL messages were read from other types' bytes.  The causes, and
+# the rules of the chain walk that fixed them (logcheck/logs/dataflash_bin.py, step 3 of its docstring):
+# * a type byte hit into a type of the same length (POWR 0x8c -> UBX1, both 22 bytes) chains like an intact
+#   message: a type that follows its neighbours nowhere else is re-typed as the type of that length that usually
+#   sits between them (only in a log whose walk met damage);
+# * a type byte hit into a longer type (BAT -> MSG) swallowed the messages after it: a message whose end is
+#   reached as well by two or more headers inside it that link up is no message of its type;
+# * at a break, a type guessed from the spacing spanned two messages, the second with a sync byte hit (RFND +
+#   CTUN read as one MSG), or an intact message whose successor could not be repaired was re-typed into a longer
+#   type: a damaged header may now lead to another damaged header, a guessed length must not swallow headers
+#   that lead to the same place, the guesses weigh the types before *and* after, and a message that ends at
+#   A3 95 is never re-typed;
+# * a "header" with neither sync byte (a PARM's bytes after a misread SRTL's wrong end) was taken as a message
+#   whenever its type's length led on: now only when the types around agree with it.
 
 
 @pytest.mark.skipif(not _available(), reason="../shared/real_logs is absent: no damaged logs to fuzz")
-@pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="known reader bug, open: with 1 % of the bytes changed, some messages of other types are "
-                          "read as this type (no checksum in DataFlash: a damaged FMT or type byte); strict, so "
-                          "that a fix shows up as an unexpected pass")
-@pytest.mark.parametrize("seed, kind", [(1, "UBX1"), (2, "MSG"), (5, "MSG"), (8, "SRTL")])
-def test_known_misattributed_messages_in_a_heavily_damaged_log(seed, kind):
-    try:
-        _check_sane(2, seed, 0.01, 1.0)  # ac402's head
-    except AssertionError as exc:
-        # the message's first line is the type (pytest adds its explanation below); another failure than the
-        # known one is not an expected failure (raises= does not match a RuntimeError)
-        if str(exc).splitlines()[:1] != [kind]:
-            raise RuntimeError(f"ac402 seed {seed} failed otherwise than known: {exc}") from exc
-        raise
+@pytest.mark.parametrize("seed", [1, 2, 5, 8])
+def test_no_misattributed_messages_in_a_heavily_damaged_log(seed):
+    _check_sane(2, seed, 0.01, 1.0)  # ac402's head, 1 % of the bytes changed
 
 
 @pytest.mark.skipif(not _available(), reason="../shared/real_logs is absent: no damaged logs to fuzz")

@@ -20,13 +20,27 @@ handful):
    whose successor is the next header form *runs*.  The accepted messages are
    found by walking from the first header, jumping run to run: a false
    ``A3 95`` inside a payload is stepped over because its container's end
-   points past it.  When the chain breaks (corruption: the end of a message
-   is not a header), the message with no valid successor is rejected and the
-   walk resynchronises byte-wise at the next header of a known type; a
+   points past it - unless two or more headers inside it link up by their
+   lengths to that same end: then they are the real messages and the
+   container's type byte was hit (BAT read as the longer MSG), and it is
+   re-typed or dropped.  When the chain breaks (corruption: the end of a
+   message is not a header), damaged headers are repaired from the spacing:
+   a sync byte hit (up to four damaged messages in a row), a type byte hit
+   (the one length that leads on without swallowing headers that lead to the
+   same place, the type of that length most likely between the types before
+   and after), or the message before the break itself re-typed - never one
+   that ends at ``A3 95``, whose length the spacing confirms.  A position
+   with neither sync byte is only taken when the types around agree with its
+   type byte.  Otherwise the message with no valid successor is rejected and
+   the walk resynchronises byte-wise at the next header of a known type; a
    message is only accepted when its successor is valid, which rejects
-   almost all false headers in garbage.  A log cut at any byte keeps every
-   whole message before the cut: the last whole message is followed either
-   by the file end, by fewer than 3 bytes, or by a (truncated) header.
+   almost all false headers in garbage.  In a log where the walk met damage,
+   a message whose type follows its neighbours nowhere else, where one type
+   of the same length usually sits, is taken as that type (a type byte hit
+   into a type of the same length chains like an intact message).  A log cut
+   at any byte keeps every whole message before the cut: the last whole
+   message is followed either by the file end, by fewer than 3 bytes, or by
+   a (truncated) header.
 4. **Decode.**  Accepted messages are grouped by type; a column of a type
    is decoded when it is first used: its bytes are gathered for every message
    of the type with one fancy-index over a sliding-window view of the file
@@ -44,7 +58,7 @@ handful):
 Values were checked field by field against pymavlink 2.4.50's ``DFReader_binary``
 on every real ``.bin`` in ``../shared/real_logs`` (tests/test_logs_pymavlink.py).
 
-Size: about 1,600 lines, one reader: the walk over message headers, the recovery of damaged FMT
+Size: about 1,700 lines, one reader: the walk over message headers, the recovery of damaged FMT
 definitions and the time base share the header index and the resynchronisation rules, so they stay
 in one module (each step a function of its own, none over 55 lines); the FMT-table logic is the
 natural first piece to move out if it grows.
@@ -786,13 +800,16 @@ def _walk(buf: np.ndarray, hdr: np.ndarray, htype: np.ndarray, lens: np.ndarray,
     A message is accepted when the byte after it starts another message.  At a
     break (the next bytes are not the header of a known type) three repairs are
     tried before resynchronising: (1) a damaged sync byte (``A3``/``95``) with a
-    type whose length leads to another header; (2) a damaged type byte with a
-    sync byte intact, the type taken from the lengths that lead to another
-    header (the one that most often follows the previous type); (3) the
-    message itself re-typed the same way.  Otherwise the walk resumes at the
-    next header whose own successor is valid, which is the next intact message.
-    ``release`` (see :class:`~logcheck.logs.mapped.PageRelease`) drops the file pages the successor
-    checks touched.
+    type whose length leads to another header (or to another header with a
+    sync byte hit, repaired in turn); (2) a damaged type byte with a sync byte
+    intact, the type taken from the lengths that lead to another header (see
+    :meth:`_Chain.guess_type`); (3) the message itself re-typed the same way,
+    unless it ends at ``A3 95``.  Otherwise the walk resumes at the next header
+    whose own successor is valid, which is the next intact message.  In a log
+    that showed damage, :func:`_retype_by_neighbours` then re-types the messages
+    whose type is a one-off between their neighbours.  ``release`` (see
+    :class:`~logcheck.logs.mapped.PageRelease`) drops the file pages the
+    successor checks touched.
     """
     # positions and indices are int32 when the file allows (memory: a few bytes per message)
     it = np.int32 if n < (1 << 31) - 300 else np.int64
@@ -805,7 +822,49 @@ def _walk(buf: np.ndarray, hdr: np.ndarray, htype: np.ndarray, lens: np.ndarray,
     chain = _Chain(buf, npos, ntyp, htype, lens, n, release)
     del npos, ntyp  # the chain owns them now, and lets them go once the accepted ones are gathered
     ranges, extra_p, extra_t = chain.follow()
-    return chain.accepted(ranges, extra_p, extra_t)
+    apos, atyp, n_repaired = chain.accepted(ranges, extra_p, extra_t)
+    if chain.damaged:  # only a log that shows damage is suspected of type bytes hit into a type of the same length
+        n_repaired += _retype_by_neighbours(apos, atyp, lens, chain.follow_counts)
+    return apos, atyp, n_repaired
+
+
+_NEIGHBOUR_SUPPORT = 10  # times a type must sit after one type and before another to be "what sits there"
+
+
+def _retype_by_neighbours(apos: np.ndarray, atyp: np.ndarray, lens: np.ndarray, follow: np.ndarray) -> int:
+    """Re-type, in place, the accepted messages whose type is a one-off between their neighbours; returns how many.
+
+    A type byte hit into another type of the same length (POWR 0x8c -> UBX1
+    0x96, both 22 bytes) chains like an intact message: the spacing cannot
+    tell.  The order of the messages can.  A message of type ``t`` linked by
+    the lengths to the message ``a`` before it and ``b`` after it, where ``t``
+    follows ``a`` and ``b`` follows ``t`` nowhere else in the chain, is taken as
+    the one type ``u`` of the same length that follows ``a`` and is followed by
+    ``b`` at least :data:`_NEIGHBOUR_SUPPORT` times each.  The caller does this
+    only in a log whose walk met damage: in an intact log a rare message
+    between unusual neighbours is what was logged.
+    """
+    same = (lens[:, None] == lens[None, :]) & (lens[:, None] > 0)
+    np.fill_diagonal(same, False)
+    has_alt = same.any(axis=1)
+    lone = []
+    for c in range(1, len(atyp) - 1, _STEP):  # chunked: a few temporaries of _STEP entries each
+        a, t, b = atyp[c - 1 : c - 1 + _STEP], atyp[c : c + _STEP], atyp[c + 1 : c + 1 + _STEP]
+        w = min(len(a), len(t), len(b))
+        a, t, b = a[:w], t[:w], b[:w]
+        hit = np.flatnonzero(has_alt[t] & (follow[a, t] <= 1) & (follow[t, b] <= 1))
+        pa, pt, pb = (apos[c + hit + d].astype(np.int64) for d in (-1, 0, 1))
+        linked = (pa + lens[a[hit]] == pt) & (pt + lens[t[hit]] == pb)
+        lone.extend((hit[linked] + c).tolist())
+    n = 0
+    for i in lone:
+        alts = np.flatnonzero(same[atyp[i]])
+        sup = np.minimum(follow[atyp[i - 1], alts], follow[alts, atyp[i + 1]])
+        best = int(sup.max())
+        if best >= _NEIGHBOUR_SUPPORT and int((sup == best).sum()) == 1:
+            atyp[i] = alts[int(np.argmax(sup))]
+            n += 1
+    return n
 
 
 _STEP = 1 << 20  # entries per chunk of the chain's whole-array passes (no int64 temporary of every header)
@@ -818,11 +877,13 @@ def _find(a: np.ndarray, v) -> int:
     int: 0.4 ms a call on 1M entries, most of the time of reading header-like garbage.  ``v`` is given in
     ``a``'s own dtype when it fits (then no copy; the result is the same), else searched as it is.
     """
-    if a.dtype.kind in "iu":
-        info = np.iinfo(a.dtype)
-        if info.min <= v <= info.max:
-            return int(np.searchsorted(a, a.dtype.type(v)))
+    bounds = _INT_BOUNDS.get(a.dtype)  # (np.iinfo per call costs more than the search itself)
+    if bounds is not None and bounds[0] <= v <= bounds[1]:
+        return int(a.searchsorted(a.dtype.type(v)))
     return int(np.searchsorted(a, v))
+
+
+_INT_BOUNDS = {np.dtype(t): (int(np.iinfo(t).min), int(np.iinfo(t).max)) for t in (np.int32, np.int64)}
 
 
 def _chain_links(npos: np.ndarray, ntyp: np.ndarray, lens: np.ndarray, n: int):
@@ -913,6 +974,7 @@ class _Chain:
         self.starts_ok = _resume_points(buf, self.nend, self.j, self.succ_ok, self.at_end, self.common_undefined,
                                         n, release)
         self.follow_counts = _follow_counts(ntyp, self.adjacent)  # which type usually follows which
+        self.follow_rows = self.follow_counts.sum(axis=1)
         self.type_len = np.flatnonzero(lens > 0)
         self.dist_lens = np.unique(lens[self.type_len])
 
@@ -927,35 +989,98 @@ class _Chain:
         r = _find(starts_ok, i)
         return int(starts_ok[r]) if r < len(starts_ok) else len(self.npos)
 
+    def nodes_at(self, q: np.ndarray) -> np.ndarray:
+        """Mask of the offsets ``q`` (int64) that hold a header of a known type."""
+        npos = self.npos
+        jj = np.minimum(np.searchsorted(npos, q.astype(npos.dtype)), len(npos) - 1)
+        return npos[jj] == q
+
+    def damaged_ends(self, q: np.ndarray) -> np.ndarray:
+        """Per offset of ``q`` (int64): where a message with one sync byte hit, starting there, ends; else -1.
+
+        The type byte must be a known type whose length leads to a header of a known type or to the end
+        of the file.  Exactly one sync byte: with neither, nothing says a header was ever there.
+        """
+        buf, n, lens = self.buf, self.n, self.lens
+        out = np.full(len(q), -1, np.int64)
+        ok = np.flatnonzero(q + 3 <= n)
+        if len(ok):
+            s = q[ok]
+            ln = lens[buf[s + 2]]
+            end = s + ln
+            good = ((buf[s] == 0xA3) ^ (buf[s + 1] == 0x95)) & (ln > 0) & (end <= n)
+            good &= (n - end < 3) | self.nodes_at(end)
+            out[ok[good]] = end[good]
+        return out
+
     def guess_type(self, p: int, prev_t: int):
         """(type, next position) for a message at ``p`` whose type byte is doubtful, or None.
 
-        The type's length must be the one known length that leads to another
-        header; several types of that length are told apart by which most often
-        follows ``prev_t``.
+        A length is a reading when it leads to a header, unless the message it
+        would make swallows headers that link up to that same place: those are
+        the real messages, and the length spans several (31 + 31 = 62 over two
+        PARMs).  At most one such length may be left.  A length that leads to a
+        header with one sync byte hit whose own length leads on is a reading too
+        (two damaged messages in a row; the caller repairs the second): it
+        competes with the one leading straight to a header (16 + 59 = 75: an
+        RFND and a CTUN whose sync byte was hit, or an MSG), and the reading
+        whose types usually follow one another wins (:meth:`type_of_length`).
         """
-        npos, lens, type_len = self.npos, self.lens, self.type_len
-        nxt = p + self.dist_lens
-        jj = np.minimum(np.searchsorted(npos, nxt), len(npos) - 1)
-        okl = self.dist_lens[npos[jj] == nxt]
-        if len(okl) != 1:
+        npos, dl = self.npos, self.dist_lens
+        nxt = p + dl
+        direct = self.nodes_at(nxt)
+        if direct.any():
+            at = np.flatnonzero(direct)
+            inner = np.maximum(np.searchsorted(npos, nxt[at].astype(npos.dtype)) - 1, 0)  # last header before
+            direct[at[(npos[inner] > p) & (self.nend[inner] == nxt[at])]] = False
+        if direct.sum() > 1:
             return None
-        cands = type_len[lens[type_len] == okl[0]]
-        if len(cands) > 1:
-            f = self.follow_counts[prev_t, cands]
-            if f.max() == 0 or (f == f.max()).sum() > 1:
-                return None
-            t = int(cands[int(np.argmax(f))])
-        else:
-            t = int(cands[0])
-        return t, int(p + okl[0])
+        via = dl[self.damaged_ends(nxt) >= 0]
+        if len(via) == 0:
+            got = self.type_of_length(int(dl[direct][0]), p, prev_t) if direct.any() else None
+            return None if got is None else got[:2]
+        readings = [r for r in (self.type_of_length(int(x), p, prev_t) for x in dl[direct].tolist() + via.tolist())
+                    if r is not None]
+        readings.sort(key=lambda r: r[2], reverse=True)
+        if not readings or (len(readings) > 1 and readings[1][2] >= readings[0][2]):
+            return None
+        return readings[0][:2]
+
+    def type_of_length(self, length: int, p: int, prev_t: int):
+        """``(type, p + length, score)``: the type of that length most likely between ``prev_t`` and the type
+        after it (the type byte at ``p + length``), or None when two are equally likely or none ever follows
+        ``prev_t``.
+
+        The score of a type ``c`` is ``follow[prev_t, c] * P(next | c)``, the
+        second factor estimated from the chain as ``(follow[c, next] + 1) /
+        (messages of c followed by any type + 256)``: a type often seen after
+        ``prev_t`` but never before the type that comes next scores low.
+        """
+        lens, type_len, follow = self.lens, self.type_len, self.follow_counts
+        cands = type_len[lens[type_len] == length]
+        q = p + length
+        f = follow[prev_t, cands].astype(np.float64)
+        if q + 3 <= self.n:
+            f *= (follow[cands, int(self.buf[q + 2])] + 1.0) / (self.follow_rows[cands] + 256.0)
+        if len(cands) > 1 and (f.max() == 0 or (f == f.max()).sum() > 1):
+            return None
+        i = int(np.argmax(f))
+        return int(cands[i]), q, float(f[i])
+
+    def agrees(self, prev_t: int, t: int, q: int) -> bool:
+        """Whether type ``t`` has been seen after ``prev_t`` and before the type byte at ``q`` (if any)."""
+        follow = self.follow_counts
+        return bool(follow[prev_t, t] > 0 and (q + 3 > self.n or follow[t, int(self.buf[q + 2])] > 0))
 
     def repair_after(self, e: int, prev_t: int):
         """Recover up to four damaged messages from ``e`` on, one after another.
 
         Returns ``(chain, fixed)``: ``chain`` lists ``(offset, type)`` of the
         messages recovered, ``fixed`` is where the intact chain (or the file's
-        end) is reached again, None when it is not.
+        end) is reached again, None when it is not.  A message with one sync
+        byte hit keeps its type byte when that type's length leads to a header,
+        intact or itself with one sync byte hit and leading on (then repaired
+        next); else its type is guessed (:meth:`guess_type`).
         """
         buf, lens, n = self.buf, self.lens, self.n
         chain = []
@@ -968,7 +1093,11 @@ class _Chain:
             got = None
             if lens[t] > 0 and sync < 2:
                 nx = pos + int(lens[t])
-                if nx <= n and (n - nx < 3 or self.node_at(nx) >= 0):
+                leads = nx <= n and (n - nx < 3 or self.node_at(nx) >= 0
+                                     or (sync == 1 and self.damaged_ends(np.array([nx], np.int64))[0] >= 0))
+                # with neither sync byte, nothing but the type byte says a message starts here (it may be the
+                # byte after a misread message's wrong end): the types around must agree with it
+                if leads and (sync == 1 or self.agrees(pt, t, nx)):
                     got = (t, nx)
             if got is None and sync >= 1 and not self.common_undefined[t]:
                 got = self.guess_type(pos, pt)
@@ -984,90 +1113,131 @@ class _Chain:
         """Try to repair the break after message ``m`` (run from ``k``; the message ends at ``e``).
 
         First the messages from ``e`` on (:meth:`repair_after`), else, when
-        ``may_retype``, message ``m`` itself with another type.  The accepted run
-        goes to ``ranges`` and the repaired messages to ``extra_p``/``extra_t``.
+        ``may_retype``, message ``m`` itself with another type (and the damaged
+        message its new length leads to, if any).  The accepted run goes to
+        ``ranges`` and the repaired messages to ``extra_p``/``extra_t``.
         Returns ``(fixed, repaired)``: where the chain goes on (None: no repair)
         and how many messages were repaired.
         """
         npos, ntyp = self.npos, self.ntyp
         prev_t = int(ntyp[m])
         chain, fixed = self.repair_after(e, prev_t)
-        if fixed is not None:
+        if fixed is None and may_retype:  # the message itself may carry a damaged type byte
+            # the type before is that of the header before m (m > 0): the previous message, or close to it
+            got = self.guess_type(int(npos[m]), int(ntyp[m - 1]))
+            if got is not None and got[0] != prev_t:
+                chain, fixed = [], got[1]
+                if self.n - fixed >= 3 and self.node_at(fixed) < 0:  # it leads to a message with a sync byte hit
+                    chain, fixed = self.repair_after(fixed, got[0])
+                if fixed is not None:
+                    m -= 1
+                    chain = [(int(npos[m + 1]), got[0])] + chain
+        if fixed is None:
+            return None, 0
+        if m >= k:
             ranges.append((k, m))
-            for cp, ct in chain:
-                extra_p.append(cp)
-                extra_t.append(ct)
-            return fixed, len(chain)
-        if may_retype:  # the message itself may carry a damaged type byte
-            got = self.guess_type(int(npos[m]), int(ntyp[m - 1]) if m > k else prev_t)
-            if got is not None and got[0] != int(ntyp[m]):
-                if m > k:
-                    ranges.append((k, m - 1))
-                extra_p.append(int(npos[m]))
-                extra_t.append(got[0])
-                return got[1], 1
-        return None, 0
+        for cp, ct in chain:
+            extra_p.append(cp)
+            extra_t.append(ct)
+        return fixed, len(chain)
+
+    def may_repair(self) -> bool:
+        """Repairs are tried while they mostly succeed (a damaged log); in garbage they mostly fail, and after a
+        first 500 attempts they stop, which bounds the time spent on header-like garbage."""
+        return self.repairs < self.max_repairs and (self.attempts < 500 or self.repairs >= 0.5 * self.attempts)
 
     def follow(self):
         """Walk the chain from the first resumption point; returns ``(ranges, extra_p, extra_t)``.
 
         ``ranges`` are the runs ``(first, last)`` of accepted headers (indices,
         inclusive); ``extra_p``/``extra_t`` the offsets and types of the
-        messages recovered by repairs.
+        messages recovered by repairs.  ``damaged`` counts the places where the
+        chain showed damage.
         """
-        buf, n, npos = self.buf, self.n, self.npos
-        nend, j, succ_ok, at_end, brk_idx = self.nend, self.j, self.succ_ok, self.at_end, self.brk_idx
-        common_undefined, starts_ok = self.common_undefined, self.starts_ok
-        N = len(npos)
-        # repairs are tried while they mostly succeed (a damaged log); in garbage they mostly fail, and after
-        # a first 500 attempts they stop, which bounds the time spent on header-like garbage
-        max_repairs = 1000 + N // 20
-        repairs = 0
-        attempts = 0
+        N = len(self.npos)
+        self.max_repairs = 1000 + N // 20
+        self.repairs = self.attempts = self.damaged = 0
         ranges: list[tuple[int, int]] = []
         extra_p: list[int] = []
         extra_t: list[int] = []
-        k = int(starts_ok[0]) if len(starts_ok) else N
+        brk_idx, succ_ok = self.brk_idx, self.succ_ok
+        k = int(self.starts_ok[0]) if len(self.starts_ok) else N
         while k < N:
             m = int(brk_idx[_find(brk_idx, k)])
             if succ_ok[m]:
-                ranges.append((k, m))
-                k = int(j[m])
-                continue
-            e = int(nend[m])
-            if e > n:  # the last message is cut
+                k = self.jump(k, m, ranges, extra_p, extra_t)
+            else:
+                k = self.at_break(k, m, ranges, extra_p, extra_t)
+        return ranges, extra_p, extra_t
+
+    def jump(self, k: int, m: int, ranges: list, extra_p: list, extra_t: list) -> int:
+        """Go on after message ``m``, whose end is a header but not the next one; returns the next header's index.
+
+        The headers in between are inside ``m``: false headers in its payload,
+        which are stepped over - unless two or more of them link up by their
+        lengths, one after another, the last ending where ``m`` ends.  Those are
+        real messages (a false header in a payload leading exactly to another
+        is a chance of one in 65536), and ``m``'s type byte was hit into a type
+        as long as they together with ``m``: ``m`` is no message of that type.
+        It is re-typed when a length that leads to the first of them is one
+        reading (:meth:`guess_type`), else dropped; the walk goes on inside.
+        """
+        jm = int(self.j[m])
+        if jm - m >= 3:
+            b = _find(self.brk_idx, m + 1)
+            if b >= len(self.brk_idx) or int(self.brk_idx[b]) >= jm:
+                self.damaged += 1
                 if m > k:
                     ranges.append((k, m - 1))
-                break
-            if at_end[m]:
-                ranges.append((k, m))
-                break
-            hdr_at_e = e + 3 <= n and buf[e] == 0xA3 and buf[e + 1] == 0x95
-            if hdr_at_e and common_undefined[buf[e + 2]]:
-                # followed by a message of a type the log does not define: keep this one, skip the undefined ones
-                ranges.append((k, m))
-                i = _find(starts_ok, m + 1)  # the next resumption point (inline: taken per break)
-                k = int(starts_ok[i]) if i < len(starts_ok) else N
-                continue
-            if repairs < max_repairs and e + 3 <= n and (attempts < 500 or repairs >= 0.5 * attempts):
-                attempts += 1
-                may_retype = m > 0 and repairs < max_repairs and (attempts < 500 or repairs >= 0.5 * attempts)
-                fixed, done = self.repair(k, m, e, may_retype, ranges, extra_p, extra_t)
-                repairs += done
-                if fixed is not None:
-                    if n - fixed < 3:
-                        break
-                    k = self.node_at(fixed)
-                    if k < 0:  # an undefined type follows: resume at the next start after it
-                        k = self.resume(_find(npos, fixed))
-                    continue
-            if hdr_at_e:
-                ranges.append((k, m))  # the next header is intact but of no defined type: this message is whole
-            elif m > k:
+                if self.may_repair():
+                    self.attempts += 1
+                    got = self.guess_type(int(self.npos[m]), int(self.ntyp[m - 1]) if m > 0 else 0)
+                    if got is not None and got[1] == int(self.npos[m + 1]):
+                        extra_p.append(int(self.npos[m]))
+                        extra_t.append(got[0])
+                        self.repairs += 1
+                return m + 1
+        ranges.append((k, m))
+        return jm
+
+    def at_break(self, k: int, m: int, ranges: list, extra_p: list, extra_t: list) -> int:
+        """Handle the break after message ``m`` (run from ``k``): its end is no header of a known type.
+
+        Repairs are tried (:meth:`repair`); otherwise the walk resynchronises.
+        Returns the index of the header the walk goes on at (N: done).
+        """
+        buf, n, N = self.buf, self.n, len(self.npos)
+        e = int(self.nend[m])
+        if e > n:  # the last message is cut
+            if m > k:
                 ranges.append((k, m - 1))
-            i = _find(starts_ok, m + 1)
-            k = int(starts_ok[i]) if i < len(starts_ok) else N
-        return ranges, extra_p, extra_t
+            return N
+        if self.at_end[m]:
+            ranges.append((k, m))
+            return N
+        hdr_at_e = e + 3 <= n and buf[e] == 0xA3 and buf[e + 1] == 0x95
+        if hdr_at_e and self.common_undefined[buf[e + 2]]:
+            # followed by a message of a type the log does not define: keep this one, skip the undefined ones
+            ranges.append((k, m))
+            return self.resume(m + 1)
+        self.damaged += 1
+        if e + 3 <= n and self.may_repair():
+            self.attempts += 1
+            # a message that ends where A3 95 starts has its length confirmed by the spacing: the damage is in
+            # the next message's type byte, and this one is not re-typed
+            may_retype = m > 0 and not hdr_at_e and self.may_repair()
+            fixed, _done = self.repair(k, m, e, may_retype, ranges, extra_p, extra_t)
+            if fixed is not None:
+                self.repairs += 1  # repairs that worked, however many messages each recovered
+                if n - fixed < 3:
+                    return N
+                k = self.node_at(fixed)
+                return k if k >= 0 else self.resume(_find(self.npos, fixed))  # an undefined type follows
+        if hdr_at_e:
+            ranges.append((k, m))  # the next header is intact but of no defined type: this message is whole
+        elif m > k:
+            ranges.append((k, m - 1))
+        return self.resume(m + 1)
 
     def accepted(self, ranges: list, extra_p: list, extra_t: list):
         """``(positions, types, n_repaired)`` of the accepted messages; drops the chain's arrays first."""
@@ -1303,7 +1473,7 @@ def _messages(raw: RawLog, buf: np.ndarray, data: bytes, hdr: np.ndarray, htype:
         raw.meta["fmt_repairs"] = fmt_notes
     if n_repaired:
         warnings.append(f"{n_repaired} message(s) with a damaged header recovered (sync or type byte repaired "
-                        "from the spacing of the messages)")
+                        "from the spacing and the order of the messages)")
     raw.meta["headers_repaired"] = n_repaired
     return fmts, lens, apos, atyp, n_bad_fmt
 
