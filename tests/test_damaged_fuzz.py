@@ -86,6 +86,27 @@ def test_no_misattributed_messages_in_a_heavily_damaged_log(seed):
 
 
 @pytest.mark.skipif(not _available(), reason="../shared/real_logs is absent: no damaged logs to fuzz")
+@pytest.mark.parametrize("which", [0, 1, 2])
+def test_heavily_damaged_logs_misattribute_almost_nothing_on_seeds_the_rules_were_not_made_on(which):
+    # The rules above were found on four seeds of ac402's head; seeds 10-39 of each .bin's head were not looked at
+    # while writing them.  Over those 30 damaged reads (1 % of the bytes changed), the reader before the rules
+    # kept 0.010 / 0.075 / 0.087 % of its messages at offsets where the intact log has another type (ac313,
+    # ac33dev, ac402); with them 0.005 / 0.003 / 0.016 %, and it recovers more of the intact messages.
+    data, full = _source(which)
+    right = wrong = 0
+    for seed in range(10, 40):
+        raw = read_raw("damaged", _damage(data, seed, 0.01, 1.0))
+        for k, offs in raw.meta["offsets"].items():
+            mine = full.meta["offsets"].get(k.split("#")[0])
+            at = np.isin(offs, mine) if mine is not None else np.zeros(len(offs), bool)
+            right += int(at.sum())
+            wrong += int((~at).sum())
+    intact = sum(len(v) for v in full.meta["offsets"].values())
+    assert wrong <= 0.0005 * (right + wrong), (wrong, right)
+    assert right >= 0.98 * 30 * intact, (right, intact)
+
+
+@pytest.mark.skipif(not _available(), reason="../shared/real_logs is absent: no damaged logs to fuzz")
 def test_a_damaged_gps2_fmt_never_serves_as_gps():
     # ac402 head, seed 0, 1 % flipped: GPS2's FMT name reads 'GPS\x04'; it used to be named GPS and to serve
     # GPS2's messages as GPS's
