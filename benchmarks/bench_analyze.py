@@ -59,9 +59,9 @@ ratio 0.94 (estimate 9.1 s, report 2.9 s, 23.4 s CPU; the sum of task times 17.3
 identical; the intervals are wider (``INTERVAL_SCALE`` 0.36 -> 0.53).
 2026-12-18, fourth session (every s-th reference of a densely sampled series, ``estimate.DENSE_MAX_REF``):
 quietest run 11.1 s with ``--jobs 2`` (estimate 8.1 s, report 2.5 s, 20.7 s CPU), serial 21.8 s in the same
-run; ``--compare-with <worktree of 94d39e3> --repeat 3`` scattered 0.86-1.08 (other work on the machine),
-so the gain is read from the per-task CPU instead: the three 50 Hz hover estimates 2.8-3.1 -> 1.6-2.0 s
-each, the sum of task times 20.0 -> 15.1 s (serial).  A trace of the workers shows them busy without
+run; ``--compare-with <worktree of 94d39e3> --repeat 4``: 12.0-13.2 s against 12.6-14.4 s, median pair
+ratio 0.96, fastest runs 0.95 (an earlier ``--repeat 3`` beside other work scattered 0.86-1.08).  Per task,
+serially: the three 50 Hz hover estimates 2.8-3.1 -> 1.6-2.0 s each, the sum of task times 20.0 -> 15.1 s.  A trace of the workers shows them busy without
 gaps: 20.7 s of CPU on two cores cannot finish in under 10.4 s (docs/analysis.md).
 With ``PYTHONDONTWRITEBYTECODE=1`` (set on the session machine) every process compiles logcheck's sources
 again; run the benchmark with it unset, as an installed package runs.
