@@ -88,7 +88,8 @@ def run_case(args) -> None:
         base = _current_rss_mb()
         t0 = time.perf_counter()
         matched = dict(lag=args.lag, m=args.m, theiler=args.theiler, fit_range=(FIT[0] * DT, FIT[1] * DT),
-                       max_horizon=TRAJ_LEN - 1, n_surrogates=0, sensitivity=False, n_boot=200)
+                       max_horizon=TRAJ_LEN - 1, n_surrogates=0, sensitivity=False, n_boot=200,
+                       max_ref=None)  # every vector a reference, as nolds (no dense stride)
         if args.tool == "logcheck-matched":
             e = estimate_lle(x, DT, fixed_pairs=True, **matched)
         else:

@@ -74,6 +74,22 @@ def test_lorenz_20000_segments(lorenz_x):
     assert np.mean(lams) == pytest.approx(LORENZ, rel=0.10)
 
 
+def test_a_densely_sampled_series_takes_every_sth_reference_and_gives_the_same_exponent():
+    # Lorenz x every 0.004 time units: a mean period of ~380 samples, so 30,000 samples take every third vector
+    # as a reference (at most ceil(N / 10,000), at most w // 50); measured 0.83371 against 0.83372 with all
+    # 29,914, in a third of the time
+    x = S.cached("lorenz", 30000, dt=0.004, rtol=1e-7, atol=1e-7)[:, 0]
+    dense = _quick(x, 0.004)
+    full = _quick(x, 0.004, max_ref=None)
+    assert dense.ok and full.ok
+    assert dense.theiler_window >= 150 and dense.parameters["ref_stride"] == 3
+    assert full.parameters["ref_stride"] == 1 and full.parameters["n_ref"] > 2.9 * dense.parameters["n_ref"]
+    assert (dense.fit_start, dense.fit_end) == (full.fit_start, full.fit_end)
+    assert dense.lambda_max == pytest.approx(full.lambda_max, rel=0.005)
+    # a series of up to 10,000 vectors keeps them all
+    assert _quick(x[:9000], 0.004).parameters["ref_stride"] == 1
+
+
 def test_lorenz_5000_mean_over_segments(lorenz_x):
     lams = [_quick(lorenz_x[s * 5000 : (s + 1) * 5000], 0.01).lambda_max for s in range(12)]
     assert all(math.isfinite(v) for v in lams)
