@@ -1116,8 +1116,7 @@ class _Chain:
         ``may_retype``, message ``m`` itself with another type (and the damaged
         message its new length leads to, if any).  The accepted run goes to
         ``ranges`` and the repaired messages to ``extra_p``/``extra_t``.
-        Returns ``(fixed, repaired)``: where the chain goes on (None: no repair)
-        and how many messages were repaired.
+        Returns where the chain goes on (None: no repair).
         """
         npos, ntyp = self.npos, self.ntyp
         prev_t = int(ntyp[m])
@@ -1133,13 +1132,13 @@ class _Chain:
                     m -= 1
                     chain = [(int(npos[m + 1]), got[0])] + chain
         if fixed is None:
-            return None, 0
+            return None
         if m >= k:
             ranges.append((k, m))
         for cp, ct in chain:
             extra_p.append(cp)
             extra_t.append(ct)
-        return fixed, len(chain)
+        return fixed
 
     def may_repair(self) -> bool:
         """Repairs are tried while they mostly succeed (a damaged log); in garbage they mostly fail, and after a
@@ -1226,7 +1225,7 @@ class _Chain:
             # a message that ends where A3 95 starts has its length confirmed by the spacing: the damage is in
             # the next message's type byte, and this one is not re-typed
             may_retype = m > 0 and not hdr_at_e and self.may_repair()
-            fixed, _done = self.repair(k, m, e, may_retype, ranges, extra_p, extra_t)
+            fixed = self.repair(k, m, e, may_retype, ranges, extra_p, extra_t)
             if fixed is not None:
                 self.repairs += 1  # repairs that worked, however many messages each recovered
                 if n - fixed < 3:

@@ -486,8 +486,13 @@ def _flight_section(r, d: dict, f: dict, F, tables: dict) -> None:
     analysed = [p for p in f.get("phases", []) if p.get("channels")]
     if not analysed:
         r.paragraph("This flight has no takeoff, hover or landing phase to analyse.", style="warning")
-    empty = [p for p in analysed if not any(c.get("lambda_max") is not None or c.get("lambda_s") is not None
-                                            for c in p["channels"].values())]
+    def has_estimate(p):
+        return any(c.get("lambda_max") is not None or c.get("lambda_s") is not None for c in p["channels"].values())
+
+    def has_lambda_max(p):
+        return any((p["channels"].get(c) or {}).get("lambda_max") is not None for c in CHANNELS)
+
+    empty = [p for p in analysed if not has_estimate(p)]
     if empty:
         rows = []
         for p in empty:
@@ -497,13 +502,10 @@ def _flight_section(r, d: dict, f: dict, F, tables: dict) -> None:
         r.table(["phase", "start (s)", "duration (s)", "why no exponent"], rows,
                 caption="Phases where no channel could be estimated", align=["l", "r", "r", "l"],
                 note="Every channel of these phases is listed with its reason in results.json and exponents.csv.")
-    def has_lambda_max(p):
-        return any((p["channels"].get(c) or {}).get("lambda_max") is not None for c in CHANNELS)
-
     # Phases with a short-horizon exponent but no linear-region one (on real logs every phase of a few
     # seconds): one row each, their lambda_S per channel and why lambda_max is missing, instead of a table
     # of refusals and two empty figures per phase.
-    short = [p for p in analysed if p not in empty and not has_lambda_max(p)]
+    short = [p for p in analysed if has_estimate(p) and not has_lambda_max(p)]
     if short:
         rows = []
         for p in short:
