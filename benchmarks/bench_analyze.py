@@ -118,6 +118,7 @@ def simulated_log(folder: Path) -> Path:
 def run(log: Path, jobs: int, outdir: Path) -> dict:
     from logcheck.analysis import AnalysisOptions, analyze_log
     from logcheck.report.analysis_report import write_report
+    from logcheck.report.deferred import preloading_progress
 
     import resource
 
@@ -128,7 +129,7 @@ def run(log: Path, jobs: int, outdir: Path) -> dict:
 
     c0 = cpu()
     t0 = time.perf_counter()
-    res = analyze_log(log, AnalysisOptions(jobs=jobs))
+    res = analyze_log(log, AnalysisOptions(jobs=jobs), progress=preloading_progress(None, jobs))  # as the CLI does
     t1 = time.perf_counter()
     if outdir.exists():
         shutil.rmtree(outdir)
@@ -178,8 +179,13 @@ def _run_other(checkout: Path, log: Path, jobs: int) -> float:
         "    from logcheck.report.analysis_report import write_report\n"
         "except ImportError:  # a checkout from before the analysis package\n"
         "    from logcheck.analysis import write_report\n"
+        "try:  # as the command line does: matplotlib loaded while the workers compute\n"
+        "    from logcheck.report.deferred import preloading_progress\n"
+        f"    prog = preloading_progress(None, {int(jobs)})\n"
+        "except ImportError:  # a checkout from before it\n"
+        "    prog = None\n"
         "t0 = time.perf_counter()\n"
-        f"res = analyze_log({str(log)!r}, AnalysisOptions(jobs={int(jobs)}))\n"
+        f"res = analyze_log({str(log)!r}, AnalysisOptions(jobs={int(jobs)}), progress=prog)\n"
         "d = pathlib.Path(tempfile.mkdtemp()) / 'r'\n"
         "write_report(res, d, ('html', 'pdf', 'json'))\n"
         "print(time.perf_counter() - t0)\n"

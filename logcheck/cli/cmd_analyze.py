@@ -59,6 +59,7 @@ def analyze_cmd(
     from logcheck.analysis import AnalysisOptions, analyze_log
     from logcheck.report.analysis_report import write_report
     from logcheck.report import parse_formats
+    from logcheck.report.deferred import preloading_progress
 
     fmts = parse_formats(formats)
     for p in (cable, params, phases, config):
@@ -78,7 +79,8 @@ def analyze_cmd(
     show = not quiet and sys.stderr.isatty()
     with ProgressDisplay(show, _STAGES) as display:
         prog = display.update
-        res = analyze_log(log, opts, progress=prog)
+        figures = bool({"html", "pdf"} & set(fmts))
+        res = analyze_log(log, opts, progress=preloading_progress(prog, jobs) if figures else prog)
         paths = write_report(res, outdir, fmts, force=force, progress=prog)
     emit_warnings(res.warnings, quiet=quiet)
     if json_out:

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from . import FigureBlock
 
 __all__ = ["FigSpec", "LAZY_FIGURES", "PendingFigure", "FigureFuture", "render_pending", "resolve_jobs",
-           "preload_matplotlib", "figure_pool"]
+           "preload_matplotlib", "preloading_progress", "figure_pool"]
 
 
 class FigSpec:
@@ -171,6 +171,30 @@ def preload_matplotlib() -> None:
     # Workers forked after this inherit matplotlib already imported.
     import matplotlib.backends.backend_agg  # noqa: F401
     import matplotlib.figure  # noqa: F401
+
+
+def preloading_progress(progress, jobs: int | None):
+    """Wrap the progress callback ``progress`` (or None) of an analysis that a report will follow.
+
+    With more than one job the wrapper loads matplotlib into this process when the first
+    estimate task has finished: the analysis' worker processes have been forked by then
+    (a fork-context pool starts all of its workers with its first task), and the report's
+    figure workers, forked later, inherit the module.  The import (0.6-0.7 s) then runs while
+    the workers compute instead of before the first figure can start.  Same results; with
+    one job the callback is passed on unchanged.
+    """
+    if resolve_jobs(jobs) <= 1:
+        return progress
+    state = {"loaded": False}
+
+    def wrapped(stage, done, total, *args, **kwargs):
+        if not state["loaded"] and stage == "estimate" and done >= 1:
+            state["loaded"] = True
+            preload_matplotlib()
+        if progress is not None:
+            progress(stage, done, total, *args, **kwargs)
+
+    return wrapped
 
 
 def figure_pool(stack, jobs: int | None):

@@ -110,6 +110,10 @@ def _margins(fig, left=0.75, right=0.2, bottom=0.5, top=0.35, hspace=None, wspac
 #: Pixels per display pixel of the report's PNG figures: a figure shown ``width_in * dpi`` CSS
 #: pixels wide holds twice as many (sharp on high-density screens, 200-220 dpi in the PDF).
 PNG_SCALE = 2
+#: zlib level of the report's PNGs.  Measured on the 20 figures of a real 14-minute tlog's report
+#: (Pillow 13): level 3 encodes them in 0.58 s against 1.00 s at Pillow's default 6, for 1.92 MB
+#: against 1.66 MB (+16 %); levels 1-3 cost the same time, 4-6 nearly twice as much.
+PNG_COMPRESS_LEVEL = 3
 
 
 def figure_png(fig, dpi: int = 110) -> bytes:
@@ -125,7 +129,7 @@ def figure_png(fig, dpi: int = 110) -> bytes:
     canvas.draw()
     rgba = np.asarray(canvas.buffer_rgba())
     buf = io.BytesIO()
-    Image.fromarray(np.ascontiguousarray(rgba[..., :3])).save(buf, format="png")
+    Image.fromarray(np.ascontiguousarray(rgba[..., :3])).save(buf, format="png", compress_level=PNG_COMPRESS_LEVEL)
     return buf.getvalue()
 
 
