@@ -63,6 +63,9 @@ run; ``--compare-with <worktree of 94d39e3> --repeat 4``: 12.0-13.2 s against 12
 ratio 0.96, fastest runs 0.95 (an earlier ``--repeat 3`` beside other work scattered 0.86-1.08).  Per task,
 serially: the three 50 Hz hover estimates 2.8-3.1 -> 1.6-2.0 s each, the sum of task times 20.0 -> 15.1 s.  A trace of the workers shows them busy without
 gaps: 20.7 s of CPU on two cores cannot finish in under 10.4 s (docs/analysis.md).
+2026-12-18, fifth session (matplotlib loaded while the workers compute, PNGs at zlib level 3), ``--compare-with
+<worktree of 04719f6> --repeat 4``: 11.1-11.4 s against 11.6-11.8 s, median pair ratio 0.95.  ``--log`` on the real
+14-minute ac357 tlog: 4.7-4.8 s, its report 2.6-2.7 s (3.4 s before).
 With ``PYTHONDONTWRITEBYTECODE=1`` (set on the session machine) every process compiles logcheck's sources
 again; run the benchmark with it unset, as an installed package runs.
 """
