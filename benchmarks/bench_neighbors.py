@@ -2,7 +2,7 @@
 
 Run by hand (not a test)::
 
-    .venv/bin/python benchmarks/bench_neighbors.py [--repeat 5] [--grid]
+    .venv/bin/python benchmarks/bench_neighbors.py [--repeat 5] [--grid] [--model-grid]
 
 Both searches run in this process on the same inputs, alternating, and the
 figure is the smallest CPU time (user + sys) of ``--repeat`` runs; the
@@ -13,8 +13,16 @@ estimator's search over 700 and 1,170 points (Theiler window 28-34, lag 6),
 and the Rosenstein curve's over 700-1,150 vectors (w = 54-60, lag 12) and
 3,500 vectors (w = 145, lag 41; 2,800 references of 5,600 for the
 surrogates).  The series is the roll angle of that log's hover.  ``--grid`` times a grid of
-sizes (the measurements behind the switch in
-:func:`logcheck.lyapunov.neighbors._blocked_pays`).
+sizes on the sample log's roll.  ``--model-grid`` times both searches on the hover of the
+simulated 10-minute log of ``bench_analyze.py`` (made once in a temporary folder): 50 Hz roll,
+pitch and yaw, 10 Hz x and z, m = 2-6, 1,000-12,000 vectors, and prints for each case what
+:func:`logcheck.lyapunov.neighbors.blocked_pays` chooses and what the choice costs against the
+faster search (the measurements behind its cost model).
+
+2026-12-18, ``--model-grid`` (2-core machine, quiet, 105 cases): the cost model picks the faster
+search in 95 and costs 1.01x the faster searches' time (at worst 1.37x); the rule before (fitted on
+m = 6 alone) cost 2.27x, at worst 22x (at m = 2 it chose the blocked search where the tree takes
+1.5-2.5 microseconds per reference).
 """
 
 from __future__ import annotations
@@ -109,13 +117,77 @@ def run(label, old, new, repeat):
     return t_old, t_new, same
 
 
+def model_grid(repeat: int) -> None:
+    """Both searches on the hover of the simulated 10-minute log, and what ``blocked_pays`` chooses."""
+    import tempfile
+
+    from logcheck.logs import read_flight
+    from logcheck.lyapunov import embedding as E
+    from logcheck.lyapunov import neighbors as N
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from bench_analyze import simulated_log
+
+    folder = Path(tempfile.gettempdir()) / "logcheck-bench-analyze"
+    folder.mkdir(exist_ok=True)
+    f = read_flight(simulated_log(folder))
+    chans = {}
+    for table, cols in ((f.attitude, ("roll_rad", "pitch_rad", "yaw_rad")), (f.position, ("x_m", "z_m"))):
+        t = table.index.to_numpy()
+        hover = (t > t[0] + 0.1 * (t[-1] - t[0])) & (t < t[0] + 0.9 * (t[-1] - t[0]))
+        for c in cols:
+            chans[c] = table[c].to_numpy()[hover].astype(np.float64)
+    worst = {"rule": 1.0, "before": 1.0}
+    tot = {"rule": 0.0, "before": 0.0, "faster": 0.0, "cases": 0, "right": 0}
+
+    def before(n, d, w):  # the rule of blocked_pays until 2026-12-18 (fitted on m = 6 alone)
+        return 1.8 + 0.0018 * n * (d + 1) / 7.0 < 2.5 + 0.085 * min(int(w), 400)
+
+    print(f"{'channel':10s} {'m':>2s} {'n':>6s} {'w':>4s}   tree   blocked  (us per reference)  choice  cost/faster"
+          "  (rule before)")
+    for name, x in chans.items():
+        lag, _ = E.auto_lag(x)
+        w = E.theiler_window(x)
+        for m in (2, 3, 4, 5, 6):
+            for n in (1000, 2000, 4000, 8000, 12000):
+                if n + (m - 1) * lag > x.size:
+                    continue
+                Y = np.ascontiguousarray(embed(x[: n + (m - 1) * lag] - x.mean(), m, lag))
+                ref = np.arange(n)
+                tree = lambda: N._tree_search(Y, ref, n, w, 2.0, 1, True, None, None)  # noqa: E731
+                blocked = lambda: N._blocked_search(Y, ref, n, w, 1, True, None)  # noqa: E731
+                t_t, a = timed(tree, repeat)
+                t_b, b = timed(blocked, repeat)
+                if not (np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])):
+                    raise SystemExit(f"{name} m={m} n={n}: the searches disagree")
+                pays, was = N.blocked_pays(n, m, w), before(n, m, w)
+                cost = (t_b if pays else t_t) / min(t_t, t_b)
+                cost0 = (t_b if was else t_t) / min(t_t, t_b)
+                worst["rule"], worst["before"] = max(worst["rule"], cost), max(worst["before"], cost0)
+                tot["rule"] += t_b if pays else t_t
+                tot["before"] += t_b if was else t_t
+                tot["faster"] += min(t_t, t_b)
+                tot["cases"] += 1
+                tot["right"] += cost == 1.0
+                print(f"{name:10s} {m:2d} {n:6d} {w:4d} {1e6 * t_t / n:7.1f} {1e6 * t_b / n:7.1f}"
+                      f"                      {'blocked' if pays else 'tree':7s} {cost:5.2f}        {cost0:5.2f}")
+    print(f"{tot['cases']} cases: blocked_pays picks the faster search in {tot['right']}, at worst "
+          f"{worst['rule']:.2f}x the faster; all cases {tot['rule'] / tot['faster']:.2f}x the faster searches' time "
+          f"(the rule before: at worst {worst['before']:.2f}x, all cases {tot['before'] / tot['faster']:.2f}x)")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--grid", action="store_true")
+    ap.add_argument("--model-grid", action="store_true",
+                    help="only the grid behind blocked_pays' cost model (the 10-minute log's hover)")
     args = ap.parse_args()
     print(f"cpus: {os.cpu_count()}, load average: {', '.join(f'{x:.1f}' for x in os.getloadavg())}; "
           f"CPU time, minimum of {args.repeat} alternating runs")
+    if args.model_grid:
+        model_grid(max(1, args.repeat // 2))
+        return
     rows = []
     old, new, ne = pooled_case([693 + 30], 6, 6, 28, 27)
     rows.append(run(f"pooled, {ne} eligible, w = 28", old, new, args.repeat))

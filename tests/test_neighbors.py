@@ -224,10 +224,16 @@ def test_pooled_neighbours_follow_the_segment_rules(kind, monkeypatch):
 
 
 def test_blocked_pays_follows_the_measured_costs():
+    # the faster search as measured on the 10-minute log's hover (benchmarks/bench_neighbors.py --model-grid,
+    # and its channels taken every 4th or 12th sample for the small Theiler windows)
     assert N.blocked_pays(700, 6, 28)
     assert N.blocked_pays(5600, 6, 145)
-    assert not N.blocked_pays(2500, 6, 10)
+    assert N.blocked_pays(1000, 6, 13)  # x every 3rd sample: tree 5.8, blocked 2.6 microseconds per reference
+    assert N.blocked_pays(4000, 4, 157)  # roll: 7.2 against 6.5
     assert not N.blocked_pays(27000, 6, 150)
+    assert not N.blocked_pays(6000, 2, 157)  # roll at m = 2: 1.9 against 14.0 (the rule before chose blocked)
+    assert not N.blocked_pays(8000, 3, 124)  # yaw: 3.1 against 10.4
+    assert not N.blocked_pays(8000, 4, 157)  # roll: 5.8 against 8.8
 
 
 @pytest.mark.parametrize("p", [2.0, np.inf])

@@ -383,15 +383,30 @@ def _leaf_size(theiler: int) -> int:
 def blocked_pays(ncand: int, d: int, theiler: int) -> bool:
     """Whether the blocked search (:mod:`logcheck.lyapunov.nnblock`) is expected to beat the tree search.
 
-    CPU time per reference point, measured with ``benchmarks/bench_neighbors.py --grid``
-    (50 Hz roll of the sample log, m = 6, 2-core machine): the tree search
-    takes about ``2.5 + 0.085 w`` microseconds (its k grows with the Theiler
-    window), the blocked one ``1.8 + 0.0018 ncand`` (about 1.8 ns per candidate
-    for d = 6, mostly the matrix product).  E.g. blocked for 700-1,200 points
-    with w = 28-60 and for 5,600 with w = 145; the tree for w = 10 beyond
-    ~500 points and for more than ~8,000 points.
+    A cost model per reference point (microseconds on the 2-core CI machine), fitted to
+    timings of both searches on delay vectors of the 10-minute benchmark log's hover
+    (50 Hz roll and yaw, 10 Hz x; m = 3, 4, 6; 1,000-12,000 points; 2026-12-18;
+    ``benchmarks/bench_neighbors.py --model-grid`` times them again):
+
+    * tree: ``1.5 * 1.464 ** (d - 3) * (1 + w / 60)``.  A k-d tree's query grows with the
+      dimension, and its k with the Theiler window (the temporal neighbours closer than
+      the first valid one); it hardly grows with the number of points.
+    * blocked: ``2.2 + 0.018 w + 0.00055 ncand``: a matrix product over every candidate,
+      nearly independent of ``d`` for ``d >= 3``.
+
+    Over m = 2-6 on five channels of that hover (105 cases, ``--model-grid``) it picks the
+    faster search in 95 and costs 1.01x the faster searches' time in all, at worst 1.37x
+    (roll, m = 3, 1,000 vectors: 7.2 against 5.3 microseconds).  The rule it replaced
+    (``1.8 + 0.0018 ncand (d + 1) / 7 < 2.5 + 0.085 w``, fitted on m = 6 alone, before the
+    blocked search's float32 pre-selection) cost 2.27x, at worst 22x: at m = 2 it chose
+    the blocked search where the tree takes 1.5-2.5 microseconds per reference.  Both
+    searches give the same answers, so the choice changes only the time.  On
+    low-dimensional attractors the tree is faster than modelled (Lorenz x at m = 3-6:
+    1.4-4 microseconds), and the blocked search is still chosen for some of their sizes.
     """
-    return 1.8 + 0.0018 * ncand * (d + 1) / 7.0 < 2.5 + 0.085 * min(int(theiler), 400)
+    w = min(int(theiler), 400)
+    tree = 1.5 * 1.464 ** (int(d) - 3) * (1.0 + w / 60.0)
+    return 2.2 + 0.018 * w + 0.00055 * int(ncand) < tree
 
 
 def _own_leaf(ref, ncand, leaf):
