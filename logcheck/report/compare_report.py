@@ -619,11 +619,6 @@ def write_comparison_report(outdir: str | os.PathLike, data, formats: Sequence[s
 
     from .deferred import figure_pool
 
-    extra: dict[str, str] = {}
-    if "json" in formats:
-        extra["comparison.json"] = dumps(data) + "\n"
-    extra["comparison.csv"] = comparison_csv(data)
-    extra["flights.csv"] = flights_csv(data)
     with contextlib.ExitStack() as stack:
         report = None
         if "html" in formats or "pdf" in formats:
@@ -632,4 +627,10 @@ def write_comparison_report(outdir: str | os.PathLike, data, formats: Sequence[s
             jobs, pool = figure_pool(stack, jobs)
             report = build_report(data, jobs=jobs, pool=pool,
                                   figure_cache=FigureCache(cache) if cache is not None else None)
+        # the JSON and CSV text while the figures are drawn in the pool
+        extra: dict[str, str] = {}
+        if "json" in formats:
+            extra["comparison.json"] = dumps(data) + "\n"
+        extra["comparison.csv"] = comparison_csv(data)
+        extra["flights.csv"] = flights_csv(data)
         return write_report_dir(outdir, report, formats, extra_files=extra, force=force)
