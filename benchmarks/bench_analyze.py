@@ -65,7 +65,9 @@ serially: the three 50 Hz hover estimates 2.8-3.1 -> 1.6-2.0 s each, the sum of 
 gaps: 20.7 s of CPU on two cores cannot finish in under 10.4 s (docs/analysis.md).
 2026-12-18, fifth session (matplotlib loaded while the workers compute, PNGs at zlib level 3), ``--compare-with
 <worktree of 04719f6> --repeat 4``: 11.1-11.4 s against 11.6-11.8 s, median pair ratio 0.95.  ``--log`` on the real
-14-minute ac357 tlog: 4.7-4.8 s, its report 2.6-2.7 s (3.4 s before).
+14-minute ac357 tlog: 4.7-4.8 s, its report 2.6-2.7 s (3.4 s before).  Then ``blocked_pays`` refitted per
+dimension, ``--compare-with <worktree of b328ab7> --repeat 4``: 9.9-10.2 s against 10.5-10.7 s (median pair ratio
+0.95; 19.1 s of CPU); beside other work 10.0-10.4 s.  At the target's edge, not reliably under it.
 With ``PYTHONDONTWRITEBYTECODE=1`` (set on the session machine) every process compiles logcheck's sources
 again; run the benchmark with it unset, as an installed package runs.
 """
