@@ -22,7 +22,12 @@ faster search (the measurements behind its cost model).
 2026-12-18, ``--model-grid`` (2-core machine, quiet, 105 cases): the cost model picks the faster
 search in 95 and costs 1.01x the faster searches' time (at worst 1.37x); the rule before (fitted on
 m = 6 alone) cost 2.27x, at worst 22x (at m = 2 it chose the blocked search where the tree takes
-1.5-2.5 microseconds per reference).
+1.5-2.5 microseconds per reference).  With the 36 searches of 1,000-4,000 references among 20,000
+vectors added (m = 4-7, as for surrogates and sensitivity variants): 123 of 141, 1.02x (before:
+1.91x, at worst 21x).  A term for the tree's fixed cost shared by fewer references
+(``(0.2 n + 1000) (1 / nref - 1 / n)`` microseconds) made those 36 cases 1.002x instead of 1.023x,
+but the hover's roll, pitch and yaw estimates were no faster with it (1.88-1.95 s against
+1.87-2.16 s, 1.59-1.60 against 1.57-1.63, 1.68-1.70 against 1.56-1.61), so it was left out.
 """
 
 from __future__ import annotations
@@ -143,21 +148,25 @@ def model_grid(repeat: int) -> None:
     def before(n, d, w):  # the rule of blocked_pays until 2026-12-18 (fitted on m = 6 alone)
         return 1.8 + 0.0018 * n * (d + 1) / 7.0 < 2.5 + 0.085 * min(int(w), 400)
 
-    print(f"{'channel':10s} {'m':>2s} {'n':>6s} {'w':>4s}   tree   blocked  (us per reference)  choice  cost/faster"
+    print(f"{'channel':10s} {'m':>2s} {'n':>6s} {'refs':>5s} {'w':>4s}   tree   blocked  (us per reference)  choice  cost/faster"
           "  (rule before)")
     for name, x in chans.items():
         lag, _ = E.auto_lag(x)
         w = E.theiler_window(x)
-        for m in (2, 3, 4, 5, 6):
-            for n in (1000, 2000, 4000, 8000, 12000):
+        # every vector a reference (m = 2-6), and a surrogate's few references among many candidates (50 Hz only)
+        sizes = [(m, n, n) for m in (2, 3, 4, 5, 6) for n in (1000, 2000, 4000, 8000, 12000)]
+        if x.size > 20000:
+            sizes += [(m, 20000, nref) for m in (4, 5, 6, 7) for nref in (1000, 2000, 4000)]
+        for m, n, nref in sizes:
                 if n + (m - 1) * lag > x.size:
                     continue
                 Y = np.ascontiguousarray(embed(x[: n + (m - 1) * lag] - x.mean(), m, lag))
-                ref = np.arange(n)
+                ref = np.unique(np.linspace(0, n - 1, nref).round().astype(np.int64))
                 tree = lambda: N._tree_search(Y, ref, n, w, 2.0, 1, True, None, None)  # noqa: E731
                 blocked = lambda: N._blocked_search(Y, ref, n, w, 1, True, None)  # noqa: E731
                 t_t, a = timed(tree, repeat)
                 t_b, b = timed(blocked, repeat)
+                n_per = ref.size
                 if not (np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])):
                     raise SystemExit(f"{name} m={m} n={n}: the searches disagree")
                 pays, was = N.blocked_pays(n, m, w), before(n, m, w)
@@ -169,7 +178,7 @@ def model_grid(repeat: int) -> None:
                 tot["faster"] += min(t_t, t_b)
                 tot["cases"] += 1
                 tot["right"] += cost == 1.0
-                print(f"{name:10s} {m:2d} {n:6d} {w:4d} {1e6 * t_t / n:7.1f} {1e6 * t_b / n:7.1f}"
+                print(f"{name:10s} {m:2d} {n:6d} {n_per:5d} {w:4d} {1e6 * t_t / n_per:7.1f} {1e6 * t_b / n_per:7.1f}"
                       f"                      {'blocked' if pays else 'tree':7s} {cost:5.2f}        {cost0:5.2f}")
     print(f"{tot['cases']} cases: blocked_pays picks the faster search in {tot['right']}, at worst "
           f"{worst['rule']:.2f}x the faster; all cases {tot['rule'] / tot['faster']:.2f}x the faster searches' time "
