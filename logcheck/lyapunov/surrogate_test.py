@@ -20,7 +20,7 @@ import numpy as np
 from . import rosenstein as _ros
 from .result import LyapunovEstimate
 
-__all__ = ["SURROGATE_MAX_REF", "SURROGATE_STOP_AFTER", "sequential_stop", "SurrogatePlan", "plan_surrogate_test",
+__all__ = ["SURROGATE_MAX_REF", "SURROGATE_STOP_AFTER", "SURROGATE_IAAFT_ITERATIONS", "sequential_stop", "SurrogatePlan", "plan_surrogate_test",
            "surrogate_exponents", "finish_surrogate_test"]
 
 #: Default cap on reference points for each surrogate (and the data's test
@@ -41,6 +41,13 @@ SURROGATE_MAX_REF = 2_000
 SURROGATE_STOP_AFTER = 3
 #: The level at which the sequential test keeps the decision of the full test.
 SEQUENTIAL_ALPHA = 0.05
+#: IAAFT iterations per surrogate (as the pooled estimator's, ``pooled.IAAFT_ITERATIONS``).  The
+#: final rank-order step keeps the data's values exactly; what more iterations buy is the last
+#: digits of the amplitude spectrum.  On the 10-minute benchmark log's hover (5 surrogates each):
+#: roll (26,244 samples) relative spectrum error 2.68e-3 after 10 against 2.66e-3 once the rank
+#: order settles (16-31 iterations), 16.7 ms instead of 25.4 ms per surrogate; x (4,608 samples)
+#: 1.22e-3 against 8.2e-4 (38-50 iterations), 2.6 ms instead of 7.3 ms.
+SURROGATE_IAAFT_ITERATIONS = 10
 
 
 def sequential_stop(n: int, at_least: int | None = SURROGATE_STOP_AFTER,
@@ -111,7 +118,8 @@ def surrogate_exponents(plan: SurrogatePlan, indices=None, sequential: bool = Fa
     idx = list(range(plan.n)) if indices is None else [int(i) for i in indices]
     np_dtype = np.float32 if str(plan.dtype) == "float32" else np.float64
     lams: list[float] = []
-    gen = make_surrogates(plan.src, plan.n, kind=plan.kind, seed=np.random.SeedSequence([int(plan.seed), 1]), indices=idx)
+    gen = make_surrogates(plan.src, plan.n, kind=plan.kind, seed=np.random.SeedSequence([int(plan.seed), 1]), indices=idx,
+                          max_iter=SURROGATE_IAAFT_ITERATIONS)
     for s in gen:
         s = s - s.mean(axis=0)
         try:
@@ -203,6 +211,8 @@ def plan_surrogate_test(est: LyapunovEstimate, curve, fit, src, *, states: bool,
         lam_data = _ros.fit_fixed(c.mean, fit.start, fit.end).slope / dt
     params["surrogate_ref_stride"] = int(t_stride)
     params["surrogate_lambda_data"] = float(lam_data)
+    if str(kind).lower() == "iaaft":
+        params["surrogate_iaaft_iterations"] = SURROGATE_IAAFT_ITERATIONS
     plan = SurrogatePlan(
         src=np.ascontiguousarray(src), n=int(n_surrogates), kind=kind, seed=int(seed), lag=int(lag),
         m=int(m), theiler=int(theiler), horizon=int(fit_h), ref_stride=int(t_stride), fit_start=int(fit.start),

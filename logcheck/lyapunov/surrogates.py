@@ -122,7 +122,7 @@ def iaaft(x, seed=0, max_iter: int = 50, rank_tol: float = 1e-3) -> np.ndarray:
     return s
 
 
-def make_surrogates(x, n: int, kind: str = "iaaft", seed=0, indices=None):
+def make_surrogates(x, n: int, kind: str = "iaaft", seed=0, indices=None, max_iter: int = 50):
     """Yield ``n`` independent surrogates of ``x`` (a generator; one array at a time).
 
     ``kind`` is ``"iaaft"`` or ``"phase"`` (alias ``"ft"``, ``"phase_randomized"``).
@@ -131,7 +131,8 @@ def make_surrogates(x, n: int, kind: str = "iaaft", seed=0, indices=None):
     Surrogate ``i`` uses the stream ``SeedSequence(seed).spawn(n)[i]``, so it
     does not depend on how many were asked for.  ``indices`` (optional) yields
     only those surrogates, in that order: the same arrays as in the full run,
-    so a set of surrogates can be split over processes.
+    so a set of surrogates can be split over processes.  ``max_iter`` is passed
+    to :func:`iaaft` (1-D series).
     """
     kind = kind.lower()
     if kind not in {"iaaft", "phase", "ft", "phase_randomized"}:
@@ -145,7 +146,7 @@ def make_surrogates(x, n: int, kind: str = "iaaft", seed=0, indices=None):
         rng = np.random.default_rng(child)
         if kind == "iaaft":
             if a.ndim == 1:
-                yield iaaft(a, rng)
+                yield iaaft(a, rng, max_iter=max_iter)
             else:
                 base = phase_randomized(a, rng)
                 cols = []
