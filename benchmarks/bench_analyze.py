@@ -67,7 +67,9 @@ gaps: 20.7 s of CPU on two cores cannot finish in under 10.4 s (docs/analysis.md
 <worktree of 04719f6> --repeat 4``: 11.1-11.4 s against 11.6-11.8 s, median pair ratio 0.95.  ``--log`` on the real
 14-minute ac357 tlog: 4.7-4.8 s, its report 2.6-2.7 s (3.4 s before).  Then ``blocked_pays`` refitted per
 dimension, ``--compare-with <worktree of b328ab7> --repeat 4``: 9.9-10.2 s against 10.5-10.7 s (median pair ratio
-0.95; 19.1 s of CPU); beside other work 10.0-10.4 s.  At the target's edge, not reliably under it.
+0.95; 19.1 s of CPU); beside other work 10.0-10.4 s.  Then 10 IAAFT iterations per surrogate (as the pooled
+estimator's), ``--compare-with <worktree of 02900ae> --repeat 4``, load 1.9: 9.4-9.8 s against 10.1-10.2 s, median
+pair ratio 0.95, 18.8 s of CPU: under the 10 s target in every run.
 With ``PYTHONDONTWRITEBYTECODE=1`` (set on the session machine) every process compiles logcheck's sources
 again; run the benchmark with it unset, as an installed package runs.
 """
