@@ -236,6 +236,22 @@ def test_crc_equals_pymavlink_x25crc():
     assert got.tolist() == ref
 
 
+def test_crc_of_few_packets_equals_pymavlink_x25crc():
+    # few packets of MAVLink's lengths take the table-per-distance path (_crc_linear); more take the passes
+    from logcheck.logs.mavlink_frame import _crc_linear
+
+    rng = np.random.default_rng(4)
+    u8 = rng.integers(0, 256, 20000, dtype=np.uint8)
+    start = rng.integers(0, 19000, 200)
+    length = np.append(rng.integers(0, 265, 199), 264)
+    extra = rng.integers(0, 256, 200).astype(np.uint8)
+    ref = [mav2.x25crc(bytearray(u8[s : s + n].tobytes()) + bytes([e])).crc for s, n, e in zip(start, length, extra)]
+    assert crc_x25(u8, start, length, extra).tolist() == ref
+    assert _crc_linear(u8, start, length, extra).tolist() == ref
+    many = np.tile(np.arange(200), 3)  # more covered bytes than the linear path takes
+    assert crc_x25(u8, start[many], length[many], extra[many]).tolist() == [ref[i] for i in many.tolist()]
+
+
 def test_every_dialect_message_maps_onto_a_numpy_dtype():
     # the decoder needs no hand-written definition and no per-message fallback: every class of the dialect maps
     for mid, cls in mav2.mavlink_map.items():

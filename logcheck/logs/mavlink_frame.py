@@ -35,6 +35,7 @@ framed at numpy speed.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 
@@ -58,6 +59,61 @@ def _crc_tables() -> tuple[np.ndarray, np.ndarray]:
 
 _T8, _T16 = _crc_tables()
 
+#: Longest CRC input: MAVLink 2 header without the marker (9), 255 payload bytes and CRC_EXTRA.
+_MAX_COVERED = 9 + 255 + 1
+
+
+@lru_cache(maxsize=1)
+def _crc_linear_tables() -> tuple[np.ndarray, np.ndarray]:
+    """Tables of the X.25 CRC as a linear map (see :func:`_crc_linear`).
+
+    The update ``crc <- (crc >> 8) ^ T8[(crc ^ byte) & 0xFF]`` is linear over
+    GF(2) in the register and the byte together, so the CRC of ``b_0 .. b_{n-1}``
+    from 0xFFFF is ``A[n] ^ B[n-1-0][b_0] ^ ... ^ B[0][b_{n-1}]``: ``A[n]`` is
+    0xFFFF run through ``n`` zero bytes, ``B[p][v]`` a byte ``v`` from a zero
+    register followed by ``p`` zero bytes.  Returns ``A`` (``_MAX_COVERED + 1``
+    entries) and ``B`` flattened with its rows reversed (row ``_MAX_COVERED - 1 - p``
+    is ``B[p]``, so a packet's bytes read consecutive rows).
+    """
+    b = np.empty((_MAX_COVERED, 256), dtype=np.uint16)
+    b[0] = _T8
+    for p in range(1, _MAX_COVERED):
+        c = b[p - 1]
+        b[p] = (c >> 8) ^ _T8[c & 0xFF]
+    a = [0xFFFF]
+    for _ in range(_MAX_COVERED):
+        a.append((a[-1] >> 8) ^ int(_T8[a[-1] & 0xFF]))
+    return np.array(a, dtype=np.uint16), b[::-1].reshape(-1).copy()
+
+
+def _crc_linear(u8: np.ndarray, start: np.ndarray, length: np.ndarray, extra: np.ndarray) -> np.ndarray:
+    """CRC of few packets in a fixed number of numpy passes (the same values as :func:`_crc_sorted`).
+
+    Every covered byte, and each packet's CRC_EXTRA, is looked up in the table
+    of its distance from the packet's end (:func:`_crc_linear_tables`) and the
+    lookups are XOR-reduced per packet.  About a dozen numpy calls whatever
+    the packets' lengths, against some six per pair of byte positions of the
+    longest packet in :func:`_crc_sorted`, but about 3 ns per byte against 1-2:
+    on the 1,286 candidates of the 48 KB ac34dev tlog (46 KB covered, longest
+    120 bytes) 0.17 ms against 0.40 ms; past some 100 KB of covered bytes the
+    passes of :func:`_crc_sorted` win.
+    """
+    a_tab, b_tab = _crc_linear_tables()
+    tot = np.asarray(length, dtype=np.int64) + 1  # covered bytes plus CRC_EXTRA
+    ends = np.cumsum(tot)
+    first = ends - tot
+    at = np.arange(int(ends[-1]), dtype=np.int64)  # place of every byte in the concatenation of the packets
+    src = np.repeat(np.asarray(start, dtype=np.int64) - first, tot)
+    src += at
+    byte = u8[src]
+    byte[ends - 1] = extra
+    # table row of each byte: _MAX_COVERED - 1 - (distance from its packet's last byte)
+    idx = np.repeat((_MAX_COVERED - ends) << 8, tot)
+    at <<= 8
+    idx += at
+    idx += byte
+    return a_tab[tot] ^ np.bitwise_xor.reduceat(b_tab[idx], first)
+
 
 def rows_at(u8: np.ndarray, start: np.ndarray, width: int) -> np.ndarray:
     """``(m, width)`` uint8 copy of the bytes from each ``start``; bytes past the end of ``u8`` are zero."""
@@ -77,6 +133,10 @@ def rows_at(u8: np.ndarray, start: np.ndarray, width: int) -> np.ndarray:
         rows[i] = 0
         rows[i, : len(chunk)] = chunk
     return rows
+
+
+#: Covered bytes up to which :func:`crc_x25` uses :func:`_crc_linear` (faster below some 100 KB, measured).
+_LINEAR_BYTES = 1 << 16
 
 
 def crc_x25(u8: np.ndarray, start: np.ndarray, length: np.ndarray, extra: np.ndarray,
@@ -105,7 +165,9 @@ def crc_x25(u8: np.ndarray, start: np.ndarray, length: np.ndarray, extra: np.nda
     The byte update is the one of the MAVLink C library's ``crc_accumulate``
     (CRC-16/MCRF4XX, initial value 0xFFFF), table driven two bytes at a time.
     Packets are sorted by length, so step ``k`` updates a prefix of them: one
-    numpy pass per pair of byte positions, not per packet.  Checked
+    numpy pass per pair of byte positions, not per packet.  Few packets
+    (up to ``_LINEAR_BYTES`` covered bytes) go to :func:`_crc_linear` instead,
+    whose number of numpy calls does not grow with the packets' length.  Checked
     bit-for-bit against pymavlink's ``x25crc`` (tests/test_logs_tlog_decode.py)
     and, through the packets it accepts, on every packet of the real tlogs.
     """
@@ -114,6 +176,8 @@ def crc_x25(u8: np.ndarray, start: np.ndarray, length: np.ndarray, extra: np.nda
     if m == 0:
         return out
     ln_all = np.asarray(length, dtype=np.int64)
+    if int(ln_all.sum()) + m <= _LINEAR_BYTES and int(ln_all.max()) < _MAX_COVERED:
+        return _crc_linear(u8, start, ln_all, extra)
     order = np.argsort((1023 - np.minimum(ln_all, 1023)).astype(np.uint16), kind="stable")  # longest first
     ln_all = ln_all[order]
     st_all = np.asarray(start, dtype=np.int64)[order]
