@@ -145,10 +145,20 @@ def payload_rows(u8: np.ndarray, start: np.ndarray, plen: np.ndarray, size: int)
     return rows
 
 
+#: Rows up to which :func:`_decode_strings` decodes row by row.
+_FEW_STRINGS = 2048
+
+
 def _decode_strings(col: np.ndarray) -> np.ndarray:
     """``S<n>`` column -> object array of str: cut at the first NUL, ASCII with U+FFFD (pymavlink's rule)."""
     out = np.empty(len(col), dtype=object)
     if len(col) == 0:
+        return out
+    if len(col) <= _FEW_STRINGS:
+        # few rows: pymavlink's rule row by row costs less than the numpy passes below (the 581 parameter
+        # names of the ac34dev tlog: 0.11 ms against 0.15 ms); numpy's S type drops only trailing NULs,
+        # which the cut at the first NUL drops anyway
+        out[:] = [b.split(b"\x00", 1)[0].decode("ascii", errors="replace") for b in col.tolist()]
         return out
     width = col.dtype.itemsize
     raw = np.ascontiguousarray(col).view(np.uint8).reshape(len(col), width)
@@ -168,9 +178,25 @@ def _decode_strings(col: np.ndarray) -> np.ndarray:
     return out
 
 
+@lru_cache(maxsize=None)
+def _wide_dtype(msgid: int, width: int) -> np.dtype:
+    """The dtype of ``msgid`` with an itemsize of ``width`` bytes (the fields at their offsets, then padding)."""
+    d = msgdef(msgid).dtype
+    return np.dtype({"names": list(d.names), "formats": [d.fields[f][0] for f in d.names],
+                     "offsets": [d.fields[f][1] for f in d.names], "itemsize": width})
+
+
 def decode_rows(rows: np.ndarray, md: MsgDef, fields: list[str] | None = None) -> dict[str, np.ndarray]:
-    """Columns (declaration order) of ``(m, md.size)`` payload rows; ``fields`` limits which."""
-    rec = rows.view(md.dtype).reshape(-1) if len(rows) else np.zeros(0, dtype=md.dtype)
+    """Columns (declaration order) of ``(m, width)`` payload rows; ``fields`` limits which.
+
+    ``rows`` is C-contiguous with ``width >= md.size``; the bytes past
+    ``md.size`` are ignored (a slice of a block of wider payloads is viewed
+    as records without copying it).
+    """
+    if not len(rows):
+        rec = np.zeros(0, dtype=md.dtype)
+    else:
+        rec = rows.view(md.dtype if rows.shape[1] == md.size else _wide_dtype(md.msgid, rows.shape[1])).reshape(-1)
     out: dict[str, np.ndarray] = {}
     for name, kind, _ln in md.fields:
         if fields is not None and name not in fields:
@@ -253,12 +279,15 @@ def decode(u8: np.ndarray, start: np.ndarray, plen: np.ndarray, md: MsgDef,
     return {f: (_decode_strings(cols[f]) if k == "str" else cols[f]) for f, k in want}
 
 
-def decode_many(u8: np.ndarray, start: np.ndarray, plen: np.ndarray, msgid: np.ndarray, chunk: int = 1 << 15):
+def decode_many(u8: np.ndarray, start: np.ndarray, plen: np.ndarray, msgid: np.ndarray, chunk: int = 1 << 15,
+                small: int = 1 << 17):
     """Decode packets of many message ids: yield ``(msgid, positions in the inputs, columns)`` per id.
 
     Payloads of ids of similar size (within a factor 2) are gathered in one
     pass and each id's rows are then a slice of that block, so the number of
     numpy passes grows with the size classes present, not with the ids.
+    Smaller ids join a group as long as its block stays within ``small``
+    bytes, so few messages are gathered in one pass whatever their sizes.
     Every id must be in the dialect.
     """
     m = len(msgid)
@@ -277,12 +306,13 @@ def decode_many(u8: np.ndarray, start: np.ndarray, plen: np.ndarray, msgid: np.n
     bounds = np.concatenate([[0], np.cumsum(counts)]).tolist()
     start = np.asarray(start, dtype=np.int64)
     plen = np.asarray(plen, dtype=np.int64)
+    size_list = sizes[rank_order].tolist()  # sizes in decreasing order
     t = 0
     nt = len(uniq)
     while t < nt:
-        width = int(sizes[rank_order[t]])
+        width = size_list[t]
         u = t + 1  # group ids down to half the first one's size, and at most `chunk` rows
-        while (u < nt and 2 * int(sizes[rank_order[u]]) >= width
+        while (u < nt and (2 * size_list[u] >= width or (bounds[u + 1] - bounds[t]) * width <= small)
                and bounds[u + 1] - bounds[t] <= chunk):
             u += 1
         a, b = bounds[t], bounds[u]
@@ -299,6 +329,5 @@ def decode_many(u8: np.ndarray, start: np.ndarray, plen: np.ndarray, msgid: np.n
             if md.size == 0:
                 yield md.msgid, pos[ra:rb], {}
                 continue
-            block = rows[ra:rb, : md.size]
-            yield md.msgid, pos[ra:rb], decode_rows(block if md.size == width else np.ascontiguousarray(block), md)
+            yield md.msgid, pos[ra:rb], decode_rows(rows[ra:rb], md)
         t = u
