@@ -252,6 +252,19 @@ def test_crc_of_few_packets_equals_pymavlink_x25crc():
     assert crc_x25(u8, start[many], length[many], extra[many]).tolist() == [ref[i] for i in many.tolist()]
 
 
+def test_char_fields_follow_pymavlink_rule_on_odd_bytes():
+    # cut at the first NUL, ASCII with U+FFFD for other bytes, whatever mix of NULs and high bytes a row has
+    from logcheck.logs.mavlink_decode import _decode_strings
+
+    rng = np.random.default_rng(5)
+    for width in (1, 2, 5, 16, 50):
+        for pool in ([0, 0, 0x41, 0x42, 0x80, 0xFF, 0x7F, 1], list(range(1, 128))):
+            col = rng.choice(pool, size=(300, width)).astype(np.uint8).view(f"S{width}").reshape(-1)
+            got = _decode_strings(col).tolist()
+            assert got == [b.split(b"\x00", 1)[0].decode("ascii", errors="replace") for b in col.tolist()]
+            assert all(type(v) is str for v in got)
+
+
 def test_every_dialect_message_maps_onto_a_numpy_dtype():
     # the decoder needs no hand-written definition and no per-message fallback: every class of the dialect maps
     for mid, cls in mav2.mavlink_map.items():
