@@ -121,11 +121,14 @@ def rows_at(u8: np.ndarray, start: np.ndarray, width: int) -> np.ndarray:
     if width == 0 or m == 0:
         return np.zeros((m, width), dtype=np.uint8)
     start = np.asarray(start, dtype=np.int64)
-    fits = start + width <= n
     if n >= width:
         win = np.lib.stride_tricks.as_strided(u8, (n - width + 1, width), (1, 1), writeable=False)
+        if int(start.max()) + width <= n:  # every row inside the buffer (the usual case): one gather
+            return win[start]
+        fits = start + width <= n
         rows = win[np.where(fits, start, 0)]
     else:
+        fits = np.zeros(m, dtype=bool)
         rows = np.zeros((m, width), dtype=np.uint8)
     for i in np.flatnonzero(~fits).tolist():  # only rows that start within `width` bytes of the end
         s = int(start[i])
