@@ -29,6 +29,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 from functools import lru_cache
+from itertools import accumulate
 
 import numpy as np
 
@@ -161,6 +162,9 @@ def _decode_strings(col: np.ndarray) -> np.ndarray:
     out = np.empty(m, dtype=object)
     if m == 0:
         return out
+    if m <= 16:  # a few rows (the handful of STATUSTEXTs of a short log): the rule row by row is quicker
+        out[:] = [b.split(b"\x00", 1)[0].decode("ascii", errors="replace") for b in col.tolist()]
+        return out
     width = col.dtype.itemsize
     raw = np.ascontiguousarray(col).view(np.uint8).reshape(m, width)
     code = raw.astype(np.uint32)
@@ -192,15 +196,25 @@ def decode_rows(rows: np.ndarray, md: MsgDef, fields: list[str] | None = None) -
         rec = np.zeros(0, dtype=md.dtype)
     else:
         rec = rows.view(md.dtype if rows.shape[1] == md.size else _wide_dtype(md.msgid, rows.shape[1])).reshape(-1)
+    # a copy even where the field is already contiguous (a one-field message): a view would keep the
+    # whole block of payload rows alive for as long as the column
+    names, has_str = _field_names(md.msgid)
+    if fields is None and not has_str:  # the usual case, without a test per field (some 0.1 us a field)
+        return {name: rec[name].copy() for name in names}
     out: dict[str, np.ndarray] = {}
     for name, kind, _ln in md.fields:
         if fields is not None and name not in fields:
             continue
         v = rec[name]
-        # a copy even where the field is already contiguous (a one-field message): a view would keep the
-        # whole block of payload rows alive for as long as the column
         out[name] = _decode_strings(v) if kind == "str" else v.copy()
     return out
+
+
+@lru_cache(maxsize=None)
+def _field_names(msgid: int) -> tuple[tuple[str, ...], bool]:
+    """The fields of ``msgid`` in declaration order, and whether one of them is ``char[n]``."""
+    md = msgdef(msgid)
+    return tuple(f for f, _k, _n in md.fields), any(k == "str" for _f, k, _n in md.fields)
 
 
 def field_bytes(u8: np.ndarray, start: np.ndarray, plen: np.ndarray, off, width: int) -> np.ndarray:
@@ -303,16 +317,16 @@ def decode_many(u8: np.ndarray, start: np.ndarray, plen: np.ndarray, msgid: np.n
     # file order within an id: a stable sort (a radix sort for 16-bit keys, which every ArduPilot id fits)
     order = np.argsort(msgid.astype(np.uint16) if int(msgid.max()) < 65536 else msgid, kind="stable")
     sid = msgid[order]
-    first = np.flatnonzero(np.concatenate(([True], sid[1:] != sid[:-1]))).tolist()
+    first = [0] + (np.flatnonzero(sid[1:] != sid[:-1]) + 1).tolist()
     ids = sid[first].tolist()
     ends = first[1:] + [m]
     mds = [msgdef(i) for i in ids]
-    rank_order = sorted(range(len(ids)), key=lambda k: (-mds[k].size, ids[k]))  # ids by decreasing size
+    rank_order = [k for _s, _i, k in sorted(zip([-md.size for md in mds], ids, range(len(ids))))]  # by decreasing size
     if rank_order != list(range(len(ids))):
         order = np.concatenate([order[first[k] : ends[k]] for k in rank_order])
     mds = [mds[k] for k in rank_order]
     counts = [ends[k] - first[k] for k in rank_order]
-    bounds = np.cumsum([0] + counts).tolist()
+    bounds = [0, *accumulate(counts)]
     start = np.asarray(start, dtype=np.int64)
     plen = np.asarray(plen, dtype=np.int64)
     size_list = [md.size for md in mds]  # sizes in decreasing order

@@ -121,16 +121,15 @@ def rows_at(u8: np.ndarray, start: np.ndarray, width: int) -> np.ndarray:
     if width == 0 or m == 0:
         return np.zeros((m, width), dtype=np.uint8)
     start = np.asarray(start, dtype=np.int64)
-    if n >= width:
-        win = np.lib.stride_tricks.as_strided(u8, (n - width + 1, width), (1, 1), writeable=False)
-        if int(start.max()) + width <= n:  # every row inside the buffer (the usual case): one gather
+    lim = n - width  # last start whose row is inside the buffer
+    if lim >= 0:
+        win = np.lib.stride_tricks.as_strided(u8, (lim + 1, width), (1, 1), writeable=False)
+        if int(start.max()) <= lim:  # every row inside the buffer: one gather
             return win[start]
-        fits = start + width <= n
-        rows = win[np.where(fits, start, 0)]
+        rows = win[np.minimum(start, lim)]
     else:
-        fits = np.zeros(m, dtype=bool)
         rows = np.zeros((m, width), dtype=np.uint8)
-    for i in np.flatnonzero(~fits).tolist():  # only rows that start within `width` bytes of the end
+    for i in np.flatnonzero(start > lim).tolist():  # only rows that start within `width` bytes of the end
         s = int(start[i])
         chunk = u8[s : min(n, s + width)]
         rows[i] = 0
