@@ -274,6 +274,19 @@ class Frames:
         return self.pos + np.where(self.v2, 18, 14)
 
 
+def _timestamps(u8: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """The big-endian 8-byte values at offsets ``r`` (each at most ``len(u8) - 8``).
+
+    One gather from a view of the buffer as big-endian integers starting at
+    every byte (0.008 ms for the 1,454 markers of the ac34dev tlog, against
+    0.028 ms through :func:`rows_at` and a byte-swapping view).
+    """
+    n = len(u8)
+    if n < 8 or not u8.flags.c_contiguous:
+        return rows_at(u8, r, 8).view(">u8").reshape(-1)
+    return np.ndarray((n - 7,), dtype=">u8", buffer=u8, strides=(1,))[r]
+
+
 def _marker_positions(u8: np.ndarray, lo: int = 0, hi: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Record starts r in [lo, hi) (marker at r + 8) with a plausible timestamp, and those timestamps."""
     n = len(u8)
@@ -286,7 +299,7 @@ def _marker_positions(u8: np.ndarray, lo: int = 0, hi: int | None = None) -> tup
     if not len(m):
         return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.uint64)
     r = m.astype(np.int64) + lo
-    ts = rows_at(u8, r, 8).view(">u8").reshape(-1)
+    ts = _timestamps(u8, r)
     keep = (ts >= MIN_TS) & (ts <= MAX_TS)
     return r[keep], ts[keep].astype(np.uint64)
 
@@ -339,7 +352,7 @@ def _window(u8: np.ndarray, lo: int, hi: int, crc_extra_of):
             break
         cand = cand[keep]
         r = np.concatenate([r, cand])
-        ts = np.concatenate([ts, rows_at(u8, cand, 8).view(">u8").reshape(-1).astype(np.uint64)])
+        ts = np.concatenate([ts, _timestamps(u8, cand).astype(np.uint64)])
         ts_ok = np.concatenate([ts_ok, np.zeros(len(cand), bool)])
         o = np.argsort(r, kind="stable")
         r, ts, ts_ok = r[o], ts[o], ts_ok[o]
