@@ -67,13 +67,29 @@ def _id_table():
     return ids, extra
 
 
-def crc_extra_of(msgid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """CRC_EXTRA of every message id in ``msgid`` and whether the dialect knows the id."""
+@lru_cache(maxsize=1)
+def _id_lookup() -> tuple[np.ndarray, np.ndarray]:
+    """CRC_EXTRA and known-ness indexed by message id, up to one past the dialect's largest id (unknown)."""
     ids, extra = _id_table()
-    msgid = np.asarray(msgid, dtype=np.int64)
-    i = np.minimum(np.searchsorted(ids, msgid), len(ids) - 1)
-    known = ids[i] == msgid
-    return np.where(known, extra[i], 0).astype(np.uint8), known
+    top = int(ids[-1]) + 1
+    ex = np.zeros(top + 1, dtype=np.uint8)
+    kn = np.zeros(top + 1, dtype=bool)
+    ex[ids] = extra
+    kn[ids] = True
+    return ex, kn
+
+
+def crc_extra_of(msgid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """CRC_EXTRA of every message id in ``msgid`` (0 where unknown) and whether the dialect knows the id.
+
+    Two lookups in tables indexed by id (some 52 KB for ardupilotmega); ids
+    past the largest known one read its unknown last entry.
+    """
+    ex, kn = _id_lookup()
+    i = np.asarray(msgid, dtype=np.int64)
+    if len(i) and (int(i.max()) >= len(ex) - 1 or int(i.min()) < 0):
+        i = np.where((i >= 0) & (i < len(ex)), i, len(ex) - 1)
+    return ex[i], kn[i]
 
 
 def message_name(msgid: int) -> str:
@@ -195,7 +211,9 @@ def decode_rows(rows: np.ndarray, md: MsgDef, fields: list[str] | None = None) -
     if not len(rows):
         rec = np.zeros(0, dtype=md.dtype)
     else:
-        rec = rows.view(md.dtype if rows.shape[1] == md.size else _wide_dtype(md.msgid, rows.shape[1])).reshape(-1)
+        # (np.frombuffer: a third of the cost of ndarray.view, which checks a structured dtype in Python)
+        dt = md.dtype if rows.shape[1] == md.size else _wide_dtype(md.msgid, rows.shape[1])
+        rec = np.frombuffer(rows, dtype=dt) if rows.flags.c_contiguous else rows.view(dt).reshape(-1)
     # a copy even where the field is already contiguous (a one-field message): a view would keep the
     # whole block of payload rows alive for as long as the column
     names, has_str = _field_names(md.msgid)

@@ -519,7 +519,7 @@ def frame_tlog(u8: np.ndarray, crc_extra_of, window: int = 1 << 20) -> Frames:
     for got in iter_frames(u8, crc_extra_of, stats, window):
         for key, arr in got.items():
             out.setdefault(key, []).append(arr)
-    cat = {k: np.concatenate(v) for k, v in out.items()}
+    cat = {k: v[0] if len(v) == 1 else np.concatenate(v) for k, v in out.items()}  # a small file is one window
     if not cat:
         return Frames(pos=np.zeros(0, np.int64), v2=np.zeros(0, bool), plen=np.zeros(0, np.uint8),
                       sysid=np.zeros(0, np.uint8), compid=np.zeros(0, np.uint8), msgid=np.zeros(0, np.int32),
