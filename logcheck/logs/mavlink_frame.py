@@ -287,6 +287,14 @@ def _timestamps(u8: np.ndarray, r: np.ndarray) -> np.ndarray:
     return np.ndarray((n - 7,), dtype=">u8", buffer=u8, strides=(1,))[r]
 
 
+def _crc_bytes(u8: np.ndarray, cpos: np.ndarray) -> np.ndarray:
+    """The little-endian uint16 at offsets ``cpos`` (each at most ``len(u8) - 2``): the packets' CRC bytes."""
+    n = len(u8)
+    if n < 2 or not u8.flags.c_contiguous:
+        return u8[cpos].astype(np.uint16) | (u8[cpos + 1].astype(np.uint16) << 8)
+    return np.ndarray((n - 1,), dtype="<u2", buffer=u8, strides=(1,))[cpos].astype(np.uint16, copy=False)
+
+
 def _marker_positions(u8: np.ndarray, lo: int = 0, hi: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Record starts r in [lo, hi) (marker at r + 8) with a plausible timestamp, and those timestamps."""
     n = len(u8)
@@ -314,6 +322,9 @@ def _headers(u8: np.ndarray, r: np.ndarray) -> dict[str, np.ndarray]:
     v2 = h[:, 0] == 0xFD
     plen = h[:, 1]
     inc = h[:, 2]
+    if not v2.any():  # only MAVLink 1 candidates (an older log): the same arrays in a third of the numpy calls
+        return {"v2": v2, "plen": plen, "sysid": h[:, 3], "compid": h[:, 4], "msgid": h[:, 5].astype(np.int32),
+                "incompat": np.zeros(len(r), dtype=np.uint8), "rlen": plen.astype(np.int64) + 16}
     sysid = np.where(v2, h[:, 5], h[:, 3])
     compid = np.where(v2, h[:, 6], h[:, 4])
     msgid = np.where(v2, h[:, 7].astype(np.int32) | (h[:, 8].astype(np.int32) << 8)
@@ -548,8 +559,7 @@ def _crc_ok(u8: np.ndarray, r: np.ndarray, hd: dict, crc_extra_of) -> tuple[np.n
         length = np.where(hd["v2"][keep], 9, 5) + hd["plen"][keep].astype(np.int64)
         start = rr + 9
         crc = crc_x25(u8, start, length, extra)
-        cpos = start + length
-        sent = u8[cpos].astype(np.uint16) | (u8[cpos + 1].astype(np.uint16) << 8)
+        sent = _crc_bytes(u8, start + length)
         flags_ok = (hd["incompat"][keep] & 0xFE) == 0
         ok[keep] = known & (crc == sent) & flags_ok
         kn[keep] = ~known & flags_ok
