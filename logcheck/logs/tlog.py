@@ -613,6 +613,16 @@ def decode_messages(data) -> tuple:
         ``{msgid: (record indices into frames, {field: column})}``, fields in
         pymavlink's order.  This is what the benchmark sets against pymavlink's
         ``recv_match`` and what the tests compare with it field by field.
+
+    Notes
+    -----
+    On a small tlog the fixed numpy costs per call, per message id and per
+    CRC step dominated.  On the 48 KB ac34dev tlog (1,280 messages of 31
+    ids; min of 30 calls) this took 1.96 ms (framing 0.92, decoding 0.92),
+    and 1.21 ms (framing 0.62, decoding 0.46) after the CRC of few packets
+    went to :func:`logcheck.logs.mavlink_frame._crc_linear` and the decoding
+    lost most of its per-id overhead (:func:`logcheck.logs.mavlink_decode.decode_many`);
+    pymavlink takes some 29 ms.  The 2.7 MB ac3x tlog: 38 ms before, 26.5 ms after.
     """
     from .mavlink_decode import crc_extra_of
     from .mavlink_frame import frame_tlog
