@@ -29,6 +29,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 from functools import lru_cache
+from itertools import accumulate
 
 import numpy as np
 
@@ -66,13 +67,29 @@ def _id_table():
     return ids, extra
 
 
-def crc_extra_of(msgid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """CRC_EXTRA of every message id in ``msgid`` and whether the dialect knows the id."""
+@lru_cache(maxsize=1)
+def _id_lookup() -> tuple[np.ndarray, np.ndarray]:
+    """CRC_EXTRA and known-ness indexed by message id, up to one past the dialect's largest id (unknown)."""
     ids, extra = _id_table()
-    msgid = np.asarray(msgid, dtype=np.int64)
-    i = np.minimum(np.searchsorted(ids, msgid), len(ids) - 1)
-    known = ids[i] == msgid
-    return np.where(known, extra[i], 0).astype(np.uint8), known
+    top = int(ids[-1]) + 1
+    ex = np.zeros(top + 1, dtype=np.uint8)
+    kn = np.zeros(top + 1, dtype=bool)
+    ex[ids] = extra
+    kn[ids] = True
+    return ex, kn
+
+
+def crc_extra_of(msgid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """CRC_EXTRA of every message id in ``msgid`` (0 where unknown) and whether the dialect knows the id.
+
+    Two lookups in tables indexed by id (some 52 KB for ardupilotmega); ids
+    past the largest known one read its unknown last entry.
+    """
+    ex, kn = _id_lookup()
+    i = np.asarray(msgid, dtype=np.int64)
+    if len(i) and (int(i.max()) >= len(ex) - 1 or int(i.min()) < 0):
+        i = np.where((i >= 0) & (i < len(ex)), i, len(ex) - 1)
+    return ex[i], kn[i]
 
 
 def message_name(msgid: int) -> str:
@@ -146,40 +163,76 @@ def payload_rows(u8: np.ndarray, start: np.ndarray, plen: np.ndarray, size: int)
 
 
 def _decode_strings(col: np.ndarray) -> np.ndarray:
-    """``S<n>`` column -> object array of str: cut at the first NUL, ASCII with U+FFFD (pymavlink's rule)."""
-    out = np.empty(len(col), dtype=object)
-    if len(col) == 0:
+    """``S<n>`` column -> object array of str: cut at the first NUL, ASCII with U+FFFD (pymavlink's rule).
+
+    The bytes are widened to UCS-4 code points and viewed as numpy's ``U<n>``,
+    whose conversion to ``str`` drops the trailing NULs: bytes of 0x80 and
+    above become U+FFFD (what ``decode("ascii", errors="replace")`` gives for
+    each) when there are any, then the bytes from a row's first NUL on are
+    zeroed when some row has a NUL inside its text.  Some six numpy
+    passes and one ``tolist``: on the 581 parameter names of the ac34dev tlog
+    0.055 ms, against 0.15 ms for the earlier version (plain rows through
+    ``astype("U")``, the others decoded one distinct value at a time).
+    """
+    m = len(col)
+    out = np.empty(m, dtype=object)
+    if m == 0:
+        return out
+    if m <= 16:  # a few rows (the handful of STATUSTEXTs of a short log): the rule row by row is quicker
+        out[:] = [b.split(b"\x00", 1)[0].decode("ascii", errors="replace") for b in col.tolist()]
         return out
     width = col.dtype.itemsize
-    raw = np.ascontiguousarray(col).view(np.uint8).reshape(len(col), width)
-    # plain rows (ASCII, no NUL before the end of the text) decode in one numpy pass; numpy's S type already
-    # drops the trailing NULs
-    odd = (raw >= 0x80).any(axis=1)
-    if width > 1:
-        odd |= ((raw[:, :-1] == 0) & (raw[:, 1:] != 0)).any(axis=1)
-    plain = ~odd
-    if plain.any():
-        out[plain] = col[plain].astype(f"U{width}").astype(object)
-    if odd.any():
-        uniq, inv = np.unique(col[odd], return_inverse=True)
-        dec = np.empty(len(uniq), dtype=object)
-        dec[:] = [b.split(b"\x00", 1)[0].decode("ascii", errors="replace") for b in uniq.tolist()]
-        out[odd] = dec[inv.reshape(-1)]
+    raw = np.ascontiguousarray(col).view(np.uint8).reshape(m, width)
+    code = raw.astype(np.uint32)
+    zero = raw == 0
+    if int(raw.max()) >= 0x80:
+        code[raw >= 0x80] = 0xFFFD
+    if width > 1 and (zero[:, :-1] > zero[:, 1:]).any():  # a NUL followed by text: cut the rows at their first NUL
+        code[np.logical_or.accumulate(zero, axis=1)] = 0
+    out[:] = code.view(f"<U{width}").reshape(m).tolist()
     return out
 
 
+@lru_cache(maxsize=None)
+def _wide_dtype(msgid: int, width: int) -> np.dtype:
+    """The dtype of ``msgid`` with an itemsize of ``width`` bytes (the fields at their offsets, then padding)."""
+    d = msgdef(msgid).dtype
+    return np.dtype({"names": list(d.names), "formats": [d.fields[f][0] for f in d.names],
+                     "offsets": [d.fields[f][1] for f in d.names], "itemsize": width})
+
+
 def decode_rows(rows: np.ndarray, md: MsgDef, fields: list[str] | None = None) -> dict[str, np.ndarray]:
-    """Columns (declaration order) of ``(m, md.size)`` payload rows; ``fields`` limits which."""
-    rec = rows.view(md.dtype).reshape(-1) if len(rows) else np.zeros(0, dtype=md.dtype)
+    """Columns (declaration order) of ``(m, width)`` payload rows; ``fields`` limits which.
+
+    ``rows`` is C-contiguous with ``width >= md.size``; the bytes past
+    ``md.size`` are ignored (a slice of a block of wider payloads is viewed
+    as records without copying it).
+    """
+    if not len(rows):
+        rec = np.zeros(0, dtype=md.dtype)
+    else:
+        # (np.frombuffer: a third of the cost of ndarray.view, which checks a structured dtype in Python)
+        dt = md.dtype if rows.shape[1] == md.size else _wide_dtype(md.msgid, rows.shape[1])
+        rec = np.frombuffer(rows, dtype=dt) if rows.flags.c_contiguous else rows.view(dt).reshape(-1)
+    # a copy even where the field is already contiguous (a one-field message): a view would keep the
+    # whole block of payload rows alive for as long as the column
+    names, has_str = _field_names(md.msgid)
+    if fields is None and not has_str:  # the usual case, without a test per field (some 0.1 us a field)
+        return {name: rec[name].copy() for name in names}
     out: dict[str, np.ndarray] = {}
     for name, kind, _ln in md.fields:
         if fields is not None and name not in fields:
             continue
         v = rec[name]
-        # a copy even where the field is already contiguous (a one-field message): a view would keep the
-        # whole block of payload rows alive for as long as the column
         out[name] = _decode_strings(v) if kind == "str" else v.copy()
     return out
+
+
+@lru_cache(maxsize=None)
+def _field_names(msgid: int) -> tuple[tuple[str, ...], bool]:
+    """The fields of ``msgid`` in declaration order, and whether one of them is ``char[n]``."""
+    md = msgdef(msgid)
+    return tuple(f for f, _k, _n in md.fields), any(k == "str" for _f, k, _n in md.fields)
 
 
 def field_bytes(u8: np.ndarray, start: np.ndarray, plen: np.ndarray, off, width: int) -> np.ndarray:
@@ -253,36 +306,56 @@ def decode(u8: np.ndarray, start: np.ndarray, plen: np.ndarray, md: MsgDef,
     return {f: (_decode_strings(cols[f]) if k == "str" else cols[f]) for f, k in want}
 
 
-def decode_many(u8: np.ndarray, start: np.ndarray, plen: np.ndarray, msgid: np.ndarray, chunk: int = 1 << 15):
+def decode_many(u8: np.ndarray, start: np.ndarray, plen: np.ndarray, msgid: np.ndarray, chunk: int = 1 << 15,
+                small: int = 1 << 17):
     """Decode packets of many message ids: yield ``(msgid, positions in the inputs, columns)`` per id.
 
-    Payloads of ids of similar size (within a factor 2) are gathered in one
-    pass and each id's rows are then a slice of that block, so the number of
-    numpy passes grows with the size classes present, not with the ids.
-    Every id must be in the dialect.
+    Ids come by decreasing payload size (then by id), the positions of one id
+    in input order.  Payloads of ids of similar size (within a factor 2) are
+    gathered in one pass and each id's rows are then a slice of that block,
+    so the number of numpy passes grows with the size classes present, not
+    with the ids.  Smaller ids join a group as long as its block stays within
+    ``small`` bytes, so few messages are gathered in one pass whatever their
+    sizes.  Every id must be in the dialect.
+
+    Notes
+    -----
+    The fixed costs matter on a small tlog (1,280 messages of 31 ids for the
+    48 KB ac34dev one): the ids are found from one stable sort (no
+    ``np.unique`` with its inverse and a second sort), and pymavlink's zero
+    padding touches only the payloads shorter than their own message (the
+    bytes of a block past a message's size are never read), not a mask of
+    the whole block; each id's slice of the block is viewed as records, not
+    copied (:func:`decode_rows`).  All ids of ac34dev, with their columns:
+    0.92 ms before these changes, 0.46 ms after (min of 3,500 calls; with
+    :func:`_decode_strings` and :func:`decode_rows`).
     """
     m = len(msgid)
     if m == 0:
         return
-    uniq, inv = np.unique(msgid, return_inverse=True)
-    inv = inv.reshape(-1)
-    mds = [msgdef(int(i)) for i in uniq.tolist()]
-    sizes = np.array([md.size for md in mds], dtype=np.int64)
-    rank_order = np.lexsort((uniq, -sizes))  # ids by decreasing size
-    rank = np.empty(len(uniq), dtype=np.int64)
-    rank[rank_order] = np.arange(len(uniq))
-    key = rank[inv]
-    order = np.argsort(key.astype(np.uint16) if len(uniq) < 65536 else key, kind="stable")
-    counts = np.bincount(key, minlength=len(uniq))
-    bounds = np.concatenate([[0], np.cumsum(counts)]).tolist()
+    msgid = np.asarray(msgid)
+    # file order within an id: a stable sort (a radix sort for 16-bit keys, which every ArduPilot id fits)
+    order = np.argsort(msgid.astype(np.uint16) if int(msgid.max()) < 65536 else msgid, kind="stable")
+    sid = msgid[order]
+    first = [0] + (np.flatnonzero(sid[1:] != sid[:-1]) + 1).tolist()
+    ids = sid[first].tolist()
+    ends = first[1:] + [m]
+    mds = [msgdef(i) for i in ids]
+    rank_order = [k for _s, _i, k in sorted(zip([-md.size for md in mds], ids, range(len(ids))))]  # by decreasing size
+    if rank_order != list(range(len(ids))):
+        order = np.concatenate([order[first[k] : ends[k]] for k in rank_order])
+    mds = [mds[k] for k in rank_order]
+    counts = [ends[k] - first[k] for k in rank_order]
+    bounds = [0, *accumulate(counts)]
     start = np.asarray(start, dtype=np.int64)
     plen = np.asarray(plen, dtype=np.int64)
+    size_list = [md.size for md in mds]  # sizes in decreasing order
     t = 0
-    nt = len(uniq)
+    nt = len(mds)
     while t < nt:
-        width = int(sizes[rank_order[t]])
+        width = size_list[t]
         u = t + 1  # group ids down to half the first one's size, and at most `chunk` rows
-        while (u < nt and 2 * int(sizes[rank_order[u]]) >= width
+        while (u < nt and (2 * size_list[u] >= width or (bounds[u + 1] - bounds[t]) * width <= small)
                and bounds[u + 1] - bounds[t] <= chunk):
             u += 1
         a, b = bounds[t], bounds[u]
@@ -291,14 +364,20 @@ def decode_many(u8: np.ndarray, start: np.ndarray, plen: np.ndarray, msgid: np.n
 
         rows = rows_at(u8, start[pos], width)
         pl = plen[pos]
-        if (pl < width).any():
-            rows[np.arange(width) >= pl[:, None]] = 0  # pymavlink's zero padding of short payloads
+        own = np.repeat(size_list[t:u], counts[t:u]) if u > t + 1 else width  # each row's message size
+        short = np.flatnonzero(pl < own)
+        if len(short):  # pymavlink's zero padding of short payloads, from the end of each up to its message's size
+            p0 = pl[short]
+            n0 = (own[short] if u > t + 1 else width) - p0
+            ends0 = np.cumsum(n0)
+            flat = np.repeat(short * width + p0 - (ends0 - n0), n0)
+            flat += np.arange(int(ends0[-1]))
+            rows.put(flat, 0)
         for k in range(t, u):
-            md = mds[rank_order[k]]
+            md = mds[k]
             ra, rb = bounds[k] - a, bounds[k + 1] - a
             if md.size == 0:
                 yield md.msgid, pos[ra:rb], {}
                 continue
-            block = rows[ra:rb, : md.size]
-            yield md.msgid, pos[ra:rb], decode_rows(block if md.size == width else np.ascontiguousarray(block), md)
+            yield md.msgid, pos[ra:rb], decode_rows(rows[ra:rb], md)
         t = u

@@ -35,6 +35,7 @@ framed at numpy speed.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 
@@ -58,6 +59,61 @@ def _crc_tables() -> tuple[np.ndarray, np.ndarray]:
 
 _T8, _T16 = _crc_tables()
 
+#: Longest CRC input: MAVLink 2 header without the marker (9), 255 payload bytes and CRC_EXTRA.
+_MAX_COVERED = 9 + 255 + 1
+
+
+@lru_cache(maxsize=1)
+def _crc_linear_tables() -> tuple[np.ndarray, np.ndarray]:
+    """Tables of the X.25 CRC as a linear map (see :func:`_crc_linear`).
+
+    The update ``crc <- (crc >> 8) ^ T8[(crc ^ byte) & 0xFF]`` is linear over
+    GF(2) in the register and the byte together, so the CRC of ``b_0 .. b_{n-1}``
+    from 0xFFFF is ``A[n] ^ B[n-1-0][b_0] ^ ... ^ B[0][b_{n-1}]``: ``A[n]`` is
+    0xFFFF run through ``n`` zero bytes, ``B[p][v]`` a byte ``v`` from a zero
+    register followed by ``p`` zero bytes.  Returns ``A`` (``_MAX_COVERED + 1``
+    entries) and ``B`` flattened with its rows reversed (row ``_MAX_COVERED - 1 - p``
+    is ``B[p]``, so a packet's bytes read consecutive rows).
+    """
+    b = np.empty((_MAX_COVERED, 256), dtype=np.uint16)
+    b[0] = _T8
+    for p in range(1, _MAX_COVERED):
+        c = b[p - 1]
+        b[p] = (c >> 8) ^ _T8[c & 0xFF]
+    a = [0xFFFF]
+    for _ in range(_MAX_COVERED):
+        a.append((a[-1] >> 8) ^ int(_T8[a[-1] & 0xFF]))
+    return np.array(a, dtype=np.uint16), b[::-1].reshape(-1).copy()
+
+
+def _crc_linear(u8: np.ndarray, start: np.ndarray, length: np.ndarray, extra: np.ndarray) -> np.ndarray:
+    """CRC of few packets in a fixed number of numpy passes (the same values as :func:`_crc_sorted`).
+
+    Every covered byte, and each packet's CRC_EXTRA, is looked up in the table
+    of its distance from the packet's end (:func:`_crc_linear_tables`) and the
+    lookups are XOR-reduced per packet.  About a dozen numpy calls whatever
+    the packets' lengths, against some six per pair of byte positions of the
+    longest packet in :func:`_crc_sorted`, but about 3 ns per byte against 1-2:
+    on the 1,286 candidates of the 48 KB ac34dev tlog (46 KB covered, longest
+    120 bytes) 0.17 ms against 0.40 ms; past some 100 KB of covered bytes the
+    passes of :func:`_crc_sorted` win.
+    """
+    a_tab, b_tab = _crc_linear_tables()
+    tot = np.asarray(length, dtype=np.int64) + 1  # covered bytes plus CRC_EXTRA
+    ends = np.cumsum(tot)
+    first = ends - tot
+    at = np.arange(int(ends[-1]), dtype=np.int64)  # place of every byte in the concatenation of the packets
+    src = np.repeat(np.asarray(start, dtype=np.int64) - first, tot)
+    src += at
+    byte = u8[src]
+    byte[ends - 1] = extra
+    # table row of each byte: _MAX_COVERED - 1 - (distance from its packet's last byte)
+    idx = np.repeat((_MAX_COVERED - ends) << 8, tot)
+    at <<= 8
+    idx += at
+    idx += byte
+    return a_tab[tot] ^ np.bitwise_xor.reduceat(b_tab[idx], first)
+
 
 def rows_at(u8: np.ndarray, start: np.ndarray, width: int) -> np.ndarray:
     """``(m, width)`` uint8 copy of the bytes from each ``start``; bytes past the end of ``u8`` are zero."""
@@ -65,18 +121,24 @@ def rows_at(u8: np.ndarray, start: np.ndarray, width: int) -> np.ndarray:
     if width == 0 or m == 0:
         return np.zeros((m, width), dtype=np.uint8)
     start = np.asarray(start, dtype=np.int64)
-    fits = start + width <= n
-    if n >= width:
-        win = np.lib.stride_tricks.as_strided(u8, (n - width + 1, width), (1, 1), writeable=False)
-        rows = win[np.where(fits, start, 0)]
+    lim = n - width  # last start whose row is inside the buffer
+    if lim >= 0:
+        win = np.lib.stride_tricks.as_strided(u8, (lim + 1, width), (1, 1), writeable=False)
+        if int(start.max()) <= lim:  # every row inside the buffer: one gather
+            return win[start]
+        rows = win[np.minimum(start, lim)]
     else:
         rows = np.zeros((m, width), dtype=np.uint8)
-    for i in np.flatnonzero(~fits).tolist():  # only rows that start within `width` bytes of the end
+    for i in np.flatnonzero(start > lim).tolist():  # only rows that start within `width` bytes of the end
         s = int(start[i])
         chunk = u8[s : min(n, s + width)]
         rows[i] = 0
         rows[i, : len(chunk)] = chunk
     return rows
+
+
+#: Covered bytes up to which :func:`crc_x25` uses :func:`_crc_linear` (faster below some 100 KB, measured).
+_LINEAR_BYTES = 1 << 16
 
 
 def crc_x25(u8: np.ndarray, start: np.ndarray, length: np.ndarray, extra: np.ndarray,
@@ -105,7 +167,9 @@ def crc_x25(u8: np.ndarray, start: np.ndarray, length: np.ndarray, extra: np.nda
     The byte update is the one of the MAVLink C library's ``crc_accumulate``
     (CRC-16/MCRF4XX, initial value 0xFFFF), table driven two bytes at a time.
     Packets are sorted by length, so step ``k`` updates a prefix of them: one
-    numpy pass per pair of byte positions, not per packet.  Checked
+    numpy pass per pair of byte positions, not per packet.  Few packets
+    (up to ``_LINEAR_BYTES`` covered bytes) go to :func:`_crc_linear` instead,
+    whose number of numpy calls does not grow with the packets' length.  Checked
     bit-for-bit against pymavlink's ``x25crc`` (tests/test_logs_tlog_decode.py)
     and, through the packets it accepts, on every packet of the real tlogs.
     """
@@ -114,6 +178,8 @@ def crc_x25(u8: np.ndarray, start: np.ndarray, length: np.ndarray, extra: np.nda
     if m == 0:
         return out
     ln_all = np.asarray(length, dtype=np.int64)
+    if int(ln_all.sum()) + m <= _LINEAR_BYTES and int(ln_all.max()) < _MAX_COVERED:
+        return _crc_linear(u8, start, ln_all, extra)
     order = np.argsort((1023 - np.minimum(ln_all, 1023)).astype(np.uint16), kind="stable")  # longest first
     ln_all = ln_all[order]
     st_all = np.asarray(start, dtype=np.int64)[order]
@@ -208,6 +274,27 @@ class Frames:
         return self.pos + np.where(self.v2, 18, 14)
 
 
+def _timestamps(u8: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """The big-endian 8-byte values at offsets ``r`` (each at most ``len(u8) - 8``).
+
+    One gather from a view of the buffer as big-endian integers starting at
+    every byte (0.008 ms for the 1,454 markers of the ac34dev tlog, against
+    0.028 ms through :func:`rows_at` and a byte-swapping view).
+    """
+    n = len(u8)
+    if n < 8 or not u8.flags.c_contiguous:
+        return rows_at(u8, r, 8).view(">u8").reshape(-1)
+    return np.ndarray((n - 7,), dtype=">u8", buffer=u8, strides=(1,))[r]
+
+
+def _crc_bytes(u8: np.ndarray, cpos: np.ndarray) -> np.ndarray:
+    """The little-endian uint16 at offsets ``cpos`` (each at most ``len(u8) - 2``): the packets' CRC bytes."""
+    n = len(u8)
+    if n < 2 or not u8.flags.c_contiguous:
+        return u8[cpos].astype(np.uint16) | (u8[cpos + 1].astype(np.uint16) << 8)
+    return np.ndarray((n - 1,), dtype="<u2", buffer=u8, strides=(1,))[cpos].astype(np.uint16, copy=False)
+
+
 def _marker_positions(u8: np.ndarray, lo: int = 0, hi: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Record starts r in [lo, hi) (marker at r + 8) with a plausible timestamp, and those timestamps."""
     n = len(u8)
@@ -220,7 +307,7 @@ def _marker_positions(u8: np.ndarray, lo: int = 0, hi: int | None = None) -> tup
     if not len(m):
         return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.uint64)
     r = m.astype(np.int64) + lo
-    ts = rows_at(u8, r, 8).view(">u8").reshape(-1)
+    ts = _timestamps(u8, r)
     keep = (ts >= MIN_TS) & (ts <= MAX_TS)
     return r[keep], ts[keep].astype(np.uint64)
 
@@ -235,6 +322,9 @@ def _headers(u8: np.ndarray, r: np.ndarray) -> dict[str, np.ndarray]:
     v2 = h[:, 0] == 0xFD
     plen = h[:, 1]
     inc = h[:, 2]
+    if not v2.any():  # only MAVLink 1 candidates (an older log): the same arrays in a third of the numpy calls
+        return {"v2": v2, "plen": plen, "sysid": h[:, 3], "compid": h[:, 4], "msgid": h[:, 5].astype(np.int32),
+                "incompat": np.zeros(len(r), dtype=np.uint8), "rlen": plen.astype(np.int64) + 16}
     sysid = np.where(v2, h[:, 5], h[:, 3])
     compid = np.where(v2, h[:, 6], h[:, 4])
     msgid = np.where(v2, h[:, 7].astype(np.int32) | (h[:, 8].astype(np.int32) << 8)
@@ -273,7 +363,7 @@ def _window(u8: np.ndarray, lo: int, hi: int, crc_extra_of):
             break
         cand = cand[keep]
         r = np.concatenate([r, cand])
-        ts = np.concatenate([ts, rows_at(u8, cand, 8).view(">u8").reshape(-1).astype(np.uint64)])
+        ts = np.concatenate([ts, _timestamps(u8, cand).astype(np.uint64)])
         ts_ok = np.concatenate([ts_ok, np.zeros(len(cand), bool)])
         o = np.argsort(r, kind="stable")
         r, ts, ts_ok = r[o], ts[o], ts_ok[o]
@@ -440,7 +530,7 @@ def frame_tlog(u8: np.ndarray, crc_extra_of, window: int = 1 << 20) -> Frames:
     for got in iter_frames(u8, crc_extra_of, stats, window):
         for key, arr in got.items():
             out.setdefault(key, []).append(arr)
-    cat = {k: np.concatenate(v) for k, v in out.items()}
+    cat = {k: v[0] if len(v) == 1 else np.concatenate(v) for k, v in out.items()}  # a small file is one window
     if not cat:
         return Frames(pos=np.zeros(0, np.int64), v2=np.zeros(0, bool), plen=np.zeros(0, np.uint8),
                       sysid=np.zeros(0, np.uint8), compid=np.zeros(0, np.uint8), msgid=np.zeros(0, np.int32),
@@ -469,8 +559,7 @@ def _crc_ok(u8: np.ndarray, r: np.ndarray, hd: dict, crc_extra_of) -> tuple[np.n
         length = np.where(hd["v2"][keep], 9, 5) + hd["plen"][keep].astype(np.int64)
         start = rr + 9
         crc = crc_x25(u8, start, length, extra)
-        cpos = start + length
-        sent = u8[cpos].astype(np.uint16) | (u8[cpos + 1].astype(np.uint16) << 8)
+        sent = _crc_bytes(u8, start + length)
         flags_ok = (hd["incompat"][keep] & 0xFE) == 0
         ok[keep] = known & (crc == sent) & flags_ok
         kn[keep] = ~known & flags_ok
