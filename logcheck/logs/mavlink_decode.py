@@ -189,7 +189,7 @@ def _decode_strings(col: np.ndarray) -> np.ndarray:
         code[raw >= 0x80] = 0xFFFD
     if width > 1 and (zero[:, :-1] > zero[:, 1:]).any():  # a NUL followed by text: cut the rows at their first NUL
         code[np.logical_or.accumulate(zero, axis=1)] = 0
-    out[:] = code.view(f"<U{width}").reshape(m).tolist()
+    out[:] = code.view(f"U{width}").reshape(m).tolist()  # native byte order, as the uint32 code points
     return out
 
 
