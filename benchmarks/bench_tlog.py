@@ -36,6 +36,14 @@ is 194-200 MB over runs, 1.89-1.95x the file, of which 111 MB are the
 child's imports (0.81-0.87x above them; 269 MB, 2.63x, when every column
 was decoded at read time).
 
+2026-12-18 (pymavlink 65 s on the built tlog, a quieter machine), before and after the fixed costs
+of the decoder were cut (a linear-map CRC for few packets, one sort of the ids, records viewed in
+place, vectorised ``char[n]`` decoding): decode 44.7x -> 51.4x on the built tlog, 45.3x -> 54.5x on
+ac357 (1.2 MB), 40.8x -> 50.2x on ac3x (2.7 MB), 11.5x -> 16.0x on ac34dev (48 KB, 1,280 messages:
+about 1.2 ms against 29 ms, min of 30 calls, 23x; the issue asks for 30x on each real tlog, and the
+rest of that file's time is fixed per-call costs spread over the framing's and decoder's steps).
+Peak memory of the built tlog's ``Flight``: 1.93x the file.
+
 Usage::
 
     .venv/bin/python benchmarks/bench_tlog.py [--size-mb 100] [--repeat 3]
