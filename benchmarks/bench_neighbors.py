@@ -158,28 +158,28 @@ def model_grid(repeat: int) -> None:
         if x.size > 20000:
             sizes += [(m, 20000, nref) for m in (4, 5, 6, 7) for nref in (1000, 2000, 4000)]
         for m, n, nref in sizes:
-                if n + (m - 1) * lag > x.size:
-                    continue
-                Y = np.ascontiguousarray(embed(x[: n + (m - 1) * lag] - x.mean(), m, lag))
-                ref = np.unique(np.linspace(0, n - 1, nref).round().astype(np.int64))
-                tree = lambda: N._tree_search(Y, ref, n, w, 2.0, 1, True, None, None)  # noqa: E731
-                blocked = lambda: N._blocked_search(Y, ref, n, w, 1, True, None)  # noqa: E731
-                t_t, a = timed(tree, repeat)
-                t_b, b = timed(blocked, repeat)
-                n_per = ref.size
-                if not (np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])):
-                    raise SystemExit(f"{name} m={m} n={n}: the searches disagree")
-                pays, was = N.blocked_pays(n, m, w), before(n, m, w)
-                cost = (t_b if pays else t_t) / min(t_t, t_b)
-                cost0 = (t_b if was else t_t) / min(t_t, t_b)
-                worst["rule"], worst["before"] = max(worst["rule"], cost), max(worst["before"], cost0)
-                tot["rule"] += t_b if pays else t_t
-                tot["before"] += t_b if was else t_t
-                tot["faster"] += min(t_t, t_b)
-                tot["cases"] += 1
-                tot["right"] += cost == 1.0
-                print(f"{name:10s} {m:2d} {n:6d} {n_per:5d} {w:4d} {1e6 * t_t / n_per:7.1f} {1e6 * t_b / n_per:7.1f}"
-                      f"                      {'blocked' if pays else 'tree':7s} {cost:5.2f}        {cost0:5.2f}")
+            if n + (m - 1) * lag > x.size:
+                continue
+            Y = np.ascontiguousarray(embed(x[: n + (m - 1) * lag] - x.mean(), m, lag))
+            ref = np.unique(np.linspace(0, n - 1, nref).round().astype(np.int64))
+            tree = lambda: N._tree_search(Y, ref, n, w, 2.0, 1, True, None, None)  # noqa: E731
+            blocked = lambda: N._blocked_search(Y, ref, n, w, 1, True, None)  # noqa: E731
+            t_t, a = timed(tree, repeat)
+            t_b, b = timed(blocked, repeat)
+            n_per = ref.size
+            if not (np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])):
+                raise SystemExit(f"{name} m={m} n={n}: the searches disagree")
+            pays, was = N.blocked_pays(n, m, w), before(n, m, w)
+            cost = (t_b if pays else t_t) / min(t_t, t_b)
+            cost0 = (t_b if was else t_t) / min(t_t, t_b)
+            worst["rule"], worst["before"] = max(worst["rule"], cost), max(worst["before"], cost0)
+            tot["rule"] += t_b if pays else t_t
+            tot["before"] += t_b if was else t_t
+            tot["faster"] += min(t_t, t_b)
+            tot["cases"] += 1
+            tot["right"] += cost == 1.0
+            print(f"{name:10s} {m:2d} {n:6d} {n_per:5d} {w:4d} {1e6 * t_t / n_per:7.1f} {1e6 * t_b / n_per:7.1f}"
+                  f"                      {'blocked' if pays else 'tree':7s} {cost:5.2f}        {cost0:5.2f}")
     print(f"{tot['cases']} cases: blocked_pays picks the faster search in {tot['right']}, at worst "
           f"{worst['rule']:.2f}x the faster; all cases {tot['rule'] / tot['faster']:.2f}x the faster searches' time "
           f"(the rule before: at worst {worst['before']:.2f}x, all cases {tot['before'] / tot['faster']:.2f}x)")

@@ -67,6 +67,9 @@ from typing import Any, Sequence
 
 import numpy as np
 
+# IAAFT iterations per surrogate, the same in the pooled and the per-phase tests (measured in surrogates.py)
+from .surrogates import IAAFT_ITERATIONS
+
 __all__ = [
     "EstimatorChoice",
     "PooledCurve",
@@ -93,10 +96,6 @@ MAX_HORIZON_STEPS = 2000
 #: under 0.5 % and the p-values within their Monte Carlo error, at 20-30 % less cost.
 MAX_REFERENCE_POINTS = 8_000
 SURROGATE_REFERENCE_POINTS = 1_500
-#: IAAFT iterations per surrogate: on the benchmark's 26,500-sample 50 Hz roll series the
-#: relative amplitude-spectrum error is 2.68e-3 after 10 iterations, 2.67e-3 after 20 or 50
-#: (the rank-order step keeps the amplitudes exact), at 60 % of the cost of 20.
-IAAFT_ITERATIONS = 10
 #: Sequential surrogate test: a null stops once this many surrogates reach the data, or more
 #: where the test could still reach 0.05 (5 of 99; :func:`.surrogate_test.sequential_stop`).
 SEQUENTIAL_STOP = 3

@@ -19,6 +19,7 @@ import numpy as np
 
 from . import rosenstein as _ros
 from .result import LyapunovEstimate
+from .surrogates import IAAFT_ITERATIONS
 
 __all__ = ["SURROGATE_MAX_REF", "SURROGATE_STOP_AFTER", "SURROGATE_IAAFT_ITERATIONS", "sequential_stop", "SurrogatePlan", "plan_surrogate_test",
            "surrogate_exponents", "finish_surrogate_test"]
@@ -41,13 +42,8 @@ SURROGATE_MAX_REF = 2_000
 SURROGATE_STOP_AFTER = 3
 #: The level at which the sequential test keeps the decision of the full test.
 SEQUENTIAL_ALPHA = 0.05
-#: IAAFT iterations per surrogate (as the pooled estimator's, ``pooled.IAAFT_ITERATIONS``).  The
-#: final rank-order step keeps the data's values exactly; what more iterations buy is the last
-#: digits of the amplitude spectrum.  On the 10-minute benchmark log's hover (5 surrogates each):
-#: roll (26,244 samples) relative spectrum error 2.68e-3 after 10 against 2.66e-3 once the rank
-#: order settles (16-31 iterations), 16.7 ms instead of 25.4 ms per surrogate; x (4,608 samples)
-#: 1.22e-3 against 8.2e-4 (38-50 iterations), 2.6 ms instead of 7.3 ms.
-SURROGATE_IAAFT_ITERATIONS = 10
+#: IAAFT iterations per surrogate: the pooled estimator's too (:data:`.surrogates.IAAFT_ITERATIONS`).
+SURROGATE_IAAFT_ITERATIONS = IAAFT_ITERATIONS
 
 
 def sequential_stop(n: int, at_least: int | None = SURROGATE_STOP_AFTER,
