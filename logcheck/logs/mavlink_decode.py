@@ -29,7 +29,6 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 from functools import lru_cache
-from itertools import accumulate
 
 import numpy as np
 
@@ -77,6 +76,17 @@ def _id_lookup() -> tuple[np.ndarray, np.ndarray]:
     ex[ids] = extra
     kn[ids] = True
     return ex, kn
+
+
+@lru_cache(maxsize=1)
+def _size_rank() -> tuple[np.ndarray, np.ndarray]:
+    """Every dialect id's rank by decreasing payload size, then id (indexed by id), and the ids by rank."""
+    mav = dialect()
+    ids, _extra = _id_table()
+    by_rank = np.array(sorted(ids.tolist(), key=lambda i: (-mav.mavlink_map[i].unpacker.size, i)), dtype=np.int64)
+    rank = np.zeros(int(ids[-1]) + 1, dtype=np.uint16)
+    rank[by_rank] = np.arange(len(by_rank), dtype=np.uint16)
+    return rank, by_rank
 
 
 def crc_extra_of(msgid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -184,11 +194,16 @@ def _decode_strings(col: np.ndarray) -> np.ndarray:
     width = col.dtype.itemsize
     raw = np.ascontiguousarray(col).view(np.uint8).reshape(m, width)
     code = raw.astype(np.uint32)
-    zero = raw == 0
     if int(raw.max()) >= 0x80:
         code[raw >= 0x80] = 0xFFFD
-    if width > 1 and (zero[:, :-1] > zero[:, 1:]).any():  # a NUL followed by text: cut the rows at their first NUL
-        code[np.logical_or.accumulate(zero, axis=1)] = 0
+    if width > 1:
+        # a NUL followed by text within a row: found on the flat bytes (contiguous passes, a third of the time
+        # of comparing two column slices of the rows), the rows' last bytes excluded
+        z = raw.reshape(-1) == 0
+        inner = z[:-1] > z[1:]
+        inner[width - 1 :: width] = False
+        if inner.any():  # cut the rows at their first NUL
+            code[np.logical_or.accumulate(z.reshape(m, width), axis=1)] = 0
     out[:] = code.view(f"U{width}").reshape(m).tolist()  # native byte order, as the uint32 code points
     return out
 
@@ -201,12 +216,15 @@ def _wide_dtype(msgid: int, width: int) -> np.dtype:
                      "offsets": [d.fields[f][1] for f in d.names], "itemsize": width})
 
 
-def decode_rows(rows: np.ndarray, md: MsgDef, fields: list[str] | None = None) -> dict[str, np.ndarray]:
+def decode_rows(rows: np.ndarray, md: MsgDef, fields: list[str] | None = None,
+                copy: bool = True) -> dict[str, np.ndarray]:
     """Columns (declaration order) of ``(m, width)`` payload rows; ``fields`` limits which.
 
     ``rows`` is C-contiguous with ``width >= md.size``; the bytes past
     ``md.size`` are ignored (a slice of a block of wider payloads is viewed
-    as records without copying it).
+    as records without copying it).  With ``copy=False`` the numeric columns
+    are views of ``rows`` (strided, and keeping ``rows`` alive while any of
+    them is): for a caller that keeps every column of the block anyway.
     """
     if not len(rows):
         rec = np.zeros(0, dtype=md.dtype)
@@ -218,13 +236,13 @@ def decode_rows(rows: np.ndarray, md: MsgDef, fields: list[str] | None = None) -
     # whole block of payload rows alive for as long as the column
     names, has_str = _field_names(md.msgid)
     if fields is None and not has_str:  # the usual case, without a test per field (some 0.1 us a field)
-        return {name: rec[name].copy() for name in names}
+        return {name: rec[name].copy() for name in names} if copy else {name: rec[name] for name in names}
     out: dict[str, np.ndarray] = {}
     for name, kind, _ln in md.fields:
         if fields is not None and name not in fields:
             continue
         v = rec[name]
-        out[name] = _decode_strings(v) if kind == "str" else v.copy()
+        out[name] = _decode_strings(v) if kind == "str" else (v.copy() if copy else v)
     return out
 
 
@@ -307,8 +325,14 @@ def decode(u8: np.ndarray, start: np.ndarray, plen: np.ndarray, md: MsgDef,
 
 
 def decode_many(u8: np.ndarray, start: np.ndarray, plen: np.ndarray, msgid: np.ndarray, chunk: int = 1 << 15,
-                small: int = 1 << 17):
+                small: int = 1 << 17, index: np.ndarray | None = None):
     """Decode packets of many message ids: yield ``(msgid, positions in the inputs, columns)`` per id.
+
+    With ``index`` (one value per input) the positions yielded are
+    ``index[positions]`` instead, gathered once for all ids.  The numeric
+    columns of one id are views of the block of payload rows its group was
+    gathered into (see below), so a caller keeping only some columns keeps
+    that block: this is for decoding everything at once.
 
     Ids come by decreasing payload size (then by id), the positions of one id
     in input order.  Payloads of ids of similar size (within a factor 2) are
@@ -333,35 +357,35 @@ def decode_many(u8: np.ndarray, start: np.ndarray, plen: np.ndarray, msgid: np.n
     m = len(msgid)
     if m == 0:
         return
-    msgid = np.asarray(msgid)
-    # file order within an id: a stable sort (a radix sort for 16-bit keys, which every ArduPilot id fits)
-    order = np.argsort(msgid.astype(np.uint16) if int(msgid.max()) < 65536 else msgid, kind="stable")
-    sid = msgid[order]
-    first = [0] + (np.flatnonzero(sid[1:] != sid[:-1]) + 1).tolist()
-    ids = sid[first].tolist()
-    ends = first[1:] + [m]
-    mds = [msgdef(i) for i in ids]
-    rank_order = [k for _s, _i, k in sorted(zip([-md.size for md in mds], ids, range(len(ids))))]  # by decreasing size
-    if rank_order != list(range(len(ids))):
-        order = np.concatenate([order[first[k] : ends[k]] for k in rank_order])
-    mds = [mds[k] for k in rank_order]
-    counts = [ends[k] - first[k] for k in rank_order]
-    bounds = [0, *accumulate(counts)]
+    # one stable sort of the ids' ranks by decreasing size (a radix sort of 16-bit keys): the records come
+    # grouped by size, then id, in file order within an id
+    rank_of, by_rank = _size_rank()
+    key = rank_of[np.asarray(msgid, dtype=np.int64)]
+    order = np.argsort(key, kind="stable")
+    sk = key[order]
+    first = [0] + (np.flatnonzero(sk[1:] != sk[:-1]) + 1).tolist()
+    mds = [msgdef(i) for i in by_rank[sk[first]].tolist()]
+    bounds = first + [m]
+    counts = [b - a for a, b in zip(first, bounds[1:])]
     start = np.asarray(start, dtype=np.int64)
     plen = np.asarray(plen, dtype=np.int64)
     size_list = [md.size for md in mds]  # sizes in decreasing order
+    where = order if index is None else np.asarray(index)[order]
+    from .mavlink_frame import rows_at
+
     t = 0
     nt = len(mds)
     while t < nt:
         width = size_list[t]
-        u = t + 1  # group ids down to half the first one's size, and at most `chunk` rows
-        while (u < nt and (2 * size_list[u] >= width or (bounds[u + 1] - bounds[t]) * width <= small)
-               and bounds[u + 1] - bounds[t] <= chunk):
-            u += 1
+        if t == 0 and m * width <= small and m <= chunk:  # few messages (a short log): one group of all
+            u = nt
+        else:
+            u = t + 1  # group ids down to half the first one's size, and at most `chunk` rows
+            while (u < nt and (2 * size_list[u] >= width or (bounds[u + 1] - bounds[t]) * width <= small)
+                   and bounds[u + 1] - bounds[t] <= chunk):
+                u += 1
         a, b = bounds[t], bounds[u]
         pos = order[a:b]
-        from .mavlink_frame import rows_at
-
         rows = rows_at(u8, start[pos], width)
         pl = plen[pos]
         own = np.repeat(size_list[t:u], counts[t:u]) if u > t + 1 else width  # each row's message size
@@ -377,7 +401,7 @@ def decode_many(u8: np.ndarray, start: np.ndarray, plen: np.ndarray, msgid: np.n
             md = mds[k]
             ra, rb = bounds[k] - a, bounds[k + 1] - a
             if md.size == 0:
-                yield md.msgid, pos[ra:rb], {}
+                yield md.msgid, where[a + ra : a + rb], {}
                 continue
-            yield md.msgid, pos[ra:rb], decode_rows(rows[ra:rb], md)
+            yield md.msgid, where[a + ra : a + rb], decode_rows(rows[ra:rb], md, copy=False)
         t = u

@@ -105,14 +105,15 @@ def _crc_linear(u8: np.ndarray, start: np.ndarray, length: np.ndarray, extra: np
     at = np.arange(int(ends[-1]), dtype=np.int64)  # place of every byte in the concatenation of the packets
     src = np.repeat(np.asarray(start, dtype=np.int64) - first, tot)
     src += at
-    byte = u8[src]
+    byte = np.take(u8, src)
     byte[ends - 1] = extra
     # table row of each byte: _MAX_COVERED - 1 - (distance from its packet's last byte)
     idx = np.repeat((_MAX_COVERED - ends) << 8, tot)
     at <<= 8
     idx += at
     idx += byte
-    return a_tab[tot] ^ np.bitwise_xor.reduceat(b_tab[idx], first)
+    # (np.take: a quarter quicker than indexing with `idx` here)
+    return a_tab[tot] ^ np.bitwise_xor.reduceat(np.take(b_tab, idx), first)
 
 
 def rows_at(u8: np.ndarray, start: np.ndarray, width: int) -> np.ndarray:
@@ -123,10 +124,20 @@ def rows_at(u8: np.ndarray, start: np.ndarray, width: int) -> np.ndarray:
     start = np.asarray(start, dtype=np.int64)
     lim = n - width  # last start whose row is inside the buffer
     if lim >= 0:
-        win = np.lib.stride_tricks.as_strided(u8, (lim + 1, width), (1, 1), writeable=False)
-        if int(start.max()) <= lim:  # every row inside the buffer: one gather
-            return win[start]
-        rows = win[np.minimum(start, lim)]
+        if u8.flags.c_contiguous:
+            # the buffer seen as overlapping opaque records of `width` bytes, one starting at every byte: a
+            # gather of those is a copy of `width` bytes per row (some 3x quicker than indexing the rows of
+            # a (lim + 1, width) strided view, which numpy copies byte by byte: 1,286 rows of 10-120 bytes
+            # 7-9 us against 25 us)
+            win = np.ndarray((lim + 1,), dtype=f"V{width}", buffer=u8, strides=(1,))
+            if int(start.max()) <= lim:
+                return win[start].view(np.uint8).reshape(m, width)
+            rows = win[np.minimum(start, lim)].view(np.uint8).reshape(m, width)
+        else:
+            win = np.lib.stride_tricks.as_strided(u8, (lim + 1, width), (1, 1), writeable=False)
+            if int(start.max()) <= lim:  # every row inside the buffer: one gather
+                return win[start]
+            rows = win[np.minimum(start, lim)]
     else:
         rows = np.zeros((m, width), dtype=np.uint8)
     for i in np.flatnonzero(start > lim).tolist():  # only rows that start within `width` bytes of the end
@@ -303,7 +314,8 @@ def _marker_positions(u8: np.ndarray, lo: int = 0, hi: int | None = None) -> tup
     if b <= a:
         return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.uint64)
     blk = u8[a:b]
-    m = np.flatnonzero((blk == 0xFE) | (blk == 0xFD))
+    m = np.flatnonzero(blk >= 0xFD)  # one comparison, then the few 0xFF bytes dropped
+    m = m[blk[m] != 0xFF]
     if not len(m):
         return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.uint64)
     r = m.astype(np.int64) + lo
@@ -352,8 +364,12 @@ def _window(u8: np.ndarray, lo: int, hi: int, crc_extra_of):
         end = r + hd["rlen"]
         cand = end[np.append(end[:-1] != r[1:], True)]  # ends that are not simply the next candidate
         cand = cand[(cand + 9 < n) & (cand < hi)]
+        if not len(cand):  # a clean stretch: every record ends where the next begins, the last at the end
+            break
         at = np.minimum(np.searchsorted(r, cand), len(r) - 1)
-        cand = np.unique(cand[r[at] != cand])
+        cand = np.sort(cand[r[at] != cand])  # (the few ends of a clean file: np.unique costs more than this)
+        if len(cand) > 1:
+            cand = cand[np.append(True, cand[1:] != cand[:-1])]
         cand = cand[(u8[cand + 8] == 0xFE) | (u8[cand + 8] == 0xFD)]
         if not len(cand):
             break
@@ -502,7 +518,13 @@ def iter_frames(u8: np.ndarray, crc_extra_of, stats: FrameStats | None = None, w
                 if k >= nb:
                     mode, p = "resync", max(q, hi)
         del j, status, is_node, good, brk, brk_idx
-        if ranges:
+        if len(ranges) == 1:  # a clean window: one run of records
+            a0, b0 = ranges[0]
+            got = {key: arr[a0 : b0 + 1].copy() for key, arr in cols.items()}
+        elif 1 < len(ranges) <= 64:  # a few runs (bad bytes here and there): their indices one after the other
+            sel = np.concatenate([np.arange(a0, b0 + 1) for a0, b0 in ranges])
+            got = {key: arr[sel] for key, arr in cols.items()}
+        elif ranges:
             acc = np.zeros(N + 1, dtype=np.int32)
             a = np.asarray(ranges, dtype=np.int64)
             np.add.at(acc, a[:, 0], 1)
@@ -549,18 +571,24 @@ def _crc_ok(u8: np.ndarray, r: np.ndarray, hd: dict, crc_extra_of) -> tuple[np.n
     MAVLink 2 incompatibility flag.  Unknown: complete, flags fine, id not in
     the dialect (pymavlink's ``UNKNOWN_<id>``, for which it checks no CRC).
     """
-    n = len(u8)
+    whole = r + hd["rlen"] <= len(u8)
+    if len(r) and whole.all():  # the usual case: no candidate runs past the end, nothing to select
+        return _crc_ok_whole(u8, r, hd, crc_extra_of)
     ok = np.zeros(len(r), dtype=bool)
     kn = np.zeros(len(r), dtype=bool)
-    keep = np.flatnonzero(r + hd["rlen"] <= n)
+    keep = np.flatnonzero(whole)
     if len(keep):
-        rr = r[keep]
-        extra, known = crc_extra_of(hd["msgid"][keep])
-        length = np.where(hd["v2"][keep], 9, 5) + hd["plen"][keep].astype(np.int64)
-        start = rr + 9
-        crc = crc_x25(u8, start, length, extra)
-        sent = _crc_bytes(u8, start + length)
-        flags_ok = (hd["incompat"][keep] & 0xFE) == 0
-        ok[keep] = known & (crc == sent) & flags_ok
-        kn[keep] = ~known & flags_ok
+        ok[keep], kn[keep] = _crc_ok_whole(u8, r[keep], {k: hd[k][keep] for k in ("msgid", "v2", "plen", "incompat")},
+                                           crc_extra_of)
     return ok, kn
+
+
+def _crc_ok_whole(u8: np.ndarray, r: np.ndarray, hd: dict, crc_extra_of) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_crc_ok` of candidates that all end inside the buffer."""
+    extra, known = crc_extra_of(hd["msgid"])
+    length = np.where(hd["v2"], 9, 5) + hd["plen"].astype(np.int64)
+    start = r + 9
+    crc = crc_x25(u8, start, length, extra)
+    sent = _crc_bytes(u8, start + length)
+    flags_ok = (hd["incompat"] & 0xFE) == 0
+    return known & (crc == sent) & flags_ok, ~known & flags_ok

@@ -598,8 +598,7 @@ def _decode_groups(u8: np.ndarray, fr, sel: np.ndarray):
     """Yield ``(msgid, record indices, columns)`` for the records ``sel`` (valid packets), one decode per id."""
     from .mavlink_decode import decode_many
 
-    for mid, pos, cols in decode_many(u8, fr.payload_start[sel], fr.plen[sel], fr.msgid[sel]):
-        yield mid, sel[pos], cols
+    yield from decode_many(u8, fr.payload_start[sel], fr.plen[sel], fr.msgid[sel], index=sel)
 
 
 def decode_messages(data) -> tuple:
