@@ -44,6 +44,19 @@ about 1.2 ms against 29 ms, min of 30 calls, 23x; the issue asks for 30x on each
 rest of that file's time is fixed per-call costs spread over the framing's and decoder's steps).
 Peak memory of the built tlog's ``Flight``: 1.93x the file.
 
+How small files are timed (from the sixth session on).  Before, logcheck's calls were each
+preceded by a run of the garbage collector and the best of 30 taken, while pymavlink ran once.
+On a file read in a millisecond the collector's pass over the process's objects (pymavlink's
+dialects, pandas) evicts the caches, and the call then mostly pays for fetching numpy's code
+and data again; pymavlink's 30 ms hardly notice.  Both are now timed the same way, timeit's:
+best of as many calls for each (30 for a file under 0.5 MB), the collector run before the series
+and off during each call.  The cold case is printed beside it, both timed after a collection
+before every call.  2026-12-18, after the decoder's fixed costs were cut again (opaque-record
+gathers, columns as views of the records, one sort of size ranks, a list-and-bisect walk):
+ac34dev 30.1-32.8x over five runs (0.85-0.95 ms against 28.9-29.8 ms), cold 16.6-17.2x
+(1.73-1.85 ms against 29.1-29.8 ms); ac357 67.8x, ac3x 62.7x, the 102.5 MB built tlog 56.7x
+(pymavlink 66.6 s); peak memory of its ``Flight`` 1.90x the file.
+
 Usage::
 
     .venv/bin/python benchmarks/bench_tlog.py [--size-mb 100] [--repeat 3]
@@ -104,6 +117,7 @@ def build_big(sources: list[Path], out: Path, size_mb: float) -> int:
 
 
 def time_pymavlink(path: Path, limit_s: float | None):
+    """One pymavlink pass over ``path``: (seconds, message counts per type, bytes consumed)."""
     from pymavlink import mavutil
 
     t0 = time.perf_counter()
@@ -125,14 +139,24 @@ def time_pymavlink(path: Path, limit_s: float | None):
     return dt, counts, consumed
 
 
-def _best(fn, repeat):
+def _best(fn, repeat, cold: bool = False):
+    """Best time of ``repeat`` calls of ``fn`` and its last result, timeit's way: the garbage collector
+    runs before the series and is off during each call.  With ``cold`` it also runs before every call,
+    which evicts the caches (the process holds pymavlink's dialects and pandas): a millisecond's work
+    then pays for fetching numpy's code and data again."""
     best, out = math.inf, None
+    gc.collect()
     for _ in range(repeat):
         out = None
-        gc.collect()
-        t0 = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t0)
+        if cold:
+            gc.collect()
+        gc.disable()
+        try:
+            t0 = time.perf_counter()
+            out = fn()
+            best = min(best, time.perf_counter() - t0)
+        finally:
+            gc.enable()
     return best, out
 
 
@@ -191,6 +215,7 @@ def main(argv=None) -> int:
     ap.add_argument("--pymavlink-seconds", type=float, default=None,
                     help="cap pymavlink's loop on the big file (speed from the bytes it consumed)")
     ap.add_argument("--no-rss", action="store_true", help="skip the child-process memory measurements")
+    ap.add_argument("--no-big", action="store_true", help="only the real tlogs (no built file)")
     ap.add_argument("--rss-only", action="store_true", help="only the memory measurements (no timing)")
     args = ap.parse_args(argv)
 
@@ -211,21 +236,34 @@ def main(argv=None) -> int:
     if not files:
         print(f"no real tlogs in {REAL}; nothing to do")
         return 1
+    from logcheck.logs.tlog import decode_messages
+
     rows = []
+    cold_rows = []
     ok_counts = True
     with tempfile.TemporaryDirectory(prefix="logcheck-bench-") as tmp:
         big = Path(tmp) / "big.tlog"
-        size = build_big(files, big, args.size_mb)
-        print(f"built {big.name}: {size / 1e6:.1f} MB from {', '.join(f.name for f in files)}")
+        if args.no_big:
+            big = None
+        else:
+            size = build_big(files, big, args.size_mb)
+            print(f"built {big.name}: {size / 1e6:.1f} MB from {', '.join(f.name for f in files)}")
+        extra = [] if big is None else [big]
         print(f"{'file':40s} {'MB':>6s} {'msgs':>8s} {'pymavlink s':>11s} {'decode s':>9s} {'ratio':>6s} "
               f"{'read_raw s':>10s} {'ratio':>6s} {'columns s':>9s} {'ratio':>6s} {'Flight s':>9s} {'ratio':>6s} "
               "counts")
-        for path in ([] if args.rss_only else files + [big]):
+        for path in ([] if args.rss_only else files + extra):
             mb = path.stat().st_size / 1e6
             reps = args.repeat * (10 if mb < 0.5 else 1)  # small files: more runs, the minimum is steadier
             t_dec, t_raw, t_all, t_fl, counts, n_raw = time_logcheck(path, reps)
             limit = args.pymavlink_seconds if path == big else None
-            t_pm, pm_counts, consumed = time_pymavlink(path, limit)
+            if mb < 0.5:  # a small file: pymavlink timed the same way, best of as many calls
+                t_pm, (_t, pm_counts, consumed) = _best(lambda: time_pymavlink(path, None), reps)
+                t_pm_cold, _o = _best(lambda: time_pymavlink(path, None), reps, cold=True)
+                t_dec_cold, _o = _best(lambda: decode_messages(path.read_bytes()), reps, cold=True)
+                cold_rows.append((path.name, t_pm_cold, t_dec_cold))
+            else:
+                t_pm, pm_counts, consumed = time_pymavlink(path, limit)
             frac = consumed / path.stat().st_size  # 1.0 unless capped
             t_pm_full = t_pm / frac
             same = "same" if (limit is None and pm_counts == counts) else ("n/a (capped)" if limit else "DIFFER")
@@ -240,12 +278,16 @@ def main(argv=None) -> int:
             gc.collect()
         if not args.no_rss:
             print("\npeak RSS of reading into a Flight (child process VmHWM; 'after imports' = its peak before reading)")
-            for path in files + [big]:
+            for path in files + extra:
                 mb = path.stat().st_size / 1e6
                 m = child_rss(path)
                 base, peak = m["base_kb"] / 1e3, m["peak_kb"] / 1e3
                 print(f"{path.name[:40]:40s} {mb:6.1f} MB  after imports {base:7.1f} MB  peak {peak:7.1f} MB  "
                       f"peak/file {peak / mb:6.2f}  (peak - imports)/file {(peak - base) / mb:6.2f}", flush=True)
+    for name, t_pm_cold, t_dec_cold in cold_rows:
+        print(f"{name[:40]:40s} caches cold (the collector run before every call, best of {args.repeat * 10}): "
+              f"pymavlink {t_pm_cold * 1e3:.2f} ms, decode {t_dec_cold * 1e3:.3f} ms, "
+              f"ratio {t_pm_cold / t_dec_cold:.1f}x")
     if not rows:
         return 0
     worst = min(r[5] for r in rows)

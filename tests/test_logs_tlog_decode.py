@@ -216,6 +216,29 @@ def test_mavlink2_truncation_extensions_signing_equal_pymavlink(tmp_path):
     assert raw.counts["ESC_TELEMETRY_1_TO_4"] == 40 and raw.meta["bad_frames"] == 0
 
 
+def test_columns_viewed_from_the_records_equal_the_copying_decoder():
+    # decode_messages leaves each id's columns as views of its records (RecordColumns); they must equal what
+    # the column-copying decoder gives for the same packets, and behave as a mapping in the dialect's order
+    from logcheck.logs.mavlink_decode import RecordColumns, decode
+
+    data = _v2_tlog()
+    u8 = np.frombuffer(data, dtype=np.uint8)
+    fr, msgs = decode_messages(data)
+    assert len(msgs) == 9
+    for mid, (idx, cols) in msgs.items():
+        md = msgdef(mid)
+        assert isinstance(cols, RecordColumns)
+        assert list(cols) == [f for f, _k, _n in md.fields] and len(cols) == len(md.fields)
+        assert "no_such_field" not in cols
+        with pytest.raises(KeyError):
+            cols["no_such_field"]
+        ref = decode(u8, fr.payload_start[idx], fr.plen[idx], md)
+        assert list(ref) == list(cols)
+        for f, v in cols.items():
+            assert v.dtype == ref[f].dtype and v.shape == ref[f].shape
+            assert _same(v, ref[f]), (md.name, f)
+
+
 def test_a_changed_byte_fails_the_crc_and_only_that_packet_is_lost(tmp_path):
     data = bytearray(_v2_tlog())
     fr0, _ = decode_messages(bytes(data))

@@ -27,6 +27,7 @@ Decoding follows pymavlink's ``MAVLink.decode`` exactly:
 from __future__ import annotations
 
 import re
+from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -216,33 +217,78 @@ def _wide_dtype(msgid: int, width: int) -> np.dtype:
                      "offsets": [d.fields[f][1] for f in d.names], "itemsize": width})
 
 
-def decode_rows(rows: np.ndarray, md: MsgDef, fields: list[str] | None = None,
-                copy: bool = True) -> dict[str, np.ndarray]:
+@lru_cache(maxsize=None)
+def _view_spec(msgid: int, width: int) -> tuple[np.dtype, tuple[str, ...], tuple[str, ...]]:
+    """For :func:`decode_many`: the records' dtype in rows of ``width`` bytes, the field names and the text fields."""
+    md = msgdef(msgid)
+    dt = md.dtype if width == md.size else _wide_dtype(msgid, width)
+    return dt, _field_names(msgid)[0], tuple(f for f, kind, _n in md.fields if kind == "str")
+
+
+def _records(rows: np.ndarray, md: MsgDef) -> np.ndarray:
+    """``(m, width)`` payload rows (``width >= md.size``) seen as ``m`` records of ``md``, without a copy."""
+    # (np.frombuffer: a third of the cost of ndarray.view, which checks a structured dtype in Python)
+    dt = md.dtype if rows.shape[1] == md.size else _wide_dtype(md.msgid, rows.shape[1])
+    return np.frombuffer(rows, dtype=dt) if rows.flags.c_contiguous else rows.view(dt).reshape(-1)
+
+
+class RecordColumns(Mapping):
+    """The columns of one message id, in the dialect's field order, over its decoded records.
+
+    ``records`` is a structured array of the id's payloads (the fields at
+    their wire offsets and in their wire types, so its values are the decoded
+    values); a numeric column is a view of it, made when asked for (about
+    0.2 us, nothing copied).  ``char[n]`` fields were decoded into str objects
+    with the records.  For a reader that keeps every column of many ids, as
+    :func:`decode_many` is for, this spares a copy of every field; a column
+    keeps the whole block of records it views alive.
+    """
+
+    __slots__ = ("records", "_names", "_text")
+
+    def __init__(self, records: np.ndarray, names: tuple[str, ...], text: dict[str, np.ndarray]):
+        self.records = records
+        self._names = names
+        self._text = text
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        text = self._text.get(name)
+        if text is not None:
+            return text
+        if name not in self._names:
+            raise KeyError(name)
+        return self.records[name]
+
+    def __iter__(self):
+        return iter(self._names)
+
+    def __len__(self) -> int:
+        return len(self._names)
+
+
+def decode_rows(rows: np.ndarray, md: MsgDef, fields: list[str] | None = None) -> dict[str, np.ndarray]:
     """Columns (declaration order) of ``(m, width)`` payload rows; ``fields`` limits which.
 
     ``rows`` is C-contiguous with ``width >= md.size``; the bytes past
     ``md.size`` are ignored (a slice of a block of wider payloads is viewed
-    as records without copying it).  With ``copy=False`` the numeric columns
-    are views of ``rows`` (strided, and keeping ``rows`` alive while any of
-    them is): for a caller that keeps every column of the block anyway.
+    as records without copying it).
     """
     if not len(rows):
         rec = np.zeros(0, dtype=md.dtype)
     else:
         # (np.frombuffer: a third of the cost of ndarray.view, which checks a structured dtype in Python)
-        dt = md.dtype if rows.shape[1] == md.size else _wide_dtype(md.msgid, rows.shape[1])
-        rec = np.frombuffer(rows, dtype=dt) if rows.flags.c_contiguous else rows.view(dt).reshape(-1)
+        rec = _records(rows, md)
     # a copy even where the field is already contiguous (a one-field message): a view would keep the
     # whole block of payload rows alive for as long as the column
     names, has_str = _field_names(md.msgid)
     if fields is None and not has_str:  # the usual case, without a test per field (some 0.1 us a field)
-        return {name: rec[name].copy() for name in names} if copy else {name: rec[name] for name in names}
+        return {name: rec[name].copy() for name in names}
     out: dict[str, np.ndarray] = {}
     for name, kind, _ln in md.fields:
         if fields is not None and name not in fields:
             continue
         v = rec[name]
-        out[name] = _decode_strings(v) if kind == "str" else (v.copy() if copy else v)
+        out[name] = _decode_strings(v) if kind == "str" else v.copy()
     return out
 
 
@@ -352,7 +398,10 @@ def decode_many(u8: np.ndarray, start: np.ndarray, plen: np.ndarray, msgid: np.n
     the whole block; each id's slice of the block is viewed as records, not
     copied (:func:`decode_rows`).  All ids of ac34dev, with their columns:
     0.92 ms before these changes, 0.46 ms after (min of 3,500 calls; with
-    :func:`_decode_strings` and :func:`decode_rows`).
+    :func:`_decode_strings` and :func:`decode_rows`); 0.27 ms once the ids
+    came from one sort of their size ranks (no reordering of the groups),
+    the columns stayed views (:class:`RecordColumns`) and the record
+    indices were mapped through ``index`` once for all ids.
     """
     m = len(msgid)
     if m == 0:
@@ -399,9 +448,12 @@ def decode_many(u8: np.ndarray, start: np.ndarray, plen: np.ndarray, msgid: np.n
             rows.put(flat, 0)
         for k in range(t, u):
             md = mds[k]
-            ra, rb = bounds[k] - a, bounds[k + 1] - a
+            ra, rb = bounds[k], bounds[k + 1]
             if md.size == 0:
-                yield md.msgid, where[a + ra : a + rb], {}
+                yield md.msgid, where[ra:rb], {}
                 continue
-            yield md.msgid, where[a + ra : a + rb], decode_rows(rows[ra:rb], md, copy=False)
+            dt, names, text_fields = _view_spec(md.msgid, width)
+            rec = np.frombuffer(rows[ra - a : rb - a], dtype=dt)
+            text = {f: _decode_strings(rec[f]) for f in text_fields} if text_fields else {}
+            yield md.msgid, where[ra:rb], RecordColumns(rec, names, text)
         t = u

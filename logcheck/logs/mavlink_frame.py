@@ -34,6 +34,7 @@ framed at numpy speed.
 
 from __future__ import annotations
 
+from bisect import bisect_left
 from dataclasses import dataclass, field
 from functools import lru_cache
 
@@ -318,19 +319,23 @@ def _marker_positions(u8: np.ndarray, lo: int = 0, hi: int | None = None) -> tup
     m = m[blk[m] != 0xFF]
     if not len(m):
         return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.uint64)
-    r = m.astype(np.int64) + lo
-    ts = _timestamps(u8, r)
+    r = m + lo if m.dtype == np.int64 else m.astype(np.int64) + lo
+    ts = _timestamps(u8, r).astype(np.uint64)  # native order once, not in each comparison
     keep = (ts >= MIN_TS) & (ts <= MAX_TS)
-    return r[keep], ts[keep].astype(np.uint64)
+    return r[keep], ts[keep]
+
+
+#: A header row of :func:`_headers` (11 bytes from the marker) seen as the uint32 at its byte 7.
+_ID24_ROW = np.dtype({"names": ["id"], "formats": ["<u4"], "offsets": [7], "itemsize": 11})
 
 
 def _headers(u8: np.ndarray, r: np.ndarray) -> dict[str, np.ndarray]:
-    """Header fields of the candidates at ``r`` (marker at r + 8), from one gather of 10 bytes each.
+    """Header fields of the candidates at ``r`` (marker at r + 8), from one gather of 11 bytes each.
 
     Bytes past the end of the buffer read as zero; ``rlen`` is the record's
     total length (timestamp + packet) as its header declares it.
     """
-    h = rows_at(u8, r + 8, 10)
+    h = rows_at(u8, r + 8, 11)
     v2 = h[:, 0] == 0xFD
     plen = h[:, 1]
     inc = h[:, 2]
@@ -339,10 +344,11 @@ def _headers(u8: np.ndarray, r: np.ndarray) -> dict[str, np.ndarray]:
                 "incompat": np.zeros(len(r), dtype=np.uint8), "rlen": plen.astype(np.int64) + 16}
     sysid = np.where(v2, h[:, 5], h[:, 3])
     compid = np.where(v2, h[:, 6], h[:, 4])
-    msgid = np.where(v2, h[:, 7].astype(np.int32) | (h[:, 8].astype(np.int32) << 8)
-                     | (h[:, 9].astype(np.int32) << 16), h[:, 5].astype(np.int32))
+    # the MAVLink 2 id: bytes 7-9 of each row read as one little-endian integer with the byte after them
+    id24 = np.frombuffer(h, dtype=_ID24_ROW)["id"] & 0xFFFFFF
+    msgid = np.where(v2, id24.astype(np.int32), h[:, 5])
     p = plen.astype(np.int64)
-    rlen = 8 + np.where(v2, p + 12 + 13 * (inc & 1), p + 8)
+    rlen = np.where(v2, p + 20 + 13 * (inc & 1), p + 16)
     return {"v2": v2, "plen": plen, "sysid": sysid, "compid": compid, "msgid": msgid,
             "incompat": np.where(v2, inc, 0).astype(np.uint8), "rlen": rlen}
 
@@ -475,7 +481,7 @@ def iter_frames(u8: np.ndarray, crc_extra_of, stats: FrameStats | None = None, w
         brk = ~(is_node & (j == np.arange(1, N + 1)))
         if nb:
             brk[nb - 1] = True  # stop at the window's edge
-        brk_idx = np.flatnonzero(brk)
+        brk_idx = np.flatnonzero(brk).tolist()  # (searched from Python in the walk: a list and bisect)
 
         def resync(q: int) -> int:
             g = int(np.searchsorted(good, int(np.searchsorted(r, q))))
@@ -492,7 +498,7 @@ def iter_frames(u8: np.ndarray, crc_extra_of, stats: FrameStats | None = None, w
         ranges: list[tuple[int, int]] = []
         mode, p = "resync", hi
         while k < nb:
-            m = int(brk_idx[np.searchsorted(brk_idx, k)])
+            m = brk_idx[bisect_left(brk_idx, k)]
             s_ = int(status[m])
             if s_ == 4:
                 if m > k:

@@ -609,8 +609,10 @@ def decode_messages(data) -> tuple:
     frames : :class:`logcheck.logs.mavlink_frame.Frames`
         Every accepted record in file order (``frames.ok`` marks the valid packets).
     messages : dict
-        ``{msgid: (record indices into frames, {field: column})}``, fields in
-        pymavlink's order.  This is what the benchmark sets against pymavlink's
+        ``{msgid: (record indices into frames, columns)}``; the columns are a
+        :class:`logcheck.logs.mavlink_decode.RecordColumns` mapping of field
+        name to column, fields in pymavlink's order, over the id's structured
+        array of records.  This is what the benchmark sets against pymavlink's
         ``recv_match`` and what the tests compare with it field by field.
 
     Notes
@@ -622,6 +624,15 @@ def decode_messages(data) -> tuple:
     went to :func:`logcheck.logs.mavlink_frame._crc_linear` and the decoding
     lost most of its per-id overhead (:func:`logcheck.logs.mavlink_decode.decode_many`);
     pymavlink takes some 29 ms.  The 2.7 MB ac3x tlog: 38 ms before, 26.5 ms after.
+    Then (sixth session) 0.88 ms (framing 0.55, decoding 0.27; min of 1,000
+    calls): rows gathered as opaque ``V<width>`` records (a third of the
+    time of indexing a strided byte view), the columns left as views of
+    each id's records (:class:`logcheck.logs.mavlink_decode.RecordColumns`:
+    229 field copies fewer), the ids grouped by one sort of their size ranks,
+    the framing walk's clean-window and few-run paths, the 24-bit MAVLink 2
+    id read as one integer, and the ``char[n]`` inner-NUL test on flat bytes.
+    With the caches cold (the garbage collector run just before, in a process
+    holding pandas and pymavlink's dialects) the same call takes 1.7-1.8 ms.
     """
     from .mavlink_decode import crc_extra_of
     from .mavlink_frame import frame_tlog
