@@ -280,6 +280,42 @@ def _system_cases(work, flows=None):
     return lines, rows
 
 
+def _floor(names, ns, spp, max_se, max_spread) -> None:
+    """The statistical floor: how far an exponent measured over the series' span can be from the truth.
+
+    Even the exponent of the observed orbit segment itself (Benettin along it, with the exact
+    equations) differs from the infinite-time truth by that segment's finite-time fluctuation.
+    Its relative SD over a span of ``S`` periods is taken from the cached ensemble truth: the SD of
+    its trajectories' exponents over ``P`` periods, times ``sqrt(P / S)`` (the fluctuation of a time
+    average decorrelates within a few periods).  The expected median |error| over the flows of an
+    estimator with no error of its own is then found by drawing one normal error per flow
+    (2,000 draws, seeded).
+    """
+    import numpy as np
+
+    systems = _load_truths()["systems"]
+    picked = [(n, systems[n]) for n in names if n in systems and _scored(systems[n], max_se, max_spread)]
+    rng = np.random.default_rng(20261218)
+    print(f"{'system':<16}" + "".join(f"{f'rel SD, N = {n:,}':>20}" for n in ns))
+    sds = {n: [] for n in ns}
+    for name, tr in picked:
+        spread = _truth_spread(tr)
+        if spread is None:
+            continue
+        line = f"{name:<16}"
+        for n in ns:
+            sd = spread * math.sqrt(float(tr["periods"]) / (n / spp))
+            sds[n].append(sd)
+            line += f"{100 * sd:19.1f}%"
+        print(line)
+    for n in ns:
+        sd = np.asarray(sds[n])
+        draws = np.median(np.abs(rng.standard_normal((2000, sd.size)) * sd), axis=1)
+        print(f"N = {n:,} ({n / spp:.0f} periods, {sd.size} flows): median relative SD {100 * np.median(sd):.1f} %, "
+              f"expected median |error| with no error of the method's own {100 * draws.mean():.1f} % "
+              f"(90 % of draws within {100 * np.quantile(draws, 0.05):.1f}-{100 * np.quantile(draws, 0.95):.1f} %)")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--systems", help="comma-separated flow names (default: the built-in subset)")
@@ -315,8 +351,16 @@ def main(argv=None) -> int:
                     help="with --rescore (or after a run): calibrate the interval's bias-allowance scale as the "
                          "split-conformal LEVEL quantile (default 0.8) over the scored clean cases, and print "
                          "the coverage it gives, in-sample and leaving one flow out")
+    ap.add_argument("--floor", action="store_true",
+                    help="no estimation: the statistical floor of the median |error| (the finite-time fluctuation "
+                         "of an exponent over the series' span, from the cached truths)")
     args = ap.parse_args(argv)
 
+    if args.floor:
+        names = args.systems.split(",") if args.systems else SUBSET
+        _floor(names, [int(v) for v in args.n.split(",")], args.samples_per_period, args.max_truth_se,
+               args.max_truth_spread)
+        return 0
     if args.rescore:
         rows = _rescore(args.rescore, args.max_truth_se, args.label, args.max_truth_spread)
         if args.calibrate is not None:
