@@ -233,13 +233,31 @@ def _calibrate(rows, level) -> None:
             print(f"{n:>6} {nz:>5.2f} {100 * v:>8.0f}% {100 * cal.coverage_loso[(n, nz)]:>16.0f}%")
 
 
+class _WolfRow:
+    """A :class:`~logcheck.lyapunov.wolf.WolfEstimate` with the attributes the row builder reads."""
+
+    def __init__(self, w):
+        self.__dict__.update(vars(w))
+        self.ok = w.ok
+        self.warnings = []
+
+
+def _estimate_wolf(x, dt):
+    from logcheck.lyapunov.wolf import wolf_estimate
+
+    t0 = time.perf_counter()
+    est = wolf_estimate(x, dt)
+    return _WolfRow(est), time.perf_counter() - t0
+
+
 def _system_cases(work, flows=None):
     """Every (N, noise) case of one system: ``(printed lines, rows)``; top-level for worker processes."""
     import numpy as np
 
     from logcheck.lyapunov import catalogue
 
-    name, tr, ns, noises, spp, boot, max_se, max_spread = work
+    name, tr, ns, noises, spp, boot, max_se, max_spread, *rest = work
+    method = rest[0] if rest else "rosenstein"
     f = (flows if flows is not None else _flows([name])[0])[name]
     truth = tr.get("lambda")
     scored = _scored(tr, max_se, max_spread)
@@ -255,7 +273,10 @@ def _system_cases(work, flows=None):
         for nz in noises:
             seed = zlib.crc32(f"{name}/{n}/{nz}".encode())
             x = catalogue.add_noise(clean, nz, seed=seed) if nz > 0 else clean
-            est, el = _estimate(x, dt, seed=0, n_boot=boot)
+            if method == "wolf":
+                est, el = _estimate_wolf(x, dt)
+            else:
+                est, el = _estimate(x, dt, seed=0, n_boot=boot)
             lam = est.lambda_max if est.ok else None
             err = (lam / truth - 1.0) if (lam is not None and truth) else None
             covers = (bool(est.ci_low <= truth <= est.ci_high) if lam is not None and truth is not None
@@ -264,7 +285,10 @@ def _system_cases(work, flows=None):
                    "rel_error": err, "ci": [est.ci_low, est.ci_high], "covers": covers, "reason": est.reason,
                    "warnings": list(est.warnings), "seconds": el, "scored": scored,
                    "lag": est.lag, "m": est.embedding_dimension, "samples_per_period": spp,
-                   "interval": est.parameters.get("interval") if lam is not None else None}
+                   "interval": est.parameters.get("interval") if lam is not None else None, "method": method}
+            if method == "wolf":
+                row["run_exponents"] = list(est.run_exponents)
+                row["rosenstein"] = est.rosenstein if math.isfinite(est.rosenstein) else None
             rows.append(row)
             note = est.reason or ""
             if not scored:
@@ -351,6 +375,9 @@ def main(argv=None) -> int:
                     help="with --rescore (or after a run): calibrate the interval's bias-allowance scale as the "
                          "split-conformal LEVEL quantile (default 0.8) over the scored clean cases, and print "
                          "the coverage it gives, in-sample and leaving one flow out")
+    ap.add_argument("--method", choices=("rosenstein", "wolf"), default="rosenstein",
+                    help="rosenstein: estimate_lle (the default estimator); wolf: Wolf's consensus at the same "
+                         "automatic settings (logcheck.lyapunov.wolf.wolf_estimate)")
     ap.add_argument("--floor", action="store_true",
                     help="no estimation: the statistical floor of the median |error| (the finite-time fluctuation "
                          "of an exponent over the series' span, from the cached truths)")
@@ -403,7 +430,7 @@ def main(argv=None) -> int:
           f"{'interval':>21} {'covers':>6} {'s':>5}  note")
     t_all = time.perf_counter()
     work = [(name, truths["systems"].get(name, {}), ns, noises, args.samples_per_period, args.boot,
-             args.max_truth_se, args.max_truth_spread) for name in fl]
+             args.max_truth_se, args.max_truth_spread, args.method) for name in fl]
     if args.jobs > 1 and len(work) > 1:
         import multiprocessing
 

@@ -140,6 +140,8 @@ def lyapunov_cmd(
     boot: int = typer.Option(200, "--boot", min=0, max=10_000, help="Block-bootstrap replicates."),
     seed: int = typer.Option(0, "--seed", min=0, max=MAX_SEED, help="Random seed."),
     curves: bool = typer.Option(False, "--curves", help="Include the divergence curve in the JSON."),
+    wolf: bool = typer.Option(False, "--wolf", help="Also Wolf's fixed-evolution-time estimate (median of 9 "
+                              "settings) at the same lag, m, Theiler window and noise treatment."),
     quiet: bool = quiet_option(),
 ) -> None:
     """Largest Lyapunov exponent (Rosenstein) with bootstrap CI and surrogate test; --spectrum: the whole spectrum of a state."""
@@ -172,11 +174,18 @@ def lyapunov_cmd(
     # a refusal (too short, constant, no linear region, ...) is a result, printed with its reason
     # (lambda_max null in the JSON) and exit 0; exit 2 is for bad input only (file, column, options)
     emit_warnings(warns + list(est.warnings), quiet=quiet)
+    w_est = None
+    if wolf:
+        from logcheck.lyapunov.wolf import wolf_estimate
+
+        w_est = wolf_estimate(x, dt_v, est=est)
     if plot is not None:
         _plot(est, plot, f"{series.name}: {column}")
     if json_out:
         d = est.to_dict(curves=curves)
         d["input"] = info
+        if w_est is not None:
+            d["wolf"] = w_est.to_dict()
         print_json(with_schema("lyapunov", d))
         return
     if not est.ok:
@@ -189,3 +198,9 @@ def lyapunov_cmd(
             typer.echo(f"surrogates   p = {est.surrogate_p:.3g} ({sig} at 0.05, {len(est.surrogate_lambdas)} IAAFT)")
         typer.echo(f"fit window   {est.fit_range[0]:.4g} .. {est.fit_range[1]:.4g} time units, R^2 {est.r_squared:.4f}")
     typer.echo(f"embedding    lag {est.lag}, m {est.embedding_dimension}, Theiler window {est.theiler_window} samples; n {est.n}, dt {dt_v:.6g}")
+    if w_est is not None:
+        if w_est.ok:
+            typer.echo(f"wolf         {w_est.lambda_max:.6g} per time unit  (interval {w_est.ci_low:.4g} .. "
+                       f"{w_est.ci_high:.4g}, median of {len(w_est.run_exponents)} settings)")
+        else:
+            typer.echo(f"wolf         no estimate: {w_est.reason}")

@@ -1,0 +1,322 @@
+"""Largest Lyapunov exponent by following one pair of neighbours and replacing it (Wolf et al. 1985).
+
+Rosenstein's divergence curve (:mod:`~logcheck.lyapunov.rosenstein`) measures how the
+separation of every pair of neighbours grows until it saturates. On a short series the
+neighbours are far apart, the curve bends within one or two e-folds and the fitted slope is
+biased; on the catalogue of flows (``benchmarks/bench_catalogue.py``) that, not sampling, is
+most of its error. Wolf's fixed-evolution-time method never lets a separation grow large. It
+follows one *fiducial* trajectory through the whole series with one neighbour at a time. Every
+``evolve`` samples it adds ``ln(d1 / d0)``: the neighbour's distance after those steps against
+the distance before. Once the separation exceeds ``eps_max`` (or the neighbour has come within
+the Theiler window of the fiducial point), it replaces the neighbour. The new one is the
+candidate within ``eps_max`` whose separation points most nearly the old way, so the growth keeps
+being measured along the expanding direction; if there is none, the nearest. The exponent is the
+sum of the logarithms over the time followed.
+
+The method is known to depend on ``evolve`` and ``eps_max``; :func:`wolf_consensus` takes the
+median over a fixed 3 x 3 grid of them, scaled by the Theiler window (the mean period) and the
+attractor's extent, which on the catalogue was steadier than any single setting.
+
+Validated (``tests/test_lyapunov_wolf.py``; catalogue figures in ``docs/lyapunov.md``), at the
+automatic lag, dimension, Theiler window and noise smoothing of
+:func:`~logcheck.lyapunov.estimate_lle` (:func:`wolf_estimate`): the Henon map 0.413 against
+0.419 and the logistic map at r = 4 0.674 against ln 2 (N = 5,000); the dysts Lorenz flow
+(x, 30 samples per period) 0.950 against 0.906 at N = 5,000, -5 % with 5 % noise. On the 28
+scored flows of the catalogue's default subset (``bench_catalogue.py --method wolf``) the median
+|error| is 9.6 / 12.4 / 15.3 % at N = 5,000 with 0 / 5 / 10 % noise and 10.7 / 10.7 / 15.5 % at
+N = 20,000, none refused, the interval covering the truth in 79-93 % of cases (Rosenstein there:
+17.5 / 12.7 / 21.9 % and 11.7 / 19.7 / 20.6 %, 7-29 % refused). On 28 flows never used to choose
+the grid: 12.1 / 21.4 / 25.1 % and 7.8 / 15.8 / 18.9 %, coverage 68-86 % (Rosenstein 20.4 / 28.7 /
+25.5 % and 16.1 / 27.4 / 30.4 %, 11-36 % refused). It fails where Rosenstein does on other flows
+(Laser +214 %, Hyper-Lorenz +72 %, Moore-Spiegel +72 % clean at N = 5,000), and it refuses nothing:
+white noise gets a positive exponent, so the surrogate test is what must tell noise from chaos.
+Speed: 0.06 s for the nine runs on a 5,000-sample flow, 0.3 s on a map (short evolution times).
+
+References
+----------
+Wolf, Swift, Swinney & Vastano (1985) Physica D 16:285. Rosenstein, Collins & De Luca (1993)
+Physica D 65:117.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["WolfResult", "WolfEstimate", "wolf_lle", "wolf_consensus", "wolf_estimate", "CONSENSUS_EVOLVE",
+           "CONSENSUS_EPS_MAX", "INTERVAL_FACTOR"]
+
+#: The consensus grid: evolution times as fractions of the Theiler window (the mean period) ...
+CONSENSUS_EVOLVE = (0.35, 0.5, 0.75)
+#: ... and replacement distances as fractions of the attractor's extent (the largest distance of
+#: a delay vector from their mean).  Chosen on the catalogue's default subset (2026-12-18) from
+#: evolve 0.25-1.5 and eps_max 0.05-0.4; larger separations bend, smaller ones reach the
+#: neighbour distances of a 5,000-sample series and leave few candidates.
+CONSENSUS_EPS_MAX = (0.10, 0.15, 0.20)
+#: Candidates examined per replacement (nearest neighbours of the fiducial point).
+CANDIDATES = 30
+#: The interval of :func:`wolf_estimate`: the consensus runs' smallest exponent divided by this and
+#: their largest times it.  The runs' range alone covered the truth in 32-57 % of the catalogue's
+#: cases; widened by 1.25, in 82-89 % on the default subset and 75-86 % on 28 unseen flows
+#: (N = 5,000 and 20,000, noise 0-10 %; split-conformal calibration on the subset's clean cases
+#: at 80 % gave 1.17, rounded up here).
+INTERVAL_FACTOR = 1.25
+
+
+@dataclass
+class WolfResult:
+    """One run of :func:`wolf_lle`, or the consensus of :func:`wolf_consensus`.
+
+    Attributes
+    ----------
+    lambda_max : float
+        Exponent per unit time (NaN where the pair could not be followed).
+    time_followed : float
+        Time over which the logarithms were summed (time units).
+    replacements : int
+        How often the neighbour was replaced.
+    log_ratios : ndarray
+        ``ln(d1 / d0)`` of every evolution step, in order (their sum over
+        ``time_followed`` is the exponent).
+    settings : dict
+        The run's ``evolve`` (samples), ``eps_max`` (absolute and as a fraction of the extent).
+    runs : list of WolfResult
+        For the consensus: the runs whose median it is.
+    """
+
+    lambda_max: float
+    time_followed: float = 0.0
+    replacements: int = 0
+    log_ratios: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    settings: dict = field(default_factory=dict)
+    runs: list = field(default_factory=list)
+
+    @property
+    def spread(self) -> tuple[float, float]:
+        """Smallest and largest exponent of the consensus' runs (NaN, NaN without runs)."""
+        v = [r.lambda_max for r in self.runs if math.isfinite(r.lambda_max)]
+        return (min(v), max(v)) if v else (math.nan, math.nan)
+
+
+def _embed(x: np.ndarray, lag: int, m: int) -> np.ndarray:
+    n = x.size - (m - 1) * lag
+    if n <= 0:
+        raise ValueError(f"series of {x.size} samples is too short for m = {m}, lag = {lag}")
+    return np.stack([x[c * lag : c * lag + n] for c in range(m)], axis=1)
+
+
+def wolf_lle(x, dt: float, lag: int, m: int, theiler: int, evolve: int, eps_max_frac: float = 0.15,
+             candidates: int = CANDIDATES, _tree=None, _Y=None, _extent=None) -> WolfResult:
+    """Largest exponent of a scalar series by Wolf's fixed-evolution-time method.
+
+    Parameters
+    ----------
+    x : array_like, shape (N,)
+        Uniformly sampled scalar series (standardised here).
+    dt : float
+        Sampling interval (time units per sample).
+    lag, m : int
+        Delay (samples) and embedding dimension.
+    theiler : int
+        Neighbours closer in time than this (samples) are never used.
+    evolve : int
+        Samples between two measurements of the separation (>= 1).
+    eps_max_frac : float
+        Separation, as a fraction of the attractor's extent (the largest distance of a
+        delay vector from their mean), beyond which the neighbour is replaced.
+    candidates : int
+        Nearest neighbours of the fiducial point examined at a replacement.
+
+    Returns
+    -------
+    WolfResult
+    """
+    from scipy.spatial import cKDTree
+
+    evolve = int(evolve)
+    if evolve < 1:
+        raise ValueError("evolve must be at least 1 sample")
+    if _Y is None:
+        a = np.asarray(x, dtype=float)
+        a = (a - a.mean()) / (a.std() or 1.0)
+        Y = _embed(a, int(lag), int(m))
+    else:
+        Y = _Y
+    n = len(Y)
+    tree = _tree if _tree is not None else cKDTree(Y)
+    extent = _extent if _extent is not None else float(np.sqrt(((Y - Y.mean(axis=0)) ** 2).sum(axis=1)).max())
+    eps_max = float(eps_max_frac) * extent
+    w = int(theiler)
+    k = int(min(candidates, n))
+    settings = {"evolve_samples": evolve, "eps_max": eps_max, "eps_max_frac": float(eps_max_frac), "lag": int(lag),
+                "m": int(m), "theiler": w}
+
+    def pick(i: int, sep: np.ndarray | None):
+        d, j = tree.query(Y[i], k=k)
+        d, j = np.atleast_1d(d), np.atleast_1d(j)
+        ok = (np.abs(j - i) > w) & (j < n - evolve) & (d > 0) & np.isfinite(d)
+        d, j = d[ok], j[ok]
+        if not len(j):
+            return None, None
+        if sep is not None:
+            near = np.flatnonzero(d < eps_max)
+            if len(near):  # the candidate whose separation turns least away from the old one
+                v = Y[j[near]] - Y[i]
+                cos = (v @ sep) / (np.sqrt(np.einsum("ij,ij->i", v, v)) * math.sqrt(float(sep @ sep)))
+                s = int(near[np.argmax(cos)])
+                return int(j[s]), float(d[s])
+        return int(j[0]), float(d[0])
+
+    i = 0
+    jj, d0 = pick(i, None)
+    logs: list[float] = []
+    replacements = 0
+    if jj is None:
+        return WolfResult(math.nan, settings=settings)
+    while i + evolve < n and jj + evolve < n:
+        i2, j2 = i + evolve, jj + evolve
+        sep = Y[j2] - Y[i2]
+        d1 = math.sqrt(float(sep @ sep))
+        if d1 <= 0.0:  # the pair met exactly (a repeated stretch of samples): no ratio to take
+            break
+        logs.append(math.log(d1 / d0))
+        i = i2
+        if i + evolve >= n:
+            break
+        if d1 > eps_max or abs(j2 - i) <= w:
+            jj, d0 = pick(i, sep)
+            replacements += 1
+            if jj is None:
+                break
+        else:
+            jj, d0 = j2, d1
+    lr = np.asarray(logs)
+    t = lr.size * evolve * float(dt)
+    lam = float(lr.sum() / t) if t > 0 else math.nan
+    return WolfResult(lam, t, replacements, lr, settings)
+
+
+def wolf_consensus(x, dt: float, lag: int, m: int, theiler: int, evolve_fracs=CONSENSUS_EVOLVE,
+                   eps_max_fracs=CONSENSUS_EPS_MAX) -> WolfResult:
+    """Median of :func:`wolf_lle` over evolution times and replacement distances.
+
+    ``evolve`` is each fraction of ``theiler`` (the mean period; at least 1 sample; equal
+    values run once) and ``eps_max`` each fraction of the attractor's extent. The result's
+    ``lambda_max`` is the median of the finite runs' exponents (NaN when none is finite), its
+    ``runs`` the runs themselves; ``time_followed`` and ``replacements`` are the medians' run's.
+    """
+    from scipy.spatial import cKDTree
+
+    a = np.asarray(x, dtype=float)
+    if a.ndim != 1 or a.size < 10 or not np.all(np.isfinite(a)):
+        raise ValueError("wolf_consensus needs a finite 1-D series of at least 10 samples")
+    a = (a - a.mean()) / (a.std() or 1.0)
+    Y = _embed(a, int(lag), int(m))
+    tree = cKDTree(Y)
+    extent = float(np.sqrt(((Y - Y.mean(axis=0)) ** 2).sum(axis=1)).max())
+    evolves = sorted({max(1, int(round(f * theiler))) for f in evolve_fracs})
+    runs = [wolf_lle(None, dt, lag, m, theiler, e, f, _tree=tree, _Y=Y, _extent=extent)
+            for e in evolves for f in eps_max_fracs]
+    fin = [r for r in runs if math.isfinite(r.lambda_max)]
+    if not fin:
+        return WolfResult(math.nan, runs=runs, settings={"evolve_samples": evolves, "eps_max_fracs": list(eps_max_fracs)})
+    lam = float(np.median([r.lambda_max for r in fin]))
+    mid = min(fin, key=lambda r: abs(r.lambda_max - lam))
+    return WolfResult(lam, mid.time_followed, mid.replacements, mid.log_ratios,
+                      {"evolve_samples": evolves, "eps_max_fracs": list(eps_max_fracs), "lag": int(lag), "m": int(m),
+                       "theiler": int(theiler)}, runs)
+
+
+@dataclass
+class WolfEstimate:
+    """:func:`wolf_estimate`: Wolf's consensus at the automatic settings of :func:`~logcheck.lyapunov.estimate_lle`.
+
+    Attributes
+    ----------
+    lambda_max : float
+        The consensus exponent per unit time (NaN with ``reason`` when refused).
+    ci_low, ci_high : float
+        The runs' range widened by :data:`INTERVAL_FACTOR` (see there for its coverage).
+    lag, embedding_dimension, theiler_window : int
+        As :func:`~logcheck.lyapunov.estimate_lle` chose them (samples).
+    smoothing_sigma : float
+        Gaussian smoothing applied first (samples; 0 = none), as that estimator's noise treatment chose it.
+    run_exponents : list of float
+        The exponent of every run of the consensus grid.
+    rosenstein : float
+        Rosenstein's exponent from the same call (NaN when it refused), for comparison.
+    reason : str or None
+    parameters : dict
+        The settings, for the record.
+    """
+
+    lambda_max: float
+    ci_low: float = math.nan
+    ci_high: float = math.nan
+    lag: int = 0
+    embedding_dimension: int = 0
+    theiler_window: int = 0
+    smoothing_sigma: float = 0.0
+    run_exponents: list = field(default_factory=list)
+    rosenstein: float = math.nan
+    reason: str | None = None
+    parameters: dict = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        return math.isfinite(self.lambda_max)
+
+    def to_dict(self) -> dict:
+        return {"method": "wolf consensus", "lambda_max": self.lambda_max if self.ok else None,
+                "ci": [self.ci_low, self.ci_high] if self.ok else None, "lag": self.lag,
+                "embedding_dimension": self.embedding_dimension, "theiler_window": self.theiler_window,
+                "smoothing_sigma_samples": self.smoothing_sigma, "run_exponents": list(self.run_exponents),
+                "rosenstein_lambda_max": self.rosenstein if math.isfinite(self.rosenstein) else None,
+                "reason": self.reason, "parameters": dict(self.parameters)}
+
+
+def wolf_estimate(x, dt: float = 1.0, *, est=None, smooth: bool = True, noise="auto",
+                  workers: int = 1) -> WolfEstimate:
+    """Wolf's consensus (:func:`wolf_consensus`) at the choices of Rosenstein's estimator.
+
+    ``est`` is a :class:`~logcheck.lyapunov.LyapunovEstimate` of ``x`` (its Theiler window,
+    lag, noise treatment and embedding dimension are used); without it,
+    :func:`~logcheck.lyapunov.estimate_lle` is run once at automatic settings (no surrogates, no
+    bootstrap).  With ``smooth`` the series is smoothed as it was there before the consensus runs
+    on it.  Refused (NaN, ``reason`` set) where that estimator refused before choosing an
+    embedding (too short, not finite, constant), or for a state matrix.  Accuracy on the
+    catalogue: see the module docstring and ``docs/lyapunov.md``.
+    """
+    from .estimate import _smooth, estimate_lle
+
+    a = np.asarray(x, dtype=float)
+    if a.ndim != 1:
+        return WolfEstimate(math.nan, reason="Wolf's consensus takes a scalar series (delay-embedded), not a state")
+    if est is None:
+        est = estimate_lle(a, dt, n_surrogates=0, n_boot=0, sensitivity=False, workers=workers, noise=noise)
+    lag, m, w = int(est.lag or 0), int(est.embedding_dimension or 0), int(est.theiler_window or 0)
+    if lag < 1 or m < 1:
+        return WolfEstimate(math.nan, reason=est.reason or "no embedding chosen")
+    width = float(est.parameters.get("noise_smoothing_sigma_samples") or 0.0) if smooth else 0.0
+    series = _smooth(a - a.mean(), width) if width > 0 else a
+    try:
+        res = wolf_consensus(series, float(est.dt), lag, m, w)
+    except ValueError as exc:
+        return WolfEstimate(math.nan, lag=lag, embedding_dimension=m, theiler_window=w, reason=str(exc))
+    runs = [r.lambda_max for r in res.runs]
+    lo, hi = res.spread
+    out = WolfEstimate(res.lambda_max, lag=lag, embedding_dimension=m, theiler_window=w, smoothing_sigma=width,
+                       run_exponents=runs, rosenstein=est.lambda_max if est.ok else math.nan,
+                       parameters={"evolve_samples": res.settings.get("evolve_samples"),
+                                   "eps_max_fracs": res.settings.get("eps_max_fracs"),
+                                   "interval_factor": INTERVAL_FACTOR, "candidates": CANDIDATES,
+                                   "time_followed": res.time_followed, "replacements": res.replacements})
+    if not out.ok:
+        out.reason = "no neighbour pair could be followed"
+        return out
+    # an interval in the exponent's own sign: the range of the runs widened by the factor on each side
+    out.ci_low = lo / INTERVAL_FACTOR if lo > 0 else lo * INTERVAL_FACTOR
+    out.ci_high = hi * INTERVAL_FACTOR if hi > 0 else hi / INTERVAL_FACTOR
+    return out
