@@ -159,6 +159,14 @@ class _Sink:
         self.data += b
 
 
+def _pymavlink_truncates() -> bool:
+    """Whether this pymavlink drops a MAVLink 2 payload's trailing zero bytes when it packs one."""
+    mav = mav2.MAVLink(_Sink(), srcSystem=1, srcComponent=1)
+    mav.WIRE_PROTOCOL_VERSION = "2.0"
+    pkt = mav.sys_status_encode(0, 0, 0, 500, 12000, -1, 90, 0, 0, 0, 0, 0, 0).pack(mav)
+    return pkt[0] == 0xFD and pkt[1] < msgdef(1).size
+
+
 def _v2_tlog() -> bytes:
     """A tlog of MAVLink 2 packets made by pymavlink: truncation, extensions, big ids, signing, odd strings."""
     out = b""
@@ -201,7 +209,8 @@ def test_mavlink2_truncation_extensions_signing_equal_pymavlink(tmp_path):
     path.write_bytes(data)
     fr, msgs = decode_messages(data)
     assert fr.v2.all() and fr.ok.all() and fr.bytes_skipped == 0
-    assert (fr.plen[fr.msgid == 1] < msgdef(1).size).all()  # SYS_STATUS really was truncated
+    if _pymavlink_truncates():  # SYS_STATUS really was truncated (older pymavlink, e.g. 2.4.42, sends it whole)
+        assert (fr.plen[fr.msgid == 1] < msgdef(1).size).all()
     ids = set(np.unique(fr.msgid).tolist())
     assert 11030 in ids
     with contextlib.redirect_stdout(io.StringIO()):
