@@ -1,8 +1,8 @@
 """Wolf's fixed-evolution-time estimator (``logcheck.lyapunov.wolf``): known maps and flows, the
 consensus and its interval on the catalogue dozen, the bookkeeping, refusals and the CLI's ``--wolf``.
 
-Tolerances are those measured (2026-12-18): Henon 0.413 against 0.419, logistic 0.674 against
-ln 2 (N = 5,000); on the dozen at N = 5,000 the median |error| was 11.4 % clean and 10.9 % with
+Tolerances are those measured (2026-12-18): Henon 0.414 against 0.419, logistic 0.677 against
+ln 2 (N = 5,000); on the dozen at N = 5,000 the median |error| was 8.7 % clean and 9.9 % with
 5 % white noise (seed 7), none refused. The bounds leave room for another platform's rounding.
 """
 

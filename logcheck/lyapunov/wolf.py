@@ -19,18 +19,20 @@ attractor's extent, which on the catalogue was steadier than any single setting.
 
 Validated (``tests/test_lyapunov_wolf.py``; catalogue figures in ``docs/lyapunov.md``), at the
 automatic lag, dimension, Theiler window and noise smoothing of
-:func:`~logcheck.lyapunov.estimate_lle` (:func:`wolf_estimate`): the Henon map 0.413 against
-0.419 and the logistic map at r = 4 0.674 against ln 2 (N = 5,000); the dysts Lorenz flow
-(x, 30 samples per period) 0.950 against 0.906 at N = 5,000, -5 % with 5 % noise. On the 28
-scored flows of the catalogue's default subset (``bench_catalogue.py --method wolf``) the median
-|error| is 9.6 / 12.4 / 15.3 % at N = 5,000 with 0 / 5 / 10 % noise and 10.7 / 10.7 / 15.5 % at
-N = 20,000, none refused, the interval covering the truth in 79-93 % of cases (Rosenstein there:
-17.5 / 12.7 / 21.9 % and 11.7 / 19.7 / 20.6 %, 7-29 % refused). On 28 flows never used to choose
-the grid: 12.1 / 21.4 / 25.1 % and 7.8 / 15.8 / 18.9 %, coverage 68-86 % (Rosenstein 20.4 / 28.7 /
-25.5 % and 16.1 / 27.4 / 30.4 %, 11-36 % refused). It fails where Rosenstein does on other flows
-(Laser +214 %, Hyper-Lorenz +72 %, Moore-Spiegel +72 % clean at N = 5,000), and it refuses nothing:
-white noise gets a positive exponent, so the surrogate test is what must tell noise from chaos.
-Speed: 0.06 s for the nine runs on a 5,000-sample flow, 0.3 s on a map (short evolution times).
+:func:`~logcheck.lyapunov.estimate_lle` (:func:`wolf_estimate`): the Henon map 0.414 against
+0.419 and the logistic map at r = 4 0.677 against ln 2 (N = 5,000); the dysts Lorenz flow
+(x, 30 samples per period) 0.897 against 0.906 at N = 5,000, -2.4 % with 5 % noise; the
+catalogue dozen 8.7 % median |error| clean and 9.9 % with 5 % noise. On the 28 scored flows of
+the catalogue's default subset (``bench_catalogue.py --method wolf``) the median |error| is
+11.5 / 12.1 / 14.3 % at N = 5,000 with 0 / 5 / 10 % noise and 8.7 / 11.1 / 15.0 % at N = 20,000,
+none refused, the interval covering the truth in 79-93 % of cases (Rosenstein there: 17.5 / 12.7 /
+21.9 % and 11.7 / 19.7 / 20.6 %, 7-29 % refused). On 28 flows never used to choose the grid:
+13.6 / 20.7 / 23.1 % and 7.7 / 13.2 / 16.7 %, coverage 64-82 % (Rosenstein 20.4 / 28.7 / 25.5 % and
+16.1 / 27.4 / 30.4 %, 11-36 % refused). It fails where Rosenstein does not, on other flows (clean,
+N = 5,000: Laser +213 %, Wang-Sun +88 %, Moore-Spiegel +71 %, Lu-Chen +67 %), and it refuses
+nothing: white noise gets a positive exponent, so the surrogate test is what must tell noise from
+chaos. Speed: 0.06-0.2 s for the nine runs on a 5,000-sample flow, 0.3 s on a map (short
+evolution times).
 
 References
 ----------
@@ -55,13 +57,16 @@ CONSENSUS_EVOLVE = (0.35, 0.5, 0.75)
 #: evolve 0.25-1.5 and eps_max 0.05-0.4; larger separations bend, smaller ones reach the
 #: neighbour distances of a 5,000-sample series and leave few candidates.
 CONSENSUS_EPS_MAX = (0.10, 0.15, 0.20)
-#: Candidates examined per replacement (nearest neighbours of the fiducial point).
+#: Candidates outside the Theiler window examined per replacement: the query asks for this many
+#: nearest neighbours of the fiducial point plus the ``2 w + 1`` points its window can hold, so that
+#: a densely sampled smooth series, whose nearest points are all its own recent past, still offers
+#: some (with 30 alone, an AR(1) series with a 238-sample window was followed for 3 steps).
 CANDIDATES = 30
 #: The interval of :func:`wolf_estimate`: the consensus runs' smallest exponent divided by this and
-#: their largest times it.  The runs' range alone covered the truth in 32-57 % of the catalogue's
-#: cases; widened by 1.25, in 82-89 % on the default subset and 75-86 % on 28 unseen flows
-#: (N = 5,000 and 20,000, noise 0-10 %; split-conformal calibration on the subset's clean cases
-#: at 80 % gave 1.17, rounded up here).
+#: their largest times it.  The runs' range alone covered the truth in 43 % of the catalogue
+#: subset's cases (36 % on 28 unseen flows); widened by 1.25, in 79-93 % of each cell of the subset
+#: and 64-82 % of the unseen flows' (N = 5,000 and 20,000, noise 0-10 %).  A split-conformal
+#: calibration on the subset's 56 clean cases at 80 % gives 1.20, rounded up here.
 INTERVAL_FACTOR = 1.25
 
 
@@ -127,7 +132,8 @@ def wolf_lle(x, dt: float, lag: int, m: int, theiler: int, evolve: int, eps_max_
         Separation, as a fraction of the attractor's extent (the largest distance of a
         delay vector from their mean), beyond which the neighbour is replaced.
     candidates : int
-        Nearest neighbours of the fiducial point examined at a replacement.
+        Nearest neighbours of the fiducial point outside its Theiler window examined at a
+        replacement (at most; the query asks for ``candidates + 2 theiler + 1``).
 
     Returns
     -------
@@ -149,7 +155,7 @@ def wolf_lle(x, dt: float, lag: int, m: int, theiler: int, evolve: int, eps_max_
     extent = _extent if _extent is not None else float(np.sqrt(((Y - Y.mean(axis=0)) ** 2).sum(axis=1)).max())
     eps_max = float(eps_max_frac) * extent
     w = int(theiler)
-    k = int(min(candidates, n))
+    k = int(min(int(candidates) + 2 * w + 1, n))
     settings = {"evolve_samples": evolve, "eps_max": eps_max, "eps_max_frac": float(eps_max_frac), "lag": int(lag),
                 "m": int(m), "theiler": w}
 
@@ -179,14 +185,13 @@ def wolf_lle(x, dt: float, lag: int, m: int, theiler: int, evolve: int, eps_max_
         i2, j2 = i + evolve, jj + evolve
         sep = Y[j2] - Y[i2]
         d1 = math.sqrt(float(sep @ sep))
-        if d1 <= 0.0:  # the pair met exactly (a repeated stretch of samples): no ratio to take
-            break
-        logs.append(math.log(d1 / d0))
+        if d1 > 0.0:  # (0: the pair met exactly, a repeated stretch of samples; no ratio, a new neighbour)
+            logs.append(math.log(d1 / d0))
         i = i2
         if i + evolve >= n:
             break
-        if d1 > eps_max or abs(j2 - i) <= w:
-            jj, d0 = pick(i, sep)
+        if d1 <= 0.0 or d1 > eps_max or abs(j2 - i) <= w:
+            jj, d0 = pick(i, sep if d1 > 0.0 else None)
             replacements += 1
             if jj is None:
                 break
