@@ -86,6 +86,23 @@ def test_dozen_errors_and_interval():
     assert INTERVAL_FACTOR > 1
 
 
+@pytest.mark.slow
+def test_lower_tail_surrogate_test_tells_a_flow_from_noise():
+    # chaos shows as an exponent below its IAAFT surrogates' (docs/lyapunov.md): Lorenz below all 19,
+    # white noise among them
+    st, dt = C.sample(C.DOZEN["Lorenz"], 5000)
+    w = wolf_estimate(st[:, 0], dt, n_surrogates=19, seed=3)
+    assert w.surrogate_p == pytest.approx(0.05) and w.surrogate_significant
+    assert len(w.surrogate_lambdas) == 19 and min(w.surrogate_lambdas) > w.lambda_max
+    assert w.parameters["surrogate_tail"] == "lower"
+    noise = np.random.default_rng(11).standard_normal(3000)
+    wn = wolf_estimate(noise, 1.0, n_surrogates=19, seed=3)
+    assert wn.ok and wn.surrogate_p > 0.05 and wn.surrogate_significant is False
+    # the same seed gives the same surrogates and p
+    assert wolf_estimate(noise, 1.0, n_surrogates=19, seed=3).surrogate_lambdas == wn.surrogate_lambdas
+    assert wolf_estimate(noise, 1.0).surrogate_significant is None  # none run
+
+
 def test_cli_wolf_adds_its_estimate(tmp_path, capsys):
     x = henon(3000)
     p = tmp_path / "h.csv"
@@ -100,6 +117,7 @@ def test_cli_wolf_adds_its_estimate(tmp_path, capsys):
     assert (w["lag"], w["embedding_dimension"], w["theiler_window"]) == (d["lag"], d["embedding_dimension"],
                                                                          d["theiler_window"])
     assert w["rosenstein_lambda_max"] == pytest.approx(d["lambda_max"])
+    assert w["surrogate_p"] is None and w["surrogate_lambdas"] == []  # --surrogates 0
     code = main(["lyapunov", str(p), "--column", "x", "--dt", "1", "--surrogates", "0", "--boot", "20", "--wolf"])
     out, _ = capsys.readouterr()
     assert code == 0 and any(line.startswith("wolf ") for line in out.splitlines())

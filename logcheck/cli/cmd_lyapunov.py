@@ -141,7 +141,8 @@ def lyapunov_cmd(
     seed: int = typer.Option(0, "--seed", min=0, max=MAX_SEED, help="Random seed."),
     curves: bool = typer.Option(False, "--curves", help="Include the divergence curve in the JSON."),
     wolf: bool = typer.Option(False, "--wolf", help="Also Wolf's fixed-evolution-time estimate (median of 9 "
-                              "settings) at the same lag, m, Theiler window and noise treatment."),
+                              "settings) at the same lag, m, Theiler window and noise treatment, with its own "
+                              "surrogate test (--surrogates of them)."),
     quiet: bool = quiet_option(),
 ) -> None:
     """Largest Lyapunov exponent (Rosenstein) with bootstrap CI and surrogate test; --spectrum: the whole spectrum of a state."""
@@ -178,7 +179,7 @@ def lyapunov_cmd(
     if wolf:
         from logcheck.lyapunov.wolf import wolf_estimate
 
-        w_est = wolf_estimate(x, dt_v, est=est)
+        w_est = wolf_estimate(x, dt_v, est=est, n_surrogates=surrogates, seed=seed)
     if plot is not None:
         _plot(est, plot, f"{series.name}: {column}")
     if json_out:
@@ -202,5 +203,9 @@ def lyapunov_cmd(
         if w_est.ok:
             typer.echo(f"wolf         {w_est.lambda_max:.6g} per time unit  (interval {w_est.ci_low:.4g} .. "
                        f"{w_est.ci_high:.4g}, median of {len(w_est.run_exponents)} settings)")
+            if w_est.surrogate_significant is not None:
+                sig = "significant" if w_est.surrogate_significant else "NOT significant"
+                typer.echo(f"wolf test    p = {w_est.surrogate_p:.3g} ({sig} at 0.05, {len(w_est.surrogate_lambdas)} IAAFT, "
+                           "the data below its surrogates)")
         else:
             typer.echo(f"wolf         no estimate: {w_est.reason}")

@@ -112,8 +112,34 @@ def _embed(x: np.ndarray, lag: int, m: int) -> np.ndarray:
     return np.stack([x[c * lag : c * lag + n] for c in range(m)], axis=1)
 
 
+class _CandidateTable:
+    """The ``k`` nearest neighbours of the fiducial points ``0, evolve, 2 evolve, ...``, queried in blocks.
+
+    The fiducial trajectory visits those points whatever the neighbour does, so their queries need
+    not wait for the walk: one batched KD-tree query per block of rows (at most 2**20 distances)
+    replaces a query per replacement, and the runs of one evolution time share it.  A row is the
+    same answer a query of that point alone gives.
+    """
+
+    def __init__(self, tree, Y: np.ndarray, evolve: int, k: int):
+        self.tree, self.Y, self.evolve, self.k = tree, Y, int(evolve), int(k)
+        self.rows = max(1, (1 << 20) // max(self.k, 1))
+        self._blocks: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+    def row(self, i: int) -> tuple[np.ndarray, np.ndarray]:
+        t = i // self.evolve
+        b, r = divmod(t, self.rows)
+        got = self._blocks.get(b)
+        if got is None:
+            pts = self.Y[b * self.rows * self.evolve : (b + 1) * self.rows * self.evolve : self.evolve]
+            d, j = self.tree.query(pts, k=self.k)
+            got = (np.asarray(d).reshape(len(pts), -1), np.asarray(j).reshape(len(pts), -1))
+            self._blocks = {b: got}  # one block at a time: the walk only moves forward
+        return got[0][r], got[1][r]
+
+
 def wolf_lle(x, dt: float, lag: int, m: int, theiler: int, evolve: int, eps_max_frac: float = 0.15,
-             candidates: int = CANDIDATES, _tree=None, _Y=None, _extent=None) -> WolfResult:
+             candidates: int = CANDIDATES, _tree=None, _Y=None, _extent=None, _table=None) -> WolfResult:
     """Largest exponent of a scalar series by Wolf's fixed-evolution-time method.
 
     Parameters
@@ -159,9 +185,10 @@ def wolf_lle(x, dt: float, lag: int, m: int, theiler: int, evolve: int, eps_max_
     settings = {"evolve_samples": evolve, "eps_max": eps_max, "eps_max_frac": float(eps_max_frac), "lag": int(lag),
                 "m": int(m), "theiler": w}
 
+    table = _table if _table is not None else _CandidateTable(tree, Y, evolve, k)
+
     def pick(i: int, sep: np.ndarray | None):
-        d, j = tree.query(Y[i], k=k)
-        d, j = np.atleast_1d(d), np.atleast_1d(j)
+        d, j = table.row(i)
         ok = (np.abs(j - i) > w) & (j < n - evolve) & (d > 0) & np.isfinite(d)
         d, j = d[ok], j[ok]
         if not len(j):
@@ -222,8 +249,12 @@ def wolf_consensus(x, dt: float, lag: int, m: int, theiler: int, evolve_fracs=CO
     tree = cKDTree(Y)
     extent = float(np.sqrt(((Y - Y.mean(axis=0)) ** 2).sum(axis=1)).max())
     evolves = sorted({max(1, int(round(f * theiler))) for f in evolve_fracs})
-    runs = [wolf_lle(None, dt, lag, m, theiler, e, f, _tree=tree, _Y=Y, _extent=extent)
-            for e in evolves for f in eps_max_fracs]
+    k = int(min(CANDIDATES + 2 * int(theiler) + 1, len(Y)))
+    runs = []
+    for e in evolves:
+        table = _CandidateTable(tree, Y, e, k)  # the runs of one evolution time visit the same points
+        runs += [wolf_lle(None, dt, lag, m, theiler, e, f, _tree=tree, _Y=Y, _extent=extent, _table=table)
+                 for f in eps_max_fracs]
     fin = [r for r in runs if math.isfinite(r.lambda_max)]
     if not fin:
         return WolfResult(math.nan, runs=runs, settings={"evolve_samples": evolves, "eps_max_fracs": list(eps_max_fracs)})
@@ -268,10 +299,17 @@ class WolfEstimate:
     rosenstein: float = math.nan
     reason: str | None = None
     parameters: dict = field(default_factory=dict)
+    surrogate_p: float = math.nan
+    surrogate_lambdas: list = field(default_factory=list)
 
     @property
     def ok(self) -> bool:
         return math.isfinite(self.lambda_max)
+
+    @property
+    def surrogate_significant(self) -> bool | None:
+        """``surrogate_p <= 0.05`` (None when no surrogates were run)."""
+        return None if not self.surrogate_lambdas else bool(self.surrogate_p <= 0.05)
 
     def to_dict(self) -> dict:
         return {"method": "wolf consensus", "lambda_max": self.lambda_max if self.ok else None,
@@ -279,11 +317,14 @@ class WolfEstimate:
                 "embedding_dimension": self.embedding_dimension, "theiler_window": self.theiler_window,
                 "smoothing_sigma_samples": self.smoothing_sigma, "run_exponents": list(self.run_exponents),
                 "rosenstein_lambda_max": self.rosenstein if math.isfinite(self.rosenstein) else None,
+                "surrogate_p": self.surrogate_p if self.surrogate_lambdas else None,
+                "surrogate_significant": self.surrogate_significant,
+                "surrogate_lambdas": [v if math.isfinite(v) else None for v in self.surrogate_lambdas],
                 "reason": self.reason, "parameters": dict(self.parameters)}
 
 
 def wolf_estimate(x, dt: float = 1.0, *, est=None, smooth: bool = True, noise="auto",
-                  workers: int = 1) -> WolfEstimate:
+                  workers: int = 1, n_surrogates: int = 0, seed: int = 0) -> WolfEstimate:
     """Wolf's consensus (:func:`wolf_consensus`) at the choices of Rosenstein's estimator.
 
     ``est`` is a :class:`~logcheck.lyapunov.LyapunovEstimate` of ``x`` (its Theiler window,
@@ -293,6 +334,16 @@ def wolf_estimate(x, dt: float = 1.0, *, est=None, smooth: bool = True, noise="a
     on it.  Refused (NaN, ``reason`` set) where that estimator refused before choosing an
     embedding (too short, not finite, constant), or for a state matrix.  Accuracy on the
     catalogue: see the module docstring and ``docs/lyapunov.md``.
+
+    With ``n_surrogates`` (>= 19 for a test at 0.05), the consensus is also run on that many
+    IAAFT surrogates of the series it was run on (same lag, dimension and window; surrogate ``i``
+    from ``SeedSequence(seed).spawn(n)[i]``, :data:`~logcheck.lyapunov.surrogates.IAAFT_ITERATIONS`
+    iterations).  The test is one-sided in the *lower* tail: a linear stochastic process's
+    neighbours separate faster than a deterministic flow's, so chaos shows as an exponent below
+    its surrogates'.  ``surrogate_p = (1 + c) / (n + 1)`` with ``c`` the surrogates at or below the
+    data's exponent (a NaN one counts as below).  Measured on the catalogue dozen at N = 5,000:
+    every flow below all 19 of its surrogates (p = 0.05); white noise p = 0.85, an AR(1) series
+    with phi = 0.95 p = 0.15 (``docs/lyapunov.md``).
     """
     from .estimate import _smooth, estimate_lle
 
@@ -324,4 +375,14 @@ def wolf_estimate(x, dt: float = 1.0, *, est=None, smooth: bool = True, noise="a
     # an interval in the exponent's own sign: the range of the runs widened by the factor on each side
     out.ci_low = lo / INTERVAL_FACTOR if lo > 0 else lo * INTERVAL_FACTOR
     out.ci_high = hi * INTERVAL_FACTOR if hi > 0 else hi / INTERVAL_FACTOR
+    if n_surrogates:
+        from .surrogates import IAAFT_ITERATIONS, make_surrogates
+
+        lams = [wolf_consensus(sx, float(est.dt), lag, m, w).lambda_max
+                for sx in make_surrogates(series, int(n_surrogates), kind="iaaft", seed=seed, max_iter=IAAFT_ITERATIONS)]
+        below = sum(1 for v in lams if not (math.isfinite(v) and v > out.lambda_max))
+        out.surrogate_lambdas = lams
+        out.surrogate_p = (1 + below) / (len(lams) + 1)
+        out.parameters.update({"surrogates": int(n_surrogates), "surrogate_kind": "iaaft", "surrogate_seed": int(seed),
+                               "surrogate_iaaft_iterations": IAAFT_ITERATIONS, "surrogate_tail": "lower"})
     return out
