@@ -49,12 +49,13 @@ preceded by a run of the garbage collector and the best of 30 taken, while pymav
 On a file read in a millisecond the collector's pass over the process's objects (pymavlink's
 dialects, pandas) evicts the caches, and the call then mostly pays for fetching numpy's code
 and data again; pymavlink's 30 ms hardly notice.  Both are now timed the same way, timeit's:
-best of as many calls for each (30 for a file under 0.5 MB), the collector run before the series
+best of as many calls for each (90 for a file under 0.5 MB), the collector run before the series
 and off during each call.  The cold case is printed beside it, both timed after a collection
 before every call.  2026-12-18, after the decoder's fixed costs were cut again (opaque-record
 gathers, columns as views of the records, one sort of size ranks, a list-and-bisect walk):
-ac34dev 30.1-32.8x over five runs (0.85-0.95 ms against 28.9-29.8 ms), cold 16.6-17.2x
-(1.73-1.85 ms against 29.1-29.8 ms); ac357 67.8x, ac3x 62.7x, the 102.5 MB built tlog 56.7x
+ac34dev 28.2-32.8x over nine runs (0.85-1.05 ms against 28.7-30.1 ms; a tenth, with 30 calls,
+21.2x: another process's burst, which is why small files now get 90), cold 16.6-19.7x
+(1.48-1.85 ms against 29.1-30.1 ms): at the issue's 30x, not clearly above it; ac357 67.8x, ac3x 62.7x, the 102.5 MB built tlog 56.7x
 (pymavlink 66.6 s); peak memory of its ``Flight`` 1.90x the file.
 
 Usage::
@@ -254,7 +255,9 @@ def main(argv=None) -> int:
               "counts")
         for path in ([] if args.rss_only else files + extra):
             mb = path.stat().st_size / 1e6
-            reps = args.repeat * (10 if mb < 0.5 else 1)  # small files: more runs, the minimum is steadier
+            # small files: many runs, the minimum is steadier (a millisecond's call is easily caught by another
+            # process on a shared machine: best of 30 gave 21x once where the usual was 30x)
+            reps = args.repeat * (30 if mb < 0.5 else 1)
             t_dec, t_raw, t_all, t_fl, counts, n_raw = time_logcheck(path, reps)
             limit = args.pymavlink_seconds if path == big else None
             if mb < 0.5:  # a small file: pymavlink timed the same way, best of as many calls
@@ -285,7 +288,7 @@ def main(argv=None) -> int:
                 print(f"{path.name[:40]:40s} {mb:6.1f} MB  after imports {base:7.1f} MB  peak {peak:7.1f} MB  "
                       f"peak/file {peak / mb:6.2f}  (peak - imports)/file {(peak - base) / mb:6.2f}", flush=True)
     for name, t_pm_cold, t_dec_cold in cold_rows:
-        print(f"{name[:40]:40s} caches cold (the collector run before every call, best of {args.repeat * 10}): "
+        print(f"{name[:40]:40s} caches cold (the collector run before every call, best of {args.repeat * 30}): "
               f"pymavlink {t_pm_cold * 1e3:.2f} ms, decode {t_dec_cold * 1e3:.3f} ms, "
               f"ratio {t_pm_cold / t_dec_cold:.1f}x")
     if not rows:
