@@ -372,11 +372,15 @@ def _window(u8: np.ndarray, lo: int, hi: int, crc_extra_of):
         cand = cand[(cand + 9 < n) & (cand < hi)]
         if not len(cand):  # a clean stretch: every record ends where the next begins, the last at the end
             break
+        # a packet marker where the record would start (most ends of false candidates fail this first)
+        mk = u8[cand + 8]
+        cand = cand[(mk == 0xFE) | (mk == 0xFD)]
+        if not len(cand):
+            break
         at = np.minimum(np.searchsorted(r, cand), len(r) - 1)
         cand = np.sort(cand[r[at] != cand])  # (the few ends of a clean file: np.unique costs more than this)
         if len(cand) > 1:
             cand = cand[np.append(True, cand[1:] != cand[:-1])]
-        cand = cand[(u8[cand + 8] == 0xFE) | (u8[cand + 8] == 0xFD)]
         if not len(cand):
             break
         hc = _headers(u8, cand)
