@@ -233,21 +233,12 @@ def _calibrate(rows, level) -> None:
             print(f"{n:>6} {nz:>5.2f} {100 * v:>8.0f}% {100 * cal.coverage_loso[(n, nz)]:>16.0f}%")
 
 
-class _WolfRow:
-    """A :class:`~logcheck.lyapunov.wolf.WolfEstimate` with the attributes the row builder reads."""
-
-    def __init__(self, w):
-        self.__dict__.update(vars(w))
-        self.ok = w.ok
-        self.warnings = []
-
-
 def _estimate_wolf(x, dt):
     from logcheck.lyapunov.wolf import wolf_estimate
 
     t0 = time.perf_counter()
     est = wolf_estimate(x, dt)
-    return _WolfRow(est), time.perf_counter() - t0
+    return est, time.perf_counter() - t0
 
 
 def _system_cases(work, flows=None):
@@ -278,12 +269,13 @@ def _system_cases(work, flows=None):
             else:
                 est, el = _estimate(x, dt, seed=0, n_boot=boot)
             lam = est.lambda_max if est.ok else None
+            warns = list(getattr(est, "warnings", []))  # (a WolfEstimate has none)
             err = (lam / truth - 1.0) if (lam is not None and truth) else None
             covers = (bool(est.ci_low <= truth <= est.ci_high) if lam is not None and truth is not None
                       and math.isfinite(est.ci_low) else None)
             row = {"system": name, "n": n, "noise": nz, "dt": dt, "lambda": lam, "truth": truth,
                    "rel_error": err, "ci": [est.ci_low, est.ci_high], "covers": covers, "reason": est.reason,
-                   "warnings": list(est.warnings), "seconds": el, "scored": scored,
+                   "warnings": warns, "seconds": el, "scored": scored,
                    "lag": est.lag, "m": est.embedding_dimension, "samples_per_period": spp,
                    "interval": est.parameters.get("interval") if lam is not None else None, "method": method}
             if method == "wolf":
@@ -293,7 +285,7 @@ def _system_cases(work, flows=None):
             note = est.reason or ""
             if not scored:
                 note = "(truth not scored) " + note
-            if any("finite-time" in w for w in est.warnings):
+            if any("finite-time" in w for w in warns):
                 note += " [finite-time warning]"
             es = f"{lam:10.4g}" if lam is not None else f"{'-':>10}"
             ers = f"{100 * err:+6.1f}%" if err is not None else f"{'-':>7}"

@@ -228,7 +228,7 @@ def _view_spec(msgid: int, width: int) -> tuple[np.dtype, tuple[str, ...], tuple
 def _records(rows: np.ndarray, md: MsgDef) -> np.ndarray:
     """``(m, width)`` payload rows (``width >= md.size``) seen as ``m`` records of ``md``, without a copy."""
     # (np.frombuffer: a third of the cost of ndarray.view, which checks a structured dtype in Python)
-    dt = md.dtype if rows.shape[1] == md.size else _wide_dtype(md.msgid, rows.shape[1])
+    dt = _view_spec(md.msgid, rows.shape[1])[0]
     return np.frombuffer(rows, dtype=dt) if rows.flags.c_contiguous else rows.view(dt).reshape(-1)
 
 
@@ -273,11 +273,7 @@ def decode_rows(rows: np.ndarray, md: MsgDef, fields: list[str] | None = None) -
     ``md.size`` are ignored (a slice of a block of wider payloads is viewed
     as records without copying it).
     """
-    if not len(rows):
-        rec = np.zeros(0, dtype=md.dtype)
-    else:
-        # (np.frombuffer: a third of the cost of ndarray.view, which checks a structured dtype in Python)
-        rec = _records(rows, md)
+    rec = _records(rows, md) if len(rows) else np.zeros(0, dtype=md.dtype)
     # a copy even where the field is already contiguous (a one-field message): a view would keep the
     # whole block of payload rows alive for as long as the column
     names, has_str = _field_names(md.msgid)
@@ -453,7 +449,7 @@ def decode_many(u8: np.ndarray, start: np.ndarray, plen: np.ndarray, msgid: np.n
                 yield md.msgid, where[ra:rb], {}
                 continue
             dt, names, text_fields = _view_spec(md.msgid, width)
-            rec = np.frombuffer(rows[ra - a : rb - a], dtype=dt)
+            rec = np.frombuffer(rows[ra - a : rb - a], dtype=dt)  # (a row slice of the block: contiguous)
             text = {f: _decode_strings(rec[f]) for f in text_fields} if text_fields else {}
             yield md.msgid, where[ra:rb], RecordColumns(rec, names, text)
         t = u

@@ -117,6 +117,17 @@ def _crc_linear(u8: np.ndarray, start: np.ndarray, length: np.ndarray, extra: np
     return a_tab[tot] ^ np.bitwise_xor.reduceat(np.take(b_tab, idx), first)
 
 
+def _at_every_byte(u8: np.ndarray, dtype) -> np.ndarray | None:
+    """``u8`` seen as overlapping values of ``dtype``, one starting at every byte (None when ``u8`` is not
+    contiguous or shorter than one value).  A gather from it copies whole values: the rows of
+    :func:`rows_at`, the timestamps and the CRC bytes in one indexing each."""
+    dt = np.dtype(dtype)
+    n = len(u8) - dt.itemsize + 1
+    if n < 1 or not u8.flags.c_contiguous:
+        return None
+    return np.ndarray((n,), dtype=dt, buffer=u8, strides=(1,))
+
+
 def rows_at(u8: np.ndarray, start: np.ndarray, width: int) -> np.ndarray:
     """``(m, width)`` uint8 copy of the bytes from each ``start``; bytes past the end of ``u8`` are zero."""
     m, n = len(start), len(u8)
@@ -125,20 +136,16 @@ def rows_at(u8: np.ndarray, start: np.ndarray, width: int) -> np.ndarray:
     start = np.asarray(start, dtype=np.int64)
     lim = n - width  # last start whose row is inside the buffer
     if lim >= 0:
-        if u8.flags.c_contiguous:
-            # the buffer seen as overlapping opaque records of `width` bytes, one starting at every byte: a
-            # gather of those is a copy of `width` bytes per row (some 3x quicker than indexing the rows of
-            # a (lim + 1, width) strided view, which numpy copies byte by byte: 1,286 rows of 10-120 bytes
-            # 7-9 us against 25 us)
-            win = np.ndarray((lim + 1,), dtype=f"V{width}", buffer=u8, strides=(1,))
-            if int(start.max()) <= lim:
-                return win[start].view(np.uint8).reshape(m, width)
-            rows = win[np.minimum(start, lim)].view(np.uint8).reshape(m, width)
-        else:
+        # opaque records of `width` bytes, one starting at every byte: a gather copies `width` bytes per row
+        # (some 3x quicker than indexing the rows of a (lim + 1, width) strided view, which numpy copies byte
+        # by byte: 1,286 rows of 10-120 bytes 7-9 us against 25 us)
+        win = _at_every_byte(u8, f"V{width}")
+        if win is None:
             win = np.lib.stride_tricks.as_strided(u8, (lim + 1, width), (1, 1), writeable=False)
-            if int(start.max()) <= lim:  # every row inside the buffer: one gather
-                return win[start]
-            rows = win[np.minimum(start, lim)]
+        inside = int(start.max()) <= lim  # every row inside the buffer: one gather is the answer
+        rows = win[start if inside else np.minimum(start, lim)].view(np.uint8).reshape(m, width)
+        if inside:
+            return rows
     else:
         rows = np.zeros((m, width), dtype=np.uint8)
     for i in np.flatnonzero(start > lim).tolist():  # only rows that start within `width` bytes of the end
@@ -293,18 +300,16 @@ def _timestamps(u8: np.ndarray, r: np.ndarray) -> np.ndarray:
     every byte (0.008 ms for the 1,454 markers of the ac34dev tlog, against
     0.028 ms through :func:`rows_at` and a byte-swapping view).
     """
-    n = len(u8)
-    if n < 8 or not u8.flags.c_contiguous:
-        return rows_at(u8, r, 8).view(">u8").reshape(-1)
-    return np.ndarray((n - 7,), dtype=">u8", buffer=u8, strides=(1,))[r]
+    win = _at_every_byte(u8, ">u8")
+    return rows_at(u8, r, 8).view(">u8").reshape(-1) if win is None else win[r]
 
 
 def _crc_bytes(u8: np.ndarray, cpos: np.ndarray) -> np.ndarray:
     """The little-endian uint16 at offsets ``cpos`` (each at most ``len(u8) - 2``): the packets' CRC bytes."""
-    n = len(u8)
-    if n < 2 or not u8.flags.c_contiguous:
+    win = _at_every_byte(u8, "<u2")
+    if win is None:
         return u8[cpos].astype(np.uint16) | (u8[cpos + 1].astype(np.uint16) << 8)
-    return np.ndarray((n - 1,), dtype="<u2", buffer=u8, strides=(1,))[cpos].astype(np.uint16, copy=False)
+    return win[cpos].astype(np.uint16, copy=False)
 
 
 def _marker_positions(u8: np.ndarray, lo: int = 0, hi: int | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -319,7 +324,7 @@ def _marker_positions(u8: np.ndarray, lo: int = 0, hi: int | None = None) -> tup
     m = m[blk[m] != 0xFF]
     if not len(m):
         return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.uint64)
-    r = m + lo if m.dtype == np.int64 else m.astype(np.int64) + lo
+    r = m.astype(np.int64, copy=False) + lo
     ts = _timestamps(u8, r).astype(np.uint64)  # native order once, not in each comparison
     keep = (ts >= MIN_TS) & (ts <= MAX_TS)
     return r[keep], ts[keep]

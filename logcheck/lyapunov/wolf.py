@@ -105,11 +105,23 @@ class WolfResult:
         return (min(v), max(v)) if v else (math.nan, math.nan)
 
 
-def _embed(x: np.ndarray, lag: int, m: int) -> np.ndarray:
-    n = x.size - (m - 1) * lag
-    if n <= 0:
-        raise ValueError(f"series of {x.size} samples is too short for m = {m}, lag = {lag}")
-    return np.stack([x[c * lag : c * lag + n] for c in range(m)], axis=1)
+def _prepare(x, lag: int, m: int):
+    """The standardised series' delay vectors, their KD-tree and the attractor's extent (the largest
+    distance of a vector from their mean): what every run on one series shares."""
+    from scipy.spatial import cKDTree
+
+    from .embedding import delay_embed
+
+    a = np.asarray(x, dtype=float)
+    if a.ndim != 1 or a.size < 10 or not np.all(np.isfinite(a)):
+        raise ValueError("Wolf's method needs a finite 1-D series of at least 10 samples")
+    Y = delay_embed((a - a.mean()) / (a.std() or 1.0), int(m), int(lag))
+    return Y, cKDTree(Y), float(np.sqrt(((Y - Y.mean(axis=0)) ** 2).sum(axis=1)).max())
+
+
+def _query_k(theiler: int, candidates: int, n: int) -> int:
+    """Neighbours asked for at a replacement: ``candidates`` plus the points a Theiler window holds."""
+    return int(min(int(candidates) + 2 * int(theiler) + 1, n))
 
 
 class _CandidateTable:
@@ -139,7 +151,7 @@ class _CandidateTable:
 
 
 def wolf_lle(x, dt: float, lag: int, m: int, theiler: int, evolve: int, eps_max_frac: float = 0.15,
-             candidates: int = CANDIDATES, _tree=None, _Y=None, _extent=None, _table=None) -> WolfResult:
+             candidates: int = CANDIDATES) -> WolfResult:
     """Largest exponent of a scalar series by Wolf's fixed-evolution-time method.
 
     Parameters
@@ -165,27 +177,22 @@ def wolf_lle(x, dt: float, lag: int, m: int, theiler: int, evolve: int, eps_max_
     -------
     WolfResult
     """
-    from scipy.spatial import cKDTree
-
     evolve = int(evolve)
     if evolve < 1:
         raise ValueError("evolve must be at least 1 sample")
-    if _Y is None:
-        a = np.asarray(x, dtype=float)
-        a = (a - a.mean()) / (a.std() or 1.0)
-        Y = _embed(a, int(lag), int(m))
-    else:
-        Y = _Y
+    Y, tree, extent = _prepare(x, lag, m)
+    table = _CandidateTable(tree, Y, evolve, _query_k(theiler, candidates, len(Y)))
+    return _follow(Y, extent, table, dt, lag, m, theiler, evolve, eps_max_frac)
+
+
+def _follow(Y: np.ndarray, extent: float, table, dt: float, lag: int, m: int, theiler: int, evolve: int,
+            eps_max_frac: float) -> WolfResult:
+    """One run of :func:`wolf_lle` on prepared delay vectors (:func:`_prepare`) and their candidate table."""
     n = len(Y)
-    tree = _tree if _tree is not None else cKDTree(Y)
-    extent = _extent if _extent is not None else float(np.sqrt(((Y - Y.mean(axis=0)) ** 2).sum(axis=1)).max())
     eps_max = float(eps_max_frac) * extent
     w = int(theiler)
-    k = int(min(int(candidates) + 2 * w + 1, n))
     settings = {"evolve_samples": evolve, "eps_max": eps_max, "eps_max_frac": float(eps_max_frac), "lag": int(lag),
                 "m": int(m), "theiler": w}
-
-    table = _table if _table is not None else _CandidateTable(tree, Y, evolve, k)
 
     def pick(i: int, sep: np.ndarray | None):
         d, j = table.row(i)
@@ -239,22 +246,13 @@ def wolf_consensus(x, dt: float, lag: int, m: int, theiler: int, evolve_fracs=CO
     ``lambda_max`` is the median of the finite runs' exponents (NaN when none is finite), its
     ``runs`` the runs themselves; ``time_followed`` and ``replacements`` are the medians' run's.
     """
-    from scipy.spatial import cKDTree
-
-    a = np.asarray(x, dtype=float)
-    if a.ndim != 1 or a.size < 10 or not np.all(np.isfinite(a)):
-        raise ValueError("wolf_consensus needs a finite 1-D series of at least 10 samples")
-    a = (a - a.mean()) / (a.std() or 1.0)
-    Y = _embed(a, int(lag), int(m))
-    tree = cKDTree(Y)
-    extent = float(np.sqrt(((Y - Y.mean(axis=0)) ** 2).sum(axis=1)).max())
+    Y, tree, extent = _prepare(x, lag, m)
     evolves = sorted({max(1, int(round(f * theiler))) for f in evolve_fracs})
-    k = int(min(CANDIDATES + 2 * int(theiler) + 1, len(Y)))
+    k = _query_k(theiler, CANDIDATES, len(Y))
     runs = []
     for e in evolves:
         table = _CandidateTable(tree, Y, e, k)  # the runs of one evolution time visit the same points
-        runs += [wolf_lle(None, dt, lag, m, theiler, e, f, _tree=tree, _Y=Y, _extent=extent, _table=table)
-                 for f in eps_max_fracs]
+        runs += [_follow(Y, extent, table, dt, lag, m, theiler, e, f) for f in eps_max_fracs]
     fin = [r for r in runs if math.isfinite(r.lambda_max)]
     if not fin:
         return WolfResult(math.nan, runs=runs, settings={"evolve_samples": evolves, "eps_max_fracs": list(eps_max_fracs)})
