@@ -1,4 +1,7 @@
-"""glibc allocator settings for the duration of one analysis (worker processes of a Dask cluster).
+"""glibc allocator settings: for logcheck's pool workers, and for one analysis in a Dask worker.
+
+:func:`roomy_worker` raises the mmap and trim thresholds once, when a worker of
+:func:`logcheck._parallel.process_pool` starts (see there for what it saves).
 
 Dask's nanny starts every worker with ``MALLOC_TRIM_THRESHOLD_=65536`` (distributed's
 ``distributed.nanny.pre-spawn-environ``) so that freed memory goes back to the system at
@@ -18,7 +21,7 @@ from __future__ import annotations
 import contextlib
 import os
 
-__all__ = ["roomy_heap"]
+__all__ = ["roomy_heap", "roomy_worker"]
 
 _M_TRIM_THRESHOLD = -1
 _M_MMAP_THRESHOLD = -3
@@ -63,3 +66,28 @@ def roomy_heap():
         libc.mallopt(_M_TRIM_THRESHOLD, _env_int("MALLOC_TRIM_THRESHOLD_", _DEFAULT_TRIM))
         libc.mallopt(_M_MMAP_THRESHOLD, _env_int("MALLOC_MMAP_THRESHOLD_", _DEFAULT_MMAP))
         libc.malloc_trim(0)
+
+
+def roomy_worker() -> bool:
+    """Raise glibc's trim and mmap thresholds for the rest of this (pool worker) process.
+
+    For logcheck's own pool workers, which live for one analysis or one report: glibc's
+    defaults start every array above 128 KiB as a fresh mapping (the mmap threshold only
+    rises as such arrays are freed) and give back the top of the heap above its trim
+    threshold, so the neighbour searches' and surrogates' temporaries keep paying page faults.
+    With the thresholds of :func:`roomy_heap` set at the worker's start, ``logcheck analyze
+    --jobs 2`` on the 10-minute benchmark log (four alternating pairs of runs, 2026-12-18) spent
+    0.2-0.3 s less system time (0.68-0.78 s against 0.95-1.00 s for the whole run) and took
+    9.33-9.78 s against 9.45-10.09 s (three pairs 0.14-0.31 s sooner, one 0.15 s later); the
+    results were identical and the peak resident size of the largest process did not change
+    (236 MB).  The main process keeps glibc's
+    defaults, so reading a log keeps its memory bound.  Nothing is done where the environment
+    sets either threshold (its choice stands, and :func:`roomy_heap` handles a Dask worker) or
+    where there is no glibc ``mallopt``.  Returns whether the thresholds were set.
+    """
+    if "MALLOC_TRIM_THRESHOLD_" in os.environ or "MALLOC_MMAP_THRESHOLD_" in os.environ:
+        return False
+    libc = _libc()
+    if libc is None:
+        return False
+    return bool(libc.mallopt(_M_TRIM_THRESHOLD, _RUN_TRIM)) and bool(libc.mallopt(_M_MMAP_THRESHOLD, _RUN_MMAP))

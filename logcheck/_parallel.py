@@ -16,7 +16,9 @@ with a guarded worker start-up).  Each worker, before it runs anything:
   through an exception (``KeyboardInterrupt`` included) terminates the workers
   at once instead of waiting for their running tasks;
 * runs its BLAS and OpenMP libraries with one thread (:func:`one_native_thread`):
-  the pool is the parallelism.
+  the pool is the parallelism;
+* raises glibc's mmap and trim thresholds (:func:`logcheck._malloc.roomy_worker`),
+  so that its temporaries reuse the heap instead of faulting in fresh pages.
 
 Usage (the drop-in for ``ProcessPoolExecutor``; ``initializer``,
 ``initargs`` and ``mp_context`` are passed on)::
@@ -134,8 +136,11 @@ def one_native_thread() -> None:
 
 
 def _worker_start(parent_pid: int, pdeathsig: bool, initializer: Callable | None, initargs: tuple) -> None:
+    from ._malloc import roomy_worker
+
     guard_worker(parent_pid, pdeathsig)
     one_native_thread()
+    roomy_worker()
     if initializer is not None:
         initializer(*initargs)
 
