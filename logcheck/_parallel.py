@@ -18,7 +18,13 @@ with a guarded worker start-up).  Each worker, before it runs anything:
 * runs its BLAS and OpenMP libraries with one thread (:func:`one_native_thread`):
   the pool is the parallelism;
 * raises glibc's mmap and trim thresholds (:func:`logcheck._malloc.roomy_worker`),
-  so that its temporaries reuse the heap instead of faulting in fresh pages.
+  so that its temporaries reuse the heap instead of faulting in fresh pages;
+* freezes what it inherited (``gc.freeze()``): the modules and objects forked from
+  the parent are never traversed by the cyclic collector again (nor their pages
+  copied for it), while the objects the worker makes are still collected.  In
+  ``logcheck analyze --jobs 2`` on the 10-minute benchmark log the four workers'
+  collections took 0.045 s instead of 0.40 s, and the run 0.14-0.24 s less wall time
+  (four alternating pairs, 2026-12-18; results identical).
 
 Usage (the drop-in for ``ProcessPoolExecutor``; ``initializer``,
 ``initargs`` and ``mp_context`` are passed on)::
@@ -138,9 +144,12 @@ def one_native_thread() -> None:
 def _worker_start(parent_pid: int, pdeathsig: bool, initializer: Callable | None, initargs: tuple) -> None:
     from ._malloc import roomy_worker
 
+    import gc
+
     guard_worker(parent_pid, pdeathsig)
     one_native_thread()
     roomy_worker()
+    gc.freeze()
     if initializer is not None:
         initializer(*initargs)
 

@@ -25,3 +25,27 @@ def test_pool_workers_run_blas_on_one_thread():
         with process_pool(2) as pool:
             workers = [f.result() for f in [pool.submit(_blas_threads) for _ in range(4)]]
     assert all(w and max(w) == 1 for w in workers), workers
+
+
+def _freeze_state():
+    import gc
+    import weakref
+
+    class Node:
+        pass
+
+    a, b = Node(), Node()
+    a.other, b.other = b, a  # a reference cycle made in the worker
+    alive = weakref.ref(a)
+    del a, b
+    gc.collect()
+    return gc.get_freeze_count(), alive() is None
+
+
+def test_pool_workers_freeze_what_they_inherit_and_still_collect_their_own_cycles():
+    from logcheck._parallel import process_pool
+
+    with process_pool(1) as pool:
+        frozen, collected = pool.submit(_freeze_state).result()
+    assert frozen > 1000  # the modules and objects forked from this process are never traversed again
+    assert collected  # the collector still runs on what the worker makes
