@@ -70,6 +70,10 @@ dimension, ``--compare-with <worktree of b328ab7> --repeat 4``: 9.9-10.2 s again
 0.95; 19.1 s of CPU); beside other work 10.0-10.4 s.  Then 10 IAAFT iterations per surrogate (as the pooled
 estimator's), ``--compare-with <worktree of 02900ae> --repeat 4``, load 1.9: 9.4-9.8 s against 10.1-10.2 s, median
 pair ratio 0.95, 18.8 s of CPU: under the 10 s target in every run.
+2026-12-18, seventh session (pool workers raise glibc's mmap/trim thresholds and freeze what they inherit from
+the parent; docs/analysis.md), ``--compare-with <worktree of bd19c79> --repeat 4``: 9.0-9.1 s against 9.1-9.3 s,
+median pair ratio 0.98, 17.2 s of CPU; the whole command in fresh processes 9.19-9.78 s.  Earlier that day, on a
+busier hour, bd19c79 alone had measured 10.2-11.1 s.
 With ``PYTHONDONTWRITEBYTECODE=1`` (set on the session machine) every process compiles logcheck's sources
 again; run the benchmark with it unset, as an installed package runs.
 """
