@@ -29,6 +29,9 @@ _DEFAULT_MMAP = _DEFAULT_TRIM = 128 * 1024  # glibc's defaults
 #: Thresholds while an analysis runs (32 MiB is glibc's largest mmap threshold on 64-bit).
 _RUN_TRIM = 256 * 1024 * 1024
 _RUN_MMAP = 32 * 1024 * 1024
+#: A pool worker's trim threshold: twice the largest mmap threshold, the most glibc's own dynamic
+#: adjustment reaches, so a worker between tasks keeps at most that much freed memory.
+_WORKER_TRIM = 2 * _RUN_MMAP
 
 
 def _libc():
@@ -75,12 +78,14 @@ def roomy_worker() -> bool:
     defaults start every array above 128 KiB as a fresh mapping (the mmap threshold only
     rises as such arrays are freed) and give back the top of the heap above its trim
     threshold, so the neighbour searches' and surrogates' temporaries keep paying page faults.
-    With the thresholds of :func:`roomy_heap` set at the worker's start, ``logcheck analyze
+    With the mmap threshold of :func:`roomy_heap` (32 MiB) and a trim threshold of 64 MiB
+    (:data:`_WORKER_TRIM`) set at the worker's start, ``logcheck analyze
     --jobs 2`` on the 10-minute benchmark log (four alternating pairs of runs, 2026-12-18) spent
     0.2-0.3 s less system time (0.68-0.78 s against 0.95-1.00 s for the whole run) and took
     9.33-9.78 s against 9.45-10.09 s (three pairs 0.14-0.31 s sooner, one 0.15 s later); the
     results were identical and the peak resident size of the largest process did not change
-    (236 MB).  The main process keeps glibc's
+    (236 MB).  (Measured with a 256 MiB trim threshold; 64 MiB ran the same, 9.15-9.44 s against
+    9.16-9.51 s in three pairs, system time 0.69-0.74 s, and bounds what a worker keeps.)  The main process keeps glibc's
     defaults, so reading a log keeps its memory bound.  Nothing is done where the environment
     sets either threshold (its choice stands, and :func:`roomy_heap` handles a Dask worker) or
     where there is no glibc ``mallopt``.  Returns whether the thresholds were set.
@@ -90,4 +95,4 @@ def roomy_worker() -> bool:
     libc = _libc()
     if libc is None:
         return False
-    return bool(libc.mallopt(_M_TRIM_THRESHOLD, _RUN_TRIM)) and bool(libc.mallopt(_M_MMAP_THRESHOLD, _RUN_MMAP))
+    return bool(libc.mallopt(_M_TRIM_THRESHOLD, _WORKER_TRIM)) and bool(libc.mallopt(_M_MMAP_THRESHOLD, _RUN_MMAP))
