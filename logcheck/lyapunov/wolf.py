@@ -31,7 +31,11 @@ none refused, the interval covering the truth in 79-93 % of cases (Rosenstein th
 16.1 / 27.4 / 30.4 %, 11-36 % refused). It fails where Rosenstein does not, on other flows (clean,
 N = 5,000: Laser +213 %, Wang-Sun +88 %, Moore-Spiegel +71 %, Lu-Chen +67 %), and it refuses
 nothing: white noise gets a positive exponent, so the surrogate test is what must tell noise from
-chaos. Speed: 0.06-0.2 s for the nine runs on a 5,000-sample flow, 0.3 s on a map (short
+chaos. On the 43 flows of the catalogue that tuned nothing (truths added 2026-12-18) it is no
+better than Rosenstein clean (24.0 against 20.7 % at N = 5,000) and better with noise (22.6 against
+29.6 % at 5 %), its interval covering 58-67 %; over all 99 scored flows 16.2 / 16.9 / 24.6 % at
+N = 5,000 and 10.3 / 14.6 / 17.7 % at N = 20,000 (docs/lyapunov.md, "The whole catalogue").
+Speed: 0.06-0.2 s for the nine runs on a 5,000-sample flow, 0.3 s on a map (short
 evolution times).
 
 References
@@ -341,7 +345,10 @@ def wolf_estimate(x, dt: float = 1.0, *, est=None, smooth: bool = True, noise="a
     its surrogates'.  ``surrogate_p = (1 + c) / (n + 1)`` with ``c`` the surrogates at or below the
     data's exponent (a NaN one counts as below).  Measured on the catalogue dozen at N = 5,000:
     every flow below all 19 of its surrogates (p = 0.05); white noise p = 0.85, an AR(1) series
-    with phi = 0.95 p = 0.15 (``docs/lyapunov.md``).
+    with phi = 0.95 p = 0.15 (``docs/lyapunov.md``).  Beyond the dozen: 39 of 44 further flows
+    rejected clean, 38 of 44 with 5 % noise; none of 35 linear noise series (white, AR(1) with phi
+    0.5-0.99, a resonant AR(2), pink noise); a quasi-periodic signal is rejected, with an exponent
+    near zero.
     """
     from .estimate import _smooth, estimate_lle
 
