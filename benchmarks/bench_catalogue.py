@@ -3,7 +3,8 @@
 Run by hand (not a test)::
 
     .venv/bin/python benchmarks/bench_catalogue.py                 # the default subset (~30 flows)
-    .venv/bin/python benchmarks/bench_catalogue.py --all           # every dysts flow (hours on 2 cores)
+    .venv/bin/python benchmarks/bench_catalogue.py --all --jobs 2  # every dysts flow (truths cached for all
+        # 129 since 2026-12-18: about 6 minutes of estimation per method on 2 cores; 100 are scored)
     .venv/bin/python benchmarks/bench_catalogue.py --systems Lorenz,Rossler --n 5000 --noise 0,0.05
     .venv/bin/python benchmarks/bench_catalogue.py --truths-only   # (re)compute missing truths and stop
     .venv/bin/python benchmarks/bench_catalogue.py --n 25000 --samples-per-period 150 --jobs 2

@@ -33,8 +33,9 @@ N = 5,000: Laser +213 %, Wang-Sun +88 %, Moore-Spiegel +71 %, Lu-Chen +67 %), an
 nothing: white noise gets a positive exponent, so the surrogate test is what must tell noise from
 chaos. On the 43 flows of the catalogue that tuned nothing (truths added 2026-12-18) it is no
 better than Rosenstein clean (24.0 against 20.7 % at N = 5,000) and better with noise (22.6 against
-29.6 % at 5 %), its interval covering 58-67 %; over all 99 scored flows 16.2 / 16.9 / 24.6 % at
-N = 5,000 and 10.3 / 14.6 / 17.7 % at N = 20,000 (docs/lyapunov.md, "The whole catalogue").
+29.6 % at 5 %), its interval covering 58-67 %; over all 100 scored flows (``bench_catalogue.py
+--all``) 16.0 / 16.8 / 24.5 % at N = 5,000 and 10.2 / 14.3 / 17.6 % at N = 20,000, coverage 67-77 %
+(Rosenstein 20.2 / 26.5 / 26.9 % and 15.0 / 25.4 / 26.6 %; docs/lyapunov.md, "The whole catalogue").
 Speed: 0.06-0.2 s for the nine runs on a 5,000-sample flow, 0.3 s on a map (short
 evolution times).
 
