@@ -131,11 +131,16 @@ def _truth(flow, periods, wall_limit, method="ensemble", start="perturbed"):
     return benettin_truth(flow, periods=periods, max_seconds=wall_limit)
 
 
-def _estimate(x, dt, seed, n_boot):
+def _estimate(x, dt, seed, n_boot, method="rosenstein"):
+    """``(estimate, seconds)``: ``estimate_lle`` at automatic settings, or Wolf's consensus at its choices."""
     from logcheck.lyapunov import estimate_lle
+    from logcheck.lyapunov.wolf import wolf_estimate
 
     t0 = time.perf_counter()
-    est = estimate_lle(x, dt, n_surrogates=0, n_boot=n_boot, seed=seed, workers=1)
+    if method == "wolf":
+        est = wolf_estimate(x, dt)
+    else:
+        est = estimate_lle(x, dt, n_surrogates=0, n_boot=n_boot, seed=seed, workers=1)
     return est, time.perf_counter() - t0
 
 
@@ -234,22 +239,13 @@ def _calibrate(rows, level) -> None:
             print(f"{n:>6} {nz:>5.2f} {100 * v:>8.0f}% {100 * cal.coverage_loso[(n, nz)]:>16.0f}%")
 
 
-def _estimate_wolf(x, dt):
-    from logcheck.lyapunov.wolf import wolf_estimate
-
-    t0 = time.perf_counter()
-    est = wolf_estimate(x, dt)
-    return est, time.perf_counter() - t0
-
-
 def _system_cases(work, flows=None):
     """Every (N, noise) case of one system: ``(printed lines, rows)``; top-level for worker processes."""
     import numpy as np
 
     from logcheck.lyapunov import catalogue
 
-    name, tr, ns, noises, spp, boot, max_se, max_spread, *rest = work
-    method = rest[0] if rest else "rosenstein"
+    name, tr, ns, noises, spp, boot, max_se, max_spread, method = work
     f = (flows if flows is not None else _flows([name])[0])[name]
     truth = tr.get("lambda")
     scored = _scored(tr, max_se, max_spread)
@@ -265,10 +261,7 @@ def _system_cases(work, flows=None):
         for nz in noises:
             seed = zlib.crc32(f"{name}/{n}/{nz}".encode())
             x = catalogue.add_noise(clean, nz, seed=seed) if nz > 0 else clean
-            if method == "wolf":
-                est, el = _estimate_wolf(x, dt)
-            else:
-                est, el = _estimate(x, dt, seed=0, n_boot=boot)
+            est, el = _estimate(x, dt, seed=0, n_boot=boot, method=method)
             lam = est.lambda_max if est.ok else None
             warns = list(getattr(est, "warnings", []))  # (a WolfEstimate has none)
             err = (lam / truth - 1.0) if (lam is not None and truth) else None

@@ -44,6 +44,11 @@ def _libc():
         return None
 
 
+def _env_sets_thresholds() -> bool:
+    """Whether the environment sets glibc's trim or mmap threshold (then its choice is what stands)."""
+    return "MALLOC_TRIM_THRESHOLD_" in os.environ or "MALLOC_MMAP_THRESHOLD_" in os.environ
+
+
 def _env_int(name: str, default: int) -> int:
     try:
         return int(os.environ[name])
@@ -54,7 +59,7 @@ def _env_int(name: str, default: int) -> int:
 @contextlib.contextmanager
 def roomy_heap():
     """Raise glibc's trim and mmap thresholds for the ``with`` block when the environment had set them."""
-    if "MALLOC_TRIM_THRESHOLD_" not in os.environ and "MALLOC_MMAP_THRESHOLD_" not in os.environ:
+    if not _env_sets_thresholds():
         yield
         return
     libc = _libc()
@@ -72,27 +77,29 @@ def roomy_heap():
 
 
 def roomy_worker() -> bool:
-    """Raise glibc's trim and mmap thresholds for the rest of this (pool worker) process.
+    """Raise glibc's mmap threshold to 32 MiB and its trim threshold to 64 MiB for the rest of this
+    (pool worker) process; returns whether both were set.
 
     For logcheck's own pool workers, which live for one analysis or one report: glibc's
     defaults start every array above 128 KiB as a fresh mapping (the mmap threshold only
     rises as such arrays are freed) and give back the top of the heap above its trim
     threshold, so the neighbour searches' and surrogates' temporaries keep paying page faults.
-    With the mmap threshold of :func:`roomy_heap` (32 MiB) and a trim threshold of 64 MiB
-    (:data:`_WORKER_TRIM`) set at the worker's start, ``logcheck analyze
-    --jobs 2`` on the 10-minute benchmark log (four alternating pairs of runs, 2026-12-18) spent
-    0.2-0.3 s less system time (0.68-0.78 s against 0.95-1.00 s for the whole run) and took
-    9.33-9.78 s against 9.45-10.09 s (three pairs 0.14-0.31 s sooner, one 0.15 s later); the
-    results were identical and the peak resident size of the largest process did not change
-    (236 MB).  (Measured with a 256 MiB trim threshold; 64 MiB ran the same, 9.15-9.44 s against
-    9.16-9.51 s in three pairs, system time 0.69-0.74 s, and bounds what a worker keeps.)  The main process keeps glibc's
-    defaults, so reading a log keeps its memory bound.  Nothing is done where the environment
-    sets either threshold (its choice stands, and :func:`roomy_heap` handles a Dask worker) or
-    where there is no glibc ``mallopt``.  Returns whether the thresholds were set.
+    The trim threshold (:data:`_WORKER_TRIM`) is the most glibc's own adjustment reaches, so a
+    worker between tasks keeps at most that much freed memory.  ``logcheck analyze --jobs 2`` on
+    the 10-minute benchmark log (four alternating pairs of runs, 2026-12-18, then with a 256 MiB
+    trim threshold) spent 0.2-0.3 s less system time (0.68-0.78 s against 0.95-1.00 s for the
+    whole run) and took 9.33-9.78 s against 9.45-10.09 s; with 64 MiB it ran the same (9.15-9.44 s
+    against 9.16-9.51 s in three pairs).  Results identical; the peak resident size of the
+    largest process unchanged (236 MB).  The main process keeps glibc's defaults, so reading a
+    log keeps its memory bound.  Nothing is done where the environment sets either threshold (its
+    choice stands, and :func:`roomy_heap` handles a Dask worker) or where there is no glibc
+    ``mallopt``.
     """
-    if "MALLOC_TRIM_THRESHOLD_" in os.environ or "MALLOC_MMAP_THRESHOLD_" in os.environ:
+    if _env_sets_thresholds():
         return False
     libc = _libc()
     if libc is None:
         return False
-    return bool(libc.mallopt(_M_TRIM_THRESHOLD, _WORKER_TRIM)) and bool(libc.mallopt(_M_MMAP_THRESHOLD, _RUN_MMAP))
+    trim_ok = libc.mallopt(_M_TRIM_THRESHOLD, _WORKER_TRIM)
+    mmap_ok = libc.mallopt(_M_MMAP_THRESHOLD, _RUN_MMAP)
+    return bool(trim_ok and mmap_ok)

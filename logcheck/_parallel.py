@@ -43,12 +43,15 @@ Ctrl-C stop the children before ``KeyboardInterrupt`` unwinds.
 from __future__ import annotations
 
 import contextlib
+import gc
 import os
 import signal
 import sys
 import threading
 import time
 from typing import Any, Callable
+
+from ._malloc import roomy_worker
 
 __all__ = ["ParentBoundPool", "guard_worker", "cli_guards", "one_native_thread", "process_pool", "stop_children"]
 
@@ -142,10 +145,6 @@ def one_native_thread() -> None:
 
 
 def _worker_start(parent_pid: int, pdeathsig: bool, initializer: Callable | None, initargs: tuple) -> None:
-    from ._malloc import roomy_worker
-
-    import gc
-
     guard_worker(parent_pid, pdeathsig)
     one_native_thread()
     roomy_worker()
